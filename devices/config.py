@@ -1,0 +1,138 @@
+"""Validated reading of TOML configuration files.
+
+Every error names the file, the field and what was expected, so that a user
+can fix a robot profile or a track without reading our source.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration file (robot profile, track) is missing or malformed."""
+
+
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """Parse a TOML file, turning every failure into a ConfigError naming it."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such {what} file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, expected a {what} file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file, expected a {what} in TOML") from None
+
+
+class Section:
+    """A table of a TOML document that hands out validated fields.
+
+    Fields read are remembered so that `finish()` can reject unknown keys,
+    which are nearly always typos ("lenght_m").
+    """
+
+    def __init__(self, source: str, table: Any, where: str = "") -> None:
+        self.source = source
+        self.where = where
+        if not isinstance(table, dict):
+            raise ConfigError(f"{source}: {where or 'document'}: expected a table")
+        self.table = table
+        self._seen: set[str] = set()
+
+    def _name(self, key: str) -> str:
+        return f"{self.where}.{key}" if self.where else key
+
+    def fail(self, key: str, expected: str, got: Any = None) -> ConfigError:
+        tail = "" if got is None else f", got {got!r}"
+        return ConfigError(f"{self.source}: field '{self._name(key)}': expected {expected}{tail}")
+
+    def has(self, key: str) -> bool:
+        return key in self.table
+
+    def number(self, key: str, default: float | None = None, *, low: float | None = None,
+               high: float | None = None, low_open: bool = False) -> float:
+        self._seen.add(key)
+        if key not in self.table:
+            if default is None:
+                raise self.fail(key, "a number (field is missing)")
+            return float(default)
+        value = self.table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.fail(key, "a finite number", value)
+        bounds = _bounds_text(low, high, low_open)
+        if low is not None and (value < low or (low_open and value == low)):
+            raise self.fail(key, f"a number {bounds}", value)
+        if high is not None and value > high:
+            raise self.fail(key, f"a number {bounds}", value)
+        return float(value)
+
+    def integer(self, key: str, default: int | None = None, *, low: int | None = None,
+                high: int | None = None) -> int:
+        self._seen.add(key)
+        if key not in self.table:
+            if default is None:
+                raise self.fail(key, "an integer (field is missing)")
+            return default
+        value = self.table[key]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(key, "an integer", value)
+        if (low is not None and value < low) or (high is not None and value > high):
+            raise self.fail(key, f"an integer {_bounds_text(low, high, False)}", value)
+        return value
+
+    def string(self, key: str, default: str | None = None, *, choices: tuple[str, ...] = ()) -> str:
+        self._seen.add(key)
+        if key not in self.table:
+            if default is None:
+                raise self.fail(key, "a string (field is missing)")
+            return default
+        value = self.table[key]
+        if not isinstance(value, str):
+            raise self.fail(key, "a string", value)
+        if choices and value not in choices:
+            raise self.fail(key, "one of " + ", ".join(repr(c) for c in choices), value)
+        return value
+
+    def boolean(self, key: str, default: bool) -> bool:
+        self._seen.add(key)
+        value = self.table.get(key, default)
+        if not isinstance(value, bool):
+            raise self.fail(key, "true or false", value)
+        return value
+
+    def section(self, key: str, required: bool = False) -> "Section":
+        self._seen.add(key)
+        if key not in self.table:
+            if required:
+                raise self.fail(key, "a table (it is missing)")
+            return Section(self.source, {}, self._name(key))
+        return Section(self.source, self.table[key], self._name(key))
+
+    def tables(self, key: str) -> list["Section"]:
+        """An array of tables ([[key]] in TOML)."""
+        self._seen.add(key)
+        items = self.table.get(key)
+        if not isinstance(items, list) or not items:
+            raise self.fail(key, f"one or more [[{self._name(key)}]] tables")
+        return [Section(self.source, item, f"{self._name(key)}[{i}]") for i, item in enumerate(items)]
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.table) - self._seen)
+        if unknown:
+            raise ConfigError(f"{self.source}: unknown field '{self._name(unknown[0])}'"
+                              f" (known here: {', '.join(sorted(self._seen)) or 'none'})")
+
+
+def _bounds_text(low: float | None, high: float | None, low_open: bool) -> str:
+    parts = []
+    if low is not None:
+        parts.append(f"{'>' if low_open else '>='} {low:g}")
+    if high is not None:
+        parts.append(f"<= {high:g}")
+    return " and ".join(parts)

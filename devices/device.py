@@ -1,0 +1,110 @@
+"""The device interface that the episode loop drives, and the frames it carries.
+
+The lifecycle follows ros2_control's hardware components: `open` checks the
+peer and returns what it is, `start_episode` places (or waits for) the robot,
+`exchange` sends one motor command and returns the next sensor frame, `stop`
+commands zero duty, `close` releases the link. Every device kind implements it.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+SENSOR_BITS = np.arange(32, dtype=np.uint64)
+MARKER_LEFT, MARKER_RIGHT = 1, 2
+
+
+class DeviceError(Exception):
+    """Base of every error a device raises; the bench ends the run cleanly."""
+
+
+class LinkLost(DeviceError):
+    """No frame arrived in time, or the port went away."""
+
+
+class ProtocolViolation(DeviceError):
+    """The peer sent something the protocol does not allow."""
+
+
+class DeviceFault(DeviceError):
+    """The device reported a fault of its own."""
+
+
+@dataclass(frozen=True)
+class DeviceInfo:
+    kind: str                 # "sim", "serial", ...
+    identity: str             # free text naming the robot or emulator
+    sensor_count: int
+    ts_s: float
+    ground_truth: bool        # frames carry the true pose (simulators only)
+
+
+@dataclass(frozen=True, slots=True)
+class GroundTruth:
+    x: float
+    y: float
+    heading: float
+    progress_m: float         # arc length driven along the track, unwrapped
+    off_track_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class SensorFrame:
+    seq: int
+    t_s: float                # device time
+    sensors: int              # bit i = sensor i sees the line (sensor 0 leftmost)
+    markers: int              # MARKER_LEFT | MARKER_RIGHT bits
+    truth: GroundTruth | None = None
+
+    def sensor_array(self, count: int) -> np.ndarray:
+        return ((np.uint64(self.sensors) >> SENSOR_BITS[:count]) & np.uint64(1)).astype(bool)
+
+
+@dataclass(frozen=True, slots=True)
+class MotorCommand:
+    seq: int
+    left: float               # duty in [-1, 1], the fraction of maximum wheel speed
+    right: float
+
+
+def pack_sensors(row: np.ndarray) -> int:
+    """A boolean sensor row (sensor 0 first) as the integer mask of a frame."""
+    padded = np.zeros(32, bool)
+    padded[:len(row)] = row
+    return int(np.packbits(padded, bitorder="little").view("<u4")[0])
+
+
+class Device(ABC):
+    """One robot, frame by frame."""
+
+    info: DeviceInfo
+
+    @abstractmethod
+    def open(self) -> DeviceInfo: ...
+
+    @abstractmethod
+    def start_episode(self, reverse: bool, seed: int) -> SensorFrame:
+        """Place the robot at the start (a real robot: wait for the operator) and
+        return its first frame. `reverse` drives the track the other way."""
+
+    @abstractmethod
+    def exchange(self, command: MotorCommand) -> SensorFrame: ...
+
+    @abstractmethod
+    def stop(self) -> None:
+        """Command zero duty. Safe to call at any time, more than once."""
+
+    @abstractmethod
+    def close(self) -> None: ...
+
+    def __enter__(self) -> "Device":
+        self.open()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            self.stop()
+        finally:
+            self.close()

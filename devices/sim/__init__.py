@@ -1,0 +1,1 @@
+"""The simulated robot: kinematics, motors, IR array, all over numpy arrays."""

@@ -1,0 +1,94 @@
+"""The TOML track format (documented in docs/tracks.md), validated on load."""
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+
+from devices.config import ConfigError, Section, read_toml
+from devices.tracks.geometry import Markers, Pose, Segment, Track
+
+MIN_RADIUS_M = 0.10          # Robotrace rule: no curve tighter than 10 cm
+MIN_SEGMENT_M = 0.10         # keeps neighbouring boundary markers apart
+CLOSE_POSITION_M = 0.002     # a closed loop must end within 2 mm ...
+CLOSE_HEADING_RAD = math.radians(0.5)   # ... and 0.5 degrees of its start
+
+
+def builtin_names() -> list[str]:
+    folder = resources.files("devices") / "tracks" / "builtin"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_path(name: str) -> Path:
+    return Path(str(resources.files("devices") / "tracks" / "builtin" / f"{name}.toml"))
+
+
+def resolve_track(spec: str) -> Track:
+    """A built-in track name, or a path to a track file."""
+    if spec in builtin_names():
+        return load_track(builtin_path(spec))
+    path = Path(spec)
+    if path.suffix == ".toml" or path.exists() or "/" in spec:
+        return load_track(path)
+    raise ConfigError(f"unknown track '{spec}': expected a built-in name"
+                      f" ({', '.join(builtin_names())}) or a path to a .toml track file")
+
+
+def load_track(path: str | Path) -> Track:
+    path = Path(path)
+    doc = Section(str(path), read_toml(path, "track"))
+    name = doc.string("name", path.stem)
+    description = doc.string("description", "")
+    closed = doc.boolean("closed", True)
+    line_width = doc.number("line_width_mm", 19.0, low=1.0, high=100.0) * 1e-3
+    start_table = doc.section("start")
+    start = Pose(start_table.number("x_m", 0.0), start_table.number("y_m", 0.0),
+                 math.radians(start_table.number("heading_deg", 0.0)))
+    start_table.finish()
+    m = doc.section("markers")
+    markers = Markers(offset_m=m.number("offset_mm", 100.0, low=0, low_open=True) * 1e-3,
+                      width_m=m.number("width_mm", 100.0, low=0, low_open=True) * 1e-3,
+                      length_m=m.number("length_mm", 40.0, low=0, low_open=True) * 1e-3)
+    m.finish()
+    segments = tuple(_segment(s) for s in doc.tables("segment"))
+    length = sum(s.length_m for s in segments)
+    time_limit = doc.number("time_limit_s", max(10.0, 10.0 * length), low=0, low_open=True)
+    doc.finish()
+    if markers.offset_m - markers.width_m / 2 <= line_width / 2:
+        raise ConfigError(f"{path}: field 'markers.offset_mm': expected markers beside the line:"
+                          f" offset_mm - width_mm/2 must exceed half the line width")
+    track = Track(name=name, description=description, segments=segments, start=start,
+                  closed=closed, line_width_m=line_width, time_limit_s=time_limit,
+                  markers=markers, source=str(path))
+    if closed:
+        _check_closure(path, track)
+    return track
+
+
+def _segment(s: Section) -> Segment:
+    kind = s.string("type", choices=("straight", "arc"))
+    if kind == "straight":
+        seg = Segment("straight", s.number("length_m", low=MIN_SEGMENT_M))
+    else:
+        radius = s.number("radius_m", low=MIN_RADIUS_M)
+        angle = s.number("angle_deg", low=-360.0, high=360.0)
+        if angle == 0:
+            raise s.fail("angle_deg", "a non-zero angle (positive turns left)", angle)
+        length = radius * math.radians(abs(angle))
+        if length < MIN_SEGMENT_M:
+            raise s.fail("angle_deg", f"an arc at least {MIN_SEGMENT_M:g} m long"
+                         f" (this one is {length:.3f} m)", angle)
+        seg = Segment("arc", length, radius, math.radians(angle))
+    s.finish()
+    return seg
+
+
+def _check_closure(path: Path, track: Track) -> None:
+    end = track.boundary_poses()[-1]
+    gap = math.hypot(end.x - track.start.x, end.y - track.start.y)
+    turn = math.remainder(end.heading - track.start.heading, 2 * math.pi)
+    if gap > CLOSE_POSITION_M or abs(turn) > CLOSE_HEADING_RAD:
+        raise ConfigError(
+            f"{path}: field 'segment': expected a closed loop (closed = true) but the last"
+            f" segment ends {gap * 1000:.1f} mm and {math.degrees(turn):.2f} deg from the start"
+            f" (at x={end.x:.4f} m, y={end.y:.4f} m); fix the segments or set closed = false")

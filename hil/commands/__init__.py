@@ -1,0 +1,1 @@
+"""One module per `hil` subcommand: parse nothing, print results."""

@@ -1,0 +1,37 @@
+"""`hil tune`: grid search of P/PD gains."""
+from __future__ import annotations
+
+import json
+import sys
+
+from hil import setup
+from hil.tune import grid, tune
+
+
+def tune_command(args) -> int:
+    profile = setup.robot(args.robot, args.model)
+    track = setup.track(args.track)
+    points = len(grid(args.controller))
+    limit = int(track.time_limit_s / profile.ts_s)
+
+    def progress(steps: int, running: int) -> None:
+        if not args.json and sys.stderr.isatty():
+            print(f"\r  step {steps}/{limit} (at most), {running} of {2 * points} robots still"
+                  f" driving   ", end="", file=sys.stderr, flush=True)
+
+    ranked = tune(profile, track, args.controller, args.seed, progress)
+    if not args.json and sys.stderr.isatty():
+        print(file=sys.stderr)
+    if args.json:
+        print(json.dumps({"controller": args.controller, "track": track.name,
+                          "robot": profile.name, "grid_points": points,
+                          "best": ranked[0].as_dict(),
+                          "top": [c.as_dict() for c in ranked[:args.top]]}, indent=2))
+        return 0
+    print(f"tuned {args.controller} on {track.name}: {points} gain sets x 2 directions,"
+          f" ranked by the worse direction's score")
+    print(f"{'base':>5} {'kp':>5} {'kd':>6} {'worst':>8} {'forward':>8} {'reverse':>8}  ends")
+    for c in ranked[:args.top]:
+        print(f"{c.base:>5.2f} {c.kp:>5.2f} {c.kd:>6.3f} {c.worst_score:>8.2f} {c.scores[0]:>8.2f}"
+              f" {c.scores[1]:>8.2f}  {'/'.join(c.ends)}")
+    return 0

@@ -1,0 +1,55 @@
+"""The paper's proportional controller and its PD sibling.
+
+    y_l = base - (kp e + kd de/dt),   y_r = base + (kp e + kd de/dt)
+
+e > 0 means the line is to the left, so the right wheel speeds up. With kd = 0
+this is the paper's P controller. Gains may be scalars or per-robot arrays,
+which is how `hil tune` searches a whole grid in one batch.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hil.controllers.base import Observation
+
+# Tuned for Table I's robot with `hil tune` (see docs/controllers.md).
+P_DEFAULTS = {"base": 1.0, "kp": 3.0}
+PD_DEFAULTS = {"base": 1.0, "kp": 3.0, "kd": 0.01}
+
+
+class PDController:
+    def __init__(self, name: str, base, kp, kd, ts_s: float, n: int = 1) -> None:
+        self.name = name
+        self.base = np.broadcast_to(np.asarray(base, float), (n,))
+        self.kp = np.broadcast_to(np.asarray(kp, float), (n,))
+        self.kd = np.broadcast_to(np.asarray(kd, float), (n,))
+        self.ts = ts_s
+        self.previous = np.zeros(n)
+        self.fresh = np.ones(n, bool)
+
+    def reset(self, which: np.ndarray) -> None:
+        self.fresh = self.fresh | which
+
+    def act(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        e = obs.error
+        previous = np.where(self.fresh, e, self.previous)
+        turn = self.kp * e + self.kd * (e - previous) / self.ts
+        self.previous = e.copy()
+        self.fresh = np.zeros_like(self.fresh)
+        return (np.clip(self.base - turn, -1.0, 1.0), np.clip(self.base + turn, -1.0, 1.0))
+
+    def config(self) -> dict:
+        one = lambda a: float(a[0]) if np.all(a == a[0]) else a.tolist()  # noqa: E731
+        return {"controller": self.name, "base": one(self.base), "kp": one(self.kp),
+                "kd": one(self.kd)}
+
+
+def make_p(ts_s: float, n: int = 1, base=None, kp=None) -> PDController:
+    return PDController("p", P_DEFAULTS["base"] if base is None else base,
+                        P_DEFAULTS["kp"] if kp is None else kp, 0.0, ts_s, n)
+
+
+def make_pd(ts_s: float, n: int = 1, base=None, kp=None, kd=None) -> PDController:
+    return PDController("pd", PD_DEFAULTS["base"] if base is None else base,
+                        PD_DEFAULTS["kp"] if kp is None else kp,
+                        PD_DEFAULTS["kd"] if kd is None else kd, ts_s, n)

@@ -1,0 +1,47 @@
+"""Turning command-line choices into the objects of a run (shared by commands)."""
+from __future__ import annotations
+
+from dataclasses import replace
+from devices.config import ConfigError
+from devices.device import Device
+from devices.robot import KINEMATIC_MODELS, RobotProfile, default_profile, resolve_profile
+from devices.sim_device import SimDevice
+from devices.tracks import Track, resolve_track
+from hil.controllers.pd import make_p, make_pd
+
+BASELINES = {"p": make_p, "pd": make_pd}
+DEVICE_KINDS = ("sim",)
+
+
+class UsageError(ValueError):
+    """Bad input on the command line; reported in one line, exit status 2."""
+
+
+def robot(path: str | None, model: str | None) -> RobotProfile:
+    profile = default_profile() if path is None else resolve_profile(path)
+    if model is not None:
+        if model not in KINEMATIC_MODELS:
+            raise UsageError(f"unknown kinematic model '{model}' (expected one of"
+                             f" {', '.join(KINEMATIC_MODELS)})")
+        profile = replace(profile, kinematics=model)
+    return profile
+
+
+def track(spec: str) -> Track:
+    return resolve_track(spec)
+
+
+def controller(spec: str, profile: RobotProfile):
+    if spec in BASELINES:
+        return BASELINES[spec](profile.ts_s)
+    raise UsageError(f"unknown controller '{spec}' (expected one of {', '.join(BASELINES)})")
+
+
+def device(spec: str, profile: RobotProfile, the_track: Track) -> Device:
+    kind = spec.split(":", 1)[0]
+    if kind == "sim" and spec == "sim":
+        return SimDevice(profile, the_track)
+    raise UsageError(f"unknown device '{spec}' (available: {', '.join(DEVICE_KINDS)})")
+
+
+__all__ = ["UsageError", "ConfigError", "robot", "track", "controller", "device"]

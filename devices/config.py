@@ -5,6 +5,7 @@ can fix a robot profile or a track without reading our source.
 """
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -52,6 +53,12 @@ class Section:
         tail = "" if got is None else f", got {got!r}"
         return ConfigError(f"{self.source}: field '{self._name(key)}': expected {expected}{tail}")
 
+    def _typo_hint(self, key: str) -> str:
+        """A missing field is often a misspelt one: name the look-alike if any."""
+        stray = [k for k in self.table if k not in self._seen]
+        close = difflib.get_close_matches(key, stray, n=1)
+        return f"; found '{close[0]}' instead" if close else ""
+
     def has(self, key: str) -> bool:
         return key in self.table
 
@@ -60,7 +67,7 @@ class Section:
         self._seen.add(key)
         if key not in self.table:
             if default is None:
-                raise self.fail(key, "a number (field is missing)")
+                raise self.fail(key, f"a number (field is missing{self._typo_hint(key)})")
             return float(default)
         value = self.table[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -77,7 +84,7 @@ class Section:
         self._seen.add(key)
         if key not in self.table:
             if default is None:
-                raise self.fail(key, "an integer (field is missing)")
+                raise self.fail(key, f"an integer (field is missing{self._typo_hint(key)})")
             return default
         value = self.table[key]
         if isinstance(value, bool) or not isinstance(value, int):
@@ -90,7 +97,7 @@ class Section:
         self._seen.add(key)
         if key not in self.table:
             if default is None:
-                raise self.fail(key, "a string (field is missing)")
+                raise self.fail(key, f"a string (field is missing{self._typo_hint(key)})")
             return default
         value = self.table[key]
         if not isinstance(value, str):

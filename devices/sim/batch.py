@@ -79,14 +79,12 @@ class BatchSim:
         s0 = self.start_pose_s()
         for i in np.nonzero(which)[0]:
             rev = bool(reverse[i])
-            line = self.track.centreline(rev)
-            if s0 >= 0 or self.track.closed:
-                pose = line.pose_at(s0)
-                px, py, ph = pose.x, pose.y, pose.heading
-            else:   # open track: extend the first straight backwards
-                p = line.pose_at(0.0)
-                px, py, ph = p.x + s0 * -np.sin(p.heading), p.y + s0 * np.cos(p.heading), p.heading
-            self.x[i], self.y[i], self.heading[i] = px, py, ph
+            # squared up to the start line, as an operator places a robot, even
+            # where the track behind the line curves
+            p = self.track.centreline(rev).pose_at(0.0)
+            self.x[i] = p.x - s0 * np.sin(p.heading)
+            self.y[i] = p.y + s0 * np.cos(p.heading)
+            self.heading[i] = p.heading
             self.reverse[i] = rev
             self.index[i] = int(round(s0 / self.spacing)) if self.track.closed else max(
                 int(round(s0 / self.spacing)), 0)

@@ -63,7 +63,7 @@ class Markers:
     """Side markers at segment boundaries (Robotrace style)."""
 
     offset_m: float = 0.100   # marker centre from the line centre
-    width_m: float = 0.100    # across the track
+    width_m: float = 0.160    # across the track: from 20 mm to 180 mm beside the line
     length_m: float = 0.040   # along the track
 
 

@@ -47,7 +47,7 @@ def load_track(path: str | Path) -> Track:
     start_table.finish()
     m = doc.section("markers")
     markers = Markers(offset_m=m.number("offset_mm", 100.0, low=0, low_open=True) * 1e-3,
-                      width_m=m.number("width_mm", 100.0, low=0, low_open=True) * 1e-3,
+                      width_m=m.number("width_mm", 160.0, low=0, low_open=True) * 1e-3,
                       length_m=m.number("length_mm", 40.0, low=0, low_open=True) * 1e-3)
     m.finish()
     segments = tuple(_segment(s) for s in doc.tables("segment"))

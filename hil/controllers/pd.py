@@ -14,7 +14,7 @@ from hil.controllers.base import Observation
 
 # Tuned for Table I's robot with `hil tune` (see docs/controllers.md).
 P_DEFAULTS = {"base": 1.0, "kp": 3.0}
-PD_DEFAULTS = {"base": 1.0, "kp": 3.0, "kd": 0.01}
+PD_DEFAULTS = {"base": 1.0, "kp": 3.0, "kd": 0.005}
 
 
 class PDController:

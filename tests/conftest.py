@@ -1,0 +1,33 @@
+import math
+from pathlib import Path
+
+import pytest
+
+from devices.robot import default_profile
+from devices.tracks.geometry import Pose, Segment, Track
+
+
+@pytest.fixture(scope="session")
+def profile():
+    return default_profile()
+
+
+def straight_track(length: float = 2.0, closed: bool = False) -> Track:
+    return Track("straight", "", (Segment("straight", length),), Pose(0.0, 0.0, 0.0), closed,
+                 time_limit_s=20.0)
+
+
+def oval_track() -> Track:
+    """1 m straights joined by half circles of 0.4 m: a closed loop of 4 segments."""
+    arc = Segment("arc", 0.4 * math.pi, 0.4, math.pi)
+    return Track("oval", "", (Segment("straight", 1.0), arc, Segment("straight", 1.0), arc),
+                 Pose(0.0, 0.0, 0.0), True, time_limit_s=30.0)
+
+
+@pytest.fixture
+def write(tmp_path: Path):
+    def _write(name: str, text: str) -> Path:
+        path = tmp_path / name
+        path.write_text(text)
+        return path
+    return _write

@@ -1,0 +1,117 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hil.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_eval_prints_the_five_try_table(capsys):
+    code, out, err = run(capsys, "eval", "--tries", "5", "--controller", "p")
+    assert code == 0 and err == ""
+    lines = out.splitlines()
+    assert lines[0].startswith("controller p (base 1, kp 3, kd 0) | track paper-complex")
+    assert lines[1].split() == ["try", "direction", "segments", "time", "[s]", "score", "end"]
+    rows = [l.split() for l in lines[2:7]]
+    assert [r[0] for r in rows] == ["1", "2", "3", "4", "5"]
+    assert all(r[2] == "32/32" and r[5] == "complete" for r in rows)
+    assert {r[1] for r in rows} <= {"cw", "ccw"}
+    best = max(float(r[4]) for r in rows)
+    assert lines[7].startswith(f"best score {best:.2f} (try ")
+
+
+def test_eval_json_has_the_documented_fields_and_is_reproducible(capsys):
+    code, out, _ = run(capsys, "eval", "--tries", "3", "--track", "paper-train", "--json", "--seed", "11")
+    assert code == 0
+    doc = json.loads(out)
+    assert len(doc["tries"]) == 3
+    for t in doc["tries"]:
+        assert {"score", "segments", "time_s", "end", "direction"} <= set(t)
+        # eq (28) from the reported numbers
+        assert t["score"] == pytest.approx(10 * t["segments"] - t["time_s"] / max(t["segments"], 1))
+    assert doc["best_score"] == max(t["score"] for t in doc["tries"])
+    assert doc["tries"][doc["best_try"] - 1]["score"] == doc["best_score"]
+    _, again, _ = run(capsys, "eval", "--tries", "3", "--track", "paper-train", "--json", "--seed", "11")
+    assert again == out
+
+
+def test_directions_vary_with_the_seed(capsys):
+    seen = set()
+    for seed in range(4):
+        _, out, _ = run(capsys, "eval", "--tries", "5", "--track", "paper-train", "--json",
+                        "--seed", str(seed))
+        seen |= {t["direction"] for t in json.loads(out)["tries"]}
+    assert seen == {"cw", "ccw"}
+
+
+def test_same_seed_same_bytes_in_a_fresh_process():
+    cmd = [sys.executable, "-m", "hil", "eval", "--tries", "2", "--track", "paper-train",
+           "--robot", "paper-real", "--seed", "5"]
+    first = subprocess.run(cmd, capture_output=True, check=True).stdout
+    second = subprocess.run(cmd, capture_output=True, check=True).stdout
+    assert first == second and b"best score" in first
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["eval", "--tries", "0"], "argument --tries: expected at least 1, got 0"),
+    (["eval", "--tries", "many"], "argument --tries: expected a whole number, got 'many'"),
+    (["eval", "--track", "nope"], "unknown track 'nope'"),
+    (["eval", "--controller", "fuzzy"], "unknown controller 'fuzzy' (expected one of p, pd)"),
+    (["eval", "--device", "serial:/dev/ttyUSB0"], "unknown device 'serial:/dev/ttyUSB0'"),
+    (["eval", "--robot", "nobody"], "unknown robot profile 'nobody'"),
+    (["eval", "--seed", "-1"], "expected a seed >= 0"),
+    (["fly"], "invalid choice: 'fly'"),
+])
+def test_bad_input_exits_2_with_one_line(capsys, argv, message):
+    try:
+        code = main(argv)
+    except SystemExit as exc:       # argparse's own checks exit directly
+        code = exc.code
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_malformed_track_file_exits_2_naming_file_and_field(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[segment]]\ntype = "arc"\nradius_m = 0.02\nangle_deg = 90\n')
+    proc = subprocess.run([sys.executable, "-m", "hil", "eval", "--track", str(bad)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.count("\n") == 1
+    assert str(bad) in proc.stderr and "segment[0].radius_m" in proc.stderr and ">= 0.1" in proc.stderr
+
+
+def test_tracks_lists_the_builtins(capsys):
+    code, out, _ = run(capsys, "tracks")
+    assert code == 0
+    assert "paper-train" in out and "paper-complex" in out
+    _, out, _ = run(capsys, "tracks", "--json")
+    rows = {r["name"]: r for r in json.loads(out)}
+    assert rows["paper-train"]["segments"] == 8 and rows["paper-complex"]["segments"] == 32
+
+
+def test_tune_ranks_gains_by_the_worse_direction(capsys):
+    code, out, _ = run(capsys, "tune", "--controller", "p", "--json", "--top", "3")
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["grid_points"] == 56 and len(doc["top"]) == 3
+    worst = [c["worst_score"] for c in doc["top"]]
+    assert worst == sorted(worst, reverse=True)
+    assert all(c["worst_score"] == min(c["scores"]) for c in doc["top"])
+    assert doc["best"]["ends"] == ["complete", "complete"]
+
+
+def test_help_explains_each_command(capsys):
+    for command in ("eval", "tracks", "tune"):
+        with pytest.raises(SystemExit) as exit_info:
+            main([command, "--help"])
+        assert exit_info.value.code == 0
+        assert "usage: hil " + command in capsys.readouterr().out

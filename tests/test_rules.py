@@ -1,0 +1,116 @@
+import math
+
+import numpy as np
+import pytest
+
+from hil.rules import (COMPLETE, LINE_LOST, RUNNING, TIMEOUT, WRONG_WAY, ArrayGeometry,
+                       EpisodeRules, EpisodeState, line_error, reward, score)
+
+GEOM = ArrayGeometry(np.array([(15.5 - i) * 0.005 for i in range(32)]), 0.10)
+
+
+def row(*on):
+    r = np.zeros((1, 32), bool)
+    r[0, list(on)] = True
+    return r
+
+
+def test_error_is_the_angle_at_m_to_the_mean_active_sensor():
+    # sensors 15 and 16 straddle the centre: mean 0
+    e, seen = line_error(row(15, 16), GEOM)
+    assert e[0] == 0 and seen[0]
+    # sensors 0..3 are at +77.5, +72.5, +67.5, +62.5 mm: mean 70 mm to the left
+    e, _ = line_error(row(0, 1, 2, 3), GEOM)
+    assert e[0] == pytest.approx(math.atan2(0.070, 0.10))
+    e, _ = line_error(row(31), GEOM)
+    assert e[0] == pytest.approx(-math.atan2(0.0775, 0.10))
+    e, seen = line_error(row(), GEOM)
+    assert not seen[0] and e[0] == 0
+
+
+def test_reward_eq25_hand_worked():
+    # |e| drops 0.3 -> 0.1, duties 0.8 and 0.4, off-centre for 0.5 s:
+    # 0.2 + 0.6 - 0.5 * 0.1 = 0.75
+    assert reward(np.array([-0.3]), np.array([0.1]), np.array([0.8]), np.array([0.4]),
+                  np.array([0.5]))[0] == pytest.approx(0.75)
+    # on the line, full speed, error unchanged: the speed term only
+    assert reward(np.zeros(1), np.zeros(1), np.ones(1), np.ones(1), np.zeros(1))[0] == 1.0
+
+
+def test_score_eq28_hand_worked():
+    # 32 segments in 16 s: 320 - 0.5; 8 in 20 s: 80 - 2.5; none in 3 s: -3
+    assert score(np.array([32, 8, 0]), np.array([16.0, 20.0, 3.0])).tolist() == [319.5, 77.5, -3.0]
+
+
+RULES = EpisodeRules(segments=2, time_limit_s=1.0, max_speed_m_s=1.0)
+
+
+def begin(n=1, progress=None):
+    st = EpisodeState(RULES, GEOM, n)
+    ones = np.ones(n, bool)
+    st.begin(ones, np.repeat(row(15, 16), n, 0), np.zeros((n, 2), bool), np.zeros(n),
+             None if progress is None else np.zeros(n))
+    return st
+
+
+def frame(st, t, sensors=None, marker=False, duty=1.0, progress=None):
+    markers = np.array([[marker, False]])
+    return st.update(row(15, 16) if sensors is None else sensors, markers, np.array([t]),
+                     np.array([duty]), np.array([duty]),
+                     None if progress is None else np.array([progress]))
+
+
+def test_markers_count_segments_and_completion_ends_the_episode():
+    st = begin()
+    frame(st, 0.01)
+    frame(st, 0.10, marker=True)        # 0.1 m of commanded travel: counts
+    frame(st, 0.11, marker=True)        # still on the same marker: no new edge
+    assert st.segments[0] == 1 and st.end[0] == RUNNING
+    frame(st, 0.12)
+    frame(st, 0.20, marker=True)
+    assert st.segments[0] == 2 and st.end[0] == COMPLETE
+    assert st.scores()[0] == pytest.approx(20 - 0.20 / 2)
+    # once ended, later frames change nothing
+    frame(st, 0.5, marker=False)
+    assert st.t[0] == pytest.approx(0.20)
+
+
+def test_a_robot_wiggling_over_one_marker_counts_it_once():
+    st = begin()
+    frame(st, 0.10, marker=True)
+    for k in range(10):                 # off and on again without driving forward
+        frame(st, 0.11 + 0.02 * k, marker=False, duty=0.0)
+        frame(st, 0.12 + 0.02 * k, marker=True, duty=0.0)
+    assert st.segments[0] == 1
+
+
+def test_line_lost_after_the_grace_period_and_error_is_held():
+    st = begin()
+    frame(st, 0.01, sensors=row(0, 1))
+    held = st.error[0]
+    frame(st, 0.02, sensors=row())
+    frame(st, 0.05, sensors=row())
+    assert st.end[0] == RUNNING and st.error[0] == held and not st.seen[0]
+    frame(st, 0.06, sensors=row())      # 0.05 s since the line was last seen
+    assert st.end[0] == LINE_LOST
+
+
+def test_wrong_way_needs_ground_truth_and_timeout_truncates():
+    st = begin(progress=True)
+    frame(st, 0.01, progress=0.30)
+    frame(st, 0.02, progress=0.25)
+    assert st.end[0] == RUNNING
+    frame(st, 0.03, progress=0.19)
+    assert st.end[0] == WRONG_WAY
+    st = begin()
+    frame(st, 1.0)
+    assert st.end[0] == TIMEOUT
+
+
+def test_off_centre_time_accumulates_and_resets():
+    st = begin()
+    frame(st, 0.01, sensors=row(0))
+    frame(st, 0.02, sensors=row(0))
+    assert st.off_centre_s[0] == pytest.approx(0.02)
+    frame(st, 0.03, sensors=row(15, 16))
+    assert st.off_centre_s[0] == 0

@@ -1,0 +1,124 @@
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from devices.device import MotorCommand
+from devices.robot import resolve_profile
+from devices.sim.batch import BatchSim
+from devices.sim_device import SimDevice
+from devices.tracks import resolve_track
+from hil.batch_runner import run_batch
+from hil.controllers.pd import make_p, make_pd
+from hil.episode import run_episode
+from hil.rules import COMPLETE, ArrayGeometry, EpisodeRules
+
+from conftest import straight_track
+
+
+def test_array_reads_the_line_where_it_is(profile):
+    sim = BatchSim(profile, straight_track(), n=3)
+    sim.reset(np.ones(3, bool), np.zeros(3, bool))
+    # robots facing +y, M on the line, then 20 mm and 60 mm to its right
+    sim.x[:] = [0.0, 0.020, 0.060]
+    sim.y[:] = 0.5
+    sim.heading[:] = 0.0
+    r = sim.read()
+    # on the line: sensors 14..17 (+7.5 .. -7.5 mm) lie within the 9.5 mm half width
+    assert np.nonzero(r.sensors[0])[0].tolist() == [14, 15, 16, 17]
+    # 20 mm right of the line, the line appears 20 mm to the left: +10.5 .. +29.5 mm
+    assert np.nonzero(r.sensors[1])[0].tolist() == [10, 11, 12, 13]
+    assert np.nonzero(r.sensors[2])[0].tolist() == [2, 3, 4, 5]
+    assert not r.markers.any()
+
+
+def test_heading_turns_the_line_across_the_array(profile):
+    sim = BatchSim(profile, straight_track(), n=1)
+    sim.x[:], sim.y[:] = 0.0, 0.5
+    sim.heading[:] = math.radians(10)   # turned left: the line runs to the right of the array
+    r = sim.read()
+    on = np.nonzero(r.sensors[0])[0]
+    # the array centre is 0.1 m ahead of M: 17.4 mm left of the line
+    assert on.min() > 16 and on.mean() == pytest.approx(15.5 + 17.6 / 5, abs=0.6)
+
+
+def test_start_places_the_array_just_past_the_start_marker(profile):
+    track = resolve_track("paper-train")
+    sim = BatchSim(profile, track, n=2)
+    r = sim.reset(np.ones(2, bool), np.array([False, True]))
+    assert not r.markers.any()
+    assert r.sensors[:, 14:18].all()
+    # M is 0.1 m behind the array, which is 30 mm past the line
+    assert r.progress_m == pytest.approx(-0.07, abs=0.005)
+    assert (r.y[0], r.y[1]) == pytest.approx((-0.07, 0.07), abs=1e-9)
+
+
+@pytest.mark.parametrize("robot", ["paper", "paper-real"])
+@pytest.mark.parametrize("model", ["exact", "paper"])
+@pytest.mark.parametrize("reverse", [False, True])
+def test_run_counts_every_marker_and_agrees_with_ground_truth(robot, model, reverse):
+    profile = replace(resolve_profile(robot), kinematics=model)
+    track = resolve_track("paper-complex")
+    device = SimDevice(profile, track)
+    device.open()
+    rules = EpisodeRules.for_run(track, profile)
+    trail = []
+    result = run_episode(device, make_pd(profile.ts_s), rules, ArrayGeometry.of(profile),
+                         reverse, 3, "", on_frame=lambda f, c, s: trail.append(f.truth.progress_m))
+    assert result.end == "complete" and result.segments == 32
+    # completion is declared from markers alone; the true progress agrees:
+    # the array (0.1 m ahead of M) has just reached the start line again
+    assert trail[-1] == pytest.approx(track.length_m - 0.1, abs=0.03)
+    assert np.all(np.diff(trail) > -1e-9)     # never drove backwards
+    assert result.time_s == pytest.approx(result.steps * profile.ts_s)
+
+
+def test_batch_runner_matches_the_device_loop(profile):
+    """One rule set, two loops: the batched fast path gives the device loop's numbers."""
+    track = resolve_track("paper-train")
+    rules = EpisodeRules.for_run(track, profile)
+    sim = BatchSim(profile, track, n=2)
+    batch = run_batch(sim, make_p(profile.ts_s, n=2), rules, np.array([False, True]))
+    device = SimDevice(profile, track)
+    device.open()
+    for i, reverse in enumerate([False, True]):
+        one = run_episode(device, make_p(profile.ts_s), rules, ArrayGeometry.of(profile),
+                          reverse, 0, "")
+        assert one.segments == batch.segments[i] == 8
+        assert one.time_s == pytest.approx(batch.time_s[i], abs=1e-12)
+        assert one.total_reward == pytest.approx(batch.total_reward[i], rel=1e-9)
+        assert batch.end[i] == COMPLETE
+
+
+def test_noise_is_seeded(profile):
+    noisy = replace(profile, wheel_slip=0.05, sensor_flip=0.01, motor_lag_s=0.03)
+    track = straight_track()
+
+    def drive(seed):
+        dev = SimDevice(noisy, track)
+        dev.open()
+        dev.start_episode(False, seed)
+        frames = [dev.exchange(MotorCommand(k, 0.5, 0.5)) for k in range(50)]
+        return [(f.sensors, f.truth.x, f.truth.y) for f in frames]
+
+    assert drive(7) == drive(7)
+    assert drive(7) != drive(8)
+
+
+def test_motor_lag_is_first_order(profile):
+    lagged = replace(profile, motor_lag_s=0.05)
+    sim = BatchSim(lagged, straight_track(), n=1)
+    for _ in range(5):                     # 5 Ts = 0.05 s = one time constant
+        sim.step(np.ones(1), np.ones(1))
+    assert sim.w_left[0] / profile.max_wheel_speed_rad_s == pytest.approx(1 - math.exp(-1))
+
+
+def test_stop_zeroes_the_wheels(profile):
+    lagged = replace(profile, motor_lag_s=0.05)
+    dev = SimDevice(lagged, straight_track())
+    dev.open()
+    dev.start_episode(False, 0)
+    dev.exchange(MotorCommand(1, 1.0, 1.0))
+    dev.stop()
+    assert dev.sim.w_left[0] == 0 and dev.sim.w_right[0] == 0

@@ -24,7 +24,7 @@ class SimDevice(Device):
 
     def start_episode(self, reverse: bool, seed: int) -> SensorFrame:
         sim = self._require_open()
-        sim.rng = np.random.default_rng(seed)
+        sim.reseed(0, seed)
         self.seq = 0
         return self._frame(sim.reset(np.ones(1, bool), np.array([reverse])))
 

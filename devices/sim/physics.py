@@ -1,0 +1,122 @@
+"""The simulator's per-robot step, compiled: motors, kinematics, progress, sensors.
+
+`SimParams` holds what does not change during a run; the per-robot state lives
+in arrays owned by `BatchSim`. The trainer's kernel calls `step_robot` and
+`read_robot` directly, so batched training and the devices share this code.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from devices.sim.kinematics import motion
+from devices.sim.rng import normal, uniform
+
+LINE, MARKER = 1, 2
+
+
+class SimParams(NamedTuple):
+    model: int
+    track_m: float
+    com_ahead_m: float
+    wheel_radius_m: float
+    ts: float
+    w_max: float              # wheel speed at full duty, rad/s
+    lag_gain: float           # 1 - exp(-Ts / tau); 1 for an ideal motor
+    slip: float
+    flip: float
+    ahead: float              # array ahead of M
+    lateral: np.ndarray       # (count + 2,) sensors then the two marker sensors, + left
+    count: int
+    bits: np.ndarray          # raster (rows, cols) uint8
+    x0: float
+    y0: float
+    cell: float
+    centre_xy: np.ndarray     # (2, K, 2): forward and reverse centrelines
+    period: int               # closed loop: K - 1; open track: 0
+    window: int               # centreline samples searched each side per step
+
+
+class SimState(NamedTuple):
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    w_left: np.ndarray
+    w_right: np.ndarray
+    t: np.ndarray
+    reverse: np.ndarray       # int8: 1 drives the track reversed
+    index: np.ndarray         # int64: unwrapped centreline sample nearest M
+    off_track: np.ndarray     # distance of M from that sample
+    rng: np.ndarray           # uint64 per-robot stream
+
+
+@njit(cache=True)
+def step_robot(p: SimParams, s: SimState, i: int, duty_left: float, duty_right: float) -> None:
+    """Advance robot i by one sampling period."""
+    dl = min(max(duty_left, -1.0), 1.0)
+    dr = min(max(duty_right, -1.0), 1.0)
+    s.w_left[i] += p.lag_gain * (dl * p.w_max - s.w_left[i])
+    s.w_right[i] += p.lag_gain * (dr * p.w_max - s.w_right[i])
+    wl, wr = s.w_left[i], s.w_right[i]
+    if p.slip > 0:
+        wl *= min(max(1.0 - abs(normal(s.rng, i) * p.slip), 0.0), 1.0)
+        wr *= min(max(1.0 - abs(normal(s.rng, i) * p.slip), 0.0), 1.0)
+    s.x[i], s.y[i], s.heading[i] = motion(p.model, s.x[i], s.y[i], s.heading[i], wl, wr,
+                                          p.track_m, p.com_ahead_m, p.wheel_radius_m, p.ts)
+    s.t[i] += p.ts
+    track_progress(p, s, i)
+
+
+@njit(cache=True)
+def track_progress(p: SimParams, s: SimState, i: int) -> None:
+    """Move robot i's centreline index to the sample nearest M, searching near it."""
+    k_max = p.centre_xy.shape[1] - 1
+    best, best_d2 = s.index[i], 1e300
+    for off in range(-p.window, p.window + 1):
+        k = s.index[i] + off
+        w = k % p.period if p.period > 0 else min(max(k, 0), k_max)
+        dx = p.centre_xy[s.reverse[i], w, 0] - s.x[i]
+        dy = p.centre_xy[s.reverse[i], w, 1] - s.y[i]
+        d2 = dx * dx + dy * dy
+        if d2 < best_d2:
+            best, best_d2 = k, d2
+    s.index[i] = best
+    s.off_track[i] = math.sqrt(best_d2)
+
+
+@njit(cache=True)
+def read_robot(p: SimParams, s: SimState, i: int, sensors: np.ndarray, markers: np.ndarray) -> None:
+    """Fill row i of sensors (N, count) and markers (N, 2) from the raster."""
+    hx, hy = -math.sin(s.heading[i]), math.cos(s.heading[i])
+    cx, cy = s.x[i] + p.ahead * hx, s.y[i] + p.ahead * hy
+    rows, cols = p.bits.shape
+    for j in range(p.lateral.size):
+        px = cx - hy * p.lateral[j]          # the left unit vector is (-hy, hx)
+        py = cy + hx * p.lateral[j]
+        col = int(math.floor((px - p.x0) / p.cell))
+        row = int(math.floor((py - p.y0) / p.cell))
+        cell = p.bits[row, col] if 0 <= col < cols and 0 <= row < rows else 0
+        if j < p.count:
+            on = (cell & LINE) != 0
+            if p.flip > 0 and uniform(s.rng, i) < p.flip:
+                on = not on
+            sensors[i, j] = on
+        else:
+            markers[i, j - p.count] = (cell & MARKER) != 0
+
+
+@njit(cache=True)
+def step_all(p: SimParams, s: SimState, duty_left: np.ndarray, duty_right: np.ndarray,
+             sensors: np.ndarray, markers: np.ndarray) -> None:
+    for i in range(s.x.size):
+        step_robot(p, s, i, duty_left[i], duty_right[i])
+        read_robot(p, s, i, sensors, markers)
+
+
+@njit(cache=True)
+def read_all(p: SimParams, s: SimState, sensors: np.ndarray, markers: np.ndarray) -> None:
+    for i in range(s.x.size):
+        read_robot(p, s, i, sensors, markers)

@@ -28,6 +28,7 @@ def cases(w: float) -> list[tuple[str, float, float]]:
         ("spin in place, full speed", -w, w),
         ("pivot about the stopped left wheel, full speed", 0.0, w),
         ("arc, w_l = 0.5 w_max, w_r = w_max", 0.5 * w, w),
+        ("counter-rotating, w_l = -0.5 w_max, w_r = w_max", -0.5 * w, w),
     ]
 
 
@@ -61,15 +62,25 @@ def table(ts_ms: float | None = None, seconds: float = 1.0) -> str:
         f" | largest position error within {span} (mm) | heading error after {span} (deg) |",
         "|---|---:|---:|---:|---:|---:|---:|",
     ]
+    worst_heading = 0.0
     for name, wl, wr in cases(w):
         ex = run(exact_step, g, ts, wl, wr, steps)
         pa = run(paper_step, g, ts, wl, wr, steps)
         err = np.hypot(ex[:, 0] - pa[:, 0], ex[:, 1] - pa[:, 1]) * 1e3
         dh = np.degrees(np.abs(ex[:, 2] - pa[:, 2]))
         move = math.hypot(ex[1, 0], ex[1, 1]) * 1e3
-        lines.append(f"| {name} | {move:.3f} | {err[1]:.4f} | {dh[1]:.2g} | {err[-1]:.3f}"
-                     f" | {err.max():.3f} | {dh[-1]:.2g} |")
+        worst_heading = max(worst_heading, float(dh.max()))
+        lines.append(f"| {name} | {move:.3f} | {err[1]:.4f} | {degrees(dh[1])} | {err[-1]:.3f}"
+                     f" | {err.max():.3f} | {degrees(dh[-1])} |")
+    lines += ["", (f"Headings agree to rounding: the largest heading difference is"
+                   f" {worst_heading:.1e} deg." if worst_heading < 1e-9 else
+                   f"The largest heading difference is {worst_heading:.3g} deg.")]
     return "\n".join(lines)
+
+
+def degrees(value: float) -> str:
+    """A heading difference; rounding noise (below 1e-9 deg) prints as 0."""
+    return "0" if value < 1e-9 else f"{value:.3g}"
 
 
 def main() -> None:

@@ -1,0 +1,249 @@
+"""Training many independent agents at once on the batched simulator.
+
+Each agent drives its own simulated robot; when its episode ends the robot is
+put back at the start in a fresh random direction (auto-reset) and the agent
+goes on. The per-step work (simulator, rules, action choice, Q-update) is one
+compiled kernel that spreads the agents over the CPU's cores; agents never
+share state, so results do not depend on the batch or the number of cores.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from devices.robot import RobotProfile
+from devices.sim import physics
+from devices.sim.batch import BatchSim
+from devices.sim.rng import seed_states, uniform
+from devices.tracks import Track
+from hil.learning.encoding import StateEncoder, state, symbol
+from hil.learning.learners import LearnerConfig
+from hil.learning.qlearning import choose, q_update
+from hil.rules import (COMPLETE, LINE_LOST, RUNNING, WRONG_WAY, ArrayGeometry, EpisodeRules,
+                       begin_robot, judge_state, rule_params, score_value, update_robot)
+
+
+class Agents(NamedTuple):
+    q: np.ndarray             # (N, 2, states, A) float64
+    n_actions: np.ndarray     # (N,) int64
+    mimo: np.ndarray          # (N,) bool
+    annealing: np.ndarray     # (N,) bool
+    epsilon: np.ndarray
+    beta: np.ndarray
+    alpha: np.ndarray
+    gamma: np.ndarray
+    act_left: np.ndarray      # (N, A)
+    act_right: np.ndarray
+    rng: np.ndarray           # (N,) uint64: exploration and directions
+    episode: np.ndarray       # (N,) episodes finished
+    temperature: np.ndarray   # current T (annealing agents)
+    prev_symbol: np.ndarray
+    ep_steps: np.ndarray
+    ep_explored: np.ndarray
+    ep_reward: np.ndarray
+    # results, (N, episodes)
+    r_score: np.ndarray
+    r_segments: np.ndarray
+    r_time: np.ndarray
+    r_end: np.ndarray
+    r_steps: np.ndarray
+    r_reward: np.ndarray
+    r_explore: np.ndarray     # fraction of exploratory actions in the episode
+    r_reverse: np.ndarray
+    r_param: np.ndarray       # T or epsilon during the episode
+
+
+class Starts(NamedTuple):
+    x: np.ndarray             # (2,) forward, reverse
+    y: np.ndarray
+    heading: np.ndarray
+    index: np.ndarray
+
+
+class Encoding(NamedTuple):
+    buckets: int
+    e_max: float
+    symbols: int
+    previous: bool
+
+
+@njit(cache=True)
+def _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i):
+    rev = 1 if uniform(ag.rng, i) < 0.5 else 0
+    ss.x[i], ss.y[i], ss.heading[i] = st.x[rev], st.y[rev], st.heading[rev]
+    ss.reverse[i] = rev
+    ss.index[i] = st.index[rev]
+    ss.w_left[i] = 0.0
+    ss.w_right[i] = 0.0
+    ss.t[i] = 0.0
+    physics.track_progress(sp, ss, i)
+    physics.read_robot(sp, ss, i, sensors, markers)
+    begin_robot(rp, js, i, sensors, markers, 0.0, ss.index[i] * spacing)
+    ag.prev_symbol[i] = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
+    ag.temperature[i] = 1.0 / (ag.beta[i] * (ag.episode[i] + 1))   # eq (24), t from 1
+    ag.ep_steps[i] = 0
+    ag.ep_explored[i] = 0
+    ag.ep_reward[i] = 0.0
+
+
+@njit(cache=True)
+def _step(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i):
+    """One step of agent i; returns True when its episode ended."""
+    n = ag.n_actions[i]
+    cur = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
+    s = state(cur, ag.prev_symbol[i], enc.symbols, enc.previous)
+    eps, temp = ag.epsilon[i], ag.temperature[i]
+    a0, x0 = choose(ag.q[i, 0], s, n, ag.annealing[i], eps, temp, ag.rng, i)
+    a1, x1 = a0, False
+    if ag.mimo[i]:
+        a1, x1 = choose(ag.q[i, 1], s, n, ag.annealing[i], eps, temp, ag.rng, i)
+    dl, dr = ag.act_left[i, a0], ag.act_right[i, a1]
+    physics.step_robot(sp, ss, i, dl, dr)
+    physics.read_robot(sp, ss, i, sensors, markers)
+    r = update_robot(rp, js, i, sensors, markers, ss.t[i], dl, dr, ss.index[i] * spacing, True)
+    nxt = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
+    s2 = state(nxt, cur, enc.symbols, enc.previous)
+    end = js.end[i]
+    terminal = end == COMPLETE or end == LINE_LOST or end == WRONG_WAY
+    q_update(ag.q[i, 0], s, a0, r, s2, n, ag.alpha[i], ag.gamma[i], terminal)
+    if ag.mimo[i]:
+        q_update(ag.q[i, 1], s, a1, r, s2, n, ag.alpha[i], ag.gamma[i], terminal)
+    ag.prev_symbol[i] = cur
+    ag.ep_steps[i] += 1
+    if x0 or x1:
+        ag.ep_explored[i] += 1
+    ag.ep_reward[i] += r
+    if end == RUNNING:
+        return False
+    k = ag.episode[i]
+    ag.r_score[i, k] = score_value(js.segments[i], js.t[i])
+    ag.r_segments[i, k] = js.segments[i]
+    ag.r_time[i, k] = js.t[i]
+    ag.r_end[i, k] = end
+    ag.r_steps[i, k] = ag.ep_steps[i]
+    ag.r_reward[i, k] = ag.ep_reward[i]
+    ag.r_explore[i, k] = ag.ep_explored[i] / ag.ep_steps[i]
+    ag.r_reverse[i, k] = ss.reverse[i]
+    ag.r_param[i, k] = temp if ag.annealing[i] else eps
+    ag.episode[i] = k + 1
+    return True
+
+
+@njit(cache=True)
+def _start_all(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing):
+    for i in range(ss.x.size):
+        _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i)
+
+
+@njit(parallel=True, cache=True)
+def _train_until(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, target, steps_out):
+    for i in prange(ss.x.size):
+        steps = 0
+        while ag.episode[i] < target[i]:
+            steps += 1
+            if _step(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i):
+                if ag.episode[i] < ag.r_score.shape[1]:
+                    _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i)
+        steps_out[i] += steps
+
+
+@dataclass
+class Progress:
+    episodes_done: int        # the slowest agent's count
+    episodes_total: int
+    recent_mean: float        # mean score over the last 100 episodes of all agents
+    best: float
+    exploration: float        # mean T or epsilon now
+    steps_per_s: float
+    eta_s: float
+
+
+class BatchTrainer:
+    """N independent agents (learner configs and seeds), trained together."""
+
+    def __init__(self, profile: RobotProfile, track: Track, learners: list[LearnerConfig],
+                 seeds: list[int], episodes: int, encoder: StateEncoder,
+                 rules: EpisodeRules | None = None) -> None:
+        assert len(learners) == len(seeds)
+        self.profile, self.track, self.learners, self.seeds = profile, track, learners, seeds
+        self.episodes, self.encoder = episodes, encoder
+        n = len(learners)
+        self.rules = rules or EpisodeRules.for_run(track, profile)
+        sim = BatchSim(profile, track, n=n)
+        self.sim_params, self.sim_state = sim.params, sim.state
+        self.spacing = sim.spacing
+        # each agent's streams depend on its seed alone, not on the batch
+        streams = np.array([seed_states(s, 2) for s in seeds])
+        self.sim_state.rng[:] = streams[:, 1]
+        self.rule_params = rule_params(self.rules, ArrayGeometry.of(profile))
+        self.judge = judge_state(n)
+        width = max(c.action_set.size for c in learners)
+        z = lambda dtype=float: np.zeros(n, dtype)  # noqa: E731
+        zr = lambda dtype=float: np.zeros((n, episodes), dtype)  # noqa: E731
+        act_l, act_r = np.zeros((n, width)), np.zeros((n, width))
+        for i, c in enumerate(learners):
+            act_l[i, :c.action_set.size] = c.action_set.left
+            act_r[i, :c.action_set.size] = c.action_set.right
+        self.agents = Agents(
+            q=np.repeat(np.array([c.q_init for c in learners], float), 2 * encoder.states * width
+                        ).reshape(n, 2, encoder.states, width),
+            n_actions=np.array([c.action_set.size for c in learners], np.int64),
+            mimo=np.array([c.action_set.mimo for c in learners]),
+            annealing=np.array([c.annealing for c in learners]),
+            epsilon=np.array([c.epsilon for c in learners], float),
+            beta=np.array([c.beta for c in learners], float),
+            alpha=np.array([c.alpha for c in learners], float),
+            gamma=np.array([c.gamma for c in learners], float),
+            act_left=act_l, act_right=act_r, rng=streams[:, 0].copy(),
+            episode=z(np.int64), temperature=z(), prev_symbol=z(np.int64), ep_steps=z(np.int64),
+            ep_explored=z(np.int64), ep_reward=z(),
+            r_score=zr(), r_segments=zr(np.int64), r_time=zr(), r_end=zr(np.int8),
+            r_steps=zr(np.int64), r_reward=zr(), r_explore=zr(), r_reverse=zr(np.int8),
+            r_param=zr())
+        self.encoding = Encoding(encoder.buckets, encoder.e_max, encoder.symbols, encoder.previous)
+        self.starts = self._starts(profile, track)
+        self.sensors = np.zeros((n, profile.sensor_count), bool)
+        self.markers = np.zeros((n, 2), bool)
+        self.steps = np.zeros(n, np.int64)
+        _start_all(self.sim_params, self.sim_state, self.rule_params, self.judge, self.agents,
+                   self.encoding, self.starts, self.sensors, self.markers, self.spacing)
+
+    @staticmethod
+    def _starts(profile: RobotProfile, track: Track) -> Starts:
+        probe = BatchSim(profile, track, n=2)
+        probe.reset(np.ones(2, bool), np.array([False, True]))
+        s = probe.state
+        return Starts(s.x.copy(), s.y.copy(), s.heading.copy(), s.index.copy())
+
+    def run(self, progress=None, report_every_s: float = 0.25) -> None:
+        """Train every agent for its episodes; `progress(Progress)` now and then."""
+        started = time.perf_counter()
+        chunk = 1
+        done = 0
+        while done < self.episodes:
+            target = np.full(len(self.seeds), min(done + chunk, self.episodes), np.int64)
+            t0 = time.perf_counter()
+            _train_until(self.sim_params, self.sim_state, self.rule_params, self.judge,
+                         self.agents, self.encoding, self.starts, self.sensors, self.markers,
+                         self.spacing, target, self.steps)
+            took = time.perf_counter() - t0
+            done = int(target[0])
+            # aim for a report every report_every_s
+            chunk = max(1, min(500, int(chunk * report_every_s / max(took, 1e-3))))
+            if progress is not None:
+                progress(self.progress(done, started))
+
+    def progress(self, done: int, started: float) -> Progress:
+        elapsed = time.perf_counter() - started
+        lo = max(0, done - 100)
+        recent = self.agents.r_score[:, lo:done]
+        rate = self.steps.sum() / max(elapsed, 1e-9)
+        eta = elapsed / max(done, 1) * (self.episodes - done)
+        param = np.where(self.agents.annealing, self.agents.temperature, self.agents.epsilon)
+        return Progress(done, self.episodes, float(recent.mean()) if done else float("nan"),
+                        float(self.agents.r_score[:, :done].max()) if done else float("nan"),
+                        float(param.mean()), rate, eta)

@@ -7,9 +7,11 @@ import sys
 from devices.config import ConfigError
 from devices.device import DeviceError
 from devices.tracks import builtin_names
-from hil import __version__, setup
+from hil import __version__
+from hil.errors import UsageError
 from hil.commands.evaluate import eval_command
 from hil.commands.tracks import tracks_command
+from hil.commands.train import train_command
 from hil.commands.tune import tune_command
 
 
@@ -64,13 +66,42 @@ def build_parser() -> argparse.ArgumentParser:
                        " random direction (from --seed), then a table of the tries and the best"
                        " score. The same seed prints the same output, byte for byte.")
     p.add_argument("--tries", type=positive_int, default=5, help="episodes to run (default: 5)")
-    p.add_argument("--controller", default="pd", metavar="p|pd",
-                   help="p: the paper's proportional controller; pd: proportional-derivative"
-                        " (default: pd)")
+    p.add_argument("--controller", default="pd", metavar="p|pd|FILE",
+                   help="p: the paper's proportional controller; pd: proportional-derivative;"
+                        " or an agent file written by hil train (default: pd)")
     p.add_argument("--device", default="sim", metavar="KIND",
                    help="where the robot is: sim, the in-process simulator (default: sim)")
     add_robot_options(p, "paper-complex")
     p.set_defaults(run=eval_command)
+
+    p = sub.add_parser("train", help="train a Q-learning controller on the simulator",
+                       description="Tabular Q-learning (Algorithm 1, eq 22) on the batched"
+                       " simulator: writes the agent (.npz) and its learning curve (.csv, one row"
+                       " per episode) beside it. --seeds K trains K independent agents in one"
+                       " batch (seeds N, N+1, ...).")
+    p.add_argument("--controller", required=True, choices=("eps-miso", "sa-miso", "sa-mimo"),
+                   help="eps-miso: epsilon-greedy, one table over (y_l, y_r) pairs; sa-miso:"
+                        " simulated annealing, same actions; sa-mimo: simulated annealing,"
+                        " one table per motor over 21 levels")
+    p.add_argument("--episodes", type=positive_int, default=2000, help="(default: 2000, as Fig. 6)")
+    p.add_argument("--seeds", type=positive_int, default=1, help="agents to train (default: 1)")
+    p.add_argument("--out", metavar="FILE.npz",
+                   help="agent file (default: CONTROLLER-sSEED.npz here); with --seeds K,"
+                        " FILE-sSEED.npz for each")
+    p.add_argument("--force", action="store_true", help="overwrite existing agent and curve files")
+    p.add_argument("--actions", choices=("miso9", "miso5"),
+                   help="MISO action set: the 9 pairs of eq (26) (default) or the text's five modes")
+    p.add_argument("--epsilon", type=float, help="epsilon-greedy rate (default: 0.1)")
+    p.add_argument("--beta", type=float, help="annealing constant of eq (24), T = 1/(beta t) (default: 0.05)")
+    p.add_argument("--alpha", type=float, help="learning rate (default: 0.01, Table I)")
+    p.add_argument("--gamma", type=float, help="discount factor (default: 0.99, Table I)")
+    p.add_argument("--q-init", type=float, help="initial Q-values (default: 50, see docs/learning.md)")
+    p.add_argument("--buckets", type=positive_int, default=11,
+                   help="error buckets of the state (default: 11)")
+    p.add_argument("--previous", action="store_true",
+                   help="add the previous frame's bucket to the state")
+    add_robot_options(p, "paper-train")
+    p.set_defaults(run=train_command)
 
     p = sub.add_parser("tracks", help="list the built-in tracks",
                        description="List the built-in tracks. Any command that takes --track"
@@ -92,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args) or 0
-    except (ConfigError, setup.UsageError) as exc:
+    except (ConfigError, UsageError) as exc:
         print(f"hil {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except DeviceError as exc:

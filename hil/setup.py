@@ -2,19 +2,18 @@
 from __future__ import annotations
 
 from dataclasses import replace
-from devices.config import ConfigError
+from pathlib import Path
 from devices.device import Device
 from devices.robot import KINEMATIC_MODELS, RobotProfile, default_profile, resolve_profile
 from devices.sim_device import SimDevice
 from devices.tracks import Track, resolve_track
 from hil.controllers.pd import make_p, make_pd
+from hil.controllers.q_agent import QController
+from hil.errors import UsageError
+from hil.learning.agent_file import AgentFileError, load_agent
 
 BASELINES = {"p": make_p, "pd": make_pd}
 DEVICE_KINDS = ("sim",)
-
-
-class UsageError(ValueError):
-    """Bad input on the command line; reported in one line, exit status 2."""
 
 
 def robot(path: str | None, model: str | None) -> RobotProfile:
@@ -32,9 +31,16 @@ def track(spec: str) -> Track:
 
 
 def controller(spec: str, profile: RobotProfile):
+    """p, pd, or the path of a trained agent file."""
     if spec in BASELINES:
         return BASELINES[spec](profile.ts_s)
-    raise UsageError(f"unknown controller '{spec}' (expected one of {', '.join(BASELINES)})")
+    if spec.endswith(".npz") or Path(spec).exists():
+        try:
+            return QController(load_agent(spec), label=Path(spec).name)
+        except AgentFileError as exc:
+            raise UsageError(str(exc)) from None
+    raise UsageError(f"unknown controller '{spec}' (expected {', '.join(BASELINES)}"
+                     f" or an agent file from hil train)")
 
 
 def device(spec: str, profile: RobotProfile, the_track: Track) -> Device:
@@ -44,4 +50,4 @@ def device(spec: str, profile: RobotProfile, the_track: Track) -> Device:
     raise UsageError(f"unknown device '{spec}' (available: {', '.join(DEVICE_KINDS)})")
 
 
-__all__ = ["UsageError", "ConfigError", "robot", "track", "controller", "device"]
+

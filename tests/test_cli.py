@@ -63,7 +63,7 @@ def test_same_seed_same_bytes_in_a_fresh_process():
     (["eval", "--tries", "0"], "argument --tries: expected at least 1, got 0"),
     (["eval", "--tries", "many"], "argument --tries: expected a whole number, got 'many'"),
     (["eval", "--track", "nope"], "unknown track 'nope'"),
-    (["eval", "--controller", "fuzzy"], "unknown controller 'fuzzy' (expected one of p, pd)"),
+    (["eval", "--controller", "fuzzy"], "unknown controller 'fuzzy' (expected p, pd or an agent file from hil train)"),
     (["eval", "--device", "serial:/dev/ttyUSB0"], "unknown device 'serial:/dev/ttyUSB0'"),
     (["eval", "--robot", "nobody"], "unknown robot profile 'nobody'"),
     (["eval", "--seed", "-1"], "expected a seed >= 0"),

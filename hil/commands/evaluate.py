@@ -52,5 +52,6 @@ def table_row(k: int, r: EpisodeResult, total: int) -> str:
 
 def describe(controller) -> str:
     cfg = controller.config()
-    params = ", ".join(f"{k} {v:g}" for k, v in cfg.items() if k != "controller")
+    params = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                       for k, v in cfg.items() if k != "controller")
     return f"{cfg['controller']} ({params})"

@@ -20,6 +20,8 @@ from devices.sim import physics
 from devices.sim.batch import BatchSim
 from devices.sim.rng import seed_states, uniform
 from devices.tracks import Track
+from hil.learning.agent_file import Agent
+from hil.learning.curves import EpisodeLog
 from hil.learning.encoding import StateEncoder, state, symbol
 from hil.learning.learners import LearnerConfig
 from hil.learning.qlearning import choose, q_update
@@ -209,6 +211,7 @@ class BatchTrainer:
         self.sensors = np.zeros((n, profile.sensor_count), bool)
         self.markers = np.zeros((n, 2), bool)
         self.steps = np.zeros(n, np.int64)
+        self.elapsed_s = 0.0
         _start_all(self.sim_params, self.sim_state, self.rule_params, self.judge, self.agents,
                    self.encoding, self.starts, self.sensors, self.markers, self.spacing)
 
@@ -222,8 +225,13 @@ class BatchTrainer:
     def run(self, progress=None, report_every_s: float = 0.25) -> None:
         """Train every agent for its episodes; `progress(Progress)` now and then."""
         started = time.perf_counter()
-        chunk = 1
-        done = 0
+        try:
+            self._run(started, progress, report_every_s)
+        finally:
+            self.elapsed_s += time.perf_counter() - started
+
+    def _run(self, started: float, progress, report_every_s: float) -> None:
+        chunk, done = 1, int(self.agents.episode.min())
         while done < self.episodes:
             target = np.full(len(self.seeds), min(done + chunk, self.episodes), np.int64)
             t0 = time.perf_counter()
@@ -236,6 +244,23 @@ class BatchTrainer:
             chunk = max(1, min(500, int(chunk * report_every_s / max(took, 1e-3))))
             if progress is not None:
                 progress(self.progress(done, started))
+
+    def agent(self, i: int, meta: dict) -> Agent:
+        """Agent i as trained so far (its Q-tables, config and seed)."""
+        c = self.learners[i]
+        tables = 2 if c.action_set.mimo else 1
+        q = self.agents.q[i, :tables, :, :c.action_set.size].copy()
+        done = int(self.agents.episode[i])
+        return Agent(c, self.encoder, q, self.seeds[i], {**meta, "episodes": done})
+
+    def curve(self, i: int) -> EpisodeLog:
+        """Agent i's episodes so far."""
+        a, k = self.agents, int(self.agents.episode[i])
+        return EpisodeLog(score=a.r_score[i, :k].copy(), segments=a.r_segments[i, :k].copy(),
+                          time_s=a.r_time[i, :k].copy(), end=a.r_end[i, :k].copy(),
+                          steps=a.r_steps[i, :k].copy(), reward=a.r_reward[i, :k].copy(),
+                          explored=a.r_explore[i, :k].copy(), reverse=a.r_reverse[i, :k].copy(),
+                          exploration=a.r_param[i, :k].copy())
 
     def progress(self, done: int, started: float) -> Progress:
         elapsed = time.perf_counter() - started

@@ -1,0 +1,94 @@
+"""`hil train`: Q-learning on the batched simulator."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from hil import __version__, setup
+from hil.errors import UsageError
+from hil.files import check_writable
+from hil.learning.agent_file import save_agent
+from hil.learning.curves import write_curve
+from hil.learning.encoding import StateEncoder
+from hil.learning.learners import learner
+from hil.learning.trainer import BatchTrainer, Progress
+from hil.progress import ProgressLine, bar, duration
+
+
+def output_paths(out: str | None, controller: str, seeds: list[int]) -> list[Path]:
+    if out is None:
+        return [Path(f"{controller}-s{s}.npz") for s in seeds]
+    path = Path(out)
+    if path.suffix != ".npz":
+        raise UsageError(f"--out {out}: agent files end in .npz")
+    if len(seeds) == 1:
+        return [path]
+    return [path.with_name(f"{path.stem}-s{s}.npz") for s in seeds]
+
+
+def eta(p: Progress) -> str:
+    # the first episodes are short (the line is lost at once) and include
+    # compiling the kernel: no estimate until a tenth is done
+    return f"{duration(p.eta_s)} left" if p.episodes_done >= p.episodes_total / 10 else "..."
+
+
+def train_command(args) -> int:
+    profile = setup.robot(args.robot, args.model)
+    track = setup.track(args.track)
+    try:
+        config = learner(args.controller, actions=args.actions, epsilon=args.epsilon,
+                         beta=args.beta, alpha=args.alpha, gamma=args.gamma, q_init=args.q_init)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    encoder = StateEncoder.for_profile(profile, buckets=args.buckets, previous=args.previous)
+    seeds = [args.seed + k for k in range(args.seeds)]
+    paths = output_paths(args.out, args.controller, seeds)
+    for p in paths:
+        check_writable(p, args.force)
+        check_writable(p.with_suffix(".csv"), args.force)
+    trainer = BatchTrainer(profile, track, [config] * len(seeds), seeds, args.episodes, encoder)
+    line = ProgressLine(quiet=args.json)
+    label = "T" if config.annealing else "epsilon"
+
+    def show(p: Progress) -> None:
+        line.show(f"{bar(p.episodes_done, p.episodes_total)} {p.episodes_done}/{p.episodes_total}"
+                  f" episodes | mean(last 100) {p.recent_mean:6.2f} | best {p.best:6.2f} |"
+                  f" {label} {p.exploration:.3g} | {p.steps_per_s / 1e3:,.0f}k steps/s |"
+                  f" {eta(p)}")
+
+    interrupted = False
+    try:
+        trainer.run(show)
+    except KeyboardInterrupt:
+        interrupted = True
+    line.done()
+    meta = {"track": track.name, "robot": profile.name, "kinematics": profile.kinematics,
+            "hil_version": __version__, "interrupted": interrupted,
+            "encoder": encoder.describe(), "episodes_requested": args.episodes}
+    rows = []
+    for i, path in enumerate(paths):
+        save_agent(trainer.agent(i, meta), path)
+        log = trainer.curve(i)
+        csv_path = path.with_suffix(".csv")
+        write_curve(log, csv_path, (track.direction_label(False), track.direction_label(True)))
+        rows.append({"file": str(path), "curve": str(csv_path), "seed": seeds[i], **log.summary()})
+    wall = trainer.elapsed_s
+    rate = trainer.steps.sum() / max(wall, 1e-9)
+    if args.json:
+        print(json.dumps({"controller": config.name, "actions": config.actions,
+                          "exploration": config.exploration(), "track": track.name,
+                          "encoder": encoder.describe(), "episodes": args.episodes,
+                          "interrupted": interrupted, "wall_s": wall, "steps_per_s": rate,
+                          "agents": rows}, indent=2))
+    else:
+        print(f"trained {len(paths)} {config.name} agent(s) ({config.actions}, {config.exploration()},"
+              f" {encoder.describe()}) on {track.name}: {int(trainer.steps.sum()):,} steps in"
+              f" {wall:.1f} s ({rate / 1e3:,.0f}k steps/s)")
+        for r in rows:
+            print(f"  {r['file']}: seed {r['seed']}, {r['episodes']} episodes, last 100:"
+                  f" mean {r['last100_mean']:.2f} sd {r['last100_std']:.2f},"
+                  f" {100 * r['last100_complete']:.0f}% complete; curve in {r['curve']}")
+    if interrupted:
+        print("hil train: interrupted; the agents trained so far were saved", flush=True)
+        return 130
+    return 0

@@ -10,6 +10,7 @@ from devices.tracks import builtin_names
 from hil import __version__
 from hil.errors import UsageError
 from hil.commands.evaluate import eval_command
+from hil.commands.reproduce import reproduce_command
 from hil.commands.tracks import tracks_command
 from hil.commands.train import train_command
 from hil.commands.tune import tune_command
@@ -102,6 +103,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="add the previous frame's bucket to the state")
     add_robot_options(p, "paper-train")
     p.set_defaults(run=train_command)
+
+    p = sub.add_parser("reproduce", help="the paper's experiment: Fig. 6 and Table II",
+                       description="Train the three learners for 2000 episodes on paper-train"
+                       " with K seeds each (one batch), drive P and PD as baselines, evaluate"
+                       " every controller with the five-try protocol on paper-complex, and write"
+                       " a report (Markdown with terminal charts, CSV, JSON) and the agents.")
+    p.add_argument("--seeds", type=positive_int, default=10, help="seeds per learner (default: 10)")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="first seed; also the evaluation seed (default: 0)")
+    p.add_argument("--episodes", type=positive_int, default=2000, help="(default: 2000)")
+    p.add_argument("--tries", type=positive_int, default=5, help="(default: 5)")
+    p.add_argument("--train-track", default="paper-train", metavar="NAME|FILE")
+    p.add_argument("--eval-track", default="paper-complex", metavar="NAME|FILE")
+    p.add_argument("--robot", metavar="NAME|FILE", help="robot profile (default: paper)")
+    p.add_argument("--model", choices=("exact", "paper"), help="kinematic model override")
+    p.add_argument("--out", default="reproduction", metavar="DIR",
+                   help="folder for report.md, fig6.csv, results.json and agents/"
+                        " (default: reproduction)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing report")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.set_defaults(run=reproduce_command)
 
     p = sub.add_parser("tracks", help="list the built-in tracks",
                        description="List the built-in tracks. Any command that takes --track"

@@ -115,3 +115,28 @@ def test_help_explains_each_command(capsys):
             main([command, "--help"])
         assert exit_info.value.code == 0
         assert "usage: hil " + command in capsys.readouterr().out
+
+
+def test_train_then_eval_the_agent(tmp_path, capsys):
+    out = tmp_path / "agent.npz"
+    code, stdout, _ = run(capsys, "train", "--controller", "sa-miso", "--episodes", "300",
+                          "--out", str(out), "--json")
+    assert code == 0
+    doc = json.loads(stdout)
+    assert doc["agents"][0]["episodes"] == 300 and out.exists()
+    curve = (tmp_path / "agent.csv").read_text().splitlines()
+    assert curve[0].startswith("episode,score,segments,time_s,end") and len(curve) == 301
+    code, stdout, _ = run(capsys, "eval", "--controller", str(out), "--track", "paper-train",
+                          "--json")
+    assert code == 0 and json.loads(stdout)["controller"]["controller"] == "agent.npz"
+    # a second run does not overwrite silently
+    code, _, err = run(capsys, "train", "--controller", "sa-miso", "--episodes", "5",
+                       "--out", str(out))
+    assert code == 2 and "exists; pass --force" in err
+
+
+def test_eval_rejects_a_bad_agent_file(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"\x00" * 64)
+    code, _, err = run(capsys, "eval", "--controller", str(bad))
+    assert code == 2 and "not an agent file" in err and len(err.splitlines()) == 1

@@ -1,0 +1,66 @@
+"""`hil reproduce`: Fig. 6 and Table II, end to end."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from hil import setup
+from hil.errors import UsageError
+from hil.files import atomic_write
+from hil.learning.agent_file import save_agent
+from hil.learning.curves import write_curve
+from hil.progress import ProgressLine, bar, duration
+from hil.report import as_json, fig6_csv, markdown, summarise
+from hil.reproduce import reproduce
+
+
+def reproduce_command(args) -> int:
+    profile = setup.robot(args.robot, args.model)
+    train_track = setup.track(args.train_track)
+    eval_track = setup.track(args.eval_track)
+    out = Path(args.out)
+    report = out / "report.md"
+    if report.exists() and not args.force:
+        raise UsageError(f"{report} exists; pass --force to overwrite, or choose --out")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "agents").mkdir(exist_ok=True)
+    line = ProgressLine(quiet=args.json)
+
+    def progress(p) -> None:
+        line.show(f"  training {bar(p.episodes_done, p.episodes_total)} {p.episodes_done}/"
+                  f"{p.episodes_total} | mean(last 100) {p.recent_mean:6.2f} |"
+                  f" {p.steps_per_s / 1e3:,.0f}k steps/s"
+                  + (f" | {duration(p.eta_s)} left" if p.episodes_done * 10 >= p.episodes_total else ""))
+
+    def stage(text: str) -> None:
+        line.done()
+        line.show(text, force=True)
+
+    def evaluating(k: int, total: int) -> None:
+        line.show(f"  evaluating {bar(k, total)} {k}/{total}")
+
+    seeds = [args.seed + k for k in range(args.seeds)]
+    rep = reproduce(profile, train_track, eval_track, seeds, args.episodes, args.tries,
+                    args.seed, progress=progress, on_stage=stage, progress_eval=evaluating)
+    line.done()
+    summary = summarise(rep)
+    names = (train_track.direction_label(False), train_track.direction_label(True))
+    for run in rep.runs:
+        if run.agent is not None:
+            stem = out / "agents" / f"{run.name}-s{run.seed}"
+            save_agent(run.agent, stem.with_suffix(".npz"))
+            write_curve(run.log, stem.with_suffix(".csv"), names)
+    with atomic_write(out / "fig6.csv", "w") as f:
+        f.write(fig6_csv(rep))
+    with atomic_write(out / "results.json", "w") as f:
+        f.write(as_json(summary))
+    text = markdown(rep, summary)
+    with atomic_write(report, "w") as f:
+        f.write(text)
+    if args.json:
+        print(json.dumps({**summary, "report": str(report)}, indent=2))
+    else:
+        print(text)
+        print(f"written: {report}, {out / 'fig6.csv'}, {out / 'results.json'},"
+              f" {out / 'agents'}/ ({sum(r.agent is not None for r in rep.runs)} agents with their curves)")
+    return 0

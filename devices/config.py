@@ -8,12 +8,30 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 
 class ConfigError(ValueError):
     """A configuration file (robot profile, track) is missing or malformed."""
+
+
+def builtin_file(folder: str, spec: str, what: str) -> Path:
+    """`spec` as a built-in name from devices/FOLDER/*.toml, or as a path."""
+    names = builtin_names(folder)
+    if spec in names:
+        return Path(str(resources.files("devices") / folder / f"{spec}.toml"))
+    path = Path(spec)
+    if path.suffix == ".toml" or path.exists() or "/" in spec:
+        return path
+    raise ConfigError(f"unknown {what} '{spec}': expected a built-in name"
+                      f" ({', '.join(names)}) or a path to a .toml {what} file")
+
+
+def builtin_names(folder: str) -> list[str]:
+    found = resources.files("devices") / folder
+    return sorted(p.name[:-5] for p in found.iterdir() if p.name.endswith(".toml"))
 
 
 def read_toml(path: Path, what: str) -> dict[str, Any]:

@@ -7,10 +7,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
-from devices.config import ConfigError, Section, read_toml
+from devices.config import ConfigError, Section, builtin_file, builtin_names, read_toml
 
 KINEMATIC_MODELS = ("exact", "paper")
 
@@ -108,26 +107,22 @@ def load_profile(path: str | Path) -> RobotProfile:
     return profile
 
 
-def builtin_profile_path(name: str = "paper") -> Path:
-    return Path(str(resources.files("devices") / "profiles" / f"{name}.toml"))
+PROFILES = "profiles"
 
 
 def builtin_profile_names() -> list[str]:
-    folder = resources.files("devices") / "profiles"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return builtin_names(PROFILES)
 
 
 def resolve_profile(spec: str) -> RobotProfile:
     """A built-in profile name, or a path to a profile file."""
-    if spec in builtin_profile_names():
-        return load_profile(builtin_profile_path(spec))
-    path = Path(spec)
-    if path.suffix == ".toml" or path.exists() or "/" in spec:
-        return load_profile(path)
-    raise ConfigError(f"unknown robot profile '{spec}': expected a built-in name"
-                      f" ({', '.join(builtin_profile_names())}) or a path to a .toml profile")
+    return load_profile(builtin_file(PROFILES, spec, "robot profile"))
+
+
+def builtin_profile_path(name: str = "paper") -> Path:
+    return builtin_file(PROFILES, name, "robot profile")
 
 
 def default_profile() -> RobotProfile:
     """Table I's robot."""
-    return load_profile(builtin_profile_path("paper"))
+    return resolve_profile("paper")

@@ -2,10 +2,10 @@
 from __future__ import annotations
 
 import math
-from importlib import resources
 from pathlib import Path
 
-from devices.config import ConfigError, Section, read_toml
+from devices.config import ConfigError, Section, builtin_file, read_toml
+from devices.config import builtin_names as config_names
 from devices.tracks.geometry import Markers, Pose, Segment, Track
 
 MIN_RADIUS_M = 0.10          # Robotrace rule: no curve tighter than 10 cm
@@ -14,24 +14,20 @@ CLOSE_POSITION_M = 0.002     # a closed loop must end within 2 mm ...
 CLOSE_HEADING_RAD = math.radians(0.5)   # ... and 0.5 degrees of its start
 
 
+TRACKS = "tracks/builtin"
+
+
 def builtin_names() -> list[str]:
-    folder = resources.files("devices") / "tracks" / "builtin"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return config_names(TRACKS)
 
 
 def builtin_path(name: str) -> Path:
-    return Path(str(resources.files("devices") / "tracks" / "builtin" / f"{name}.toml"))
+    return builtin_file(TRACKS, name, "track")
 
 
 def resolve_track(spec: str) -> Track:
     """A built-in track name, or a path to a track file."""
-    if spec in builtin_names():
-        return load_track(builtin_path(spec))
-    path = Path(spec)
-    if path.suffix == ".toml" or path.exists() or "/" in spec:
-        return load_track(path)
-    raise ConfigError(f"unknown track '{spec}': expected a built-in name"
-                      f" ({', '.join(builtin_names())}) or a path to a .toml track file")
+    return load_track(builtin_file(TRACKS, spec, "track"))
 
 
 def load_track(path: str | Path) -> Track:

@@ -69,6 +69,16 @@ class MotorCommand:
     right: float
 
 
+DUTY_STEPS = 10000            # duties travel in steps of 1e-4 (docs/protocol.md)
+
+
+def quantize_duty(duty):
+    """A duty (or array of duties) as the wire carries it: clipped to [-1, 1]
+    and rounded to 1e-4. Every loop applies this before a command leaves, so
+    the in-process simulator and a robot on a wire see the same numbers."""
+    return np.round(np.clip(duty, -1.0, 1.0) * DUTY_STEPS) / DUTY_STEPS
+
+
 def pack_sensors(row: np.ndarray) -> int:
     """A boolean sensor row (sensor 0 first) as the integer mask of a frame."""
     padded = np.zeros(32, bool)

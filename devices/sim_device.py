@@ -47,7 +47,10 @@ class SimDevice(Device):
         return self.sim
 
     def _frame(self, r: BatchReading) -> SensorFrame:
+        # Time and ground truth at the wire's precision (microseconds, float32),
+        # so that this device and the emulator behind a wire agree exactly.
         markers = int(r.markers[0, 0]) | (int(r.markers[0, 1]) << 1)
-        truth = GroundTruth(float(r.x[0]), float(r.y[0]), float(r.heading[0]),
-                            float(r.progress_m[0]), float(r.off_track_m[0]))
-        return SensorFrame(self.seq, float(r.t_s[0]), pack_sensors(r.sensors[0]), markers, truth)
+        f32 = lambda a: float(np.float32(a[0]))  # noqa: E731
+        truth = GroundTruth(f32(r.x), f32(r.y), f32(r.heading), f32(r.progress_m), f32(r.off_track_m))
+        t_s = round(float(r.t_s[0]) * 1e6) / 1e6
+        return SensorFrame(self.seq, t_s, pack_sensors(r.sensors[0]), markers, truth)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from devices.device import quantize_duty
 from devices.sim.batch import BatchSim
 from hil.controllers.base import Controller, Observation
 from hil.rules import RUNNING, ArrayGeometry, EpisodeRules, EpisodeState
@@ -45,7 +46,8 @@ def run_batch(sim: BatchSim, controller: Controller, rules: EpisodeRules,
         live = state.end == RUNNING
         left, right = controller.act(Observation(reading.sensors, reading.markers,
                                                  state.error, state.seen))
-        left, right = np.where(live, left, 0.0), np.where(live, right, 0.0)
+        left = np.where(live, quantize_duty(left), 0.0)
+        right = np.where(live, quantize_duty(right), 0.0)
         reading = sim.step(left, right)
         total += state.update(reading.sensors, reading.markers, reading.t_s, left, right,
                               reading.progress_m)

@@ -5,7 +5,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from devices.device import Device, DeviceError, MotorCommand, SensorFrame
+from devices.device import Device, DeviceError, MotorCommand, SensorFrame, quantize_duty
 from hil.controllers.base import Controller, Observation
 from hil.rules import END_NAMES, LINK_LOST, RUNNING, ArrayGeometry, EpisodeRules, EpisodeState
 
@@ -49,6 +49,7 @@ def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
         while state.end[0] == RUNNING:
             obs = Observation(sensors, markers, state.error, state.seen)
             left, right = controller.act(obs)
+            left, right = quantize_duty(left), quantize_duty(right)
             command = MotorCommand(steps + 1, float(left[0]), float(right[0]))
             frame = device.exchange(command)
             sensors, markers, t, progress = _arrays(frame, count)

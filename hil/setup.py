@@ -5,6 +5,8 @@ from dataclasses import replace
 from pathlib import Path
 from devices.device import Device
 from devices.robot import KINEMATIC_MODELS, RobotProfile, default_profile, resolve_profile
+from devices.mock_device import ScenarioError, mock_device
+from devices.serial_device import serial_device
 from devices.sim_device import SimDevice
 from devices.tracks import Track, resolve_track
 from hil.controllers.pd import make_p, make_pd
@@ -13,7 +15,6 @@ from hil.errors import UsageError
 from hil.learning.agent_file import AgentFileError, load_agent
 
 BASELINES = {"p": make_p, "pd": make_pd}
-DEVICE_KINDS = ("sim",)
 
 
 def robot(path: str | None, model: str | None) -> RobotProfile:
@@ -44,10 +45,19 @@ def controller(spec: str, profile: RobotProfile):
 
 
 def device(spec: str, profile: RobotProfile, the_track: Track) -> Device:
-    kind = spec.split(":", 1)[0]
-    if kind == "sim" and spec == "sim":
+    """sim, serial:PORT[@BAUD], mock:SCENARIO (or can:INTERFACE:CHANNEL)."""
+    kind, _, rest = spec.partition(":")
+    if spec == "sim":
         return SimDevice(profile, the_track)
-    raise UsageError(f"unknown device '{spec}' (available: {', '.join(DEVICE_KINDS)})")
+    if kind == "serial" and rest:
+        return serial_device(rest)
+    if kind == "mock" and rest:
+        try:
+            return mock_device(rest, profile, the_track)
+        except ScenarioError as exc:
+            raise UsageError(str(exc)) from None
+    raise UsageError(f"unknown device '{spec}' (expected sim, serial:PORT[@BAUD] or"
+                     f" mock:SCENARIO)")
 
 
 

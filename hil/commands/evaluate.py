@@ -18,11 +18,11 @@ def eval_command(args) -> int:
     header = (f"controller {describe(controller)} | track {track.name} ({len(track.segments)}"
               f" segments, {track.length_m:.2f} m) | robot {profile.name}"
               f" ({profile.kinematics} kinematics) | device {args.device} | seed {args.seed}")
-    if not args.json:
-        print(header)
-        print(TABLE_HEAD)
     on_try = None if args.json else (lambda k, r: print(table_row(k, r, rules.segments), flush=True))
     with device:
+        if not args.json:
+            print(header)
+            print(TABLE_HEAD)
         results = five_tries(device, controller, rules, ArrayGeometry.of(profile), track,
                              args.tries, args.seed, on_try)
     best = max(range(len(results)), key=lambda i: results[i].score)

@@ -1,0 +1,110 @@
+"""`mock:SCENARIO`: a robot in memory, scripted to misbehave.
+
+The mock is the emulator's robot (devices/robot_endpoint.py) behind an
+in-memory port instead of a pty, so the bench's real protocol stack (framing,
+CRC, sequence checks, timeouts) is what it exercises. Scenarios:
+
+    ok                  a clean link
+    noisy               bit errors (1e-4 per bit), drops, duplicates
+    garbage             random bytes before the hello answer
+    truncated           a third of the frames lose their tail
+    wrong-version       the robot claims protocol version 99
+    silent              the robot never answers
+    vanish:N            the robot goes silent after N sensor frames
+    disconnect:S        the link goes dead S seconds after the first byte
+    realtime            the robot runs on its own clock at Ts
+
+Parameters after the name: `mock:vanish:50`, `mock:disconnect:0.5`.
+"""
+from __future__ import annotations
+
+import time
+
+from devices.protocol_device import ProtocolDevice
+from devices.robot import RobotProfile
+from devices.robot_endpoint import Faults, RobotEndpoint
+from devices.serial_link import SerialLink
+from devices.sim_device import SimDevice
+from devices.tracks import Track
+
+SCENARIOS = ("ok", "noisy", "garbage", "truncated", "wrong-version", "silent", "vanish",
+             "disconnect", "realtime")
+
+
+class ScenarioError(ValueError):
+    """An unknown or malformed mock scenario."""
+
+
+def scenario_faults(spec: str) -> tuple[Faults, bool]:
+    """Faults and lockstep flag for a scenario string."""
+    name, _, arg = spec.partition(":")
+    try:
+        if name == "ok":
+            return Faults(), True
+        if name == "noisy":
+            return Faults(bit_error_rate=1e-4, drop=0.01, duplicate=0.01), True
+        if name == "garbage":
+            return Faults(garbage_before_hello=200), True
+        if name == "truncated":
+            return Faults(truncate=0.33), True
+        if name == "wrong-version":
+            return Faults(version=99), True
+        if name == "silent":
+            return Faults(silent=True), True
+        if name == "vanish":
+            return Faults(vanish_after_frames=int(arg or 50)), True
+        if name == "disconnect":
+            return Faults(disconnect_after_s=float(arg or 0.5)), True
+        if name == "realtime":
+            return Faults(), False
+    except ValueError:
+        raise ScenarioError(f"mock scenario '{spec}': bad parameter '{arg}'") from None
+    raise ScenarioError(f"unknown mock scenario '{name}' (expected one of {', '.join(SCENARIOS)})")
+
+
+class InMemoryPort:
+    """A pyserial-shaped port whose far end is a RobotEndpoint, in wall-clock time."""
+
+    def __init__(self, robot: RobotEndpoint) -> None:
+        self.robot = robot
+        self.timeout = 0.002
+        self.buffer = bytearray()
+        self.closed = False
+
+    @property
+    def in_waiting(self) -> int:
+        self._pump(time.monotonic())
+        return len(self.buffer)
+
+    def write(self, data: bytes) -> int:
+        if self.closed:
+            raise OSError("port closed")
+        now = time.monotonic()
+        self.robot.receive(bytes(data), now)
+        self._pump(now)
+        return len(data)
+
+    def read(self, n: int = 1) -> bytes:
+        deadline = time.monotonic() + (self.timeout or 0)
+        while True:
+            now = time.monotonic()
+            self._pump(now)
+            if self.buffer or now >= deadline:
+                out = bytes(self.buffer[:n])
+                del self.buffer[:n]
+                return out
+            time.sleep(max(0.0, min(deadline, self.robot.next_event(now)) - now))
+
+    def _pump(self, now: float) -> None:
+        self.robot.poll(now)
+        self.buffer += self.robot.due(now)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def mock_device(spec: str, profile: RobotProfile, track: Track) -> ProtocolDevice:
+    faults, lockstep = scenario_faults(spec)
+    robot = RobotEndpoint(SimDevice(profile, track), lockstep=lockstep, faults=faults,
+                          identity=f"mock robot ({spec})")
+    return ProtocolDevice(SerialLink(InMemoryPort(robot), f"mock:{spec}"), "mock")

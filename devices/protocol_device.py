@@ -1,0 +1,199 @@
+"""A robot that speaks the wire protocol, over any message link (serial, CAN,
+the mock): the hello exchange, episodes, lockstep or real-time exchange,
+timeouts, and the loop statistics of docs/protocol.md."""
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from devices.device import (Device, DeviceFault, DeviceInfo, GroundTruth, LinkLost, MotorCommand,
+                            ProtocolViolation, SensorFrame)
+from devices.protocol import messages as m
+
+HELLO_TIMEOUT_S = 0.5
+HELLO_TRIES = 3
+READY_TIMEOUT_S = 2.0            # a simulator places its robot at once
+OPERATOR_TIMEOUT_S = 300.0       # a real robot waits for a person to press start
+LINK_TIMEOUT_S = 0.25            # no sensor frame for this long: the link is lost
+RETRY_S = 0.03                   # lockstep: resend a command unanswered for this long
+
+
+@dataclass
+class LoopStats:
+    """Timing of the exchange, for real-time mode (docs/protocol.md)."""
+
+    frames: int = 0
+    first_frame_at: float | None = None
+    last_frame_at: float | None = None
+    rtt_s: list[float] = field(default_factory=list)   # command sent -> its sensor frame
+    missed_deadlines: int = 0        # frames sampled before our command for them arrived
+    watchdog_trips: int = 0
+    resends: int = 0                 # lockstep commands sent again after no answer
+
+    def summary(self) -> dict:
+        span = (self.last_frame_at or 0) - (self.first_frame_at or 0)
+        rtt = np.array(self.rtt_s) if self.rtt_s else np.array([np.nan])
+        return {"frames": self.frames,
+                "rate_hz": (self.frames - 1) / span if span > 0 else float("nan"),
+                "rtt_p50_ms": float(np.percentile(rtt, 50) * 1e3),
+                "rtt_p99_ms": float(np.percentile(rtt, 99) * 1e3),
+                "missed_deadlines": self.missed_deadlines,
+                "watchdog_trips": self.watchdog_trips, "resends": self.resends}
+
+
+class ProtocolDevice(Device):
+    def __init__(self, link, kind: str, link_timeout_s: float = LINK_TIMEOUT_S) -> None:
+        self.link, self.kind = link, kind
+        self.link_timeout_s = link_timeout_s
+        self.seq = 0
+        self.lockstep = True
+        self.operator = False
+        self.loop = LoopStats()
+        self.info: DeviceInfo | None = None
+        self._sample = 0
+        self._pending: deque = deque()
+
+    @property
+    def name(self) -> str:
+        return self.link.name
+
+    def _next(self) -> int:
+        self.seq = (self.seq + 1) & 0xFFFF
+        return self.seq
+
+    def _wait(self, want, timeout: float, what: str):
+        """Messages until one satisfies want(msg), in order of arrival; the ones
+        before it are dropped, the ones after it kept for the next call.
+        Device errors are raised."""
+        deadline = time.monotonic() + timeout
+        while True:
+            while self._pending:
+                msg = self._pending.popleft()
+                if isinstance(msg, m.Error):
+                    self._device_error(msg)
+                elif want(msg):
+                    return msg
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise LinkLost(f"{self.name}: {what} did not come within {timeout * 1000:.0f} ms"
+                               + self._noise_hint())
+            self._pending.extend(self.link.receive(left))
+
+    def _noise_hint(self) -> str:
+        s = self.link.stats
+        if s.errors:
+            return (f" ({s.errors} damaged frames received: {s.crc_errors} CRC, {s.cobs_errors}"
+                    f" COBS, {s.malformed} malformed, {s.overruns} overruns;"
+                    f" check the baud rate and the wiring)")
+        return ""
+
+    def _device_error(self, msg: m.Error) -> None:
+        if msg.code == m.ERR_WATCHDOG:
+            self.loop.watchdog_trips += 1
+            return
+        if msg.code == m.ERR_VERSION:
+            raise ProtocolViolation(f"{self.name}: the robot refused the protocol: {msg.describe()}")
+        raise DeviceFault(f"{self.name}: the robot reported {msg.describe()}")
+
+    # -- lifecycle -------------------------------------------------------------
+    def open(self) -> DeviceInfo:
+        for _ in range(HELLO_TRIES):
+            self.link.send(m.Hello(self._next()))
+            try:
+                info = self._wait(lambda x: isinstance(x, m.Info), HELLO_TIMEOUT_S, "an answer to hello")
+            except LinkLost:
+                continue
+            if info.version != m.PROTOCOL_VERSION:
+                raise ProtocolViolation(f"{self.name}: the robot speaks protocol version"
+                                        f" {info.version}; this bench speaks {m.PROTOCOL_VERSION}")
+            if not 1 <= info.sensor_count <= 32 or info.ts_us == 0:
+                raise ProtocolViolation(f"{self.name}: implausible hello: {info.sensor_count}"
+                                        f" sensors, Ts {info.ts_us} us")
+            self.lockstep = bool(info.capabilities & m.CAP_LOCKSTEP)
+            self.operator = bool(info.capabilities & m.CAP_OPERATOR)
+            self.info = DeviceInfo(self.kind, info.identity, info.sensor_count, info.ts_us / 1e6,
+                                   bool(info.capabilities & m.CAP_GROUND_TRUTH))
+            return self.info
+        raise LinkLost(f"{self.name}: no answer to hello after {HELLO_TRIES} tries"
+                       f" ({HELLO_TRIES * HELLO_TIMEOUT_S:.1f} s); is the robot powered, on this"
+                       f" port, at this baud rate?" + self._noise_hint())
+
+    def start_episode(self, reverse: bool, seed: int) -> SensorFrame:
+        # The first frame of an episode (sample 0, answering no command) also
+        # proves the robot ready if its EPISODE_READY was lost on the way.
+        first_frame = lambda x: isinstance(x, m.Sensor) and x.sample == 0 and x.cmd_seq == 0  # noqa: E731
+        timeout = OPERATOR_TIMEOUT_S if self.operator else READY_TIMEOUT_S
+        deadline = time.monotonic() + timeout
+        while True:
+            self._pending.clear()
+            self.link.send(m.EpisodeStart(self._next(), reverse, seed))
+            try:
+                got = self._wait(lambda x: isinstance(x, m.EpisodeReady) or first_frame(x),
+                                 min(HELLO_TIMEOUT_S, timeout), "the robot's ready")
+                if not isinstance(got, m.Sensor):
+                    got = self._wait(first_frame, self.link_timeout_s, "the first sensor frame")
+                break
+            except LinkLost:
+                if time.monotonic() >= deadline:
+                    raise
+        self._sample = got.sample
+        return self._frame(got, time.monotonic())
+
+    def exchange(self, command: MotorCommand) -> SensorFrame:
+        left, right = m.duty_to_wire(command.left), m.duty_to_wire(command.right)
+        started = time.monotonic()
+        while True:
+            seq = self._next()
+            self.link.send(m.Command(seq, left, right, self._sample))
+            sent = time.monotonic()
+            if self.lockstep:
+                want = lambda x: isinstance(x, m.Sensor) and x.cmd_seq == seq  # noqa: E731
+                left_s = self.link_timeout_s - (sent - started)
+                try:
+                    frame = self._wait(want, min(RETRY_S, max(left_s, 0.0)), "a sensor frame")
+                    break
+                except LinkLost:
+                    if sent - started + RETRY_S >= self.link_timeout_s:
+                        raise LinkLost(f"{self.name}: no sensor frame for"
+                                       f" {self.link_timeout_s * 1000:.0f} ms, {self.loop.resends}"
+                                       f" commands resent" + self._noise_hint()) from None
+                    self.loop.resends += 1
+                    continue
+            frame = self._wait(lambda x: isinstance(x, m.Sensor), self.link_timeout_s,
+                               "a sensor frame")
+            break
+        if not self.lockstep:           # act on the newest sample, drop the ones queued behind it
+            self._pending.extend(self.link.receive(0.0))
+            while self._pending:
+                msg = self._pending.popleft()
+                if isinstance(msg, m.Sensor):
+                    frame = msg
+                elif isinstance(msg, m.Error):
+                    self._device_error(msg)
+        now = time.monotonic()
+        if frame.cmd_seq == seq:
+            self.loop.rtt_s.append(now - sent)
+        elif not self.lockstep:
+            self.loop.missed_deadlines += 1
+        self._sample = frame.sample
+        return self._frame(frame, now)
+
+    def stop(self) -> None:
+        try:
+            self.link.send(m.Stop(self._next()))
+        except LinkLost:
+            pass
+
+    def close(self) -> None:
+        self.link.close()
+
+    def _frame(self, s: m.Sensor, now: float) -> SensorFrame:
+        self.loop.frames += 1
+        if self.loop.first_frame_at is None:
+            self.loop.first_frame_at = now
+        self.loop.last_frame_at = now
+        truth = GroundTruth(*s.truth) if s.truth is not None else None
+        return SensorFrame(s.seq, s.time_us / 1e6, s.sensors, s.markers, truth)

@@ -1,0 +1,228 @@
+"""The robot's side of the protocol, around the simulator: what the emulator
+and the mock device run, and what firmware implements (docs/protocol.md).
+
+It is driven by two calls, `receive(bytes, now)` and `poll(now)`, and
+queues the frames it sends in `outbox` as (time to send, bytes). Faults
+(bit errors, drops, duplicates, latency, a disconnect, silence) are applied as
+frames leave, so the same robot serves a clean link and a bad one.
+"""
+from __future__ import annotations
+
+import math
+import random
+from collections import deque
+from dataclasses import dataclass
+
+from devices.device import MotorCommand
+from devices.protocol import messages as m
+from devices.protocol.framing import Deframer, LinkStats, SequenceCheck, frame
+from devices.sim_device import SimDevice
+
+WATCHDOG_S = 0.2            # motors to zero when no command came for this long
+HEARTBEAT_S = 0.5           # when no episode runs
+
+
+@dataclass(frozen=True)
+class Faults:
+    """Faults injected on frames the robot sends (and its behaviour)."""
+
+    bit_error_rate: float = 0.0       # per bit of every byte sent
+    drop: float = 0.0                 # probability that a frame is not sent
+    duplicate: float = 0.0            # probability that a frame is sent twice
+    truncate: float = 0.0             # probability that a frame loses its tail
+    latency_s: float = 0.0            # added to every frame
+    disconnect_after_s: float | None = None   # the link goes dead after this long
+    vanish_after_frames: int | None = None    # silent after this many sensor frames
+    garbage_before_hello: int = 0     # random bytes sent before the first INFO
+    version: int = m.PROTOCOL_VERSION  # the version the robot claims
+    silent: bool = False              # never answers anything
+    seed: int = 0
+
+    @property
+    def clean(self) -> bool:
+        return self == Faults(seed=self.seed)
+
+
+class RobotEndpoint:
+    def __init__(self, device: SimDevice, lockstep: bool = True, faults: Faults = Faults(),
+                 identity: str = "hil emulator") -> None:
+        self.device = device
+        self.lockstep = lockstep
+        self.faults = faults
+        self.identity = identity
+        self.rand = random.Random(faults.seed)
+        self.stats = LinkStats()
+        self.deframer = Deframer(self.stats)
+        self.incoming = SequenceCheck(self.stats)
+        self.outbox: deque[tuple[float, bytes]] = deque()
+        self.seq = 0
+        self.started_at: float | None = None
+        self.in_episode = False
+        self.duty = (0.0, 0.0)
+        self.cmd_seq = 0
+        self.sample = 0
+        self.last_frame = None
+        self.last_command_at = 0.0
+        self.next_tick = 0.0
+        self.next_heartbeat = 0.0
+        self.watchdog_trips = 0
+        self.sensor_frames = 0
+        self.hello_seen = False
+        self.dead = False
+        self.episode_t0 = 0.0
+        device.open()
+
+    # -- input ---------------------------------------------------------------
+    def receive(self, data: bytes, now: float) -> None:
+        if self.started_at is None:
+            self.started_at = now
+        for msg in self.deframer.feed(data):
+            if not self.incoming.accept(msg.seq):
+                continue
+            self._handle(msg, now)
+
+    def _handle(self, msg: m.Message, now: float) -> None:
+        if isinstance(msg, m.Hello):
+            if not self.hello_seen and self.faults.garbage_before_hello:
+                junk = bytes(self.rand.randrange(1, 256) for _ in range(self.faults.garbage_before_hello))
+                self._queue_raw(junk, now)
+            self.hello_seen = True
+            if msg.version != m.PROTOCOL_VERSION:
+                self._send(m.Error(0, m.ERR_VERSION, f"host speaks {msg.version}, robot speaks"
+                                                     f" {m.PROTOCOL_VERSION}"), now)
+                return
+            info = self.device.info
+            caps = m.CAP_GROUND_TRUTH | (m.CAP_LOCKSTEP if self.lockstep else 0)
+            self._send(m.Info(0, self.faults.version, info.sensor_count,
+                              int(round(info.ts_s * 1e6)), caps, self.identity), now)
+        elif isinstance(msg, m.EpisodeStart):
+            first = self.device.start_episode(msg.reverse, msg.seed)
+            self.in_episode = True
+            self.duty = (0.0, 0.0)
+            self.cmd_seq = 0
+            self.sample = 0
+            self.last_command_at = now
+            self.next_tick = now + self.device.info.ts_s
+            self._send(m.EpisodeReady(0), now)
+            self._send_sensor(first, now)
+        elif isinstance(msg, m.Command):
+            if not self.in_episode:
+                self._send(m.Error(0, m.ERR_BAD_STATE, "command outside an episode"), now)
+                return
+            self.duty = (m.duty_from_wire(msg.left), m.duty_from_wire(msg.right))
+            self.cmd_seq = msg.seq
+            self.last_command_at = now
+            if not self.lockstep:
+                return
+            if msg.sample == self.sample:
+                self._step(now)
+            elif msg.sample == (self.sample - 1) & 0xFFFF and self.last_frame is not None:
+                # the host did not get our answer: send the same sample again
+                self._send_sensor(self.last_frame, now, fresh=False)
+        elif isinstance(msg, m.Stop):
+            self.device.stop()
+            self.duty = (0.0, 0.0)
+            self.in_episode = False
+        elif isinstance(msg, (m.Heartbeat,)):
+            pass
+        else:
+            self._send(m.Error(0, m.ERR_UNKNOWN_TYPE, f"{type(msg).__name__} is robot-to-host"), now)
+
+    # -- time ----------------------------------------------------------------
+    def poll(self, now: float) -> None:
+        """Run what is due: the watchdog, real-time ticks, heartbeats."""
+        if self.started_at is None:
+            self.started_at = now
+        if self.in_episode and now - self.last_command_at > WATCHDOG_S and self.duty != (0.0, 0.0):
+            self.duty = (0.0, 0.0)
+            self.device.stop()
+            self.watchdog_trips += 1
+            self._send(m.Error(0, m.ERR_WATCHDOG, f"no command for {WATCHDOG_S * 1000:.0f} ms;"
+                                                  f" motors at zero"), now)
+        if self.in_episode and not self.lockstep:
+            ts = self.device.info.ts_s
+            while now >= self.next_tick:
+                self._step(self.next_tick)
+                self.next_tick += ts
+        if not self.in_episode and self.hello_seen and now >= self.next_heartbeat:
+            self.next_heartbeat = now + HEARTBEAT_S
+            self._send(m.Heartbeat(0, self._time_us(now), self.stats.crc_errors,
+                                   self.stats.gaps, self.watchdog_trips), now)
+
+    def next_event(self, now: float) -> float:
+        """When poll() next has something to do."""
+        due = [now + 0.05]
+        if self.in_episode and not self.lockstep:
+            due.append(self.next_tick)
+        if self.in_episode:
+            due.append(self.last_command_at + WATCHDOG_S + 1e-3)
+        if self.outbox:
+            due.append(self.outbox[0][0])
+        return min(due)
+
+    def _step(self, now: float) -> None:
+        frame_ = self.device.exchange(MotorCommand(self.cmd_seq, *self.duty))
+        self.sample = (self.sample + 1) & 0xFFFF
+        self._send_sensor(frame_, now)
+
+    def _time_us(self, now: float) -> int:
+        return int(round((now - (self.started_at or now)) * 1e6))
+
+    def _send_sensor(self, f, now: float, fresh: bool = True) -> None:
+        truth = None
+        if f.truth is not None:
+            t = f.truth
+            truth = (t.x, t.y, t.heading, t.progress_m, t.off_track_m)
+        if fresh:
+            self.sensor_frames += 1
+            self.last_frame = f
+        self._send(m.Sensor(0, int(round(f.t_s * 1e6)), f.sensors, f.markers, self.cmd_seq,
+                            self.sample, truth), now)
+
+    # -- output, with faults ---------------------------------------------------
+    def _send(self, msg, now: float) -> None:
+        f = self.faults
+        if self.dead or f.silent:
+            return
+        if f.disconnect_after_s is not None and self.started_at is not None and \
+                now - self.started_at >= f.disconnect_after_s:
+            self.dead = True
+            return
+        if f.vanish_after_frames is not None and self.sensor_frames > f.vanish_after_frames:
+            self.dead = True
+            return
+        self.seq = (self.seq + 1) & 0xFFFF
+        msg = type(msg)(**{**msg.__dict__, "seq": self.seq})
+        data = frame(msg)
+        if f.drop and self.rand.random() < f.drop:
+            return
+        if f.truncate and self.rand.random() < f.truncate:
+            data = data[:self.rand.randrange(1, len(data) - 1)] + b"\x00"
+        if f.bit_error_rate:
+            data = self._flip_bits(data)
+        copies = 2 if f.duplicate and self.rand.random() < f.duplicate else 1
+        for _ in range(copies):
+            self._queue_raw(data, now)
+
+    def _queue_raw(self, data: bytes, now: float) -> None:
+        self.stats.bytes_out += len(data)
+        self.outbox.append((now + self.faults.latency_s, data))
+
+    def _flip_bits(self, data: bytes) -> bytes:
+        """Flip each bit with probability p, jumping from flip to flip with
+        geometric gaps (cheap at the low rates of a real link)."""
+        out = bytearray(data)
+        p = self.faults.bit_error_rate
+        k = -1
+        while True:
+            k += 1 + (int(math.log(1.0 - self.rand.random()) / math.log(1.0 - p)) if p < 1 else 0)
+            if k >= len(out) * 8:
+                return bytes(out)
+            out[k // 8] ^= 1 << (k % 8)
+
+    def due(self, now: float) -> bytes:
+        """The bytes whose time to leave has come."""
+        out = bytearray()
+        while self.outbox and self.outbox[0][0] <= now:
+            out += self.outbox.popleft()[1]
+        return bytes(out)

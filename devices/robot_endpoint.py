@@ -62,6 +62,8 @@ class RobotEndpoint:
         self.cmd_seq = 0
         self.sample = 0
         self.last_frame = None
+        self._sample_sent_at: dict[int, float] = {}
+        self.loop_rtt_s: list[float] = []      # sample sent -> the command answering it arrived
         self.last_command_at = 0.0
         self.next_tick = 0.0
         self.next_heartbeat = 0.0
@@ -77,6 +79,8 @@ class RobotEndpoint:
         if self.started_at is None:
             self.started_at = now
         for msg in self.deframer.feed(data):
+            if isinstance(msg, m.Hello):
+                self.incoming.reset()          # a new session: the host counts from 1 again
             if not self.incoming.accept(msg.seq):
                 continue
             self._handle(msg, now)
@@ -112,6 +116,9 @@ class RobotEndpoint:
             self.duty = (m.duty_from_wire(msg.left), m.duty_from_wire(msg.right))
             self.cmd_seq = msg.seq
             self.last_command_at = now
+            sent = self._sample_sent_at.pop(msg.sample, None)
+            if sent is not None:            # the loop, as the robot sees it: sample out, command in
+                self.loop_rtt_s.append(now - sent)
             if not self.lockstep:
                 return
             if msg.sample == self.sample:
@@ -176,6 +183,9 @@ class RobotEndpoint:
         if fresh:
             self.sensor_frames += 1
             self.last_frame = f
+            self._sample_sent_at[self.sample] = now
+            if len(self._sample_sent_at) > 64:
+                self._sample_sent_at.pop(next(iter(self._sample_sent_at)))
         self._send(m.Sensor(0, int(round(f.t_s * 1e6)), f.sensors, f.markers, self.cmd_seq,
                             self.sample, truth), now)
 

@@ -27,7 +27,7 @@ class SerialLink:
         try:
             self.port.write(data)
         except Exception as exc:                    # pyserial raises SerialException or OSError
-            raise LinkLost(f"{self.name}: write failed: {exc}") from None
+            raise LinkLost(f"{self.name}: write failed ({exc}); was the device unplugged?") from None
         self.stats.bytes_out += len(data)
 
     def receive(self, timeout: float) -> list[Message]:

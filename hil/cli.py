@@ -2,14 +2,18 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 
 from devices.config import ConfigError
 from devices.device import DeviceError
 from devices.tracks import builtin_names
 from hil import __version__
 from hil.errors import UsageError
+from hil.commands.emulate import emulate_command
 from hil.commands.evaluate import eval_command
+from hil.commands.ports import ports_command
 from hil.commands.reproduce import reproduce_command
 from hil.commands.tracks import tracks_command
 from hil.commands.train import train_command
@@ -71,7 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="p: the paper's proportional controller; pd: proportional-derivative;"
                         " or an agent file written by hil train (default: pd)")
     p.add_argument("--device", default="sim", metavar="KIND",
-                   help="where the robot is: sim, the in-process simulator (default: sim)")
+                   help="where the robot is: sim (the in-process simulator, default),"
+                        " serial:PORT[@BAUD] (any pyserial URL: /dev/ttyUSB0, COM3, a pty,"
+                        " socket://host:port), mock:SCENARIO (see docs/protocol.md)")
     add_robot_options(p, "paper-complex")
     p.set_defaults(run=eval_command)
 
@@ -125,6 +131,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(run=reproduce_command)
 
+    p = sub.add_parser("emulate", help="run the virtual robot behind the wire protocol",
+                       description="Run the simulator behind the wire protocol of"
+                       " docs/protocol.md on a pty (a real tty) or a TCP port. The first line"
+                       " printed is the --device string for hil eval. Faults can be injected on"
+                       " what the robot sends.")
+    p.add_argument("--transport", default="pty", metavar="pty|tcp:PORT",
+                   help="pty (default) or tcp:PORT (tcp:0 picks a free port)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep: step when a command arrives (scores equal --device sim);"
+                        " realtime: run on its own clock at Ts (default: lockstep)")
+    p.add_argument("--baud", type=positive_int, help="pace both directions to this baud rate (8N1)")
+    p.add_argument("--ber", type=float, default=0.0, help="bit error rate on what the robot sends")
+    p.add_argument("--drop", type=float, default=0.0, help="probability of dropping a frame")
+    p.add_argument("--duplicate", type=float, default=0.0, help="probability of sending a frame twice")
+    p.add_argument("--latency-ms", type=float, default=0.0, help="added latency per frame")
+    p.add_argument("--disconnect-after", type=float, metavar="S",
+                   help="the link goes dead S seconds after the bench's first byte")
+    add_robot_options(p, "paper-complex")
+    p.set_defaults(run=emulate_command)
+
+    p = sub.add_parser("ports", help="list the serial ports pyserial finds")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(run=ports_command)
+
     p = sub.add_parser("tracks", help="list the built-in tracks",
                        description="List the built-in tracks. Any command that takes --track"
                        " also takes a path to a track TOML file (see docs/tracks.md).")
@@ -141,8 +171,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame) -> None:
+    # SIGTERM takes the Ctrl-C path: every device loop commands zero duty on the way out
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.run(args) or 0
     except (ConfigError, UsageError) as exc:

@@ -64,7 +64,8 @@ def test_same_seed_same_bytes_in_a_fresh_process():
     (["eval", "--tries", "many"], "argument --tries: expected a whole number, got 'many'"),
     (["eval", "--track", "nope"], "unknown track 'nope'"),
     (["eval", "--controller", "fuzzy"], "unknown controller 'fuzzy' (expected p, pd or an agent file from hil train)"),
-    (["eval", "--device", "serial:/dev/ttyUSB0"], "unknown device 'serial:/dev/ttyUSB0'"),
+    (["eval", "--device", "usb"], "unknown device 'usb' (expected sim, serial:PORT[@BAUD]"),
+    (["eval", "--device", "mock:haunted"], "unknown mock scenario 'haunted'"),
     (["eval", "--robot", "nobody"], "unknown robot profile 'nobody'"),
     (["eval", "--seed", "-1"], "expected a seed >= 0"),
     (["fly"], "invalid choice: 'fly'"),
@@ -140,3 +141,10 @@ def test_eval_rejects_a_bad_agent_file(tmp_path, capsys):
     bad.write_bytes(b"\x00" * 64)
     code, _, err = run(capsys, "eval", "--controller", str(bad))
     assert code == 2 and "not an agent file" in err and len(err.splitlines()) == 1
+
+
+def test_a_missing_serial_port_is_a_device_error(capsys):
+    code, out, err = run(capsys, "eval", "--device", "serial:/dev/ttyNOPE9")
+    assert code == 1 and out == ""
+    assert err.startswith("hil eval: device error: serial:/dev/ttyNOPE9: cannot open the port")
+    assert len(err.splitlines()) == 1

@@ -1,0 +1,166 @@
+"""The virtual robot: the simulator behind the wire protocol, on a pty or a
+TCP port, optionally paced to a baud rate (`hil emulate`).
+
+A pty is a real tty: the bench opens it with pyserial exactly as it opens a
+USB serial adapter. The emulator keeps its own handle on the pty's far side,
+so a bench can close the port and open it again.
+"""
+from __future__ import annotations
+
+import os
+import select
+import socket
+import threading
+import time
+import tty
+from collections import deque
+
+from devices.robot_endpoint import RobotEndpoint
+
+BITS_PER_BYTE = 10          # 8N1: start bit, 8 data bits, stop bit
+
+
+class Pacer:
+    """When bytes finish crossing a line of `baud` bits per second."""
+
+    def __init__(self, baud: int | None) -> None:
+        self.baud = baud
+        self.free_at = 0.0
+
+    def done_at(self, now: float, nbytes: int) -> float:
+        if not self.baud:
+            return now
+        start = max(now, self.free_at)
+        self.free_at = start + nbytes * BITS_PER_BYTE / self.baud
+        return self.free_at
+
+
+class Emulator:
+    def __init__(self, robot: RobotEndpoint, transport: str = "pty", baud: int | None = None) -> None:
+        self.robot = robot
+        self.transport = transport
+        self.baud = baud
+        self.inbound: deque[tuple[float, bytes]] = deque()
+        self.outbound: deque[tuple[float, bytes]] = deque()
+        self.rx_line, self.tx_line = Pacer(baud), Pacer(baud)
+        self.stop_event = threading.Event()
+        self.thread: threading.Thread | None = None
+        self.fd: int | None = None
+        self.sock: socket.socket | None = None
+        self.server: socket.socket | None = None
+        self._slave: int | None = None
+
+    # -- setting up ------------------------------------------------------------
+    def open(self) -> str:
+        """Create the transport; returns the --device string for the bench."""
+        suffix = f"@{self.baud}" if self.baud else ""
+        if self.transport == "pty":
+            master, slave = os.openpty()
+            tty.setraw(slave)               # no echo, no line discipline: bytes as they are
+            self.fd, self._slave = master, slave
+            os.set_blocking(master, False)
+            return f"serial:{os.ttyname(slave)}{suffix}"
+        if self.transport.startswith("tcp:"):
+            port = int(self.transport[4:])
+            self.server = socket.create_server(("127.0.0.1", port))
+            return f"serial:socket://127.0.0.1:{self.server.getsockname()[1]}{suffix}"
+        raise ValueError(f"unknown transport '{self.transport}' (expected pty or tcp:PORT)")
+
+    def start(self) -> str:
+        """open() and serve in a background thread (for tests and the TUI)."""
+        name = self.open()
+        self.thread = threading.Thread(target=self.serve, name="hil-emulator", daemon=True)
+        self.thread.start()
+        return name
+
+    def stop(self) -> None:
+        self.stop_event.set()
+        if self.thread is not None:
+            self.thread.join(timeout=2)
+        for fd in (self.fd, self._slave):
+            if fd is not None:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        for s in (self.sock, self.server):
+            if s is not None:
+                s.close()
+
+    # -- the loop --------------------------------------------------------------
+    def serve(self) -> None:
+        while not self.stop_event.is_set():
+            if self.server is not None and self.sock is None:
+                if not self._accept():
+                    continue
+            now = time.monotonic()
+            while self.inbound and self.inbound[0][0] <= now:
+                self.robot.receive(self.inbound.popleft()[1], now)
+            self.robot.poll(now)
+            data = self.robot.due(now)
+            if data:
+                self.outbound.append((self.tx_line.done_at(now, len(data)), data))
+            while self.outbound and self.outbound[0][0] <= now:
+                self._write(self.outbound.popleft()[1])
+            wake = self.robot.next_event(now)
+            if self.inbound:
+                wake = min(wake, self.inbound[0][0])
+            if self.outbound:
+                wake = min(wake, self.outbound[0][0])
+            self._read(max(0.0, min(wake - time.monotonic(), 0.05)))
+
+    def _accept(self) -> bool:
+        ready, _, _ = select.select([self.server], [], [], 0.1)
+        if not ready:
+            return False
+        self.sock, _ = self.server.accept()
+        self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self.sock.setblocking(False)
+        return True
+
+    def _read(self, timeout: float) -> None:
+        handle = self.sock if self.sock is not None else self.fd
+        if handle is None:
+            time.sleep(timeout)
+            return
+        ready, _, _ = select.select([handle], [], [], timeout)
+        if not ready:
+            return
+        try:
+            data = self.sock.recv(4096) if self.sock is not None else os.read(self.fd, 4096)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            data = b""
+        now = time.monotonic()
+        if not data:
+            if self.sock is not None:     # the bench hung up: wait for the next one
+                self.sock.close()
+                self.sock = None
+            return
+        if self.baud:
+            self.inbound.append((self.rx_line.done_at(now, len(data)), data))
+        else:
+            self.robot.receive(data, now)
+            self._flush(now)
+
+    def _flush(self, now: float) -> None:
+        """Answer at once on an unpaced line (keeps lockstep latency low)."""
+        data = self.robot.due(now)
+        if data:
+            self._write(data)
+
+    def _write(self, data: bytes) -> None:
+        try:
+            if self.sock is not None:
+                self.sock.sendall(data)
+            elif self.fd is not None:
+                view = memoryview(data)
+                while view:
+                    try:
+                        n = os.write(self.fd, view)
+                        view = view[n:]
+                    except BlockingIOError:
+                        select.select([], [self.fd], [], 0.01)
+        except OSError:
+            pass

@@ -1,0 +1,43 @@
+"""`hil emulate`: the virtual robot on a pty or TCP port."""
+from __future__ import annotations
+
+import json
+import sys
+
+from devices.robot_endpoint import Faults, RobotEndpoint
+from devices.emulator import Emulator
+from devices.sim_device import SimDevice
+from hil import setup
+from hil.errors import UsageError
+
+
+def emulate_command(args) -> int:
+    profile = setup.robot(args.robot, args.model)
+    track = setup.track(args.track)
+    for name in ("ber", "drop", "duplicate"):
+        value = getattr(args, name)
+        if not 0 <= value <= 1:
+            raise UsageError(f"--{name} {value}: expected a probability between 0 and 1")
+    faults = Faults(bit_error_rate=args.ber, drop=args.drop, duplicate=args.duplicate,
+                    latency_s=args.latency_ms / 1000, disconnect_after_s=args.disconnect_after,
+                    seed=args.seed)
+    robot = RobotEndpoint(SimDevice(profile, track), lockstep=args.mode == "lockstep",
+                          faults=faults, identity=f"hil emulator: robot {profile.name},"
+                                                  f" track {track.name}, {args.mode}")
+    emulator = Emulator(robot, args.transport, args.baud)
+    try:
+        device = emulator.open()
+    except (ValueError, OSError) as exc:
+        raise UsageError(str(exc)) from None
+    print(device, flush=True)
+    print(f"hil emulate: {args.mode} robot on {track.name}; pass --device {device} to hil eval;"
+          f" Ctrl-C to stop", file=sys.stderr, flush=True)
+    try:
+        emulator.serve()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emulator.stop()
+        print("hil emulate: link " + json.dumps(robot.stats.as_dict())
+              + f", watchdog trips {robot.watchdog_trips}", file=sys.stderr)
+    return 0

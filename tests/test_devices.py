@@ -1,0 +1,190 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from devices.device import LinkLost, MotorCommand, ProtocolViolation
+from devices.emulator import Emulator
+from devices.mock_device import mock_device
+from devices.protocol import messages as m
+from devices.protocol.framing import Deframer, frame
+from devices.robot_endpoint import WATCHDOG_S, Faults, RobotEndpoint
+from devices.serial_device import SerialDevice, parse_port
+from devices.sim_device import SimDevice
+from devices.tracks import resolve_track
+from hil.cli import main
+from hil.controllers.pd import make_pd
+from hil.episode import five_tries, run_episode
+from hil.rules import ArrayGeometry, EpisodeRules
+
+TRACK = resolve_track("paper-train")
+
+
+@pytest.fixture
+def emulator(profile):
+    started = []
+
+    def start(transport="pty", lockstep=True, faults=Faults(), baud=None):
+        robot = RobotEndpoint(SimDevice(profile, TRACK), lockstep=lockstep, faults=faults)
+        emu = Emulator(robot, transport, baud)
+        name = emu.start()
+        started.append(emu)
+        return emu, name
+    yield start
+    for emu in started:
+        emu.stop()
+
+
+def tries(capsys, device, *extra):
+    assert main(["eval", "--tries", "3", "--track", "paper-train", "--json", "--device", device,
+                 *extra]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    return doc["tries"], doc
+
+
+def test_lockstep_over_a_real_pty_gives_the_simulators_scores(emulator, capsys):
+    _, name = emulator("pty")
+    assert name.startswith("serial:/dev/pts/")
+    over_wire, _ = tries(capsys, name, "--seed", "4")
+    in_process, _ = tries(capsys, "sim", "--seed", "4")
+    assert over_wire == in_process
+    assert all(t["end"] == "complete" for t in over_wire)
+
+
+def test_tcp_transport(emulator, capsys):
+    _, name = emulator("tcp:0")
+    assert name.startswith("serial:socket://127.0.0.1:")
+    over_wire, _ = tries(capsys, name)
+    assert over_wire == tries(capsys, "sim")[0]
+
+
+def test_a_bad_line_is_survived_and_counted(emulator, capsys, profile):
+    emu, name = emulator("pty", faults=Faults(bit_error_rate=2e-4, drop=0.02, duplicate=0.02, seed=3))
+    dev = SerialDevice(name[len("serial:"):])
+    dev.open()
+    rules = EpisodeRules.for_run(TRACK, profile)
+    bad = run_episode(dev, make_pd(profile.ts_s), rules, ArrayGeometry.of(profile), False, 1, "")
+    sim = SimDevice(profile, TRACK)
+    sim.open()
+    good = run_episode(sim, make_pd(profile.ts_s), rules, ArrayGeometry.of(profile), False, 1, "")
+    assert (bad.segments, bad.time_s, bad.score, bad.end) == (good.segments, good.time_s, good.score, good.end)
+    s = dev.link.stats
+    assert s.duplicates > 0 and s.crc_errors + s.cobs_errors > 0 and dev.loop.resends > 0
+    dev.close()
+
+
+def test_a_peer_that_vanishes_mid_episode(emulator, profile):
+    emu, name = emulator("pty", faults=Faults(vanish_after_frames=100))
+    dev = SerialDevice(name[len("serial:"):])
+    dev.open()
+    res = run_episode(dev, make_pd(profile.ts_s), EpisodeRules.for_run(TRACK, profile),
+                      ArrayGeometry.of(profile), False, 0, "")
+    assert res.end == "link-lost" and "no sensor frame for 250 ms" in res.detail
+    assert res.steps == 99                       # 100 frames: the first, then 99 answers
+    time.sleep(0.05)
+    # the bench commanded a stop on its way out, and the robot took it
+    assert not emu.robot.in_episode and emu.robot.duty == (0.0, 0.0)
+    dev.close()
+
+
+def test_a_port_that_goes_away(emulator, profile):
+    emu, name = emulator("pty")
+    dev = SerialDevice(name[len("serial:"):])
+    dev.open()
+    dev.start_episode(False, 0)
+    emu.stop()                                   # the far side of the pty is gone
+    with pytest.raises(LinkLost, match=r"serial:/dev/pts/\d+: (read|write) failed.*Input/output error"):
+        for k in range(50):
+            dev.exchange(MotorCommand(k, 0.5, 0.5))
+    dev.stop()                                   # safe on a dead link
+    dev.close()
+
+
+def test_device_watchdog_zeroes_the_motors(profile):
+    robot = RobotEndpoint(SimDevice(profile, TRACK))
+    t = 100.0
+    for msg in (m.Hello(1), m.EpisodeStart(2, False, 0), m.Command(3, 10000, 10000, 0)):
+        robot.receive(frame(msg), t)
+    assert robot.duty == (1.0, 1.0)
+    robot.poll(t + WATCHDOG_S / 2)
+    assert robot.duty == (1.0, 1.0)
+    robot.poll(t + WATCHDOG_S + 0.01)
+    assert robot.duty == (0.0, 0.0) and robot.watchdog_trips == 1
+    sent = Deframer().feed(robot.due(t + 1))
+    assert any(isinstance(x, m.Error) and x.code == m.ERR_WATCHDOG for x in sent)
+    assert robot.device.sim.w_left[0] == 0
+
+
+@pytest.mark.parametrize("scenario", ["ok", "noisy", "garbage", "truncated"])
+def test_mock_links_that_still_work(scenario, profile):
+    dev = mock_device(scenario, profile, TRACK)
+    dev.open()
+    res = five_tries(dev, make_pd(profile.ts_s), EpisodeRules.for_run(TRACK, profile),
+                     ArrayGeometry.of(profile), TRACK, 2, 0)
+    assert [r.end for r in res] == ["complete", "complete"]
+    dev.close()
+
+
+@pytest.mark.parametrize("scenario, error, message", [
+    ("wrong-version", ProtocolViolation, "the robot speaks protocol version 99; this bench speaks 1"),
+    ("silent", LinkLost, "no answer to hello after 3 tries"),
+])
+def test_mock_peers_that_fail_the_hello(scenario, error, message, profile):
+    with pytest.raises(error, match=message):
+        mock_device(scenario, profile, TRACK).open()
+
+
+def test_mock_disconnect_ends_the_run_with_link_lost(capsys):
+    code = main(["eval", "--tries", "2", "--track", "paper-train", "--device", "mock:disconnect:0.05"])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert "link-lost" in out and "lost the link: mock:disconnect:0.05: no sensor frame" in err
+
+
+def test_realtime_mode_reports_loop_statistics(emulator, profile):
+    _, name = emulator("pty", lockstep=False)
+    dev = SerialDevice(name[len("serial:"):])
+    dev.open()
+    assert not dev.lockstep
+    res = run_episode(dev, make_pd(profile.ts_s), EpisodeRules.for_run(TRACK, profile),
+                      ArrayGeometry.of(profile), False, 0, "")
+    stats = dev.loop.summary()
+    assert res.end == "complete"
+    assert stats["rate_hz"] == pytest.approx(100, rel=0.1)
+    # command sent -> the frame that carries it: includes waiting for the robot's next tick
+    assert 0 < stats["rtt_p50_ms"] <= stats["rtt_p99_ms"] < 2.5 * profile.ts_s * 1000
+    assert stats["missed_deadlines"] < 0.05 * stats["frames"]
+    dev.close()
+
+
+def test_sigterm_stops_the_robot_before_exit(emulator):
+    emu, name = emulator("pty", lockstep=False)
+    proc = subprocess.Popen([sys.executable, "-m", "hil", "eval", "--device", name, "--track",
+                             "paper-train"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 20
+    while not emu.robot.in_episode and time.time() < deadline:
+        time.sleep(0.02)
+    assert emu.robot.in_episode
+    time.sleep(0.3)
+    assert emu.robot.duty != (0.0, 0.0)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == 130
+    time.sleep(0.05)
+    assert not emu.robot.in_episode and emu.robot.duty == (0.0, 0.0)
+    assert emu.robot.watchdog_trips == 0          # stopped by the bench, not by the watchdog
+
+
+def test_port_spec_parsing():
+    assert parse_port("/dev/ttyUSB0") == ("/dev/ttyUSB0", 115200)
+    assert parse_port("/dev/ttyUSB0@57600") == ("/dev/ttyUSB0", 57600)
+    assert parse_port("socket://127.0.0.1:5000") == ("socket://127.0.0.1:5000", 115200)
+
+
+def test_ports_lists_what_pyserial_finds(capsys):
+    assert main(["ports", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert all({"device", "description", "hwid"} <= set(r) for r in rows)

@@ -64,6 +64,8 @@ class RobotEndpoint:
         self.last_frame = None
         self._sample_sent_at: dict[int, float] = {}
         self.loop_rtt_s: list[float] = []      # sample sent -> the command answering it arrived
+        self.answered = -1                     # sample the latest command answered
+        self.missed_ticks = 0                  # real time: ticks with no answer to the last sample
         self.last_command_at = 0.0
         self.next_tick = 0.0
         self.next_heartbeat = 0.0
@@ -105,6 +107,9 @@ class RobotEndpoint:
             self.duty = (0.0, 0.0)
             self.cmd_seq = 0
             self.sample = 0
+            self.answered = 0
+            self.loop_rtt_s.clear()          # loop figures are per episode
+            self.missed_ticks = 0
             self.last_command_at = now
             self.next_tick = now + self.device.info.ts_s
             self._send(m.EpisodeReady(0), now)
@@ -116,6 +121,7 @@ class RobotEndpoint:
             self.duty = (m.duty_from_wire(msg.left), m.duty_from_wire(msg.right))
             self.cmd_seq = msg.seq
             self.last_command_at = now
+            self.answered = msg.sample
             sent = self._sample_sent_at.pop(msg.sample, None)
             if sent is not None:            # the loop, as the robot sees it: sample out, command in
                 self.loop_rtt_s.append(now - sent)
@@ -149,7 +155,7 @@ class RobotEndpoint:
         if self.in_episode and not self.lockstep:
             ts = self.device.info.ts_s
             while now >= self.next_tick:
-                self._step(self.next_tick)
+                self._step(now)                 # sampled now: the tick may have been late
                 self.next_tick += ts
         if not self.in_episode and self.hello_seen and now >= self.next_heartbeat:
             self.next_heartbeat = now + HEARTBEAT_S
@@ -168,6 +174,8 @@ class RobotEndpoint:
         return min(due)
 
     def _step(self, now: float) -> None:
+        if not self.lockstep and self.answered != self.sample:
+            self.missed_ticks += 1           # the command for the last sample came too late
         frame_ = self.device.exchange(MotorCommand(self.cmd_seq, *self.duty))
         self.sample = (self.sample + 1) & 0xFFFF
         self._send_sensor(frame_, now)
@@ -229,6 +237,15 @@ class RobotEndpoint:
             if k >= len(out) * 8:
                 return bytes(out)
             out[k // 8] ^= 1 << (k % 8)
+
+    def report(self) -> dict:
+        """Link figures since the start, loop figures of the latest episode,
+        as the robot saw them."""
+        rtt = sorted(self.loop_rtt_s)
+        pick = lambda q: rtt[min(len(rtt) - 1, int(q * len(rtt)))] * 1e3 if rtt else None  # noqa: E731
+        return {**self.stats.as_dict(), "watchdog_trips": self.watchdog_trips,
+                "sensor_frames": self.sensor_frames, "missed_ticks": self.missed_ticks,
+                "loop_rtt_p50_ms": pick(0.5), "loop_rtt_p99_ms": pick(0.99)}
 
     def due(self, now: float) -> bytes:
         """The bytes whose time to leave has come."""

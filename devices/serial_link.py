@@ -36,7 +36,12 @@ class SerialLink:
         while True:
             try:
                 waiting = self.port.in_waiting
-                data = self.port.read(waiting or 1)
+                if waiting:
+                    data = self.port.read(waiting)
+                elif time.monotonic() >= deadline:
+                    return []
+                else:
+                    data = self.port.read(1)        # blocks for at most READ_SLICE_S
             except Exception as exc:
                 raise LinkLost(f"{self.name}: read failed ({exc}); was the device unplugged?") from None
             if data:

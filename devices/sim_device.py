@@ -20,6 +20,9 @@ class SimDevice(Device):
 
     def open(self) -> DeviceInfo:
         self.sim = BatchSim(self.profile, self.track, n=1, seed=0, model=self.model)
+        # one throwaway step loads the compiled kernels now, not at the first
+        # real-time tick (loading them takes tens of milliseconds)
+        self.sim.step(np.zeros(1), np.zeros(1))
         return self.info
 
     def start_episode(self, reverse: bool, seed: int) -> SensorFrame:

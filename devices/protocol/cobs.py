@@ -12,26 +12,23 @@ class CobsError(ValueError):
 
 
 def encode(data: bytes) -> bytes:
-    """COBS-encode `data`; the result holds no zero byte."""
+    """COBS-encode `data`; the result holds no zero byte.
+
+    Works a zero-free run at a time (bytes.split), not a byte at a time: a
+    sensor frame is encoded 1000 times a second in a 1 kHz loop.
+    """
     out = bytearray()
-    block = bytearray()
-    full = False                 # the last block written was a full 254 bytes
-    for byte in data:
-        full = False
-        if byte == 0:
-            out.append(len(block) + 1)
-            out += block
-            block.clear()
-        else:
-            block.append(byte)
-            if len(block) == 254:
-                out.append(255)
-                out += block
-                block.clear()
-                full = True
-    if not full:                 # data ending on a full block needs no final code
-        out.append(len(block) + 1)
-        out += block
+    parts = data.split(b"\x00")
+    for k, part in enumerate(parts):
+        last = k == len(parts) - 1
+        while len(part) >= 254:
+            out.append(255)
+            out += part[:254]
+            part = part[254:]
+            if not part and last:          # data ending on a full block needs no final code
+                return bytes(out)
+        out.append(len(part) + 1)
+        out += part
     return bytes(out)
 
 

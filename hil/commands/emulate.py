@@ -38,6 +38,5 @@ def emulate_command(args) -> int:
         pass
     finally:
         emulator.stop()
-        print("hil emulate: link " + json.dumps(robot.stats.as_dict())
-              + f", watchdog trips {robot.watchdog_trips}", file=sys.stderr)
+        print("hil emulate: " + json.dumps(robot.report()), file=sys.stderr, flush=True)
     return 0

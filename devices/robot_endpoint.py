@@ -1,9 +1,11 @@
 """The robot's side of the protocol, around the simulator: what the emulator
 and the mock device run, and what firmware implements (docs/protocol.md).
 
-It is driven by two calls, `receive(bytes, now)` and `poll(now)`, and
-queues the frames it sends in `outbox` as (time to send, bytes). Faults
-(bit errors, drops, duplicates, latency, a disconnect, silence) are applied as
+It is driven by `receive(bytes, now)` (a byte stream; or `receive_messages`
+for CAN, whose frames arrive as messages) and `poll(now)`, and queues what it
+sends in `outbox` as (time to send, message). `due(now)` hands out the frames
+that are due as bytes, `due_messages(now)` as messages. Faults (bit errors,
+truncation, drops, duplicates, latency, a disconnect, silence) are applied as
 frames leave, so the same robot serves a clean link and a bad one.
 """
 from __future__ import annotations
@@ -54,7 +56,7 @@ class RobotEndpoint:
         self.stats = LinkStats()
         self.deframer = Deframer(self.stats)
         self.incoming = SequenceCheck(self.stats)
-        self.outbox: deque[tuple[float, bytes]] = deque()
+        self.outbox: deque[tuple[float, object]] = deque()    # message, or raw bytes
         self.seq = 0
         self.started_at: float | None = None
         self.in_episode = False
@@ -78,9 +80,12 @@ class RobotEndpoint:
 
     # -- input ---------------------------------------------------------------
     def receive(self, data: bytes, now: float) -> None:
+        self.receive_messages(self.deframer.feed(data), now)
+
+    def receive_messages(self, msgs: list, now: float) -> None:
         if self.started_at is None:
             self.started_at = now
-        for msg in self.deframer.feed(data):
+        for msg in msgs:
             if isinstance(msg, m.Hello):
                 self.incoming.reset()          # a new session: the host counts from 1 again
             if not self.incoming.accept(msg.seq):
@@ -211,20 +216,26 @@ class RobotEndpoint:
             return
         self.seq = (self.seq + 1) & 0xFFFF
         msg = type(msg)(**{**msg.__dict__, "seq": self.seq})
-        data = frame(msg)
         if f.drop and self.rand.random() < f.drop:
             return
-        if f.truncate and self.rand.random() < f.truncate:
-            data = data[:self.rand.randrange(1, len(data) - 1)] + b"\x00"
-        if f.bit_error_rate:
-            data = self._flip_bits(data)
         copies = 2 if f.duplicate and self.rand.random() < f.duplicate else 1
         for _ in range(copies):
-            self._queue_raw(data, now)
+            self._queue_raw(msg, now)
 
-    def _queue_raw(self, data: bytes, now: float) -> None:
+    def _queue_raw(self, item, now: float) -> None:
+        self.outbox.append((now + self.faults.latency_s, item))
+
+    def _wire_bytes(self, item) -> bytes:
+        if isinstance(item, bytes):
+            data = item
+        else:
+            data = frame(item)
+            if self.faults.truncate and self.rand.random() < self.faults.truncate:
+                data = data[:self.rand.randrange(1, len(data) - 1)] + b"\x00"
+            if self.faults.bit_error_rate:
+                data = self._flip_bits(data)
         self.stats.bytes_out += len(data)
-        self.outbox.append((now + self.faults.latency_s, data))
+        return data
 
     def _flip_bits(self, data: bytes) -> bytes:
         """Flip each bit with probability p, jumping from flip to flip with
@@ -248,8 +259,19 @@ class RobotEndpoint:
                 "loop_rtt_p50_ms": pick(0.5), "loop_rtt_p99_ms": pick(0.99)}
 
     def due(self, now: float) -> bytes:
-        """The bytes whose time to leave has come."""
+        """The frames whose time to leave has come, as bytes on a serial line."""
         out = bytearray()
         while self.outbox and self.outbox[0][0] <= now:
-            out += self.outbox.popleft()[1]
+            out += self._wire_bytes(self.outbox.popleft()[1])
         return bytes(out)
+
+    def due_messages(self, now: float) -> list:
+        """The messages whose time to leave has come (CAN: no byte stream,
+        so no garbage, truncation or bit errors; the bus's own CRC drops a
+        damaged frame, which `drop` models)."""
+        out = []
+        while self.outbox and self.outbox[0][0] <= now:
+            item = self.outbox.popleft()[1]
+            if not isinstance(item, bytes):
+                out.append(item)
+        return out

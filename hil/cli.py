@@ -77,7 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="sim", metavar="KIND",
                    help="where the robot is: sim (the in-process simulator, default),"
                         " serial:PORT[@BAUD] (any pyserial URL: /dev/ttyUSB0, COM3, a pty,"
-                        " socket://host:port), mock:SCENARIO (see docs/protocol.md)")
+                        " socket://host:port), can:INTERFACE:CHANNEL (python-can, e.g."
+                        " can:socketcan:can0), mock:SCENARIO (see docs/protocol.md)")
     add_robot_options(p, "paper-complex")
     p.set_defaults(run=eval_command)
 
@@ -136,8 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
                        " docs/protocol.md on a pty (a real tty) or a TCP port. The first line"
                        " printed is the --device string for hil eval. Faults can be injected on"
                        " what the robot sends.")
-    p.add_argument("--transport", default="pty", metavar="pty|tcp:PORT",
-                   help="pty (default) or tcp:PORT (tcp:0 picks a free port)")
+    p.add_argument("--transport", default="pty", metavar="pty|tcp:PORT|can:IFACE:CHANNEL",
+                   help="pty (default), tcp:PORT (tcp:0 picks a free port), or a python-can"
+                        " bus such as can:socketcan:can0 (the virtual interface only reaches"
+                        " benches in the same process)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
                    help="lockstep: step when a command arrives (scores equal --device sim);"
                         " realtime: run on its own clock at Ts (default: lockstep)")

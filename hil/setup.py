@@ -5,6 +5,7 @@ from dataclasses import replace
 from pathlib import Path
 from devices.device import Device
 from devices.robot import KINEMATIC_MODELS, RobotProfile, default_profile, resolve_profile
+from devices.can_device import CanDevice
 from devices.mock_device import ScenarioError, mock_device
 from devices.serial_device import serial_device
 from devices.sim_device import SimDevice
@@ -51,13 +52,18 @@ def device(spec: str, profile: RobotProfile, the_track: Track) -> Device:
         return SimDevice(profile, the_track)
     if kind == "serial" and rest:
         return serial_device(rest)
+    if kind == "can" and rest:
+        try:
+            return CanDevice(rest)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
     if kind == "mock" and rest:
         try:
             return mock_device(rest, profile, the_track)
         except ScenarioError as exc:
             raise UsageError(str(exc)) from None
-    raise UsageError(f"unknown device '{spec}' (expected sim, serial:PORT[@BAUD] or"
-                     f" mock:SCENARIO)")
+    raise UsageError(f"unknown device '{spec}' (expected sim, serial:PORT[@BAUD],"
+                     f" can:INTERFACE:CHANNEL or mock:SCENARIO)")
 
 
 

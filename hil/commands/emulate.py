@@ -4,8 +4,12 @@ from __future__ import annotations
 import json
 import sys
 
-from devices.robot_endpoint import Faults, RobotEndpoint
+import can
+
+from devices.can_device import parse_can
+from devices.can_emulator import CanEmulator
 from devices.emulator import Emulator
+from devices.robot_endpoint import Faults, RobotEndpoint
 from devices.sim_device import SimDevice
 from hil import setup
 from hil.errors import UsageError
@@ -24,11 +28,19 @@ def emulate_command(args) -> int:
     robot = RobotEndpoint(SimDevice(profile, track), lockstep=args.mode == "lockstep",
                           faults=faults, identity=f"hil emulator: robot {profile.name},"
                                                   f" track {track.name}, {args.mode}")
-    emulator = Emulator(robot, args.transport, args.baud)
-    try:
-        device = emulator.open()
-    except (ValueError, OSError) as exc:
-        raise UsageError(str(exc)) from None
+    if args.transport.startswith("can:"):
+        try:
+            interface, channel, _ = parse_can(args.transport[4:])
+            emulator = CanEmulator(robot, interface, channel)
+            device = emulator.open()
+        except (ValueError, OSError, can.CanError, ImportError) as exc:
+            raise UsageError(f"--transport {args.transport}: {exc}") from None
+    else:
+        emulator = Emulator(robot, args.transport, args.baud)
+        try:
+            device = emulator.open()
+        except (ValueError, OSError) as exc:
+            raise UsageError(str(exc)) from None
     print(device, flush=True)
     print(f"hil emulate: {args.mode} robot on {track.name}; pass --device {device} to hil eval;"
           f" Ctrl-C to stop", file=sys.stderr, flush=True)

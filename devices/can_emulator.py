@@ -1,0 +1,61 @@
+"""The virtual robot on a CAN bus: the same robot as the serial emulator,
+answering on a python-can bus. With the `virtual` interface the bench and the
+emulator must share one process (tests, the TUI); on a real bus (socketcan,
+...) they may run anywhere on it."""
+from __future__ import annotations
+
+import threading
+import time
+
+import can
+
+from devices import can_codec
+from devices.robot_endpoint import RobotEndpoint
+
+
+class CanEmulator:
+    def __init__(self, robot: RobotEndpoint, interface: str, channel: str) -> None:
+        self.robot = robot
+        self.interface, self.channel = interface, channel
+        self.bus: can.BusABC | None = None
+        self.assembler = can_codec.Assembler()
+        self.stop_event = threading.Event()
+        self.thread: threading.Thread | None = None
+
+    def open(self) -> str:
+        self.bus = can.Bus(interface=self.interface, channel=self.channel)
+        return f"can:{self.interface}:{self.channel}"
+
+    def start(self) -> str:
+        name = self.open()
+        self.thread = threading.Thread(target=self.serve, name="hil-can-emulator", daemon=True)
+        self.thread.start()
+        return name
+
+    def stop(self) -> None:
+        self.stop_event.set()
+        if self.thread is not None:
+            self.thread.join(timeout=2)
+        if self.bus is not None:
+            self.bus.shutdown()
+
+    def serve(self) -> None:
+        while not self.stop_event.is_set():
+            now = time.monotonic()
+            self.robot.poll(now)
+            self._send(now)
+            wait = max(0.0, min(self.robot.next_event(now) - time.monotonic(), 0.05))
+            frame = self.bus.recv(wait)
+            if frame is None or frame.is_error_frame:
+                continue
+            msg = self.assembler.feed(frame.arbitration_id, frame.data)
+            if msg is not None:
+                now = time.monotonic()
+                self.robot.receive_messages([msg], now)
+                self._send(now)
+
+    def _send(self, now: float) -> None:
+        for msg in self.robot.due_messages(now):
+            for arbitration_id, data in can_codec.encode(msg):
+                self.bus.send(can.Message(arbitration_id=arbitration_id, data=data,
+                                          is_extended_id=False))

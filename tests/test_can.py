@@ -1,0 +1,89 @@
+import json
+
+import pytest
+
+from devices import can_codec
+from devices.can_device import CanDevice, parse_can
+from devices.can_emulator import CanEmulator
+from devices.protocol import messages as m
+from devices.robot_endpoint import Faults, RobotEndpoint
+from devices.sim_device import SimDevice
+from devices.tracks import resolve_track
+from hil.cli import main
+from hil.controllers.pd import make_pd
+from hil.episode import run_episode
+from hil.rules import ArrayGeometry, EpisodeRules
+
+from test_protocol import ALL
+
+TRACK = resolve_track("paper-train")
+
+
+def test_dbc_defines_every_message_in_8_bytes():
+    db = can_codec.database()
+    assert all(msg.length <= 8 for msg in db.messages)
+    assert db.get_message_by_name("HIL_COMMAND").frame_id == 0x130
+
+
+@pytest.mark.parametrize("msg", ALL, ids=lambda x: type(x).__name__)
+def test_messages_round_trip_through_can_frames(msg):
+    a = can_codec.Assembler()
+    out = [x for i, d in can_codec.encode(msg) for x in [a.feed(i, d)] if x is not None]
+    if isinstance(msg, m.Info):          # CAN carries no identity text
+        msg = m.Info(msg.seq, msg.version, msg.sensor_count, msg.ts_us, msg.capabilities, "CAN robot")
+    if isinstance(msg, m.Error):
+        msg = m.Error(msg.seq, msg.code, "")
+    if isinstance(msg, m.Heartbeat):
+        msg = m.Heartbeat(msg.seq, msg.time_us, 0, 0, msg.watchdog_trips)
+    if isinstance(msg, m.Sensor) and msg.truth is not None:
+        assert out[0].truth == pytest.approx(msg.truth) and out[0].sensors == msg.sensors
+        return
+    assert out == [msg]
+
+
+def test_a_lost_part_drops_the_sample_and_is_counted():
+    a = can_codec.Assembler()
+    frames = can_codec.encode(m.Sensor(5, 1, 1, 0, 0, 0))
+    assert a.feed(*frames[0]) is None and a.feed(*frames[2]) is None     # B lost
+    assert a.malformed == 1
+    assert a.feed(0x7FF, b"\x00") is None and a.unknown == 1             # other bus traffic
+
+
+def test_can_spec_parsing():
+    assert parse_can("socketcan:can0") == ("socketcan", "can0", None)
+    assert parse_can("pcan:PCAN_USBBUS1@500000") == ("pcan", "PCAN_USBBUS1", 500000)
+    with pytest.raises(ValueError, match="expected can:INTERFACE:CHANNEL"):
+        parse_can("socketcan")
+
+
+@pytest.fixture
+def can_robot(profile):
+    emus = []
+
+    def start(channel, faults=Faults()):
+        emu = CanEmulator(RobotEndpoint(SimDevice(profile, TRACK), faults=faults), "virtual", channel)
+        emus.append(emu)
+        return emu, emu.start()
+    yield start
+    for e in emus:
+        e.stop()
+
+
+def test_lockstep_over_a_virtual_can_bus_gives_the_simulators_scores(can_robot, capsys):
+    _, name = can_robot("hil-test-1")
+    assert name == "can:virtual:hil-test-1"
+    results = []
+    for device in (name, "sim"):
+        assert main(["eval", "--tries", "2", "--track", "paper-train", "--json", "--device", device]) == 0
+        results.append(json.loads(capsys.readouterr().out)["tries"])
+    assert results[0] == results[1]
+
+
+def test_lost_can_frames_are_resent(can_robot, profile):
+    emu, name = can_robot("hil-test-2", Faults(drop=0.03, seed=2))
+    dev = CanDevice(name[len("can:"):])
+    dev.open()
+    res = run_episode(dev, make_pd(profile.ts_s), EpisodeRules.for_run(TRACK, profile),
+                      ArrayGeometry.of(profile), False, 0, "")
+    assert res.end == "complete" and dev.loop.resends > 0
+    dev.close()

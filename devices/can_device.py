@@ -39,11 +39,3 @@ class CanDevice(ProtocolDevice):
             raise LinkLost(f"can:{self.spec}: cannot open the bus: {exc}") from None
         self.link = CanLink(bus, f"can:{self.spec}")
         return super().open()
-
-    def stop(self) -> None:
-        if self.link is not None:
-            super().stop()
-
-    def close(self) -> None:
-        if self.link is not None:
-            super().close()

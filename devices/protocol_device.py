@@ -182,13 +182,16 @@ class ProtocolDevice(Device):
         return self._frame(frame, now)
 
     def stop(self) -> None:
+        if self.link is None:             # never opened
+            return
         try:
             self.link.send(m.Stop(self._next()))
         except LinkLost:
             pass
 
     def close(self) -> None:
-        self.link.close()
+        if self.link is not None:
+            self.link.close()
 
     def _frame(self, s: m.Sensor, now: float) -> SensorFrame:
         self.loop.frames += 1

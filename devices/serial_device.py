@@ -37,14 +37,6 @@ class SerialDevice(ProtocolDevice):
         self.link = SerialLink(port, f"serial:{self.spec}")
         return super().open()
 
-    def stop(self) -> None:
-        if self.link is not None:
-            super().stop()
-
-    def close(self) -> None:
-        if self.link is not None:
-            super().close()
-
 
 def serial_device(spec: str) -> SerialDevice:
     return SerialDevice(spec)

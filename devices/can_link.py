@@ -18,6 +18,7 @@ class CanLink:
         self.stats = LinkStats()
         self.assembler = can_codec.Assembler()
         self.incoming = SequenceCheck(self.stats)
+        self.tap = None           # tap(direction, data, can_id): every frame both ways (logging)
 
     def send(self, msg: Message) -> None:
         for arbitration_id, data in can_codec.encode(msg):
@@ -27,6 +28,8 @@ class CanLink:
             except can.CanError as exc:
                 raise LinkLost(f"{self.name}: send failed: {exc}") from None
             self.stats.bytes_out += len(data)
+            if self.tap is not None:
+                self.tap("tx", bytes(data), arbitration_id)
 
     def receive(self, timeout: float) -> list[Message]:
         deadline = time.monotonic() + timeout
@@ -37,6 +40,8 @@ class CanLink:
                 raise LinkLost(f"{self.name}: receive failed: {exc}") from None
             if frame is not None and not frame.is_error_frame:
                 self.stats.bytes_in += len(frame.data)
+                if self.tap is not None:
+                    self.tap("rx", bytes(frame.data), frame.arbitration_id)
                 msg = self.assembler.feed(frame.arbitration_id, frame.data)
                 self.stats.malformed = self.assembler.malformed
                 if msg is not None:

@@ -55,6 +55,7 @@ class ProtocolDevice(Device):
         self.info: DeviceInfo | None = None
         self._sample = 0
         self._pending: deque = deque()
+        self.tap = None                  # handed to the link: sees the raw traffic (logging)
 
     @property
     def name(self) -> str:
@@ -100,6 +101,7 @@ class ProtocolDevice(Device):
 
     # -- lifecycle -------------------------------------------------------------
     def open(self) -> DeviceInfo:
+        self.link.tap = self.tap
         for _ in range(HELLO_TRIES):
             self.link.send(m.Hello(self._next()))
             try:

@@ -21,6 +21,7 @@ class SerialLink:
         self.stats = LinkStats()
         self.deframer = Deframer(self.stats)
         self.incoming = SequenceCheck(self.stats)
+        self.tap = None           # tap(direction, bytes): sees every byte both ways (logging)
 
     def send(self, msg: Message) -> None:
         data = frame(msg)
@@ -29,6 +30,8 @@ class SerialLink:
         except Exception as exc:                    # pyserial raises SerialException or OSError
             raise LinkLost(f"{self.name}: write failed ({exc}); was the device unplugged?") from None
         self.stats.bytes_out += len(data)
+        if self.tap is not None:
+            self.tap("tx", data)
 
     def receive(self, timeout: float) -> list[Message]:
         """The messages that arrive within `timeout` (returns at the first batch)."""
@@ -45,6 +48,8 @@ class SerialLink:
             except Exception as exc:
                 raise LinkLost(f"{self.name}: read failed ({exc}); was the device unplugged?") from None
             if data:
+                if self.tap is not None:
+                    self.tap("rx", data)
                 fresh = [msg for msg in self.deframer.feed(data) if self.incoming.accept(msg.seq)]
                 if fresh:
                     return fresh

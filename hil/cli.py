@@ -11,9 +11,11 @@ from devices.device import DeviceError
 from devices.tracks import builtin_names
 from hil import __version__
 from hil.errors import UsageError
+from hil.logging_options import add_log_options
 from hil.commands.emulate import emulate_command
 from hil.commands.evaluate import eval_command
 from hil.commands.ports import ports_command
+from hil.commands.replay import replay_command
 from hil.commands.reproduce import reproduce_command
 from hil.commands.tracks import tracks_command
 from hil.commands.train import train_command
@@ -80,6 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
                         " socket://host:port), can:INTERFACE:CHANNEL (python-can, e.g."
                         " can:socketcan:can0), mock:SCENARIO (see docs/protocol.md)")
     add_robot_options(p, "paper-complex")
+    add_log_options(p)
     p.set_defaults(run=eval_command)
 
     p = sub.add_parser("train", help="train a Q-learning controller on the simulator",
@@ -157,6 +160,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("ports", help="list the serial ports pyserial finds")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(run=ports_command)
+
+    p = sub.add_parser("replay", help="list and re-check the episodes of an MCAP log",
+                       description="List the runs and episodes in a log (also one cut short by a"
+                       " crash: everything that was flushed), recompute every episode's reward"
+                       " and score from the logged frames and commands alone, and check them"
+                       " against what was recorded. Exit 1 if any differ.")
+    p.add_argument("log", metavar="LOG.mcap")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(run=replay_command)
 
     p = sub.add_parser("tracks", help="list the built-in tracks",
                        description="List the built-in tracks. Any command that takes --track"

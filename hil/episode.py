@@ -7,6 +7,7 @@ import numpy as np
 
 from devices.device import Device, DeviceError, MotorCommand, SensorFrame, quantize_duty
 from hil.controllers.base import Controller, Observation
+from hil.run_log import link_summary
 from hil.rules import END_NAMES, LINK_LOST, RUNNING, ArrayGeometry, EpisodeRules, EpisodeState
 
 ONE = np.ones(1, bool)
@@ -37,7 +38,10 @@ def _arrays(frame: SensorFrame, count: int):
 def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
                 geometry: ArrayGeometry, reverse: bool, seed: int, direction: str,
                 on_frame=None) -> EpisodeResult:
-    """Drive one episode; the device is left stopped (zero duty) whatever happens."""
+    """Drive one episode; the device is left stopped (zero duty) whatever happens.
+
+    `on_frame(frame, command, state, reward)` sees every frame: the first with
+    command None, then each with the command that led to it."""
     count = device.info.sensor_count
     state = EpisodeState(rules, geometry, 1)
     controller.reset(ONE)
@@ -46,6 +50,8 @@ def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
         frame = device.start_episode(reverse, seed)
         sensors, markers, t, progress = _arrays(frame, count)
         state.begin(ONE, sensors, markers, t, progress)
+        if on_frame is not None:
+            on_frame(frame, None, state, 0.0)
         while state.end[0] == RUNNING:
             obs = Observation(sensors, markers, state.error, state.seen)
             left, right = controller.act(obs)
@@ -53,10 +59,11 @@ def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
             command = MotorCommand(steps + 1, float(left[0]), float(right[0]))
             frame = device.exchange(command)
             sensors, markers, t, progress = _arrays(frame, count)
-            total += float(state.update(sensors, markers, t, left, right, progress)[0])
+            reward = float(state.update(sensors, markers, t, left, right, progress)[0])
+            total += reward
             steps += 1
             if on_frame is not None:
-                on_frame(frame, command, state)
+                on_frame(frame, command, state, reward)
     except DeviceError as exc:
         state.end[0] = LINK_LOST
         detail = str(exc)
@@ -77,12 +84,21 @@ def try_seeds(seed: int, tries: int) -> list[tuple[bool, int]]:
 
 def five_tries(device: Device, controller: Controller, rules: EpisodeRules,
                geometry: ArrayGeometry, track, tries: int = 5, seed: int = 0,
-               on_try=None) -> list[EpisodeResult]:
-    """The paper's protocol: `tries` episodes, each in a random direction."""
+               on_try=None, run_log=None) -> list[EpisodeResult]:
+    """The paper's protocol: `tries` episodes, each in a random direction.
+
+    With a `run_log` (hil.run_log.RunLog) every frame and episode is recorded."""
     results = []
     for k, (reverse, dev_seed) in enumerate(try_seeds(seed, tries), start=1):
-        res = run_episode(device, controller, rules, geometry, reverse, dev_seed,
-                          track.direction_label(reverse))
+        direction = track.direction_label(reverse)
+        on_frame = None
+        if run_log is not None:
+            run_log.episode_start(k, reverse, dev_seed, direction)
+            on_frame = lambda f, c, s, r: run_log.frame(f, c, s, r, first=c is None)  # noqa: E731
+        res = run_episode(device, controller, rules, geometry, reverse, dev_seed, direction,
+                          on_frame)
+        if run_log is not None:
+            run_log.episode_end(k, res, reverse, dev_seed, link_summary(device))
         results.append(res)
         if on_try is not None:
             on_try(k, res)

@@ -31,3 +31,9 @@ def write(tmp_path: Path):
         path.write_text(text)
         return path
     return _write
+
+
+@pytest.fixture(autouse=True)
+def _run_in_a_scratch_folder(tmp_path, monkeypatch):
+    """Commands record logs into ./logs by default: keep them out of the repo."""
+    monkeypatch.chdir(tmp_path)

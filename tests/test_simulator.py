@@ -65,7 +65,7 @@ def test_run_counts_every_marker_and_agrees_with_ground_truth(robot, model, reve
     rules = EpisodeRules.for_run(track, profile)
     trail = []
     result = run_episode(device, make_pd(profile.ts_s), rules, ArrayGeometry.of(profile),
-                         reverse, 3, "", on_frame=lambda f, c, s: trail.append(f.truth.progress_m))
+                         reverse, 3, "", on_frame=lambda f, c, s, r: c is not None and trail.append(f.truth.progress_m))
     assert result.end == "complete" and result.segments == 32
     # completion is declared from markers alone; the true progress agrees:
     # the array (0.1 m ahead of M) has just reached the start line again

@@ -4,8 +4,12 @@ from __future__ import annotations
 import json
 import sys
 
+from pathlib import Path
+
 from hil import setup
 from hil.episode import EpisodeResult, five_tries
+from hil.logging_options import close_log, open_log
+from hil.run_log import RunLog
 from hil.rules import ArrayGeometry, EpisodeRules
 
 
@@ -19,12 +23,26 @@ def eval_command(args) -> int:
               f" segments, {track.length_m:.2f} m) | robot {profile.name}"
               f" ({profile.kinematics} kinematics) | device {args.device} | seed {args.seed}")
     on_try = None if args.json else (lambda k, r: print(table_row(k, r, rules.segments), flush=True))
-    with device:
-        if not args.json:
-            print(header)
-            print(TABLE_HEAD)
-        results = five_tries(device, controller, rules, ArrayGeometry.of(profile), track,
-                             args.tries, args.seed, on_try)
+    geometry = ArrayGeometry.of(profile)
+    recorder = open_log(args, "eval", f"{controller.name}-{track.name}")
+    run_log = None
+    if recorder is not None:
+        run_log = RunLog(recorder)
+        device.tap = run_log.wire
+    try:
+        with device:
+            if run_log is not None:
+                agent = Path(args.controller) if args.controller.endswith(".npz") else None
+                run_log.begin(profile, track, rules, geometry, controller.config(), args.device,
+                              args.seed, agent)
+            if not args.json:
+                print(header)
+                print(TABLE_HEAD)
+            results = five_tries(device, controller, rules, geometry, track, args.tries,
+                                 args.seed, on_try, run_log)
+    finally:
+        # a run that never reached its first episode recorded nothing worth keeping
+        close_log(recorder, discard=run_log is not None and run_log.episode == 0)
     best = max(range(len(results)), key=lambda i: results[i].score)
     if args.json:
         print(json.dumps({

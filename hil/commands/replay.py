@@ -1,0 +1,44 @@
+"""`hil replay LOG`: the runs and episodes in a log, each recomputed from its
+frames and checked against what was recorded."""
+from __future__ import annotations
+
+import json
+
+from hil.errors import UsageError
+from hil.replay import check_episodes
+from logs.reader import LogError, read_log
+
+
+def replay_command(args) -> int:
+    try:
+        log = read_log(args.log)
+        checks = check_episodes(log)
+    except LogError as exc:
+        raise UsageError(str(exc)) from None
+    counts = {t: len(v) for t, v in sorted(log.messages.items())}
+    mismatched = [c for c in checks if c.matches is False]
+    if args.json:
+        print(json.dumps({"log": str(log.path), "complete": log.complete, "problem": log.problem,
+                          "messages": counts, "metadata": log.metadata,
+                          "attachments": sorted(log.attachments),
+                          "episodes": [c.as_dict() for c in checks],
+                          "all_match": not mismatched}, indent=2))
+        return 1 if mismatched else 0
+    print(f"{log.path}: {sum(counts.values())} messages"
+          + ("" if log.complete else f"; INCOMPLETE: {log.problem}"))
+    print("  " + ", ".join(f"{t} {n}" for t, n in counts.items()))
+    if log.attachments:
+        print(f"  attachments: {', '.join(sorted(log.attachments))}")
+    print(f"{'run':>3} {'ep':>3} {'try':>3}  {'direction':<9} {'frames':>6} {'segments':>8}"
+          f" {'time [s]':>8} {'score':>8}  {'end':<10} recorded")
+    for c in checks:
+        verdict = ("log breaks off first" if c.recorded is None
+                   else "matches" if c.matches else
+                   f"DIFFERS: recorded {c.recorded['score']:.4f} {c.recorded['end']}")
+        print(f"{c.run:>3} {c.episode:>3} {c.try_no if c.try_no is not None else '-':>3}"
+              f"  {c.direction:<9} {c.frames:>6} {c.segments:>8} {c.time_s:>8.2f}"
+              f" {c.score:>8.2f}  {c.end:<10} {verdict}")
+    if mismatched:
+        print(f"hil replay: {len(mismatched)} episodes differ from their recorded result")
+        return 1
+    return 0

@@ -1,0 +1,43 @@
+"""`--log PATH` / `--no-log`, shared by the commands that record."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from hil.errors import UsageError
+from hil.run_log import default_log_path
+from logs.recorder import Recorder
+
+
+def add_log_options(parser) -> None:
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--log", metavar="PATH.mcap",
+                       help="where to record the run (default: logs/DATE-TIME-COMMAND-WHAT.mcap)")
+    group.add_argument("--no-log", action="store_true", help="do not record the run")
+
+
+def open_log(args, command: str, what: str) -> Recorder | None:
+    if getattr(args, "no_log", False):
+        return None
+    path = Path(args.log) if getattr(args, "log", None) else default_log_path(command, what)
+    if path.exists():
+        raise UsageError(f"--log {path}: exists; logs are never overwritten")
+    if not path.parent.is_dir():
+        raise UsageError(f"--log {path}: no folder {path.parent}")
+    try:
+        return Recorder(path)
+    except OSError as exc:
+        raise UsageError(f"--log {path}: cannot write: {exc}") from None
+
+
+def close_log(recorder: Recorder | None, discard: bool = False) -> None:
+    """Finish the log and say where it is (on stderr, so stdout stays the same
+    for the same seed); `discard` removes a log of a run that recorded nothing."""
+    if recorder is None:
+        return
+    recorder.close()
+    if discard:
+        recorder.path.unlink(missing_ok=True)
+        return
+    print(f"log: {recorder.path} ({recorder.messages} messages, {recorder.size / 1024:.0f} KiB)",
+          file=sys.stderr)

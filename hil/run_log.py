@@ -1,0 +1,121 @@
+"""What a bench run records: the glue between the episode loop and the MCAP
+recorder (channels in docs/logs.md)."""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+from hil import __version__
+from logs.recorder import Recorder, frame_transform, log_line, track_scene
+
+DEFAULT_FOLDER = Path("logs")
+
+
+def default_log_path(command: str, what: str) -> Path:
+    """logs/YYYYMMDD-HHMMSS-COMMAND-WHAT.mcap, never an existing file."""
+    DEFAULT_FOLDER.mkdir(exist_ok=True)
+    stem = f"{datetime.now():%Y%m%d-%H%M%S}-{command}-{what}".replace("/", "_").replace(":", "_")
+    path = DEFAULT_FOLDER / f"{stem}.mcap"
+    k = 1
+    while path.exists():
+        k += 1
+        path = DEFAULT_FOLDER / f"{stem}-{k}.mcap"
+    return path
+
+
+class RunLog:
+    """One run's recording: metadata, then episodes frame by frame."""
+
+    def __init__(self, recorder: Recorder, run: int = 1) -> None:
+        self.rec = recorder
+        self.run = run
+        self.episode = 0
+
+    def begin(self, profile, track, rules, geometry, controller: dict, device: str,
+              seed: int, agent_file: Path | None = None) -> None:
+        self.rec.metadata("run", {"run": self.run, "hil_version": __version__, "device": device,
+                                  "seed": seed, "started": datetime.now().isoformat()})
+        self.rec.metadata("robot", {k: v for k, v in asdict(profile).items()})
+        self.rec.metadata("track", {"name": track.name, "segments": len(track.segments),
+                                    "length_m": track.length_m, "closed": track.closed,
+                                    "source": track.source})
+        self.rec.metadata("rules", {**asdict(rules), "lateral_m": geometry.lateral_m.tolist(),
+                                    "ahead_m": geometry.ahead_m})
+        self.rec.metadata("controller", controller)
+        line = track.centreline(False)
+        pts = [tuple(p) for p in line.xy[::4].tolist()]
+        self.rec.write("/track", track_scene(time.time_ns(), track.name, pts, track.line_width_m,
+                                             track.closed))
+        if agent_file is not None:
+            self.rec.attach(agent_file.name, agent_file.read_bytes())
+
+    def episode_start(self, try_no: int | None, reverse: bool, seed: int, direction: str) -> None:
+        self.episode += 1
+        self.rec.write("/episode", {"run": self.run, "episode": self.episode, "try": try_no,
+                                    "event": "start", "direction": direction, "reverse": reverse,
+                                    "seed": seed, "segments": None, "time_s": None, "score": None,
+                                    "end": None, "steps": None, "total_reward": None, "detail": ""})
+        self.rec.write("/log", log_line(time.time_ns(), f"episode {self.episode} (try {try_no})"
+                                                        f" starts, {direction}"))
+
+    def frame(self, frame, command, state, reward: float, first: bool = False) -> None:
+        now = time.time_ns()
+        base = {"run": self.run, "episode": self.episode}
+        truth = None
+        if frame.truth is not None:
+            t = frame.truth
+            truth = {"x": t.x, "y": t.y, "heading": t.heading, "progress_m": t.progress_m,
+                     "off_track_m": t.off_track_m}
+            self.rec.write("/tf", frame_transform(now, t.x, t.y, t.heading), now)
+        self.rec.write("/sensor", {**base, "seq": frame.seq, "t_s": frame.t_s,
+                                   "sensors": frame.sensors, "markers": frame.markers,
+                                   "truth": truth}, now)
+        if command is not None:
+            self.rec.write("/command", {**base, "seq": command.seq, "left": command.left,
+                                        "right": command.right}, now)
+        if not first:
+            self.rec.write("/telemetry", {**base, "error": float(state.error[0]),
+                                          "seen": bool(state.seen[0]), "reward": reward,
+                                          "segments": int(state.segments[0]),
+                                          "t_s": float(state.t[0]), "state": None, "action": None,
+                                          "explored": False, "exploration": None,
+                                          "q_value": None}, now)
+
+    def episode_end(self, try_no: int | None, result, reverse: bool, seed: int,
+                    link: dict | None = None) -> None:
+        self.rec.write("/episode", {"run": self.run, "episode": self.episode, "try": try_no,
+                                    "event": "end", "direction": result.direction,
+                                    "reverse": reverse, "seed": seed,
+                                    "segments": result.segments, "time_s": result.time_s,
+                                    "score": result.score, "end": result.end,
+                                    "steps": result.steps, "total_reward": result.total_reward,
+                                    "detail": result.detail})
+        level = 2 if result.end == "complete" else 3
+        self.rec.write("/log", log_line(time.time_ns(), f"episode {self.episode}: {result.end},"
+                                        f" {result.segments} segments, {result.time_s:.2f} s,"
+                                        f" score {result.score:.2f}", level))
+        if link is not None:
+            self.rec.write("/link", {"run": self.run, **link})
+        self.rec.flush()
+
+    def wire(self, direction: str, data: bytes, can_id: int | None = None) -> None:
+        self.rec.wire(direction, data, can_id)
+
+
+def link_summary(device) -> dict | None:
+    stats = getattr(getattr(device, "link", None), "stats", None)
+    loop = getattr(device, "loop", None)
+    if stats is None:
+        return None
+    s = {k: int(v) for k, v in stats.as_dict().items() if k in (
+        "frames", "crc_errors", "cobs_errors", "malformed", "overruns", "gaps", "duplicates")}
+    summary = loop.summary() if loop is not None else {}
+    rtt50, rtt99 = summary.get("rtt_p50_ms"), summary.get("rtt_p99_ms")
+    s["resends"] = int(getattr(loop, "resends", 0))
+    s["rtt_p50_ms"] = None if rtt50 is None or np.isnan(rtt50) else float(rtt50)
+    s["rtt_p99_ms"] = None if rtt99 is None or np.isnan(rtt99) else float(rtt99)
+    return s

@@ -1,0 +1,152 @@
+import base64
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from devices.emulator import Emulator
+from devices.protocol import messages as m
+from devices.protocol.framing import Deframer
+from devices.robot_endpoint import RobotEndpoint
+from devices.sim_device import SimDevice
+from devices.tracks import resolve_track
+from hil.cli import main
+from hil.replay import check_episodes
+from logs.reader import LogError, read_log
+
+
+def run_eval(capsys, *argv):
+    """hil eval --json, and the log it wrote (named on stderr)."""
+    code = main(["eval", "--tries", "2", "--track", "paper-train", "--json", *argv])
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    logs = [line.split()[1] for line in err.splitlines() if line.startswith("log: ")]
+    doc["log"] = logs[0] if logs else None
+    return code, doc
+
+
+def test_eval_records_a_log_that_the_mcap_library_reads(capsys):
+    code, doc = run_eval(capsys)
+    assert code == 0
+    path = Path(doc["log"])
+    assert path.parent.name == "logs" and path.name.endswith("-eval-pd-paper-train.mcap")
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        schemas = {s.name for s in summary.schemas.values()}
+        topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        counts = summary.statistics.channel_message_counts
+        by_topic = {summary.channels[cid].topic: n for cid, n in counts.items()}
+        meta = {x.name: x.metadata for x in reader.iter_metadata()}
+    assert {"foxglove.FrameTransform", "foxglove.SceneUpdate", "foxglove.Log"} <= schemas
+    assert topics["/tf"] == "foxglove.FrameTransform" and topics["/track"] == "foxglove.SceneUpdate"
+    steps = sum(t["steps"] for t in doc["tries"])
+    assert by_topic["/sensor"] == steps + 2 and by_topic["/command"] == steps
+    assert by_topic["/episode"] == 4 and by_topic["/track"] == 1
+    assert json.loads(meta["track"]["segments"]) == 8 and meta["controller"]["controller"] == "pd"
+
+
+def test_replay_recomputes_every_episode_from_the_frames(capsys):
+    _, doc = run_eval(capsys, "--robot", "paper-real")
+    log = read_log(doc["log"])
+    checks = check_episodes(log)
+    assert [c.matches for c in checks] == [True, True]
+    assert [c.score for c in checks] == [t["score"] for t in doc["tries"]]
+    assert main(["replay", doc["log"], "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["all_match"] and rep["complete"] and len(rep["episodes"]) == 2
+
+
+def test_a_tampered_log_is_caught(capsys, tmp_path):
+    _, doc = run_eval(capsys)
+    log = read_log(doc["log"])
+    ep = [p for _, p in log.messages["/episode"] if p["event"] == "end"][0]
+    ep["score"] += 1.0
+    assert [c.matches for c in check_episodes(log)] == [False, True]
+
+
+def test_raw_wire_bytes_decode_to_the_logged_frames(capsys, profile):
+    emu = Emulator(RobotEndpoint(SimDevice(profile, resolve_track("paper-train"))), "pty")
+    name = emu.start()
+    try:
+        _, doc = run_eval(capsys, "--device", name)
+    finally:
+        emu.stop()
+    log = read_log(doc["log"])
+    rx = b"".join(base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "rx")
+    tx = b"".join(base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "tx")
+    sensors = [x for x in Deframer().feed(rx) if isinstance(x, m.Sensor)]
+    commands = [x for x in Deframer().feed(tx) if isinstance(x, m.Command)]
+    logged = log.topic("/sensor")
+    assert [(s.sensors, s.markers, s.time_us) for s in sensors] == [
+        (f["sensors"], f["markers"], round(f["t_s"] * 1e6)) for f in logged]
+    assert [m.duty_from_wire(c.left) for c in commands] == [c["left"] for c in log.topic("/command")]
+
+
+def test_a_killed_run_leaves_a_readable_log(tmp_path, profile):
+    robot = RobotEndpoint(SimDevice(profile, resolve_track("paper-complex")), lockstep=False)
+    emu = Emulator(robot, "pty")
+    name = emu.start()
+    path = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "hil", "eval", "--device", name, "--log",
+                             str(path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 30
+        while robot.sensor_frames < 300 and time.time() < deadline:   # 3 s of driving
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        emu.stop()
+    log = read_log(path)
+    assert not log.complete and "cut short" in log.problem or "breaks off" in log.problem
+    frames = log.topic("/sensor")
+    # flushed at least every second: all but the last second of 3 s is there
+    assert len(frames) >= 150
+    assert frames[-1]["t_s"] >= 1.5
+    checks = check_episodes(log)
+    assert len(checks) == 1 and checks[0].recorded is None
+    code = main(["replay", str(path)])
+    assert code == 0
+
+
+def test_bad_logs_get_clear_errors(tmp_path, capsys):
+    text = tmp_path / "notes.mcap"
+    text.write_text("not a log")
+    other = tmp_path / "other.mcap"
+    with open(other, "wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="someone-else 1.0")
+        w.finish()
+    for path, message in ((text, "not an MCAP file"), (other, "written by 'someone-else 1.0', not by hil"),
+                          (tmp_path / "none.mcap", "no such log file")):
+        with pytest.raises(LogError, match=message):
+            read_log(path)
+        assert main(["replay", str(path)]) == 2
+        assert message in capsys.readouterr().err
+
+
+def test_a_truncated_log_reads_what_it_can(capsys, tmp_path):
+    _, doc = run_eval(capsys)
+    data = Path(doc["log"]).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    log = read_log(cut)
+    assert not log.complete and log.problem
+    assert 0 < len(log.topic("/sensor")) < len(read_log(doc["log"]).topic("/sensor"))
+
+
+def test_log_options(capsys, tmp_path):
+    target = tmp_path / "mine.mcap"
+    code, doc = run_eval(capsys, "--log", str(target))
+    assert code == 0 and doc["log"] == str(target) and target.exists()
+    assert main(["eval", "--tries", "1", "--log", str(target)]) == 2
+    assert "exists; logs are never overwritten" in capsys.readouterr().err
+    code, doc = run_eval(capsys, "--no-log")
+    assert doc["log"] is None and not Path("logs").exists()

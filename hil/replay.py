@@ -6,7 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import base64
+
+from devices import can_codec
 from devices.device import SensorFrame
+from devices.protocol import messages as m
+from devices.protocol.framing import Deframer
 from hil.rules import END_NAMES, RUNNING, ArrayGeometry, EpisodeRules, EpisodeState
 from logs.reader import LogContents, LogError
 
@@ -94,3 +99,71 @@ def _arrays(f: dict, count: int):
     markers = np.array([[bool(f["markers"] & 1), bool(f["markers"] & 2)]])
     progress = None if f["truth"] is None else np.array([f["truth"]["progress_m"]])
     return sensors, markers, np.array([f["t_s"]]), progress
+
+
+@dataclass
+class WireCheck:
+    rx_bytes: int
+    tx_bytes: int
+    rx_messages: int
+    tx_messages: int
+    sensor_frames_on_wire: int
+    sensor_frames_logged: int
+    commands_on_wire: int
+    commands_logged: int
+    damaged_frames: int
+    mismatches: list[str]
+
+    @property
+    def matches(self) -> bool:
+        return not self.mismatches
+
+    def as_dict(self) -> dict:
+        return {**self.__dict__, "matches": self.matches}
+
+
+def check_wire(log: LogContents) -> WireCheck:
+    """Re-decode the raw bytes of /wire with today's decoder and compare them
+    with the decoded /sensor and /command channels."""
+    wire = log.topic("/wire")
+    if not wire:
+        raise LogError(f"{log.path}: no raw traffic in this log (a run on the in-process"
+                       f" simulator has no wire)")
+    on_can = any(w["can_id"] is not None for w in wire)
+    rx, tx = [], []
+    if on_can:
+        parts = {"rx": can_codec.Assembler(), "tx": can_codec.Assembler()}
+        for w in wire:
+            msg = parts[w["direction"]].feed(w["can_id"], base64.b64decode(w["data_b64"]))
+            if msg is not None:
+                (rx if w["direction"] == "rx" else tx).append(msg)
+        damaged = parts["rx"].malformed + parts["tx"].malformed
+        nbytes = {d: sum(len(base64.b64decode(w["data_b64"])) for w in wire if w["direction"] == d)
+                  for d in ("rx", "tx")}
+    else:
+        streams = {d: b"".join(base64.b64decode(w["data_b64"]) for w in wire if w["direction"] == d)
+                   for d in ("rx", "tx")}
+        decoders = {d: Deframer() for d in streams}
+        rx, tx = decoders["rx"].feed(streams["rx"]), decoders["tx"].feed(streams["tx"])
+        damaged = decoders["rx"].stats.errors + decoders["tx"].stats.errors
+        nbytes = {d: len(v) for d, v in streams.items()}
+    # frames by their sequence number: a duplicated frame repeats its seq; a
+    # sample the robot sent again after a resent command has a seq of its own
+    # and is on the wire but not logged (the bench had acted on the first one)
+    by_seq = {msg.seq: msg for msg in rx if isinstance(msg, m.Sensor)}
+    samples = list(by_seq.values())
+    logged = log.topic("/sensor")
+    mismatches = []
+    for f in logged:
+        s = by_seq.get(f["seq"])
+        if s is None:
+            mismatches.append(f"sensor frame seq {f['seq']} is logged but not on the wire")
+        elif (s.sensors, s.markers, s.time_us) != (f["sensors"], f["markers"], round(f["t_s"] * 1e6)):
+            mismatches.append(f"sensor frame seq {f['seq']} differs from its bytes")
+    commands = [x for x in tx if isinstance(x, m.Command)]
+    sent = {(m.duty_from_wire(c.left), m.duty_from_wire(c.right)) for c in commands}
+    for c in log.topic("/command"):
+        if (c["left"], c["right"]) not in sent:
+            mismatches.append(f"command {c['seq']} ({c['left']}, {c['right']}) is not on the wire")
+    return WireCheck(nbytes["rx"], nbytes["tx"], len(rx), len(tx), len(samples), len(logged),
+                     len(commands), len(log.topic("/command")), damaged, mismatches[:20])

@@ -81,12 +81,16 @@ def test_raw_wire_bytes_decode_to_the_logged_frames(capsys, profile):
     log = read_log(doc["log"])
     rx = b"".join(base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "rx")
     tx = b"".join(base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "tx")
-    sensors = [x for x in Deframer().feed(rx) if isinstance(x, m.Sensor)]
-    commands = [x for x in Deframer().feed(tx) if isinstance(x, m.Command)]
+    # every logged frame is on the wire, byte for byte (the wire may carry more:
+    # a sample sent again after a resent command)
+    sensors = {x.seq: x for x in Deframer().feed(rx) if isinstance(x, m.Sensor)}
     logged = log.topic("/sensor")
-    assert [(s.sensors, s.markers, s.time_us) for s in sensors] == [
-        (f["sensors"], f["markers"], round(f["t_s"] * 1e6)) for f in logged]
-    assert [m.duty_from_wire(c.left) for c in commands] == [c["left"] for c in log.topic("/command")]
+    assert len(sensors) >= len(logged) > 1000
+    assert all((sensors[f["seq"]].sensors, sensors[f["seq"]].markers, sensors[f["seq"]].time_us)
+               == (f["sensors"], f["markers"], round(f["t_s"] * 1e6)) for f in logged)
+    sent = [(m.duty_from_wire(c.left), m.duty_from_wire(c.right))
+            for c in Deframer().feed(tx) if isinstance(c, m.Command)]
+    assert {(c["left"], c["right"]) for c in log.topic("/command")} <= set(sent)
 
 
 def test_a_killed_run_leaves_a_readable_log(tmp_path, profile):
@@ -150,3 +154,29 @@ def test_log_options(capsys, tmp_path):
     assert "exists; logs are never overwritten" in capsys.readouterr().err
     code, doc = run_eval(capsys, "--no-log")
     assert doc["log"] is None and not Path("logs").exists()
+
+
+@pytest.mark.parametrize("transport", ["pty", "can"])
+def test_replay_wire_re_decodes_the_raw_bytes(capsys, profile, transport):
+    from devices.can_emulator import CanEmulator
+    from devices.robot_endpoint import Faults
+    robot = RobotEndpoint(SimDevice(profile, resolve_track("paper-train")),
+                          faults=Faults(duplicate=0.02, drop=0.01, seed=1))
+    emu = Emulator(robot, "pty") if transport == "pty" else CanEmulator(robot, "virtual", "wire-test")
+    name = emu.start()
+    try:
+        _, doc = run_eval(capsys, "--device", name)
+    finally:
+        emu.stop()
+    assert main(["replay", doc["log"], "--wire", "--json"]) == 0
+    w = json.loads(capsys.readouterr().out)
+    assert w["matches"] and w["sensor_frames_on_wire"] >= w["sensor_frames_logged"]
+    assert w["commands_on_wire"] >= w["commands_logged"]          # resends repeat commands
+    assert main(["replay", doc["log"]]) == 0
+    assert "matches" in capsys.readouterr().out
+
+
+def test_replay_wire_needs_a_wire(capsys):
+    _, doc = run_eval(capsys)
+    assert main(["replay", doc["log"], "--wire"]) == 2
+    assert "no raw traffic in this log" in capsys.readouterr().err

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from hil.errors import UsageError
-from hil.replay import check_episodes
+from hil.replay import check_episodes, check_wire
 from logs.reader import LogError, read_log
 
 
@@ -15,6 +15,8 @@ def replay_command(args) -> int:
         checks = check_episodes(log)
     except LogError as exc:
         raise UsageError(str(exc)) from None
+    if args.wire:
+        return wire_report(log, args.json)
     counts = {t: len(v) for t, v in sorted(log.messages.items())}
     mismatched = [c for c in checks if c.matches is False]
     if args.json:
@@ -42,3 +44,20 @@ def replay_command(args) -> int:
         print(f"hil replay: {len(mismatched)} episodes differ from their recorded result")
         return 1
     return 0
+
+
+def wire_report(log, as_json: bool) -> int:
+    try:
+        w = check_wire(log)
+    except LogError as exc:
+        raise UsageError(str(exc)) from None
+    if as_json:
+        print(json.dumps({"log": str(log.path), **w.as_dict()}, indent=2))
+    else:
+        print(f"{log.path}: {w.rx_bytes} bytes received, {w.tx_bytes} sent; re-decoded"
+              f" {w.rx_messages} and {w.tx_messages} messages ({w.damaged_frames} damaged frames)")
+        print(f"  sensor frames: {w.sensor_frames_on_wire} on the wire, {w.sensor_frames_logged}"
+              f" logged; commands: {w.commands_on_wire} on the wire, {w.commands_logged} logged")
+        print("  the raw bytes agree with the decoded channels" if w.matches else
+              "  MISMATCH:\n    " + "\n    ".join(w.mismatches))
+    return 0 if w.matches else 1

@@ -14,6 +14,7 @@ from hil.errors import UsageError
 from hil.logging_options import add_log_options
 from hil.commands.emulate import emulate_command
 from hil.commands.evaluate import eval_command
+from hil.commands.offline import export_command, retrain_command
 from hil.commands.ports import ports_command
 from hil.commands.replay import replay_command
 from hil.commands.reproduce import reproduce_command
@@ -172,6 +173,30 @@ def build_parser() -> argparse.ArgumentParser:
                         " sensor and command channels")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(run=replay_command)
+
+    p = sub.add_parser("retrain", help="offline Q-learning from the transitions in MCAP logs",
+                       description="Rebuild state, action, reward and next state from the frames"
+                       " and commands of one or more logs, and sweep eq (22) over them K times."
+                       " Logged duties map to the learner's nearest action.")
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap")
+    p.add_argument("--controller", required=True, choices=("eps-miso", "sa-miso", "sa-mimo"))
+    p.add_argument("--sweeps", type=positive_int, default=50, help="passes over the data (default: 50)")
+    p.add_argument("--out", required=True, metavar="FILE.npz")
+    p.add_argument("--force", action="store_true", help="overwrite --out")
+    p.add_argument("--buckets", type=positive_int, default=11, help="error buckets (default: 11)")
+    p.add_argument("--previous", action="store_true", help="add the previous frame's bucket")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(run=retrain_command)
+
+    p = sub.add_parser("export", help="MCAP logs as an offline-RL dataset (.npz)",
+                       description="Write the transitions of the logs as flat arrays:"
+                       " observations, actions, rewards, terminations, truncations,"
+                       " next_observations, with an episode index (docs/logs.md).")
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap")
+    p.add_argument("--out", required=True, metavar="FILE.npz")
+    p.add_argument("--force", action="store_true", help="overwrite --out")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(run=export_command)
 
     p = sub.add_parser("tracks", help="list the built-in tracks",
                        description="List the built-in tracks. Any command that takes --track"

@@ -55,7 +55,38 @@ def rules_of(log: LogContents) -> tuple[EpisodeRules, ArrayGeometry]:
     return EpisodeRules(**values), geometry
 
 
-def check_episodes(log: LogContents) -> list[EpisodeCheck]:
+@dataclass
+class Step:
+    """One frame of a logged episode, replayed through the rules."""
+
+    error: float
+    seen: bool
+    sensors: np.ndarray       # (count,) bool
+    markers: np.ndarray       # (2,) bool
+    left: float | None        # the command that followed this frame (None: the last frame)
+    right: float | None
+    reward: float             # of the transition into this frame (0 for the first)
+
+
+@dataclass
+class ReplayedEpisode:
+    key: tuple[int, int]
+    start: dict
+    recorded: dict | None
+    steps: list[Step]
+    state: EpisodeState
+    total_reward: float
+
+    @property
+    def end(self) -> str:
+        if self.recorded is not None and self.recorded["end"] == "link-lost":
+            return "link-lost"        # the link, not the rules, ended it
+        return END_NAMES.get(int(self.state.end[0]), "running")
+
+
+def replay_episodes(log: LogContents) -> list[ReplayedEpisode]:
+    """Every episode of the log, re-run through the rules from its frames and
+    commands alone."""
     rules, geometry = rules_of(log)
     count = len(geometry.lateral_m)
     starts = {(e["run"], e["episode"]): e for e in log.topic("/episode") if e["event"] == "start"}
@@ -72,24 +103,34 @@ def check_episodes(log: LogContents) -> list[EpisodeCheck]:
         if not fs:
             continue
         state = EpisodeState(rules, geometry, 1)
-        total = 0.0
+        total, steps = 0.0, []
         for k, f in enumerate(fs):
             sensors, markers, t, progress = _arrays(f, count)
+            reward = 0.0
             if k == 0:
                 state.begin(np.ones(1, bool), sensors, markers, t, progress)
-                continue
-            if k - 1 >= len(cs) or state.end[0] != RUNNING:
-                break
-            c = cs[k - 1]
-            total += float(state.update(sensors, markers, t, np.array([c["left"]]),
-                                        np.array([c["right"]]), progress)[0])
-        end = END_NAMES.get(int(state.end[0]), "running")
-        recorded = ends.get(key)
-        if recorded is not None and recorded["end"] == "link-lost":
-            end = "link-lost"     # the link, not the rules, ended it
-        out.append(EpisodeCheck(key[0], key[1], start["try"], start["direction"], recorded,
-                                len(fs), int(state.segments[0]), float(state.t[0]),
-                                float(state.scores()[0]), total, end))
+            else:
+                if k - 1 >= len(cs) or state.end[0] != RUNNING:
+                    break
+                c = cs[k - 1]
+                reward = float(state.update(sensors, markers, t, np.array([c["left"]]),
+                                            np.array([c["right"]]), progress)[0])
+                total += reward
+            nxt = cs[k] if k < len(cs) else None
+            steps.append(Step(float(state.error[0]), bool(state.seen[0]), sensors[0], markers[0],
+                              None if nxt is None else nxt["left"],
+                              None if nxt is None else nxt["right"], reward))
+        out.append(ReplayedEpisode(key, start, ends.get(key), steps, state, total))
+    return out
+
+
+def check_episodes(log: LogContents) -> list[EpisodeCheck]:
+    out = []
+    for ep in replay_episodes(log):
+        st = ep.state
+        out.append(EpisodeCheck(ep.key[0], ep.key[1], ep.start["try"], ep.start["direction"],
+                                ep.recorded, len(ep.steps), int(st.segments[0]), float(st.t[0]),
+                                float(st.scores()[0]), ep.total_reward, ep.end))
     return out
 
 

@@ -6,6 +6,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
@@ -180,3 +181,48 @@ def test_replay_wire_needs_a_wire(capsys):
     _, doc = run_eval(capsys)
     assert main(["replay", doc["log"], "--wire"]) == 2
     assert "no raw traffic in this log" in capsys.readouterr().err
+
+
+@pytest.fixture
+def p_log(capsys, tmp_path):
+    path = tmp_path / "p.mcap"
+    assert main(["eval", "--controller", "p", "--track", "paper-train", "--tries", "6",
+                 "--log", str(path), "--json"]) == 0
+    capsys.readouterr()
+    return path
+
+
+@pytest.mark.parametrize("controller", ["sa-miso", "sa-mimo"])
+def test_an_agent_retrained_from_a_p_controllers_log_completes_the_track(capsys, p_log, tmp_path, controller):
+    out = tmp_path / f"{controller}.npz"
+    assert main(["retrain", str(p_log), "--controller", controller, "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["transitions"] == 3000 and doc["episodes"] == 6
+    assert main(["eval", "--controller", str(out), "--track", "paper-train", "--json", "--no-log"]) == 0
+    tries = json.loads(capsys.readouterr().out)["tries"]
+    assert all(t["end"] == "complete" for t in tries)
+
+
+def test_transitions_carry_the_recomputed_rewards(p_log):
+    from hil.transitions import from_logs
+    log = read_log(p_log)
+    t = from_logs([log])
+    ends = [e for e in log.topic("/episode") if e["event"] == "end"]
+    for i, e in enumerate(ends):
+        mine = t.episode == i
+        assert t.rewards[mine].sum() == pytest.approx(e["total_reward"], rel=1e-12)
+        assert mine.sum() == e["steps"]
+    assert t.terminations.sum() == 6 and not t.truncations.any()      # six complete laps
+    assert np.array_equal(t.observations[1:500], t.next_observations[:499])
+
+
+def test_export_writes_the_offline_rl_layout(capsys, p_log, tmp_path):
+    out = tmp_path / "data.npz"
+    assert main(["export", str(p_log), "--out", str(out), "--json"]) == 0
+    with np.load(out, allow_pickle=False) as z:
+        assert z["observations"].shape == (3000, 36) and z["actions"].shape == (3000, 2)
+        assert z["rewards"].shape == z["terminations"].shape == z["truncations"].shape == (3000,)
+        assert z["episode_lengths"].tolist() == [500] * 6
+        assert str(z["format"]) == "hil-transitions"
+    assert main(["export", str(p_log), "--out", str(out)]) == 2          # no silent overwrite
+    assert "exists" in capsys.readouterr().err

@@ -1,0 +1,82 @@
+"""`hil retrain` and `hil export`: learning from logs, and logs as a dataset."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from hil import __version__
+from hil.errors import UsageError
+from hil.files import atomic_write, check_writable
+from hil.learning.agent_file import save_agent
+from hil.learning.encoding import StateEncoder
+from hil.learning.learners import learner
+from hil.learning.offline import retrained_agent
+from hil.progress import ProgressLine, bar
+from hil.transitions import Transitions, from_logs
+from logs.reader import LogError, read_log
+
+
+def load_transitions(paths: list[str]) -> tuple[Transitions, list]:
+    try:
+        logs = [read_log(p) for p in paths]
+        return from_logs(logs), logs
+    except (LogError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+
+
+def retrain_command(args) -> int:
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UsageError(f"--out {out}: agent files end in .npz")
+    check_writable(out, args.force)
+    t, logs = load_transitions(args.logs)
+    try:
+        config = learner(args.controller)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    encoder = StateEncoder(args.buckets, args.previous, t.e_max)
+    line = ProgressLine(quiet=args.json)
+    meta = {"retrained_from": [str(p) for p in args.logs], "sweeps": args.sweeps,
+            "transitions": len(t), "episodes_in_logs": len(t.episode_source),
+            "hil_version": __version__, "encoder": encoder.describe()}
+    agent = retrained_agent(t, config, encoder, args.sweeps, meta,
+                            lambda k, n: line.show(f"  sweeps {bar(k, n)} {k}/{n}"))
+    line.done()
+    save_agent(agent, out)
+    incomplete = [str(log.path) for log in logs if not log.complete]
+    summary = {"out": str(out), "controller": config.name, "transitions": len(t),
+               "episodes": len(t.episode_source), "sweeps": args.sweeps,
+               "incomplete_logs": incomplete}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"retrained {config.name} from {len(t)} transitions ({len(t.episode_source)}"
+              f" episodes in {len(logs)} logs), {args.sweeps} sweeps: {out}")
+        for path in incomplete:
+            print(f"  note: {path} was cut short; its flushed part was used")
+    return 0
+
+
+def export_command(args) -> int:
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UsageError(f"--out {out}: the dataset is written as .npz")
+    check_writable(out, args.force)
+    t, logs = load_transitions(args.logs)
+    lengths = np.bincount(t.episode, minlength=len(t.episode_source)).astype(np.int32)
+    with atomic_write(out) as f:
+        np.savez_compressed(
+            f, observations=t.observations, next_observations=t.next_observations,
+            actions=t.actions, rewards=t.rewards, terminations=t.terminations,
+            truncations=t.truncations, episode=t.episode, episode_lengths=lengths,
+            episode_source=np.array(t.episode_source), episode_end=np.array(t.episode_end),
+            observation_names=np.array([f"sensor{i}" for i in range(t.observations.shape[1] - 4)]
+                                       + ["marker_left", "marker_right", "error", "seen"]),
+            format=np.array("hil-transitions"), version=np.array(1))
+    if args.json:
+        print(json.dumps({"out": str(out), "transitions": len(t), "episodes": len(lengths)}))
+    else:
+        print(f"exported {len(t)} transitions in {len(lengths)} episodes from {len(logs)} logs: {out}")
+    return 0

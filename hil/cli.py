@@ -113,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--previous", action="store_true",
                    help="add the previous frame's bucket to the state")
     add_robot_options(p, "paper-train")
+    add_log_options(p)
     p.set_defaults(run=train_command)
 
     p = sub.add_parser("reproduce", help="the paper's experiment: Fig. 6 and Table II",

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from hil import __version__
+from hil.rules import END_NAMES
 from logs.recorder import Recorder, frame_transform, log_line, track_scene
 
 DEFAULT_FOLDER = Path("logs")
@@ -119,3 +120,39 @@ def link_summary(device) -> dict | None:
     s["rtt_p50_ms"] = None if rtt50 is None or np.isnan(rtt50) else float(rtt50)
     s["rtt_p99_ms"] = None if rtt99 is None or np.isnan(rtt99) else float(rtt99)
     return s
+
+
+class TrainingLog:
+    """What `hil train` records: every episode of every agent as an event with
+    its statistics, streamed as training goes (frames of training episodes are
+    not recorded yet)."""
+
+    def __init__(self, recorder: Recorder) -> None:
+        self.rec = recorder
+
+    def begin(self, profile, track, rules, geometry, configs: list[dict], seeds: list[int],
+              episodes: int) -> None:
+        self.rec.metadata("run", {"run": 1, "hil_version": __version__, "command": "train",
+                                  "seeds": seeds, "episodes": episodes,
+                                  "started": datetime.now().isoformat()})
+        self.rec.metadata("robot", {k: v for k, v in asdict(profile).items()})
+        self.rec.metadata("track", {"name": track.name, "segments": len(track.segments),
+                                    "length_m": track.length_m, "closed": track.closed,
+                                    "source": track.source})
+        self.rec.metadata("rules", {**asdict(rules), "lateral_m": geometry.lateral_m.tolist(),
+                                    "ahead_m": geometry.ahead_m})
+        self.rec.metadata("controller", {"agents": configs})
+        pts = [tuple(p) for p in track.centreline(False).xy[::4].tolist()]
+        self.rec.write("/track", track_scene(time.time_ns(), track.name, pts, track.line_width_m,
+                                             track.closed))
+
+    def episodes(self, agent: int, seed: int, log, first: int, last: int, labels) -> None:
+        """Episodes first..last-1 of one agent (an EpisodeLog)."""
+        for k in range(first, last):
+            self.rec.write("/episode", {
+                "run": agent + 1, "episode": k + 1, "try": None, "event": "end",
+                "direction": labels[int(log.reverse[k])], "reverse": bool(log.reverse[k]),
+                "seed": seed, "segments": int(log.segments[k]), "time_s": float(log.time_s[k]),
+                "score": float(log.score[k]), "end": END_NAMES[int(log.end[k])],
+                "steps": int(log.steps[k]), "total_reward": float(log.reward[k]),
+                "detail": f"explored {log.explored[k]:.4f}, exploration {log.exploration[k]:.6g}"})

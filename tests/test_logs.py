@@ -226,3 +226,19 @@ def test_export_writes_the_offline_rl_layout(capsys, p_log, tmp_path):
         assert str(z["format"]) == "hil-transitions"
     assert main(["export", str(p_log), "--out", str(out)]) == 2          # no silent overwrite
     assert "exists" in capsys.readouterr().err
+
+
+def test_training_records_every_episode_and_the_agents(capsys, tmp_path):
+    log_path = tmp_path / "train.mcap"
+    assert main(["train", "--controller", "eps-miso", "--seeds", "2", "--episodes", "40",
+                 "--out", str(tmp_path / "a.npz"), "--log", str(log_path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    log = read_log(log_path)
+    events = log.topic("/episode")
+    assert len(events) == 80 and {e["run"] for e in events} == {1, 2}
+    assert sorted(log.attachments) == ["a-s0.npz", "a-s1.npz"]
+    first = [e for e in events if e["run"] == 1]
+    curve = (tmp_path / "a-s0.csv").read_text().splitlines()[1:]
+    assert [round(e["score"], 4) for e in first] == [float(r.split(",")[1]) for r in curve]
+    assert main(["replay", str(log_path)]) == 0
+    assert "80 episodes recorded as events only" in capsys.readouterr().out

@@ -19,11 +19,15 @@ def replay_command(args) -> int:
         return wire_report(log, args.json)
     counts = {t: len(v) for t, v in sorted(log.messages.items())}
     mismatched = [c for c in checks if c.matches is False]
+    replayed = {(c.run, c.episode) for c in checks}
+    events_only = [e for e in log.topic("/episode") if e["event"] == "end"
+                   and (e["run"], e["episode"]) not in replayed]
     if args.json:
         print(json.dumps({"log": str(log.path), "complete": log.complete, "problem": log.problem,
                           "messages": counts, "metadata": log.metadata,
                           "attachments": sorted(log.attachments),
                           "episodes": [c.as_dict() for c in checks],
+                          "episodes_without_frames": events_only,
                           "all_match": not mismatched}, indent=2))
         return 1 if mismatched else 0
     print(f"{log.path}: {sum(counts.values())} messages"
@@ -40,6 +44,14 @@ def replay_command(args) -> int:
         print(f"{c.run:>3} {c.episode:>3} {c.try_no if c.try_no is not None else '-':>3}"
               f"  {c.direction:<9} {c.frames:>6} {c.segments:>8} {c.time_s:>8.2f}"
               f" {c.score:>8.2f}  {c.end:<10} {verdict}")
+    if events_only:
+        print(f"{len(events_only)} episodes recorded as events only (training; no frames):")
+        shown = events_only if len(events_only) <= 12 else events_only[:6] + events_only[-6:]
+        for e in shown:
+            print(f"{e['run']:>3} {e['episode']:>5}  {e['direction']:<9} {e['segments']:>8}"
+                  f" {e['time_s']:>8.2f} {e['score']:>8.2f}  {e['end']:<10} {e['detail']}")
+        if len(events_only) > 12:
+            print(f"  ... {len(events_only) - 12} more in the log (--json lists all)")
     if mismatched:
         print(f"hil replay: {len(mismatched)} episodes differ from their recorded result")
         return 1

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 from hil import __version__, setup
@@ -12,7 +13,10 @@ from hil.learning.curves import write_curve
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner
 from hil.learning.trainer import BatchTrainer, Progress
+from hil.logging_options import close_log, open_log
 from hil.progress import ProgressLine, bar, duration
+from hil.rules import ArrayGeometry
+from hil.run_log import TrainingLog
 
 
 def output_paths(out: str | None, controller: str, seeds: list[int]) -> list[Path]:
@@ -56,9 +60,17 @@ def train_command(args) -> int:
                   f" {label} {p.exploration:.3g} | {p.steps_per_s / 1e3:,.0f}k steps/s |"
                   f" {eta(p)}")
 
+    recorder = open_log(args, "train", f"{config.name}-{track.name}")
+    on_episodes = None
+    if recorder is not None:
+        tlog = TrainingLog(recorder)
+        tlog.begin(profile, track, trainer.rules, ArrayGeometry.of(profile),
+                   [asdict(config)] * len(seeds), seeds, args.episodes)
+        labels = (track.direction_label(False), track.direction_label(True))
+        on_episodes = lambda i, a, b: tlog.episodes(i, seeds[i], trainer.curve(i), a, b, labels)  # noqa: E731
     interrupted = False
     try:
-        trainer.run(show)
+        trainer.run(show, on_episodes=on_episodes)
     except KeyboardInterrupt:
         interrupted = True
     line.done()
@@ -72,6 +84,10 @@ def train_command(args) -> int:
         csv_path = path.with_suffix(".csv")
         write_curve(log, csv_path, (track.direction_label(False), track.direction_label(True)))
         rows.append({"file": str(path), "curve": str(csv_path), "seed": seeds[i], **log.summary()})
+    if recorder is not None:
+        for path in paths:
+            recorder.attach(path.name, path.read_bytes())
+    close_log(recorder)
     wall = trainer.elapsed_s
     rate = trainer.steps.sum() / max(wall, 1e-9)
     if args.json:

@@ -222,9 +222,13 @@ class BatchTrainer:
         s = probe.state
         return Starts(s.x.copy(), s.y.copy(), s.heading.copy(), s.index.copy())
 
-    def run(self, progress=None, report_every_s: float = 0.25) -> None:
-        """Train every agent for its episodes; `progress(Progress)` now and then."""
+    def run(self, progress=None, report_every_s: float = 0.25, on_episodes=None) -> None:
+        """Train every agent for its episodes; `progress(Progress)` now and then,
+        and `on_episodes(agent, first, last)` for the episodes each agent
+        finished since the last report (read them with `curve`)."""
         started = time.perf_counter()
+        self._reported = self.agents.episode.copy()
+        self._on_episodes = on_episodes
         try:
             self._run(started, progress, report_every_s)
         finally:
@@ -242,6 +246,12 @@ class BatchTrainer:
             done = int(target[0])
             # aim for a report every report_every_s
             chunk = max(1, min(500, int(chunk * report_every_s / max(took, 1e-3))))
+            if self._on_episodes is not None:
+                for i in range(len(self.seeds)):
+                    now_done = int(self.agents.episode[i])
+                    if now_done > self._reported[i]:
+                        self._on_episodes(i, int(self._reported[i]), now_done)
+                        self._reported[i] = now_done
             if progress is not None:
                 progress(self.progress(done, started))
 

@@ -1,0 +1,119 @@
+"""What recording costs.
+
+    .venv/bin/python benchmarks/logging_overhead.py [--repeats 5]
+
+1. The one-robot loop (PD on paper-complex, the in-process simulator): steps
+   per second with the MCAP recorder on and off.
+2. The recorder's message rate against the mcap library's bare Writer, the
+   same JSON payload, the same process.
+3. Batched training (10 agents, 300 episodes): throughput with the episode
+   log on and off.
+Medians of --repeats; ratios are within one process.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from mcap.writer import CompressionType, Writer
+
+from devices.robot import default_profile
+from devices.sim_device import SimDevice
+from devices.tracks import resolve_track
+from hil.controllers.pd import make_pd
+from hil.episode import five_tries
+from hil.learning.encoding import StateEncoder
+from hil.learning.learners import learner
+from hil.learning.trainer import BatchTrainer
+from hil.rules import ArrayGeometry, EpisodeRules
+from hil.run_log import RunLog, TrainingLog
+from logs.recorder import Recorder
+
+
+def eval_rate(folder: Path, log: bool) -> float:
+    profile, track = default_profile(), resolve_track("paper-complex")
+    dev = SimDevice(profile, track)
+    dev.open()
+    rules, geometry = EpisodeRules.for_run(track, profile), ArrayGeometry.of(profile)
+    rec = Recorder(folder / f"eval-{time.time_ns()}.mcap") if log else None
+    run_log = RunLog(rec) if rec else None
+    if run_log:
+        run_log.begin(profile, track, rules, geometry, {"controller": "pd"}, "sim", 0)
+    t0 = time.perf_counter()
+    results = five_tries(dev, make_pd(profile.ts_s), rules, geometry, track, 2, 0, run_log=run_log)
+    wall = time.perf_counter() - t0
+    if rec:
+        rec.close()
+    return sum(r.steps for r in results) / wall
+
+
+PAYLOAD = {"run": 1, "episode": 3, "seq": 1234, "t_s": 12.34, "sensors": 245760, "markers": 0,
+           "truth": {"x": 1.0, "y": 2.0, "heading": 0.3, "progress_m": 4.5, "off_track_m": 0.001}}
+
+
+def recorder_rate(folder: Path, n: int) -> float:
+    rec = Recorder(folder / f"rate-{time.time_ns()}.mcap")
+    t0 = time.perf_counter()
+    for _ in range(n):
+        rec.write("/sensor", PAYLOAD)
+    rec.close()
+    return n / (time.perf_counter() - t0)
+
+
+def bare_rate(folder: Path, n: int) -> float:
+    with open(folder / f"bare-{time.time_ns()}.mcap", "wb") as f:
+        w = Writer(f, chunk_size=256 * 1024, compression=CompressionType.ZSTD)
+        w.start()
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        cid = w.register_channel("/sensor", "json", sid)
+        t0 = time.perf_counter()
+        for k in range(n):
+            t = time.time_ns()
+            w.add_message(cid, log_time=t, publish_time=t, data=json.dumps(PAYLOAD).encode(), sequence=k)
+        w.finish()
+    return n / (time.perf_counter() - t0)
+
+
+def train_rate(folder: Path, log: bool) -> float:
+    profile, track = default_profile(), resolve_track("paper-train")
+    configs = [learner("sa-mimo")] * 10
+    trainer = BatchTrainer(profile, track, configs, list(range(10)), 300, StateEncoder.for_profile(profile))
+    on = None
+    rec = Recorder(folder / f"train-{time.time_ns()}.mcap") if log else None
+    if rec:
+        tlog = TrainingLog(rec)
+        tlog.begin(profile, track, trainer.rules, ArrayGeometry.of(profile), [{}] * 10,
+                   list(range(10)), 300)
+        on = lambda i, a, b: tlog.episodes(i, i, trainer.curve(i), a, b, ("ccw", "cw"))  # noqa: E731
+    t0 = time.perf_counter()
+    trainer.run(on_episodes=on)
+    wall = time.perf_counter() - t0
+    if rec:
+        rec.close()
+    return trainer.steps.sum() / wall
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        eval_rate(folder, True), train_rate(folder, True)                 # warm up
+        med = lambda f: statistics.median(f() for _ in range(args.repeats))  # noqa: E731
+        off, on = med(lambda: eval_rate(folder, False)), med(lambda: eval_rate(folder, True))
+        print(f"one-robot loop: {off:,.0f} steps/s without the recorder, {on:,.0f} with"
+              f" ({on / off:.2f}x); each step records 4 messages")
+        ours, bare = med(lambda: recorder_rate(folder, 20000)), med(lambda: bare_rate(folder, 20000))
+        print(f"recorder: {ours:,.0f} messages/s; bare mcap Writer: {bare:,.0f}/s ({ours / bare:.2f}x)")
+        off, on = med(lambda: train_rate(folder, False)), med(lambda: train_rate(folder, True))
+        print(f"batched training (10 agents): {off:,.0f} agent-steps/s without the episode log,"
+              f" {on:,.0f} with ({on / off:.2f}x)")
+
+
+if __name__ == "__main__":
+    main()

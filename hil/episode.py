@@ -94,7 +94,9 @@ def five_tries(device: Device, controller: Controller, rules: EpisodeRules,
         on_frame = None
         if run_log is not None:
             run_log.episode_start(k, reverse, dev_seed, direction)
-            on_frame = lambda f, c, s, r: run_log.frame(f, c, s, r, first=c is None)  # noqa: E731
+            telemetry = getattr(controller, "telemetry", None)
+            on_frame = lambda f, c, s, r: run_log.frame(f, c, s, r, first=c is None,  # noqa: E731
+                                                        telemetry=telemetry)
         res = run_episode(device, controller, rules, geometry, reverse, dev_seed, direction,
                           on_frame)
         if run_log is not None:

@@ -63,7 +63,10 @@ class RunLog:
         self.rec.write("/log", log_line(time.time_ns(), f"episode {self.episode} (try {try_no})"
                                                         f" starts, {direction}"))
 
-    def frame(self, frame, command, state, reward: float, first: bool = False) -> None:
+    def frame(self, frame, command, state, reward: float, first: bool = False,
+              telemetry=None) -> None:
+        """`telemetry()`, if given, adds the controller's state, action and
+        Q-value to the /telemetry message."""
         now = time.time_ns()
         base = {"run": self.run, "episode": self.episode}
         truth = None
@@ -79,12 +82,14 @@ class RunLog:
             self.rec.write("/command", {**base, "seq": command.seq, "left": command.left,
                                         "right": command.right}, now)
         if not first:
+            extra = {"state": None, "action": None, "explored": False, "exploration": None,
+                     "q_value": None}
+            if telemetry is not None:
+                extra.update(telemetry())
             self.rec.write("/telemetry", {**base, "error": float(state.error[0]),
                                           "seen": bool(state.seen[0]), "reward": reward,
                                           "segments": int(state.segments[0]),
-                                          "t_s": float(state.t[0]), "state": None, "action": None,
-                                          "explored": False, "exploration": None,
-                                          "q_value": None}, now)
+                                          "t_s": float(state.t[0]), **extra}, now)
 
     def episode_end(self, try_no: int | None, result, reverse: bool, seed: int,
                     link: dict | None = None) -> None:

@@ -242,3 +242,18 @@ def test_training_records_every_episode_and_the_agents(capsys, tmp_path):
     assert [round(e["score"], 4) for e in first] == [float(r.split(",")[1]) for r in curve]
     assert main(["replay", str(log_path)]) == 0
     assert "80 episodes recorded as events only" in capsys.readouterr().out
+
+
+def test_a_q_agents_telemetry_is_logged(capsys, p_log, tmp_path):
+    agent = tmp_path / "q.npz"
+    assert main(["retrain", str(p_log), "--controller", "sa-mimo", "--out", str(agent)]) == 0
+    capsys.readouterr()
+    code, doc = run_eval(capsys, "--controller", str(agent), "--tries", "1")
+    log = read_log(doc["log"])
+    tel = log.topic("/telemetry")
+    assert all(t["state"] is not None and len(t["action"]) == 2 and t["explored"] is False for t in tel)
+    assert agent.name in log.attachments
+    from hil.learning.agent_file import load_agent
+    q = load_agent(agent).q
+    t = tel[10]
+    assert t["q_value"] == pytest.approx((q[0, t["state"], t["action"][0]] + q[1, t["state"], t["action"][1]]) / 2)

@@ -15,6 +15,7 @@ class QController:
         self.name = label or agent.config.name
         self.previous = np.zeros(n, np.int64)
         self.fresh = np.ones(n, bool)
+        self.last: dict | None = None     # robot 0's latest choice, for telemetry
 
     def reset(self, which: np.ndarray) -> None:
         self.fresh = self.fresh | which
@@ -32,8 +33,16 @@ class QController:
             a1 = greedy(a.q[1], s, aset.size) if aset.mimo else a0
             left[i], right[i] = aset.left[a0], aset.right[a1]
             self.previous[i] = cur
+            if i == 0:
+                q = float(a.q[0, s, a0]) if not aset.mimo else float(a.q[0, s, a0] + a.q[1, s, a1]) / 2
+                self.last = {"state": int(s), "action": [int(a0), int(a1)], "q_value": q}
         self.fresh[:] = False
         return left, right
+
+    def telemetry(self) -> dict:
+        """The latest choice: state, action index (per table), its Q-value
+        (MIMO: the mean of the two tables'); exploration is off here."""
+        return {**(self.last or {}), "explored": False, "exploration": None}
 
     def config(self) -> dict:
         c = self.agent.config

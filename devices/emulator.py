@@ -46,6 +46,7 @@ class Emulator:
         self.stop_event = threading.Event()
         self.thread: threading.Thread | None = None
         self.fd: int | None = None
+        self.tap = None            # tap(direction, bytes) from the robot's side: rx in, tx out
         self.sock: socket.socket | None = None
         self.server: socket.socket | None = None
         self._slave: int | None = None
@@ -133,6 +134,8 @@ class Emulator:
         except OSError:
             data = b""
         now = time.monotonic()
+        if data and self.tap is not None:
+            self.tap("rx", data)
         if not data:
             if self.sock is not None:     # the bench hung up: wait for the next one
                 self.sock.close()
@@ -151,6 +154,8 @@ class Emulator:
             self._write(data)
 
     def _write(self, data: bytes) -> None:
+        if self.tap is not None:
+            self.tap("tx", data)
         try:
             if self.sock is not None:
                 self.sock.sendall(data)

@@ -157,6 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disconnect-after", type=float, metavar="S",
                    help="the link goes dead S seconds after the bench's first byte")
     add_robot_options(p, "paper-complex")
+    add_log_options(p)
     p.set_defaults(run=emulate_command)
 
     p = sub.add_parser("ports", help="list the serial ports pyserial finds")

@@ -257,3 +257,24 @@ def test_a_q_agents_telemetry_is_logged(capsys, p_log, tmp_path):
     q = load_agent(agent).q
     t = tel[10]
     assert t["q_value"] == pytest.approx((q[0, t["state"], t["action"][0]] + q[1, t["state"], t["action"][1]]) / 2)
+
+
+def test_the_emulator_records_its_side_of_the_wire(tmp_path, capsys):
+    path = tmp_path / "emu.mcap"
+    emu = subprocess.Popen([sys.executable, "-m", "hil", "emulate", "--track", "paper-train",
+                            "--log", str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        device = emu.stdout.readline().strip()
+        assert main(["eval", "--device", device, "--track", "paper-train", "--tries", "2",
+                     "--no-log", "--json"]) == 0
+        tries = json.loads(capsys.readouterr().out)["tries"]
+    finally:
+        emu.send_signal(signal.SIGTERM)
+        emu.wait(timeout=10)
+    log = read_log(path)
+    assert log.complete and log.metadata["run"]["perspective"] == "robot"
+    sent = b"".join(base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "tx")
+    frames = [x for x in Deframer().feed(sent) if isinstance(x, m.Sensor)]
+    assert len(frames) >= sum(t["steps"] + 1 for t in tries)
+    assert "robot_report" in log.metadata

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import asdict
 
 import can
 
@@ -11,8 +12,10 @@ from devices.can_emulator import CanEmulator
 from devices.emulator import Emulator
 from devices.robot_endpoint import Faults, RobotEndpoint
 from devices.sim_device import SimDevice
-from hil import setup
+
+from hil import __version__, setup
 from hil.errors import UsageError
+from hil.logging_options import close_log, open_log
 
 
 def emulate_command(args) -> int:
@@ -41,6 +44,17 @@ def emulate_command(args) -> int:
             device = emulator.open()
         except (ValueError, OSError) as exc:
             raise UsageError(str(exc)) from None
+    recorder = open_log(args, "emulate", f"{args.mode}-{track.name}")
+    if recorder is not None:
+        # the robot's side of the link: rx is what the bench sent, tx what the robot sent
+        recorder.metadata("run", {"command": "emulate", "device": device, "mode": args.mode,
+                                  "perspective": "robot", "hil_version": __version__})
+        recorder.metadata("robot", {k: v for k, v in asdict(profile).items()})
+        recorder.metadata("track", {"name": track.name, "segments": len(track.segments),
+                                    "length_m": track.length_m, "closed": track.closed,
+                                    "source": track.source})
+        if isinstance(emulator, Emulator):
+            emulator.tap = recorder.wire
     print(device, flush=True)
     print(f"hil emulate: {args.mode} robot on {track.name}; pass --device {device} to hil eval;"
           f" Ctrl-C to stop", file=sys.stderr, flush=True)
@@ -50,5 +64,9 @@ def emulate_command(args) -> int:
         pass
     finally:
         emulator.stop()
-        print("hil emulate: " + json.dumps(robot.report()), file=sys.stderr, flush=True)
+        report = robot.report()
+        if recorder is not None:
+            recorder.metadata("robot_report", report)
+            close_log(recorder)
+        print("hil emulate: " + json.dumps(report), file=sys.stderr, flush=True)
     return 0

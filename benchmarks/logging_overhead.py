@@ -6,8 +6,8 @@
    per second with the MCAP recorder on and off.
 2. The recorder's message rate against the mcap library's bare Writer, the
    same JSON payload, the same process.
-3. Batched training (10 agents, 300 episodes): throughput with the episode
-   log on and off.
+3. Batched training (10 agents, 300 episodes): throughput with the training
+   log (every episode's events, the frames of every 100th) on and off.
 Medians of --repeats; ratios are within one process.
 """
 from __future__ import annotations
@@ -81,16 +81,19 @@ def bare_rate(folder: Path, n: int) -> float:
 def train_rate(folder: Path, log: bool) -> float:
     profile, track = default_profile(), resolve_track("paper-train")
     configs = [learner("sa-mimo")] * 10
-    trainer = BatchTrainer(profile, track, configs, list(range(10)), 300, StateEncoder.for_profile(profile))
-    on = None
+    trainer = BatchTrainer(profile, track, configs, list(range(10)), 300,
+                           StateEncoder.for_profile(profile), capture_every=100 if log else 0,
+                           capture_best=log)
+    on = frames = None
     rec = Recorder(folder / f"train-{time.time_ns()}.mcap") if log else None
     if rec:
         tlog = TrainingLog(rec)
         tlog.begin(profile, track, trainer.rules, ArrayGeometry.of(profile), [{}] * 10,
                    list(range(10)), 300)
         on = lambda i, a, b: tlog.episodes(i, i, trainer.curve(i), a, b, ("ccw", "cw"))  # noqa: E731
+        frames = lambda i, ep, rows: tlog.frames(i, i, ep, rows, False, "ccw", "sample")  # noqa: E731
     t0 = time.perf_counter()
-    trainer.run(on_episodes=on)
+    trainer.run(on_episodes=on, on_frames=frames)
     wall = time.perf_counter() - t0
     if rec:
         rec.close()

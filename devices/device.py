@@ -76,7 +76,8 @@ def quantize_duty(duty):
     """A duty (or array of duties) as the wire carries it: clipped to [-1, 1]
     and rounded to 1e-4. Every loop applies this before a command leaves, so
     the in-process simulator and a robot on a wire see the same numbers."""
-    return np.round(np.clip(duty, -1.0, 1.0) * DUTY_STEPS) / DUTY_STEPS
+    # rint/minimum/maximum: the same result as round(clip()), without clip's overhead
+    return np.rint(np.minimum(np.maximum(duty, -1.0), 1.0) * DUTY_STEPS) / DUTY_STEPS
 
 
 def pack_sensors(row: np.ndarray) -> int:

@@ -114,6 +114,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="add the previous frame's bucket to the state")
     add_robot_options(p, "paper-train")
     add_log_options(p)
+    p.add_argument("--log-frames", default="every:100", metavar="all|every:N|none",
+                   help="which training episodes the log keeps frame by frame, besides every"
+                        " episode's events: every Nth and each agent's best (default: every:100)")
     p.set_defaults(run=train_command)
 
     p = sub.add_parser("reproduce", help="the paper's experiment: Fig. 6 and Table II",

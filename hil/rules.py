@@ -133,7 +133,7 @@ class JudgeState(NamedTuple):
     off_centre_s: np.ndarray
     last_seen_t: np.ndarray
     best_progress: np.ndarray
-    on_marker: np.ndarray
+    on_marker: np.ndarray      # (N, 2): each marker bit on the last frame
     travel_m: np.ndarray       # commanded forward travel since the last counted marker
     end: np.ndarray
 
@@ -147,7 +147,7 @@ def rule_params(rules: EpisodeRules, geometry: ArrayGeometry) -> RuleParams:
 def judge_state(n: int) -> JudgeState:
     z = np.zeros(n)
     return JudgeState(z.copy(), np.ones(n, bool), np.zeros(n, np.int64), z.copy(), z.copy(),
-                      z.copy(), z.copy(), z.copy(), np.zeros(n, bool), z.copy(),
+                      z.copy(), z.copy(), z.copy(), np.zeros((n, 2), bool), z.copy(),
                       np.zeros(n, np.int8))
 
 
@@ -162,7 +162,8 @@ def begin_robot(r: RuleParams, j: JudgeState, i: int, sensors: np.ndarray, marke
     j.off_centre_s[i] = 0.0
     j.last_seen_t[i] = 0.0
     j.best_progress[i] = progress
-    j.on_marker[i] = markers[i, 0] or markers[i, 1]
+    j.on_marker[i, 0] = markers[i, 0]
+    j.on_marker[i, 1] = markers[i, 1]
     j.travel_m[i] = 0.0
     j.end[i] = RUNNING
 
@@ -188,12 +189,14 @@ def update_robot(r: RuleParams, j: JudgeState, i: int, sensors: np.ndarray, mark
     # has carried the robot forward since the last one counted, so a robot
     # that wiggles or spins over one marker does not count it twice.
     travel = j.travel_m[i] + 0.5 * (duty_left + duty_right) * r.max_speed_m_s * dt
-    marker = markers[i, 0] or markers[i, 1]
-    if marker and not j.on_marker[i] and travel >= r.marker_spacing_m:
+    rising = ((markers[i, 0] and not j.on_marker[i, 0])
+              or (markers[i, 1] and not j.on_marker[i, 1]))
+    if rising and travel >= r.marker_spacing_m:
         j.segments[i] += 1
         travel = 0.0
     j.travel_m[i] = travel
-    j.on_marker[i] = marker
+    j.on_marker[i, 0] = markers[i, 0]
+    j.on_marker[i, 1] = markers[i, 1]
     if seen:
         j.last_seen_t[i] = t
     j.error[i] = e_new
@@ -201,7 +204,7 @@ def update_robot(r: RuleParams, j: JudgeState, i: int, sensors: np.ndarray, mark
     j.off_centre_s[i] = off
     j.t[i] = t
     end = RUNNING
-    if t >= r.time_limit_s:
+    if t >= r.time_limit_s - 1e-9:          # summed periods fall a hair short
         end = TIMEOUT
     if t - j.last_seen_t[i] >= r.line_lost_after_s - 1e-9:
         end = LINE_LOST

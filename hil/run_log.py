@@ -129,8 +129,8 @@ def link_summary(device) -> dict | None:
 
 class TrainingLog:
     """What `hil train` records: every episode of every agent as an event with
-    its statistics, streamed as training goes (frames of training episodes are
-    not recorded yet)."""
+    its statistics, streamed as training goes, and the frames of a sample of
+    episodes (hil.learning.trainer.Capture rows)."""
 
     def __init__(self, recorder: Recorder) -> None:
         self.rec = recorder
@@ -161,3 +161,35 @@ class TrainingLog:
                 "score": float(log.score[k]), "end": END_NAMES[int(log.end[k])],
                 "steps": int(log.steps[k]), "total_reward": float(log.reward[k]),
                 "detail": f"explored {log.explored[k]:.4f}, exploration {log.exploration[k]:.6g}"})
+
+    def frames(self, agent: int, seed: int, episode: int, rows: np.ndarray, reverse: bool,
+               direction: str, why: str) -> None:
+        """One captured training episode, frame by frame, in the shapes of an
+        evaluation run's channels (so `hil replay` re-checks it)."""
+        from hil.learning import trainer as tr
+        run = agent + 1
+        self.rec.write("/episode", {"run": run, "episode": episode, "try": None, "event": "start",
+                                    "direction": direction, "reverse": reverse, "seed": seed,
+                                    "segments": None, "time_s": None, "score": None, "end": None,
+                                    "steps": None, "total_reward": None, "detail": why})
+        base = {"run": run, "episode": episode}
+        for k, row in enumerate(rows):
+            now = time.time_ns()
+            truth = {"x": float(row[tr.F_X]), "y": float(row[tr.F_Y]),
+                     "heading": float(row[tr.F_HEADING]), "progress_m": float(row[tr.F_PROGRESS]),
+                     "off_track_m": float(row[tr.F_OFF])}
+            self.rec.write("/tf", frame_transform(now, truth["x"], truth["y"], truth["heading"]), now)
+            self.rec.write("/sensor", {**base, "seq": k, "t_s": float(row[tr.F_T]),
+                                       "sensors": int(row[tr.F_SENSORS]),
+                                       "markers": int(row[tr.F_MARKERS]), "truth": truth}, now)
+            if k == 0:
+                continue
+            self.rec.write("/command", {**base, "seq": k, "left": float(row[tr.F_LEFT]),
+                                        "right": float(row[tr.F_RIGHT])}, now)
+            action = [int(row[tr.F_A0]), int(row[tr.F_A1])]
+            self.rec.write("/telemetry", {**base, "error": float(row[tr.F_ERROR]),
+                                          "seen": None, "reward": float(row[tr.F_REWARD]),
+                                          "segments": None, "t_s": float(row[tr.F_T]),
+                                          "state": int(row[tr.F_STATE]), "action": action,
+                                          "explored": bool(row[tr.F_EXPLORED]),
+                                          "exploration": None, "q_value": None}, now)

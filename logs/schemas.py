@@ -38,8 +38,8 @@ SCHEMAS = {
         "end": {"type": ["string", "null"]}, "steps": {"type": ["integer", "null"]},
         "total_reward": {"type": ["number", "null"]}, "detail": _str}),
     "hil.Telemetry": _obj("hil.Telemetry", "What the controller saw and did on one frame", {
-        "run": _int, "episode": _int, "error": _num, "seen": _bool, "reward": _num,
-        "segments": _int, "t_s": _num, "state": {"type": ["integer", "null"]},
+        "run": _int, "episode": _int, "error": _num, "seen": {"type": ["boolean", "null"]},
+        "reward": _num, "segments": {"type": ["integer", "null"]}, "t_s": _num, "state": {"type": ["integer", "null"]},
         "action": {"type": ["array", "null"]}, "explored": _bool,
         "exploration": {"type": ["number", "null"]}, "q_value": {"type": ["number", "null"]}}),
     "hil.LinkStats": _obj("hil.LinkStats", "Counters of the link and the loop", {

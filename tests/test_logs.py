@@ -234,14 +234,16 @@ def test_training_records_every_episode_and_the_agents(capsys, tmp_path):
                  "--out", str(tmp_path / "a.npz"), "--log", str(log_path), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     log = read_log(log_path)
-    events = log.topic("/episode")
+    events = [e for e in log.topic("/episode") if e["event"] == "end"]
     assert len(events) == 80 and {e["run"] for e in events} == {1, 2}
     assert sorted(log.attachments) == ["a-s0.npz", "a-s1.npz"]
     first = [e for e in events if e["run"] == 1]
     curve = (tmp_path / "a-s0.csv").read_text().splitlines()[1:]
     assert [round(e["score"], 4) for e in first] == [float(r.split(",")[1]) for r in curve]
     assert main(["replay", str(log_path)]) == 0
-    assert "80 episodes recorded as events only" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    # each agent's best episode was kept frame by frame; the other 78 are events only
+    assert "78 episodes recorded as events only" in out and out.count("matches") == 2
 
 
 def test_a_q_agents_telemetry_is_logged(capsys, p_log, tmp_path):
@@ -278,3 +280,18 @@ def test_the_emulator_records_its_side_of_the_wire(tmp_path, capsys):
     frames = [x for x in Deframer().feed(sent) if isinstance(x, m.Sensor)]
     assert len(frames) >= sum(t["steps"] + 1 for t in tries)
     assert "robot_report" in log.metadata
+
+
+def test_sampled_training_episodes_are_logged_frame_by_frame(capsys, tmp_path):
+    log_path = tmp_path / "t.mcap"
+    assert main(["train", "--controller", "sa-miso", "--episodes", "60", "--log-frames", "every:20",
+                 "--out", str(tmp_path / "a.npz"), "--log", str(log_path), "--json"]) == 0
+    capsys.readouterr()
+    log = read_log(log_path)
+    checks = check_episodes(log)
+    kept = sorted(c.episode for c in checks)
+    assert {20, 40, 60} <= set(kept) and len(kept) <= 4          # and the best, if another
+    assert all(c.matches for c in checks)                        # replayed from frames alone
+    assert main(["train", "--controller", "sa-miso", "--episodes", "5", "--log-frames", "most",
+                 "--out", str(tmp_path / "b.npz")]) == 2
+    assert "--log-frames most: expected all, every:N" in capsys.readouterr().err

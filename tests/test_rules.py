@@ -114,3 +114,22 @@ def test_off_centre_time_accumulates_and_resets():
     assert st.off_centre_s[0] == pytest.approx(0.02)
     frame(st, 0.03, sensors=row(15, 16))
     assert st.off_centre_s[0] == 0
+
+
+def test_a_rise_on_either_marker_bit_counts():
+    st = begin()
+    both = lambda st, t, l, r: st.update(row(15, 16), np.array([[l, r]]), np.array([t]),  # noqa: E731
+                                          np.ones(1), np.ones(1))
+    both(st, 0.08, True, False)            # left rises after 8 cm: counts
+    both(st, 0.16, True, True)             # right rises 8 cm later while left is still on
+    assert st.segments[0] == 2
+
+
+def test_timeout_at_exactly_the_limit_despite_summed_periods():
+    st = EpisodeState(EpisodeRules(segments=2, time_limit_s=0.6, max_speed_m_s=1.0), GEOM, 1)
+    st.begin(np.ones(1, bool), row(15, 16), np.zeros((1, 2), bool), np.zeros(1))
+    t = 0.0
+    for k in range(60):
+        t += 0.01                          # 60 x 0.01 sums to 0.5999999999999999
+        st.update(row(15, 16), np.zeros((1, 2), bool), np.array([t]), np.zeros(1), np.zeros(1))
+    assert st.end[0] == TIMEOUT

@@ -122,3 +122,13 @@ def test_stop_zeroes_the_wheels(profile):
     dev.exchange(MotorCommand(1, 1.0, 1.0))
     dev.stop()
     assert dev.sim.w_left[0] == 0 and dev.sim.w_right[0] == 0
+
+
+def test_an_open_track_is_driven_end_to_end(profile):
+    from devices.tracks.geometry import Pose, Segment, Track
+    track = Track("open", "", (Segment("straight", 2.0), Segment("straight", 1.0)),
+                  Pose(0.0, 0.0, 0.0), closed=False, time_limit_s=10.0)
+    rules = EpisodeRules.for_run(track, profile)
+    res = run_batch(BatchSim(profile, track, n=2), make_pd(profile.ts_s, n=2), rules,
+                    np.array([False, True]))
+    assert res.end.tolist() == [COMPLETE, COMPLETE] and res.segments.tolist() == [2, 2]

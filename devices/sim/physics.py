@@ -77,7 +77,9 @@ def track_progress(p: SimParams, s: SimState, i: int) -> None:
     best, best_d2 = s.index[i], 1e300
     for off in range(-p.window, p.window + 1):
         k = s.index[i] + off
-        w = k % p.period if p.period > 0 else min(max(k, 0), k_max)
+        if p.period == 0:                  # open track: the ends are where they are
+            k = min(max(k, 0), k_max)
+        w = k % p.period if p.period > 0 else k
         dx = p.centre_xy[s.reverse[i], w, 0] - s.x[i]
         dy = p.centre_xy[s.reverse[i], w, 1] - s.y[i]
         d2 = dx * dx + dy * dy

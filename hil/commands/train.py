@@ -30,6 +30,18 @@ def output_paths(out: str | None, controller: str, seeds: list[int]) -> list[Pat
     return [path.with_name(f"{path.stem}-s{s}.npz") for s in seeds]
 
 
+def log_frames_rule(text: str) -> tuple[int, bool]:
+    """--log-frames: all, every:N or none -> (keep every Nth, keep the best)."""
+    if text == "none":
+        return 0, False
+    if text == "all":
+        return 1, True
+    kind, _, n = text.partition(":")
+    if kind == "every" and n.isdigit() and int(n) > 0:
+        return int(n), True
+    raise UsageError(f"--log-frames {text}: expected all, every:N (N >= 1) or none")
+
+
 def eta(p: Progress) -> str:
     # the first episodes are short (the line is lost at once) and include
     # compiling the kernel: no estimate until a tenth is done
@@ -50,7 +62,9 @@ def train_command(args) -> int:
     for p in paths:
         check_writable(p, args.force)
         check_writable(p.with_suffix(".csv"), args.force)
-    trainer = BatchTrainer(profile, track, [config] * len(seeds), seeds, args.episodes, encoder)
+    every, best = log_frames_rule(args.log_frames) if not args.no_log else (0, False)
+    trainer = BatchTrainer(profile, track, [config] * len(seeds), seeds, args.episodes, encoder,
+                           capture_every=every, capture_best=best)
     line = ProgressLine(quiet=args.json)
     label = "T" if config.annealing else "epsilon"
 
@@ -68,12 +82,23 @@ def train_command(args) -> int:
                    [asdict(config)] * len(seeds), seeds, args.episodes)
         labels = (track.direction_label(False), track.direction_label(True))
         on_episodes = lambda i, a, b: tlog.episodes(i, seeds[i], trainer.curve(i), a, b, labels)  # noqa: E731
+        kept: set = set()
+
+        def on_frames(i: int, episode: int, rows, why: str = "sample") -> None:
+            reverse = bool(trainer.agents.r_reverse[i, episode - 1])
+            tlog.frames(i, seeds[i], episode, rows, reverse, labels[int(reverse)], why)
+            kept.add((i, episode))
     interrupted = False
     try:
-        trainer.run(show, on_episodes=on_episodes)
+        trainer.run(show, on_episodes=on_episodes, on_frames=on_frames if recorder else None)
     except KeyboardInterrupt:
         interrupted = True
     line.done()
+    if recorder is not None:
+        for i in range(len(seeds)):
+            best = trainer.best_frames(i)
+            if best is not None and (i, best[0]) not in kept:
+                on_frames(i, best[0], best[1], "best")
     meta = {"track": track.name, "robot": profile.name, "kinematics": profile.kinematics,
             "hil_version": __version__, "interrupted": interrupted,
             "encoder": encoder.describe(), "episodes_requested": args.episodes}

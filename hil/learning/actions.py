@@ -1,7 +1,7 @@
 """Action sets: eq (26) for MISO, eq (27) for MIMO.
 
 Each set lists full speed ahead first: greedy ties (an unvisited state, where
-all Q-values are still 0) go to the first action.
+all Q-values still hold their initial value) go to the first action.
 """
 from __future__ import annotations
 

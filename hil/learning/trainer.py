@@ -59,6 +59,84 @@ class Agents(NamedTuple):
     r_param: np.ndarray       # T or epsilon during the episode
 
 
+# fields of a captured frame row
+(F_T, F_SENSORS, F_MARKERS, F_LEFT, F_RIGHT, F_REWARD, F_STATE, F_A0, F_A1, F_EXPLORED,
+ F_X, F_Y, F_HEADING, F_PROGRESS, F_OFF, F_ERROR) = range(16)
+FIELDS = 16
+
+
+class Capture(NamedTuple):
+    """Frames of chosen training episodes, for the log: the episode being
+    driven, the latest one whose number is a multiple of `every`, and the
+    best so far. Rows: frame 0 (no command), then each frame with the command
+    that led to it."""
+
+    every: int                # 0: keep no samples
+    best_on: bool
+    cur: np.ndarray           # (N, L, FIELDS)
+    cur_len: np.ndarray
+    sample: np.ndarray
+    sample_len: np.ndarray
+    sample_ep: np.ndarray     # episode number (from 1) held in `sample`, 0 if none new
+    best: np.ndarray
+    best_len: np.ndarray
+    best_ep: np.ndarray
+    best_score: np.ndarray
+
+
+@njit(cache=True)
+def _capture_row(cap, ss, js, sensors, markers, spacing, i, left, right, reward, st, a0, a1, explored):
+    j = cap.cur_len[i]
+    if j >= cap.cur.shape[1]:
+        return
+    row = cap.cur[i, j]
+    mask = 0
+    for b in range(sensors.shape[1]):
+        if sensors[i, b]:
+            mask |= 1 << b
+    row[F_T] = ss.t[i]
+    row[F_SENSORS] = mask
+    row[F_MARKERS] = (1 if markers[i, 0] else 0) | (2 if markers[i, 1] else 0)
+    row[F_LEFT], row[F_RIGHT], row[F_REWARD] = left, right, reward
+    row[F_STATE], row[F_A0], row[F_A1] = st, a0, a1
+    row[F_EXPLORED] = 1.0 if explored else 0.0
+    row[F_X], row[F_Y], row[F_HEADING] = ss.x[i], ss.y[i], ss.heading[i]
+    row[F_PROGRESS], row[F_OFF] = ss.index[i] * spacing, ss.off_track[i]
+    row[F_ERROR] = js.error[i]
+    cap.cur_len[i] = j + 1
+
+
+@njit(cache=True)
+def _keep(cap, i, episode, score):
+    n = cap.cur_len[i]
+    if cap.every > 0 and episode % cap.every == 0:
+        cap.sample[i, :n] = cap.cur[i, :n]
+        cap.sample_len[i] = n
+        cap.sample_ep[i] = episode
+    if cap.best_on and score > cap.best_score[i]:
+        cap.best[i, :n] = cap.cur[i, :n]
+        cap.best_len[i] = n
+        cap.best_ep[i] = episode
+        cap.best_score[i] = score
+
+
+def no_capture(n: int) -> Capture:
+    z = lambda shape, dtype=float: np.zeros(shape, dtype)  # noqa: E731
+    return Capture(0, False, z((n, 1, FIELDS)), z(n, np.int64), z((n, 1, FIELDS)), z(n, np.int64),
+                   z(n, np.int64), z((n, 1, FIELDS)), z(n, np.int64), z(n, np.int64),
+                   np.full(n, -np.inf))
+
+
+def make_capture(n: int, every: int, best: bool, max_steps: int) -> Capture:
+    if every <= 0 and not best:
+        return no_capture(n)
+    rows = max_steps + 2
+    z = lambda shape, dtype=float: np.zeros(shape, dtype)  # noqa: E731
+    return Capture(every, best, z((n, rows, FIELDS)), z(n, np.int64), z((n, rows, FIELDS)),
+                   z(n, np.int64), z(n, np.int64), z((n, rows, FIELDS)) if best else z((n, 1, FIELDS)),
+                   z(n, np.int64), z(n, np.int64), np.full(n, -np.inf))
+
+
 class Starts(NamedTuple):
     x: np.ndarray             # (2,) forward, reverse
     y: np.ndarray
@@ -74,7 +152,7 @@ class Encoding(NamedTuple):
 
 
 @njit(cache=True)
-def _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i):
+def _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap, i):
     rev = 1 if uniform(ag.rng, i) < 0.5 else 0
     ss.x[i], ss.y[i], ss.heading[i] = st.x[rev], st.y[rev], st.heading[rev]
     ss.reverse[i] = rev
@@ -90,10 +168,13 @@ def _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i):
     ag.ep_steps[i] = 0
     ag.ep_explored[i] = 0
     ag.ep_reward[i] = 0.0
+    cap.cur_len[i] = 0
+    if cap.every > 0 or cap.best_on:
+        _capture_row(cap, ss, js, sensors, markers, spacing, i, np.nan, np.nan, 0.0, -1, -1, -1, False)
 
 
 @njit(cache=True)
-def _step(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i):
+def _step(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap, i):
     """One step of agent i; returns True when its episode ended."""
     n = ag.n_actions[i]
     cur = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
@@ -119,6 +200,8 @@ def _step(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i):
     if x0 or x1:
         ag.ep_explored[i] += 1
     ag.ep_reward[i] += r
+    if cap.every > 0 or cap.best_on:
+        _capture_row(cap, ss, js, sensors, markers, spacing, i, dl, dr, r, s, a0, a1, x0 or x1)
     if end == RUNNING:
         return False
     k = ag.episode[i]
@@ -132,24 +215,26 @@ def _step(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i):
     ag.r_reverse[i, k] = ss.reverse[i]
     ag.r_param[i, k] = temp if ag.annealing[i] else eps
     ag.episode[i] = k + 1
+    if cap.every > 0 or cap.best_on:
+        _keep(cap, i, k + 1, ag.r_score[i, k])
     return True
 
 
 @njit(cache=True)
-def _start_all(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing):
+def _start_all(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap):
     for i in range(ss.x.size):
-        _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i)
+        _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap, i)
 
 
 @njit(parallel=True, cache=True)
-def _train_until(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, target, steps_out):
+def _train_until(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap, target, steps_out):
     for i in prange(ss.x.size):
         steps = 0
         while ag.episode[i] < target[i]:
             steps += 1
-            if _step(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i):
+            if _step(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap, i):
                 if ag.episode[i] < ag.r_score.shape[1]:
-                    _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, i)
+                    _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap, i)
         steps_out[i] += steps
 
 
@@ -169,7 +254,8 @@ class BatchTrainer:
 
     def __init__(self, profile: RobotProfile, track: Track, learners: list[LearnerConfig],
                  seeds: list[int], episodes: int, encoder: StateEncoder,
-                 rules: EpisodeRules | None = None) -> None:
+                 rules: EpisodeRules | None = None, capture_every: int = 0,
+                 capture_best: bool = False) -> None:
         assert len(learners) == len(seeds)
         self.profile, self.track, self.learners, self.seeds = profile, track, learners, seeds
         self.episodes, self.encoder = episodes, encoder
@@ -212,8 +298,11 @@ class BatchTrainer:
         self.markers = np.zeros((n, 2), bool)
         self.steps = np.zeros(n, np.int64)
         self.elapsed_s = 0.0
+        max_steps = int(np.ceil(self.rules.time_limit_s / profile.ts_s))
+        self.capture = make_capture(n, capture_every, capture_best, max_steps)
         _start_all(self.sim_params, self.sim_state, self.rule_params, self.judge, self.agents,
-                   self.encoding, self.starts, self.sensors, self.markers, self.spacing)
+                   self.encoding, self.starts, self.sensors, self.markers, self.spacing,
+                   self.capture)
 
     @staticmethod
     def _starts(profile: RobotProfile, track: Track) -> Starts:
@@ -222,13 +311,16 @@ class BatchTrainer:
         s = probe.state
         return Starts(s.x.copy(), s.y.copy(), s.heading.copy(), s.index.copy())
 
-    def run(self, progress=None, report_every_s: float = 0.25, on_episodes=None) -> None:
+    def run(self, progress=None, report_every_s: float = 0.25, on_episodes=None,
+            on_frames=None) -> None:
         """Train every agent for its episodes; `progress(Progress)` now and then,
-        and `on_episodes(agent, first, last)` for the episodes each agent
-        finished since the last report (read them with `curve`)."""
+        `on_episodes(agent, first, last)` for the episodes each agent finished
+        since the last report (read them with `curve`), and
+        `on_frames(agent, episode, rows)` for each captured sample episode."""
         started = time.perf_counter()
         self._reported = self.agents.episode.copy()
         self._on_episodes = on_episodes
+        self._on_frames = on_frames
         try:
             self._run(started, progress, report_every_s)
         finally:
@@ -236,16 +328,25 @@ class BatchTrainer:
 
     def _run(self, started: float, progress, report_every_s: float) -> None:
         chunk, done = 1, int(self.agents.episode.min())
+        every = self.capture.every
         while done < self.episodes:
-            target = np.full(len(self.seeds), min(done + chunk, self.episodes), np.int64)
+            end = min(done + chunk, self.episodes)
+            if every > 0:      # a chunk ends on the next kept episode: one sample per call
+                end = min(end, (done // every + 1) * every)
+            target = np.full(len(self.seeds), end, np.int64)
             t0 = time.perf_counter()
             _train_until(self.sim_params, self.sim_state, self.rule_params, self.judge,
                          self.agents, self.encoding, self.starts, self.sensors, self.markers,
-                         self.spacing, target, self.steps)
+                         self.spacing, self.capture, target, self.steps)
             took = time.perf_counter() - t0
             done = int(target[0])
             # aim for a report every report_every_s
             chunk = max(1, min(500, int(chunk * report_every_s / max(took, 1e-3))))
+            if self._on_frames is not None:
+                for i in np.nonzero(self.capture.sample_ep)[0]:
+                    n = int(self.capture.sample_len[i])
+                    self._on_frames(int(i), int(self.capture.sample_ep[i]), self.capture.sample[i, :n])
+                    self.capture.sample_ep[i] = 0
             if self._on_episodes is not None:
                 for i in range(len(self.seeds)):
                     now_done = int(self.agents.episode[i])
@@ -254,6 +355,12 @@ class BatchTrainer:
                         self._reported[i] = now_done
             if progress is not None:
                 progress(self.progress(done, started))
+
+    def best_frames(self, i: int) -> tuple[int, np.ndarray] | None:
+        """The best episode so far of agent i and its frames, if captured."""
+        if not self.capture.best_on or self.capture.best_ep[i] == 0:
+            return None
+        return int(self.capture.best_ep[i]), self.capture.best[i, :int(self.capture.best_len[i])]
 
     def agent(self, i: int, meta: dict) -> Agent:
         """Agent i as trained so far (its Q-tables, config and seed)."""

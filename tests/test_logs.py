@@ -101,19 +101,24 @@ def test_a_killed_run_leaves_a_readable_log(tmp_path, profile):
     path = tmp_path / "killed.mcap"
     proc = subprocess.Popen([sys.executable, "-m", "hil", "eval", "--device", name, "--log",
                              str(path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    seen_before_kill = 0
     try:
-        deadline = time.time() + 30
-        while robot.sensor_frames < 300 and time.time() < deadline:   # 3 s of driving
-            time.sleep(0.05)
+        # wait until the running process has flushed at least 150 frames to disk
+        deadline = time.time() + 60
+        while seen_before_kill < 150 and time.time() < deadline:
+            time.sleep(0.2)
+            if path.exists() and path.stat().st_size > 0:
+                seen_before_kill = len(read_log(path).topic("/sensor"))
+        assert seen_before_kill >= 150, "the run never flushed its log"
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
         emu.stop()
     log = read_log(path)
-    assert not log.complete and "cut short" in log.problem or "breaks off" in log.problem
+    assert not log.complete and ("cut short" in log.problem or "breaks off" in log.problem)
     frames = log.topic("/sensor")
-    # flushed at least every second: all but the last second of 3 s is there
-    assert len(frames) >= 150
+    # everything flushed before the kill is still there
+    assert len(frames) >= seen_before_kill
     assert frames[-1]["t_s"] >= 1.5
     checks = check_episodes(log)
     assert len(checks) == 1 and checks[0].recorded is None
@@ -295,3 +300,19 @@ def test_sampled_training_episodes_are_logged_frame_by_frame(capsys, tmp_path):
     assert main(["train", "--controller", "sa-miso", "--episodes", "5", "--log-frames", "most",
                  "--out", str(tmp_path / "b.npz")]) == 2
     assert "--log-frames most: expected all, every:N" in capsys.readouterr().err
+
+
+def test_the_recorder_flushes_within_a_second(tmp_path):
+    from logs.recorder import FLUSH_EVERY_S, Recorder
+    path = tmp_path / "r.mcap"
+    rec = Recorder(path)
+    rec.write("/log", {"timestamp": {"sec": 0, "nsec": 0}, "level": 2, "message": "one",
+                       "name": "t", "file": "", "line": 0})
+    time.sleep(FLUSH_EVERY_S + 0.1)
+    rec.write("/log", {"timestamp": {"sec": 0, "nsec": 0}, "level": 2, "message": "two",
+                       "name": "t", "file": "", "line": 0})
+    # not closed: what a killed process leaves behind
+    log = read_log(path)
+    assert not log.complete and [x["message"] for x in log.topic("/log")] == ["one", "two"]
+    rec.close()
+    assert read_log(path).complete

@@ -6,8 +6,9 @@
    per second with the MCAP recorder on and off.
 2. The recorder's message rate against the mcap library's bare Writer, the
    same JSON payload, the same process.
-3. Batched training (10 agents, 300 episodes): throughput with the training
-   log (every episode's events, the frames of every 100th) on and off.
+3. Batched training (10 agents, 2000 episodes): throughput with the training
+   log (every episode's events; the frames of every 100th and the best) on
+   and off.
 Medians of --repeats; ratios are within one process.
 """
 from __future__ import annotations
@@ -51,6 +52,8 @@ def eval_rate(folder: Path, log: bool) -> float:
     return sum(r.steps for r in results) / wall
 
 
+EPISODES = 2000            # the paper's training length: sampling cost is per 100 episodes
+
 PAYLOAD = {"run": 1, "episode": 3, "seq": 1234, "t_s": 12.34, "sensors": 245760, "markers": 0,
            "truth": {"x": 1.0, "y": 2.0, "heading": 0.3, "progress_m": 4.5, "off_track_m": 0.001}}
 
@@ -81,7 +84,7 @@ def bare_rate(folder: Path, n: int) -> float:
 def train_rate(folder: Path, log: bool) -> float:
     profile, track = default_profile(), resolve_track("paper-train")
     configs = [learner("sa-mimo")] * 10
-    trainer = BatchTrainer(profile, track, configs, list(range(10)), 300,
+    trainer = BatchTrainer(profile, track, configs, list(range(10)), EPISODES,
                            StateEncoder.for_profile(profile), capture_every=100 if log else 0,
                            capture_best=log)
     on = frames = None
@@ -89,7 +92,7 @@ def train_rate(folder: Path, log: bool) -> float:
     if rec:
         tlog = TrainingLog(rec)
         tlog.begin(profile, track, trainer.rules, ArrayGeometry.of(profile), [{}] * 10,
-                   list(range(10)), 300)
+                   list(range(10)), EPISODES)
         on = lambda i, a, b: tlog.episodes(i, i, trainer.curve(i), a, b, ("ccw", "cw"))  # noqa: E731
         frames = lambda i, ep, rows: tlog.frames(i, i, ep, rows, False, "ccw", "sample")  # noqa: E731
     t0 = time.perf_counter()

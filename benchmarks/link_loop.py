@@ -80,7 +80,7 @@ def run(robot: Path, mode: str, baud: int | None = None) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    args = ap.parse_args()
+    ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         fast = profile_with_ts(Path(tmp), 1.0)
         paper = builtin_profile_path()

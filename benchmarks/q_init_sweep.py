@@ -27,7 +27,7 @@ def main() -> None:
     args = ap.parse_args()
     profile, track = default_profile(), resolve_track("paper-train")
     k = args.seeds
-    print(f"| initial Q | " + " | ".join(NAMES) + " |")
+    print("| initial Q | " + " | ".join(NAMES) + " |")
     print("| --- |" + " --- |" * len(NAMES))
     for q0 in (float(v) for v in args.values.split(",")):
         configs = [learner(n, q_init=q0) for n in NAMES for _ in range(k)]

@@ -1,5 +1,4 @@
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -167,17 +166,18 @@ def test_sigterm_stops_the_robot_before_exit(emulator):
     emu, name = emulator("pty", lockstep=False)
     proc = subprocess.Popen([sys.executable, "-m", "hil", "eval", "--device", name, "--track",
                              "paper-train"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.time() + 20
-    while not emu.robot.in_episode and time.time() < deadline:
+    deadline = time.time() + 60
+    # wait until the bench drives (a fresh install compiles its kernels first)
+    while not (emu.robot.in_episode and emu.robot.duty != (0.0, 0.0)) and time.time() < deadline:
         time.sleep(0.02)
-    assert emu.robot.in_episode
-    time.sleep(0.3)
-    assert emu.robot.duty != (0.0, 0.0)
+    assert emu.robot.in_episode and emu.robot.duty != (0.0, 0.0)
+    time.sleep(0.2)
+    trips = emu.robot.watchdog_trips
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == 130
     time.sleep(0.05)
     assert not emu.robot.in_episode and emu.robot.duty == (0.0, 0.0)
-    assert emu.robot.watchdog_trips == 0          # stopped by the bench, not by the watchdog
+    assert emu.robot.watchdog_trips == trips      # stopped by the bench, not by the watchdog
 
 
 def test_port_spec_parsing():

@@ -238,6 +238,7 @@ def test_training_records_every_episode_and_the_agents(capsys, tmp_path):
     assert main(["train", "--controller", "eps-miso", "--seeds", "2", "--episodes", "40",
                  "--out", str(tmp_path / "a.npz"), "--log", str(log_path), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
+    assert [a["episodes"] for a in doc["agents"]] == [40, 40]
     log = read_log(log_path)
     events = [e for e in log.topic("/episode") if e["event"] == "end"]
     assert len(events) == 80 and {e["run"] for e in events} == {1, 2}

@@ -5,7 +5,7 @@
 1. The one-robot loop (PD on paper-complex, the in-process simulator): steps
    per second with the MCAP recorder on and off.
 2. The recorder's message rate against the mcap library's bare Writer, the
-   same JSON payload, the same process.
+   same JSON payload encoded the same way (orjson), the same process.
 3. Batched training (10 agents, 2000 episodes): throughput with the training
    log (every episode's events; the frames of every 100th and the best) on
    and off.
@@ -14,12 +14,12 @@ Medians of --repeats; ratios are within one process.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
+import orjson
 from mcap.writer import CompressionType, Writer
 
 from devices.robot import default_profile
@@ -76,7 +76,7 @@ def bare_rate(folder: Path, n: int) -> float:
         t0 = time.perf_counter()
         for k in range(n):
             t = time.time_ns()
-            w.add_message(cid, log_time=t, publish_time=t, data=json.dumps(PAYLOAD).encode(), sequence=k)
+            w.add_message(cid, log_time=t, publish_time=t, data=orjson.dumps(PAYLOAD), sequence=k)
         w.finish()
     return n / (time.perf_counter() - t0)
 

@@ -6,10 +6,10 @@ off; what was lost is reported, not raised.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import orjson
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
@@ -69,8 +69,8 @@ def read_log(path: str | Path) -> LogContents:
 
 def _add(out: LogContents, topic: str, message: Message) -> None:
     try:
-        payload = json.loads(message.data)
-    except (json.JSONDecodeError, UnicodeDecodeError):
+        payload = orjson.loads(message.data)
+    except orjson.JSONDecodeError:
         out.problem = out.problem or f"a message on {topic} is not JSON"
         return
     out.messages.setdefault(topic, []).append((message.log_time, payload))

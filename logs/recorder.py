@@ -12,6 +12,7 @@ import math
 import time
 from pathlib import Path
 
+import orjson
 from mcap.writer import CompressionType, Writer
 
 from logs.schemas import TOPICS, schema_bytes
@@ -42,7 +43,7 @@ class Recorder:
         t_ns = time.time_ns() if t_ns is None else t_ns
         self.sequence += 1
         self.writer.add_message(self.channels[topic], log_time=t_ns, publish_time=t_ns,
-                                data=json.dumps(payload, separators=(",", ":")).encode(),
+                                data=orjson.dumps(payload),
                                 sequence=self.sequence)
         self.messages += 1
         self.maybe_flush()

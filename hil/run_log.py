@@ -28,6 +28,23 @@ def default_log_path(command: str, what: str) -> Path:
     return path
 
 
+def record_setting(rec: Recorder, profile, track, rules=None, geometry=None,
+                   scene: bool = True) -> None:
+    """The metadata every log carries (robot, track; the rules and the array
+    geometry when episodes are judged), and the track as a Foxglove scene."""
+    rec.metadata("robot", {k: v for k, v in asdict(profile).items()})
+    rec.metadata("track", {"name": track.name, "segments": len(track.segments),
+                           "length_m": track.length_m, "closed": track.closed,
+                           "source": track.source})
+    if rules is not None:
+        rec.metadata("rules", {**asdict(rules), "lateral_m": geometry.lateral_m.tolist(),
+                               "ahead_m": geometry.ahead_m})
+    if scene:
+        pts = [tuple(p) for p in track.centreline(False).xy[::4].tolist()]
+        rec.write("/track", track_scene(time.time_ns(), track.name, pts, track.line_width_m,
+                                        track.closed))
+
+
 class RunLog:
     """One run's recording: metadata, then episodes frame by frame."""
 
@@ -40,17 +57,8 @@ class RunLog:
               seed: int, agent_file: Path | None = None) -> None:
         self.rec.metadata("run", {"run": self.run, "hil_version": __version__, "device": device,
                                   "seed": seed, "started": datetime.now().isoformat()})
-        self.rec.metadata("robot", {k: v for k, v in asdict(profile).items()})
-        self.rec.metadata("track", {"name": track.name, "segments": len(track.segments),
-                                    "length_m": track.length_m, "closed": track.closed,
-                                    "source": track.source})
-        self.rec.metadata("rules", {**asdict(rules), "lateral_m": geometry.lateral_m.tolist(),
-                                    "ahead_m": geometry.ahead_m})
+        record_setting(self.rec, profile, track, rules, geometry)
         self.rec.metadata("controller", controller)
-        line = track.centreline(False)
-        pts = [tuple(p) for p in line.xy[::4].tolist()]
-        self.rec.write("/track", track_scene(time.time_ns(), track.name, pts, track.line_width_m,
-                                             track.closed))
         if agent_file is not None:
             self.rec.attach(agent_file.name, agent_file.read_bytes())
 
@@ -140,16 +148,8 @@ class TrainingLog:
         self.rec.metadata("run", {"run": 1, "hil_version": __version__, "command": "train",
                                   "seeds": seeds, "episodes": episodes,
                                   "started": datetime.now().isoformat()})
-        self.rec.metadata("robot", {k: v for k, v in asdict(profile).items()})
-        self.rec.metadata("track", {"name": track.name, "segments": len(track.segments),
-                                    "length_m": track.length_m, "closed": track.closed,
-                                    "source": track.source})
-        self.rec.metadata("rules", {**asdict(rules), "lateral_m": geometry.lateral_m.tolist(),
-                                    "ahead_m": geometry.ahead_m})
+        record_setting(self.rec, profile, track, rules, geometry)
         self.rec.metadata("controller", {"agents": configs})
-        pts = [tuple(p) for p in track.centreline(False).xy[::4].tolist()]
-        self.rec.write("/track", track_scene(time.time_ns(), track.name, pts, track.line_width_m,
-                                             track.closed))
 
     def episodes(self, agent: int, seed: int, log, first: int, last: int, labels) -> None:
         """Episodes first..last-1 of one agent (an EpisodeLog)."""

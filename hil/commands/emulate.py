@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import asdict
 
 import can
 
@@ -16,6 +15,7 @@ from devices.sim_device import SimDevice
 from hil import __version__, setup
 from hil.errors import UsageError
 from hil.logging_options import close_log, open_log
+from hil.run_log import record_setting
 
 
 def emulate_command(args) -> int:
@@ -49,10 +49,7 @@ def emulate_command(args) -> int:
         # the robot's side of the link: rx is what the bench sent, tx what the robot sent
         recorder.metadata("run", {"command": "emulate", "device": device, "mode": args.mode,
                                   "perspective": "robot", "hil_version": __version__})
-        recorder.metadata("robot", {k: v for k, v in asdict(profile).items()})
-        recorder.metadata("track", {"name": track.name, "segments": len(track.segments),
-                                    "length_m": track.length_m, "closed": track.closed,
-                                    "source": track.source})
+        record_setting(recorder, profile, track, scene=False)
         if isinstance(emulator, Emulator):
             emulator.tap = recorder.wire
     print(device, flush=True)

@@ -20,6 +20,7 @@ from hil.commands.replay import replay_command
 from hil.commands.reproduce import reproduce_command
 from hil.commands.tracks import tracks_command
 from hil.commands.train import train_command
+from hil.commands.tui import tui_command
 from hil.commands.tune import tune_command
 
 
@@ -200,6 +201,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite --out")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(run=export_command)
+
+    p = sub.add_parser("tui", help="the bench in a terminal UI (evaluate and watch)",
+                       description="Open the terminal UI: the track with the robot on it, the"
+                       " sensor array, the motor commands, the episode and the five-try results."
+                       " Keys: e evaluate, s stop, space emergency stop, q quit.")
+    p.add_argument("--controller", default="pd", metavar="p|pd|FILE")
+    p.add_argument("--device", default="sim", metavar="KIND")
+    p.add_argument("--tries", type=positive_int, default=5)
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="simulated seconds per second on --device sim (default: 1, real time;"
+                        " inf: as fast as it runs)")
+    add_robot_options(p, "paper-complex")
+    add_log_options(p)
+    p.set_defaults(run=tui_command)
 
     p = sub.add_parser("tracks", help="list the built-in tracks",
                        description="List the built-in tracks. Any command that takes --track"

@@ -84,21 +84,27 @@ def try_seeds(seed: int, tries: int) -> list[tuple[bool, int]]:
 
 def five_tries(device: Device, controller: Controller, rules: EpisodeRules,
                geometry: ArrayGeometry, track, tries: int = 5, seed: int = 0,
-               on_try=None, run_log=None) -> list[EpisodeResult]:
+               on_try=None, run_log=None, on_frame=None) -> list[EpisodeResult]:
     """The paper's protocol: `tries` episodes, each in a random direction.
 
-    With a `run_log` (hil.run_log.RunLog) every frame and episode is recorded."""
+    With a `run_log` (hil.run_log.RunLog) every frame and episode is recorded;
+    `on_frame(frame, command, state, reward)` also sees every frame (a view)."""
     results = []
     for k, (reverse, dev_seed) in enumerate(try_seeds(seed, tries), start=1):
         direction = track.direction_label(reverse)
-        on_frame = None
+        hooks = [on_frame] if on_frame is not None else []
         if run_log is not None:
             run_log.episode_start(k, reverse, dev_seed, direction)
             telemetry = getattr(controller, "telemetry", None)
-            on_frame = lambda f, c, s, r: run_log.frame(f, c, s, r, first=c is None,  # noqa: E731
-                                                        telemetry=telemetry)
+            hooks.append(lambda f, c, s, r: run_log.frame(f, c, s, r, first=c is None,
+                                                          telemetry=telemetry))
+        frame_hook = None
+        if hooks:
+            def frame_hook(f, c, s, r):
+                for hook in hooks:
+                    hook(f, c, s, r)
         res = run_episode(device, controller, rules, geometry, reverse, dev_seed, direction,
-                          on_frame)
+                          frame_hook)
         if run_log is not None:
             run_log.episode_end(k, res, reverse, dev_seed, link_summary(device))
         results.append(res)

@@ -1,0 +1,20 @@
+"""`hil tui`: the bench on a terminal."""
+from __future__ import annotations
+
+from hil import setup
+from hil.errors import UsageError
+from hil.logging_options import open_log
+
+
+def tui_command(args) -> int:
+    from tui.app import BenchApp          # textual is loaded only for this command
+
+    if not args.speed > 0:
+        raise UsageError(f"--speed {args.speed}: expected a positive number (inf for flat out)")
+    profile = setup.robot(args.robot, args.model)
+    track = setup.track(args.track)
+    setup.controller(args.controller, profile)           # bad input fails here, not in the UI
+    factory = None if args.no_log else (lambda: open_log(args, "tui", f"{args.controller}-{track.name}"))
+    BenchApp(profile, track, args.controller, args.device, args.seed, args.tries, factory,
+             speed=args.speed).run()
+    return 0

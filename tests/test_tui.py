@@ -1,0 +1,63 @@
+import asyncio
+
+from devices.tracks import resolve_track
+from textual.widgets import DataTable, Static
+from tui.app import BenchApp
+
+
+async def _wait_for(pilot, condition, seconds=60.0):
+    for _ in range(int(seconds / 0.1)):
+        if condition():
+            return True
+        await pilot.pause(0.1)
+    return condition()
+
+
+def test_evaluate_five_tries_from_the_keyboard(profile):
+    app = BenchApp(profile, resolve_track("paper-train"), "pd", "sim", seed=0, tries=5,
+                   speed=float("inf"))
+
+    async def session():
+        async with app.run_test(size=(100, 30)) as pilot:
+            await pilot.press("e")
+            assert await _wait_for(pilot, lambda: app.state == "done")
+            await pilot.pause(0.2)
+            table = app.query_one("#results", DataTable)
+            assert table.row_count == 5
+            rows = [table.get_row_at(i) for i in range(5)]
+            assert all(r[5] == "complete" and r[2] == "8" for r in rows)
+            assert "best score 79.38" in app.message and "★" in app.message
+            track_text = str(app.query_one("#track", Static).render())
+            assert any(ch in track_text for ch in "↑↖←↙↓↘→↗")     # the robot is drawn
+
+    asyncio.run(session())
+
+
+def test_stop_ends_the_run_and_leaves_the_app_usable(profile):
+    app = BenchApp(profile, resolve_track("paper-complex"), "pd", "sim", tries=5, speed=1.0)
+
+    async def session():
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.press("e")
+            assert await _wait_for(pilot, lambda: app.latest.t > 0.5)
+            await pilot.press("space")
+            assert await _wait_for(pilot, lambda: app.state == "stopped")
+            assert "EMERGENCY STOP" in app.message
+            await pilot.press("e")                       # and it runs again
+            assert await _wait_for(pilot, lambda: app.state == "running" or app.state == "done")
+            await pilot.press("s")
+            assert await _wait_for(pilot, lambda: app.state in ("stopped", "done"))
+
+    asyncio.run(session())
+
+
+def test_a_failing_device_shows_a_message(profile):
+    app = BenchApp(profile, resolve_track("paper-train"), "pd", "serial:/dev/ttyNOPE7", tries=1)
+
+    async def session():
+        async with app.run_test() as pilot:
+            await pilot.press("e")
+            assert await _wait_for(pilot, lambda: app.state == "error")
+            assert "cannot open the port" in app.message
+
+    asyncio.run(session())

@@ -205,10 +205,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tui", help="the bench in a terminal UI (evaluate and watch)",
                        description="Open the terminal UI: the track with the robot on it, the"
                        " sensor array, the motor commands, the episode and the five-try results."
-                       " Keys: e evaluate, s stop, space emergency stop, q quit.")
+                       " Keys: t train, e evaluate, s stop, space emergency stop, q quit.")
     p.add_argument("--controller", default="pd", metavar="p|pd|FILE")
     p.add_argument("--device", default="sim", metavar="KIND")
     p.add_argument("--tries", type=positive_int, default=5)
+    p.add_argument("--learner", default="sa-mimo", choices=("eps-miso", "sa-miso", "sa-mimo"),
+                   help="what the t key trains (default: sa-mimo)")
+    p.add_argument("--episodes", type=positive_int, default=2000,
+                   help="episodes the t key trains, on paper-train (default: 2000)")
     p.add_argument("--speed", type=float, default=1.0,
                    help="simulated seconds per second on --device sim (default: 1, real time;"
                         " inf: as fast as it runs)")

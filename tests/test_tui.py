@@ -61,3 +61,21 @@ def test_a_failing_device_shows_a_message(profile):
             assert "cannot open the port" in app.message
 
     asyncio.run(session())
+
+
+def test_train_then_evaluate_the_trained_agent(profile):
+    app = BenchApp(profile, resolve_track("paper-train"), "pd", "sim", tries=2, speed=float("inf"),
+                   learner="sa-miso", episodes=300)
+
+    async def session():
+        async with app.run_test(size=(100, 34)) as pilot:
+            await pilot.press("t")
+            assert await _wait_for(pilot, lambda: app.state == "trained", 120)
+            await pilot.pause(0.3)
+            assert len(app.curve) == 300 and app.train_progress.episodes_done == 300
+            assert "300/300 episodes" in str(app.query_one("#training", Static).render())
+            await pilot.press("e")
+            assert await _wait_for(pilot, lambda: app.state == "done")
+            assert [r.end for r in app.results] == ["complete", "complete"]
+
+    asyncio.run(session())

@@ -14,10 +14,15 @@ from textual import work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
-from textual.widgets import DataTable, Footer, Header, Static
+from textual.widgets import DataTable, Footer, Header, ProgressBar, Sparkline, Static
 
 from devices.device import DeviceError
+from devices.tracks import resolve_track
 from hil import setup
+from hil.controllers.q_agent import QController
+from hil.learning.encoding import StateEncoder
+from hil.learning.learners import learner
+from hil.learning.trainer import BatchTrainer
 from hil.episode import five_tries
 from hil.rules import ArrayGeometry, EpisodeRules
 from hil.run_log import RunLog
@@ -45,14 +50,21 @@ class BenchApp(App):
 
     CSS_PATH = "bench.tcss"
     TITLE = "hil bench"
-    BINDINGS = [Binding("e", "evaluate", "Evaluate"), Binding("s", "stop", "Stop"),
+    BINDINGS = [Binding("t", "train", "Train"), Binding("e", "evaluate", "Evaluate"),
+                Binding("s", "stop", "Stop"),
                 # the emergency stop wins over whatever widget has the focus
                 Binding("space", "emergency_stop", "E-stop", priority=True),
                 Binding("q", "quit", "Quit")]
 
     def __init__(self, profile, track, controller: str = "pd", device: str = "sim", seed: int = 0,
-                 tries: int = 5, recorder_factory=None, speed: float = 1.0) -> None:
+                 tries: int = 5, recorder_factory=None, speed: float = 1.0,
+                 learner: str = "sa-mimo", episodes: int = 2000, train_track=None) -> None:
         super().__init__()
+        self.learner_name, self.episodes = learner, episodes
+        self.train_track = train_track or resolve_track("paper-train")
+        self.curve: list[float] = []
+        self.train_progress = None      # hil.learning.trainer.Progress
+        self.trained_agent = None
         self.speed = speed              # simulated seconds per wall second (inf: flat out)
         self._clock = None
         self.profile, self.track = profile, track
@@ -76,6 +88,10 @@ class BenchApp(App):
                 yield Static(id="motors", classes="panel")
                 yield Static(id="episode", classes="panel")
                 yield DataTable(id="results", zebra_stripes=True)
+        with Horizontal(id="learning"):
+            yield Sparkline([], id="curve")
+            yield Static(id="training")
+        yield ProgressBar(id="progress", total=None)
         yield Static(id="status")
         yield Footer()
 
@@ -96,10 +112,20 @@ class BenchApp(App):
         self.state, self.message = "running", ""
         self.run_evaluation()
 
+    def action_train(self) -> None:
+        if self.state in ("running", "training"):
+            return
+        self.stop_event.clear()
+        self.curve = []
+        self.state, self.message = "training", ""
+        self.query_one("#progress", ProgressBar).update(total=self.episodes, progress=0)
+        self.run_training()
+
     def action_stop(self) -> None:
-        if self.state == "running":
+        if self.state in ("running", "training"):
             self.stop_event.set()
-            self.message = "stopping at the next frame"
+            self.message = "stopping at the next frame" if self.state == "running" else \
+                "stopping the training at the next report"
 
     def action_emergency_stop(self) -> None:
         """Zero duty now: the run ends at the next frame and the device is
@@ -107,12 +133,39 @@ class BenchApp(App):
         self.stop_event.set()
         self.message = "EMERGENCY STOP: motors commanded to zero"
 
-    # -- the worker ------------------------------------------------------------
+    # -- the workers -----------------------------------------------------------
+    @work(thread=True, exclusive=True)
+    def run_training(self) -> None:
+        """hil train's trainer, one agent, reporting ten times a second."""
+        config = learner(self.learner_name)
+        encoder = StateEncoder.for_profile(self.profile)
+        trainer = BatchTrainer(self.profile, self.train_track, [config], [self.seed],
+                               self.episodes, encoder)
+
+        def progress(p) -> None:
+            if self.stop_event.is_set():
+                raise StopRun
+            self.train_progress = p
+            self.curve = trainer.curve(0).score.tolist()
+
+        try:
+            trainer.run(progress, report_every_s=0.1)
+            self.state = "trained"
+        except StopRun:
+            self.state = "stopped"
+        self.trained_agent = trainer.agent(0, {"track": self.train_track.name, "from": "hil tui"})
+        self.controller_spec = f"trained {config.name}"
+        self.message = (f"{config.name}: {trainer.agents.episode[0]} episodes on"
+                        f" {self.train_track.name}; e evaluates it")
+
+
     @work(thread=True, exclusive=True)
     def run_evaluation(self) -> None:
         recorder = self.recorder_factory() if self.recorder_factory else None
         try:
-            controller = setup.controller(self.controller_spec, self.profile)
+            controller = (QController(self.trained_agent, label=self.controller_spec)
+                          if self.trained_agent is not None
+                          else setup.controller(self.controller_spec, self.profile))
             device = setup.device(self.device_spec, self.profile, self.track)
             rules = EpisodeRules.for_run(self.track, self.profile)
             geometry = ArrayGeometry.of(self.profile)
@@ -182,5 +235,13 @@ class BenchApp(App):
             f"episode {self.latest.episode}/{self.tries}  t {self.latest.t:6.2f} s"
             f"  segments {self.latest.segments}/{len(self.track.segments)}"
             f"\nreward {self.latest.reward:+.3f}")
+        self.query_one("#curve", Sparkline).data = self.curve[-400:] or [0.0]
+        p = self.train_progress
+        self.query_one("#training", Static).update(
+            "learning curve (score per episode)" if p is None else
+            f"{p.episodes_done}/{p.episodes_total} episodes  mean(100) {p.recent_mean:6.2f}"
+            f"  best {p.best:6.2f}  {p.steps_per_s / 1e3:,.0f}k steps/s")
+        if p is not None:
+            self.query_one("#progress", ProgressBar).update(progress=p.episodes_done)
         rec = f" | log {self.log_path}" if self.log_path else ""
         self.query_one("#status", Static).update(f"{self.state}{rec}  {self.message}")

@@ -16,5 +16,5 @@ def tui_command(args) -> int:
     setup.controller(args.controller, profile)           # bad input fails here, not in the UI
     factory = None if args.no_log else (lambda: open_log(args, "tui", f"{args.controller}-{track.name}"))
     BenchApp(profile, track, args.controller, args.device, args.seed, args.tries, factory,
-             speed=args.speed).run()
+             speed=args.speed, learner=args.learner, episodes=args.episodes).run()
     return 0

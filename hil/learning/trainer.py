@@ -226,7 +226,8 @@ def _start_all(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap):
         _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap, i)
 
 
-@njit(parallel=True, cache=True)
+# nogil: a terminal UI (or any other thread) keeps running while agents train
+@njit(parallel=True, cache=True, nogil=True)
 def _train_until(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap, target, steps_out):
     for i in prange(ss.x.size):
         steps = 0

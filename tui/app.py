@@ -91,7 +91,7 @@ class BenchApp(App):
         with Horizontal(id="learning"):
             yield Sparkline([], id="curve")
             yield Static(id="training")
-        yield ProgressBar(id="progress", total=None)
+        yield ProgressBar(id="progress", total=1)          # determinate: no idle animation
         yield Static(id="status")
         yield Footer()
 

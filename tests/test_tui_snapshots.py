@@ -1,0 +1,26 @@
+"""Snapshot tests of the terminal UI (pytest-textual-snapshot). After a
+deliberate change to the screens, refresh them with
+`pytest tests/test_tui_snapshots.py --snapshot-update` and review the SVGs."""
+from devices.robot import default_profile
+from devices.tracks import resolve_track
+from tui.app import BenchApp
+
+
+def test_main_screen(snap_compare):
+    app = BenchApp(default_profile(), resolve_track("paper-complex"), "pd", "sim")
+    assert snap_compare(app, terminal_size=(100, 30))
+
+
+def test_main_screen_after_five_tries(snap_compare):
+    app = BenchApp(default_profile(), resolve_track("paper-train"), "pd", "sim", tries=5,
+                   speed=float("inf"))
+
+    async def run_five(pilot):
+        await pilot.press("e")
+        for _ in range(600):
+            if app.state == "done":
+                break
+            await pilot.pause(0.1)
+        await pilot.pause(0.3)
+
+    assert snap_compare(app, terminal_size=(100, 30), run_before=run_five)

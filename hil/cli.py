@@ -213,6 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="what the t key trains (default: sa-mimo)")
     p.add_argument("--episodes", type=positive_int, default=2000,
                    help="episodes the t key trains, on paper-train (default: 2000)")
+    p.add_argument("--replay", metavar="LOG.mcap",
+                   help="play a log back in the same views (keys: p pause, . step, [ ] seek 5 s,"
+                        " + - speed, q quit)")
     p.add_argument("--speed", type=float, default=1.0,
                    help="simulated seconds per second on --device sim (default: 1, real time;"
                         " inf: as fast as it runs)")

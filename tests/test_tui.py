@@ -79,3 +79,35 @@ def test_train_then_evaluate_the_trained_agent(profile):
             assert [r.end for r in app.results] == ["complete", "complete"]
 
     asyncio.run(session())
+
+
+def test_replay_a_log_with_pause_step_seek_and_speed(profile, tmp_path, capsys):
+    from hil.cli import main
+    from logs.reader import read_log
+    from tui.app import ReplayApp
+    path = tmp_path / "run.mcap"
+    assert main(["eval", "--track", "paper-train", "--tries", "2", "--log", str(path), "--json"]) == 0
+    capsys.readouterr()
+    log = read_log(path)
+    app = ReplayApp(profile, resolve_track("paper-train"), log)
+
+    async def session():
+        async with app.run_test(size=(100, 30)) as pilot:
+            await pilot.pause(0.3)
+            assert app.query_one("#results", DataTable).row_count == 2
+            await pilot.press("p")                              # pause
+            at = app.player.position
+            await pilot.press("full_stop")
+            assert app.player.position == at + 1 and app.player.paused
+            await pilot.press("right_square_bracket")           # +5 s = 500 frames
+            assert app.player.position == at + 501
+            await pilot.press("left_square_bracket")
+            assert app.player.position == at + 1
+            await pilot.press("plus")
+            assert app.player.speed == 2.0
+            await pilot.press("p")                              # resume: it moves on
+            await pilot.pause(0.5)
+            assert app.player.position > at + 1
+            assert app.latest.frame is not None and "frame" in app.message
+
+    asyncio.run(session())

@@ -24,3 +24,20 @@ def test_main_screen_after_five_tries(snap_compare):
         await pilot.pause(0.3)
 
     assert snap_compare(app, terminal_size=(100, 30), run_before=run_five)
+
+
+def test_replay_screen(snap_compare, tmp_path, capsys):
+    from hil.cli import main
+    from logs.reader import read_log
+    from tui.app import ReplayApp
+    path = tmp_path / "run.mcap"
+    assert main(["eval", "--track", "paper-train", "--tries", "2", "--log", str(path), "--json"]) == 0
+    capsys.readouterr()
+    app = ReplayApp(default_profile(), resolve_track("paper-train"), read_log(path))
+
+    async def hold_at_frame_250(pilot):
+        app.player.paused = True
+        app.player.position = 250
+        await pilot.pause(0.3)
+
+    assert snap_compare(app, terminal_size=(100, 30), run_before=hold_at_frame_250)

@@ -27,6 +27,7 @@ from hil.episode import five_tries
 from hil.rules import ArrayGeometry, EpisodeRules
 from hil.run_log import RunLog
 from tui.drawing import TrackCanvas, duty_bar, sensor_row
+from tui.playback import Player, timeline
 
 
 class StopRun(Exception):
@@ -56,10 +57,12 @@ class BenchApp(App):
                 Binding("space", "emergency_stop", "E-stop", priority=True),
                 Binding("q", "quit", "Quit")]
 
+
     def __init__(self, profile, track, controller: str = "pd", device: str = "sim", seed: int = 0,
                  tries: int = 5, recorder_factory=None, speed: float = 1.0,
                  learner: str = "sa-mimo", episodes: int = 2000, train_track=None) -> None:
         super().__init__()
+        self.player: Player | None = None
         self.learner_name, self.episodes = learner, episodes
         self.train_track = train_track or resolve_track("paper-train")
         self.curve: list[float] = []
@@ -217,6 +220,14 @@ class BenchApp(App):
 
     # -- drawing ---------------------------------------------------------------
     def refresh_views(self) -> None:
+        if self.player is not None:
+            self.player.tick(0.1)
+            m = self.player.current
+            if m is not None:
+                self.latest = Latest(m.frame, m.command, m.segments, m.t, m.reward, m.episode)
+                total = len(self.player.moments)
+                self.message = (f"frame {self.player.position + 1}/{total}  x{self.player.speed:g}"
+                                + ("  paused" if self.player.paused else ""))
         track_view = self.query_one("#track", Static)
         size = track_view.content_size
         if self.canvas is None or (self.canvas.width, self.canvas.height) != (size.width, size.height):
@@ -245,3 +256,41 @@ class BenchApp(App):
             self.query_one("#progress", ProgressBar).update(progress=p.episodes_done)
         rec = f" | log {self.log_path}" if self.log_path else ""
         self.query_one("#status", Static).update(f"{self.state}{rec}  {self.message}")
+
+
+class ReplayApp(BenchApp, inherit_bindings=False):
+    """A log played back in the bench's views: pause, step, seek, speed."""
+
+    BINDINGS = [Binding("p", "pause", "Pause"), Binding("full_stop", "step", "Step"),
+                Binding("left_square_bracket", "seek(-5)", "-5 s"),
+                Binding("right_square_bracket", "seek(5)", "+5 s"),
+                Binding("plus", "speed(2)", "Faster"), Binding("minus", "speed(0.5)", "Slower"),
+                Binding("q", "quit", "Quit")]
+
+    def __init__(self, profile, track, log) -> None:
+        super().__init__(profile, track, "replay", "log")
+        self.replay_log = log
+        self.player = Player(timeline(log), profile.ts_s)
+
+    def on_mount(self) -> None:
+        super().on_mount()
+        self.state = "replay"
+        self.sub_title = f"replay of {self.replay_log.path.name}"
+        table = self.query_one("#results", DataTable)
+        for e in self.replay_log.topic("/episode"):
+            if e["event"] == "end":
+                table.add_row(str(e["try"] if e["try"] is not None else e["episode"]),
+                              e["direction"], str(e["segments"]), f"{e['time_s']:.2f}",
+                              f"{e['score']:.2f}", e["end"])
+
+    def action_pause(self) -> None:
+        self.player.paused = not self.player.paused
+
+    def action_step(self) -> None:
+        self.player.step(1)
+
+    def action_seek(self, seconds: float) -> None:
+        self.player.seek(float(seconds))
+
+    def action_speed(self, factor: float) -> None:
+        self.player.faster() if float(factor) > 1 else self.player.slower()

@@ -4,15 +4,26 @@ from __future__ import annotations
 from hil import setup
 from hil.errors import UsageError
 from hil.logging_options import open_log
+from logs.reader import LogError, read_log
 
 
 def tui_command(args) -> int:
-    from tui.app import BenchApp          # textual is loaded only for this command
+    from tui.app import BenchApp, ReplayApp   # textual is loaded only for this command
 
     if not args.speed > 0:
         raise UsageError(f"--speed {args.speed}: expected a positive number (inf for flat out)")
     profile = setup.robot(args.robot, args.model)
     track = setup.track(args.track)
+    if args.replay:
+        try:
+            log = read_log(args.replay)
+        except LogError as exc:
+            raise UsageError(str(exc)) from None
+        logged = log.metadata.get("track", {}).get("name")
+        if logged and logged != track.name and args.track == "paper-complex":
+            track = setup.track(logged)          # draw the log's own track when it is a built-in
+        ReplayApp(profile, track, log).run()
+        return 0
     setup.controller(args.controller, profile)           # bad input fails here, not in the UI
     factory = None if args.no_log else (lambda: open_log(args, "tui", f"{args.controller}-{track.name}"))
     BenchApp(profile, track, args.controller, args.device, args.seed, args.tries, factory,

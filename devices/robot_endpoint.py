@@ -40,10 +40,6 @@ class Faults:
     silent: bool = False              # never answers anything
     seed: int = 0
 
-    @property
-    def clean(self) -> bool:
-        return self == Faults(seed=self.seed)
-
 
 class RobotEndpoint:
     def __init__(self, device: SimDevice, lockstep: bool = True, faults: Faults = Faults(),
@@ -75,7 +71,6 @@ class RobotEndpoint:
         self.sensor_frames = 0
         self.hello_seen = False
         self.dead = False
-        self.episode_t0 = 0.0
         device.open()
 
     # -- input ---------------------------------------------------------------

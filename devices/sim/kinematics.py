@@ -119,6 +119,3 @@ def exact_step(x, y, delta, w_left, w_right, g: Geometry, ts: float):
 def paper_step(x, y, delta, w_left, w_right, g: Geometry, ts: float):
     """`paper_motion` over numpy arrays (or scalars)."""
     return _elementwise(PAPER, x, y, delta, w_left, w_right, g, ts)
-
-
-MODELS = {"exact": exact_step, "paper": paper_step}

@@ -38,10 +38,6 @@ class Segment:
     radius_m: float = 0.0
     angle_rad: float = 0.0
 
-    @property
-    def curvature(self) -> float:
-        return 0.0 if self.kind == "straight" else math.copysign(1.0 / self.radius_m, self.angle_rad)
-
     def pose_at(self, start: Pose, u: float) -> Pose:
         """The pose a distance u along this segment from its start pose."""
         if self.kind == "straight":
@@ -116,7 +112,6 @@ class Centreline:
     xy: np.ndarray           # (K, 2)
     heading: np.ndarray      # (K,)
     s: np.ndarray            # (K,) arc length from the start line
-    boundaries_s: np.ndarray # arc length of the end of each segment, in driving order
     length_m: float
     closed: bool
 
@@ -163,4 +158,4 @@ def _walk(track: Track, reverse: bool) -> Centreline:
             heading[i] = p.heading
         pose = seg.pose_at(pose, seg.length_m)
         seg_start_s += seg.length_m
-    return Centreline(xy, heading, s_all, boundaries, total, track.closed)
+    return Centreline(xy, heading, s_all, total, track.closed)

@@ -15,7 +15,7 @@ class QController:
         self.name = label or agent.config.name
         self.previous = np.zeros(n, np.int64)
         self.fresh = np.ones(n, bool)
-        self.last: dict | None = None     # robot 0's latest choice, for telemetry
+        self.last: tuple[int, int, int] | None = None   # robot 0's latest (state, a0, a1)
 
     def reset(self, which: np.ndarray) -> None:
         self.fresh = self.fresh | which
@@ -34,15 +34,20 @@ class QController:
             left[i], right[i] = aset.left[a0], aset.right[a1]
             self.previous[i] = cur
             if i == 0:
-                q = float(a.q[0, s, a0]) if not aset.mimo else float(a.q[0, s, a0] + a.q[1, s, a1]) / 2
-                self.last = {"state": int(s), "action": [int(a0), int(a1)], "q_value": q}
+                self.last = (s, a0, a1)
         self.fresh[:] = False
         return left, right
 
     def telemetry(self) -> dict:
         """The latest choice: state, action index (per table), its Q-value
         (MIMO: the mean of the two tables'); exploration is off here."""
-        return {**(self.last or {}), "explored": False, "exploration": None}
+        out = {"explored": False, "exploration": None}
+        if self.last is not None:
+            s, a0, a1 = self.last
+            q = self.agent.q
+            value = q[0, s, a0] if not self.agent.config.action_set.mimo else (q[0, s, a0] + q[1, s, a1]) / 2
+            out.update(state=int(s), action=[int(a0), int(a1)], q_value=float(value))
+        return out
 
     def config(self) -> dict:
         c = self.agent.config

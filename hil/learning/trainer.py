@@ -24,7 +24,7 @@ from hil.learning.agent_file import Agent
 from hil.learning.curves import EpisodeLog
 from hil.learning.encoding import StateEncoder, state, symbol
 from hil.learning.learners import LearnerConfig
-from hil.learning.qlearning import choose, q_update
+from hil.learning.qlearning import choose, q_update, temperature
 from hil.rules import (COMPLETE, LINE_LOST, RUNNING, WRONG_WAY, ArrayGeometry, EpisodeRules,
                        begin_robot, judge_state, rule_params, score_value, update_robot)
 
@@ -164,7 +164,7 @@ def _start(sp, ss, rp, js, ag, enc, st, sensors, markers, spacing, cap, i):
     physics.read_robot(sp, ss, i, sensors, markers)
     begin_robot(rp, js, i, sensors, markers, 0.0, ss.index[i] * spacing)
     ag.prev_symbol[i] = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
-    ag.temperature[i] = 1.0 / (ag.beta[i] * (ag.episode[i] + 1))   # eq (24), t from 1
+    ag.temperature[i] = temperature(ag.beta[i], ag.episode[i] + 1)   # eq (24), t from 1
     ag.ep_steps[i] = 0
     ag.ep_explored[i] = 0
     ag.ep_reward[i] = 0.0

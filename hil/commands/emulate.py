@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
 
 import can
@@ -55,6 +56,10 @@ def emulate_command(args) -> int:
     print(device, flush=True)
     print(f"hil emulate: {args.mode} robot on {track.name}; pass --device {device} to hil eval;"
           f" Ctrl-C to stop", file=sys.stderr, flush=True)
+    # Ctrl-C and SIGTERM end the loop between two messages, not inside a
+    # write to the log, so the log closes whole
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: emulator.stop_event.set())
     try:
         emulator.serve()
     except KeyboardInterrupt:

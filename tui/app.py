@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from textual import work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
+from textual.css.query import NoMatches
 from textual.containers import Horizontal, Vertical
 from textual.widgets import DataTable, Footer, Header, ProgressBar, Sparkline, Static
 
@@ -220,6 +221,10 @@ class BenchApp(App):
 
     # -- drawing ---------------------------------------------------------------
     def refresh_views(self) -> None:
+        try:
+            track_view = self.query_one("#track", Static)
+        except NoMatches:           # the timer can fire once more while the app closes
+            return
         if self.player is not None:
             self.player.tick(0.1)
             m = self.player.current
@@ -228,7 +233,6 @@ class BenchApp(App):
                 total = len(self.player.moments)
                 self.message = (f"frame {self.player.position + 1}/{total}  x{self.player.speed:g}"
                                 + ("  paused" if self.player.paused else ""))
-        track_view = self.query_one("#track", Static)
         size = track_view.content_size
         if self.canvas is None or (self.canvas.width, self.canvas.height) != (size.width, size.height):
             self.canvas = TrackCanvas(self.track.centreline(False).xy, size.width, size.height)

@@ -44,6 +44,7 @@ from devices.transports.serial import SerialDevice
 from devices.world.tracks import resolve_track
 from hil.controllers.pd import make_pd
 from hil.episode import run_episode
+from hil.judge import warm_up
 from hil.rules import ArrayGeometry, EpisodeRules
 
 BITS_PER_BYTE = 10
@@ -70,15 +71,18 @@ def run(robot: Path, mode: str, baud: int | None = None) -> dict:
         dev = SerialDevice(device[len("serial:"):])
         dev.open()
         rules = EpisodeRules.for_run(track, profile)
-        # a short first episode loads the compiled kernels on both sides; the
-        # robot starts its loop figures afresh at every episode start
+        # a short first episode loads the compiled kernels on the robot's side,
+        # warm_up the bench's (as run_episode does before every first frame);
+        # the robot starts its loop figures afresh at every episode start
+        controller, geometry = make_pd(profile.ts_s), ArrayGeometry.of(profile)
+        warm_up(rules, geometry, controller)
         dev.start_episode(False, 0)
         for k in range(200):
             dev.exchange(MotorCommand(k, 0.0, 0.0))
         dev.stop()
         dev.loop = LoopStats()
         t0 = time.perf_counter()
-        res = run_episode(dev, make_pd(profile.ts_s), rules, ArrayGeometry.of(profile), False, 0, "")
+        res = run_episode(dev, controller, rules, geometry, False, 0, "")
         wall = time.perf_counter() - t0
         if res.end == "link-lost":
             raise RuntimeError(res.detail)

@@ -40,6 +40,7 @@ class DeviceInfo:
     sensor_count: int
     ts_s: float
     ground_truth: bool        # frames carry the true pose (simulators only)
+    operator: bool = False    # a person places the robot and starts each episode
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,6 +82,14 @@ def quantize_duty(duty):
     return np.rint(np.minimum(np.maximum(duty, -1.0), 1.0) * DUTY_STEPS) / DUTY_STEPS
 
 
+def quantize_one(duty: float) -> float:
+    """quantize_duty for one duty, in plain floats (round() halves to even, as
+    np.rint does): numpy's overhead on a single value is most of its cost."""
+    if duty != duty:                     # NaN passes, as through quantize_duty
+        return duty
+    return round(min(max(duty, -1.0), 1.0) * DUTY_STEPS) / DUTY_STEPS
+
+
 def pack_sensors(row: np.ndarray) -> int:
     """A boolean sensor row (sensor 0 first) as the integer mask of a frame."""
     padded = np.zeros(32, bool)
@@ -102,7 +111,19 @@ class Device(ABC):
         return its first frame. `reverse` drives the track the other way."""
 
     @abstractmethod
-    def exchange(self, command: MotorCommand) -> SensorFrame: ...
+    def exchange(self, command: MotorCommand) -> SensorFrame:
+        """Send one command and return the frame it leads to: send(), receive()."""
+
+    def send(self, command: MotorCommand) -> None:
+        """The first half of exchange(): a device on a wire writes the command
+        now, so a loop can do its bookkeeping (learning, logging) while the
+        robot acts; receive() returns the frame it leads to. A device without
+        a wire keeps it until receive()."""
+        self._outgoing = command
+
+    def receive(self) -> SensorFrame:
+        """The frame the command of the latest send() leads to."""
+        return self.exchange(self._outgoing)
 
     @abstractmethod
     def stop(self) -> None:
@@ -149,6 +170,12 @@ class DeviceInFront(Device):
 
     def exchange(self, command: MotorCommand) -> SensorFrame:
         return self.device.exchange(command)
+
+    def send(self, command: MotorCommand) -> None:
+        self.device.send(command)
+
+    def receive(self) -> SensorFrame:
+        return self.device.receive()
 
     def stop(self) -> None:
         self.device.stop()

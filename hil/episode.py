@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from devices.device import Device, DeviceError, MotorCommand, quantize_duty
+from devices.device import Device, DeviceError, MotorCommand, quantize_one
 from hil.controllers.base import Controller, Observation
-from hil.judge import ONE, EpisodeResult, Judge
+from hil.judge import ONE, EpisodeResult, Judge, warm_up
 from hil.rules import LINK_LOST, ArrayGeometry, EpisodeRules
 
 __all__ = ["EpisodeResult", "run_episode", "try_seeds"]
@@ -18,6 +18,7 @@ def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
 
     `on_frame(frame, command, state, reward)` sees every frame: the first with
     command None, then each with the command that led to it."""
+    warm_up(rules, geometry, controller)     # before the robot's first frame, not after it
     judge = Judge(rules, geometry)
     state = judge.state
     controller.reset(ONE)
@@ -30,8 +31,8 @@ def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
         while judge.running:
             left, right = controller.act(Observation(judge.sensors, judge.markers, state.error,
                                                      state.seen))
-            left, right = quantize_duty(left), quantize_duty(right)
-            command = MotorCommand(judge.steps + 1, float(left[0]), float(right[0]))
+            command = MotorCommand(judge.steps + 1, quantize_one(float(left[0])),
+                                   quantize_one(float(right[0])))
             frame = device.exchange(command)
             reward = judge.update(frame, command.left, command.right)
             if on_frame is not None:

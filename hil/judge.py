@@ -14,8 +14,10 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from devices.device import MARKER_LEFT, MARKER_RIGHT, SensorFrame
-from hil.rules import END_NAMES, RUNNING, ArrayGeometry, EpisodeRules, EpisodeState, score_value
+from devices.device import MARKER_LEFT, MARKER_RIGHT, GroundTruth, SensorFrame
+from hil.controllers.base import Observation
+from hil.rules import (END_NAMES, RUNNING, ArrayGeometry, EpisodeRules, EpisodeState, compiled,
+                       score_value, update_all)
 
 ONE = np.ones(1, bool)
 
@@ -73,6 +75,11 @@ class Judge:
         self.has_truth = False
         # the latest frame as the rules saw it: (1, count) sensors, (1, 2) markers
         self.sensors = self.markers = None
+        # update()'s scalars travel in arrays of one, filled in place: a judged
+        # frame is on the critical path of a lockstep link (docs/transports.md)
+        self._t, self._left, self._right = np.zeros(1), np.zeros(1), np.zeros(1)
+        self._progress, self._off, self._reward = np.zeros(1), np.zeros(1), np.zeros(1)
+        self._update = None
 
     def begin(self, frame: SensorFrame, reverse: bool) -> None:
         sensors, markers, t, progress, _ = frame_arrays(frame, self.count)
@@ -83,9 +90,20 @@ class Judge:
 
     def update(self, frame: SensorFrame, left: float, right: float) -> float:
         """Fold in the frame that followed the command (left, right); the reward."""
-        sensors, markers, t, progress, off = frame_arrays(frame, self.count)
-        reward = float(self.state.update(sensors, markers, t, np.array([left]), np.array([right]),
-                                         progress, off)[0])
+        sensors = frame.sensor_array(self.count)[None, :]
+        markers = np.array([[frame.markers & MARKER_LEFT, frame.markers & MARKER_RIGHT]], bool)
+        truth = frame.truth
+        self._t[0], self._left[0], self._right[0] = frame.t_s, left, right
+        if truth is not None:
+            self._progress[0], self._off[0] = truth.progress_m, truth.off_track_m
+        args = (self.state.judging, sensors, markers, self._t, self._left, self._right,
+                self._progress, self._off, truth is not None, self._reward)
+        if self._update is None:
+            update_all(*args)
+            self._update = compiled(update_all, args)
+        else:
+            self._update(*args)
+        reward = float(self._reward[0])
         self.total_reward += reward
         self.steps += 1
         self.sensors, self.markers = sensors, markers
@@ -112,6 +130,22 @@ class Judge:
                              float(self.state.scores()[0]), end or self.end, self.steps,
                              self.total_reward, detail, judge, int(j.marker_segments[0]),
                              int(j.truth_segments[0]) if self.has_truth else None)
+
+
+def warm_up(rules: EpisodeRules, geometry: ArrayGeometry, controller=None) -> None:
+    """Load the rules' compiled kernels (and the controller's) now, on a blank
+    frame with and without ground truth: loading them at an episode's first
+    frame takes ~0.2 s, longer than a robot's watchdog waits for its first
+    command. Once loaded, a call costs microseconds."""
+    for truth in (None, GroundTruth(0.0, 0.0, 0.0, 0.0, 0.0)):
+        judge = Judge(rules, geometry)
+        blank = SensorFrame(0, 0.0, 0, 0, truth)
+        judge.begin(blank, False)
+        judge.update(blank, 0.0, 0.0)
+    if controller is not None:
+        controller.act(Observation(judge.sensors, judge.markers, judge.state.error,
+                                   judge.state.seen))
+        controller.reset(ONE)
 
 
 def operator_verdict(result: EpisodeResult, segments: int, total: int) -> EpisodeResult:

@@ -11,6 +11,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+import numba
 from numba import njit
 
 # End reasons, as small integers in arrays and as names in results.
@@ -367,12 +368,23 @@ def _begin_all(jd, which, sensors, markers, t_s, progress, reverse):
 
 
 @njit(cache=True)
-def _update_all(jd, sensors, markers, t_s, duty_left, duty_right, progress, off_track,
+def update_all(jd, sensors, markers, t_s, duty_left, duty_right, progress, off_track,
                 has_progress, out):
     r, g, j = jd
     for i in range(t_s.size):
         out[i] = update_robot(r, g, j, i, sensors, markers, t_s[i], duty_left[i], duty_right[i],
                               progress[i], off_track[i], has_progress)
+
+
+def compiled(kernel, args: tuple):
+    """`kernel`'s compiled code for these arguments' types (once it has run
+    on them), to be called without numba's dispatch: typing the nested tuples
+    of a judging context at every call costs more than the judging itself
+    (4.5 of 6.6 us on one robot). The caller passes arguments of these same
+    types on every call; before the kernel has run on them, the kernel."""
+    key = tuple(numba.typeof(a) for a in args)
+    found = kernel.overloads.get(key)
+    return found.entry_point if found is not None else kernel
 
 
 class EpisodeState:
@@ -408,7 +420,7 @@ class EpisodeState:
         has = progress_m is not None
         progress = np.asarray(progress_m, float) if has else np.zeros(self.n)
         off = np.asarray(off_track_m, float) if off_track_m is not None else np.zeros(self.n)
-        _update_all(self.judging, _rows(sensors), _rows(markers), np.asarray(t_s, float),
+        update_all(self.judging, _rows(sensors), _rows(markers), np.asarray(t_s, float),
                     np.asarray(duty_left, float), np.asarray(duty_right, float), progress, off,
                     has, out)
         return out

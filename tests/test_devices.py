@@ -222,3 +222,15 @@ def test_the_mock_runs_in_virtual_time_so_a_scenario_repeats_exactly(profile):
     assert resends > 0 and stats["malformed"] + stats["crc_errors"] + stats["cobs_errors"] > 0
     # virtual time passes as the bench's bytes cross the line and as it waits
     assert elapsed >= stats["bytes_out"] * BYTE_S
+
+
+def test_quantize_one_is_quantize_duty_for_one_value():
+    import numpy as np
+
+    from devices.device import quantize_duty, quantize_one
+    # every half step of 1e-4 (the ties round to even), out of range and beyond
+    values = np.concatenate([np.arange(-10001, 10002) / 1e4 + 0.5e-4, np.linspace(-3, 3, 1001),
+                             [0.0, -0.0, 1.0, -1.0, 0.12345, -0.98765]])
+    ours = np.array([quantize_one(float(v)) for v in values])
+    assert np.array_equal(ours, quantize_duty(values))
+    assert quantize_one(float("nan")) != quantize_one(float("nan"))

@@ -292,3 +292,45 @@ def test_a_log_recorded_before_the_judge_replays_as_it_was_judged(capsys):
     assert main(["replay", str(log), "--json"]) == 0
     episodes = json.loads(capsys.readouterr().out)["episodes"]
     assert [(e["segments"], e["end"], e["matches"]) for e in episodes] == [(8, "complete", True)] * 2
+
+
+# Run in a fresh interpreter: there nothing has loaded the compiled kernels yet.
+FIRST_FRAME_CHECK = """
+import numpy as np
+from devices.world.profiles import default_profile
+from devices.world.sim_device import SimDevice
+from devices.world.tracks import resolve_track
+from hil import rules as r
+from hil.controllers.q_agent import QController
+from hil.episode import run_episode
+from hil.learning import encoding, qlearning
+from hil.learning.agent_file import Agent
+from hil.learning.encoding import StateEncoder
+from hil.learning.learners import learner
+
+KERNELS = (r._begin_all, r.update_all, encoding.symbol, encoding.state, qlearning.greedy)
+
+class Watched(SimDevice):
+    def start_episode(self, reverse, seed):
+        self.ready = [len(k.signatures) > 0 for k in KERNELS]
+        return super().start_episode(reverse, seed)
+
+profile, track = default_profile(), resolve_track("paper-train")
+dev = Watched(profile, track)
+dev.open()
+agent = Agent(learner("eps-miso"), StateEncoder(11, False, 0.66), np.full((1, 13, 9), 50.0), 1, {})
+rules = r.EpisodeRules.for_run(track, profile)
+result = run_episode(dev, QController(agent), rules, r.ArrayGeometry.of(profile), False, 0, "cw")
+print(dev.ready, result.steps > 0)
+"""
+
+
+def test_the_kernels_are_loaded_before_the_robot_sends_its_first_frame():
+    # Loading them at the first frame took 170-430 ms, past a robot's 200 ms
+    # watchdog: the first command must follow the first frame within a sample.
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", FIRST_FRAME_CHECK], capture_output=True,
+                         text=True, timeout=300, cwd=Path(__file__).parent.parent)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["[True,", "True,", "True,", "True,", "True]", "True"]

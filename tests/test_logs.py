@@ -434,7 +434,7 @@ def test_a_ctrl_c_as_training_returns_from_its_loop_keeps_those_episodes_in_the_
 
     def interrupted_once_past_100_episodes(*args):
         real(*args)
-        agents = args[7]         # after the world (4 parts) and the judging (3)
+        agents = args[8]         # after the world (5 parts) and the judging (3)
         if agents.episode.min() >= 100:
             raise KeyboardInterrupt
     monkeypatch.setattr(trainer_module, "_train_until", interrupted_once_past_100_episodes)

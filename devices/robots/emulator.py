@@ -15,7 +15,7 @@ import time
 from collections import deque
 
 from devices.robots.serving import Served
-from devices.robots.deadline import wait_readable
+from devices.robots.deadline import Anticipation, wait_readable
 from devices.robots.pty_pair import close_quietly, open_raw_pty
 from devices.robots.endpoint import RobotEndpoint
 
@@ -56,6 +56,7 @@ class Emulator(Served):
         self.inbound: deque[tuple[float, bytes]] = deque()
         self.outbound: deque[tuple[float, bytes]] = deque()
         self.rx_line, self.tx_line = Pacer(baud), Pacer(baud)
+        self.anticipation = Anticipation()      # the bench's answer is polled for
         Served.__init__(self)
         self.fd: int | None = None
         self.tap = None            # tap(direction, bytes) from the robot's side: rx in, tx out
@@ -88,14 +89,14 @@ class Emulator(Served):
                 if not self._accept():
                     continue
             now = time.monotonic()
+            self._write_due(now)              # first: the line's timing is what is measured
             while self.inbound and self.inbound[0][0] <= now:
                 self.robot.receive(self.inbound.popleft()[1], now)
             self.robot.poll(now)
             data = self.robot.due(now)
             if data:
                 self.outbound.append((self.tx_line.done_at(now, len(data)), data))
-            while self.outbound and self.outbound[0][0] <= now:
-                self._write(self.outbound.popleft()[1])
+            self._write_due(now)
             wake = self.robot.next_event(now)
             if self.inbound:
                 wake = min(wake, self.inbound[0][0])
@@ -103,12 +104,16 @@ class Emulator(Served):
                 wake = min(wake, self.outbound[0][0])
             self._read_until(min(wake, now + 0.05))
 
+    def _write_due(self, now: float) -> None:
+        while self.outbound and self.outbound[0][0] <= now:
+            self._write(self.outbound.popleft()[1])
+
     def _read_until(self, deadline: float) -> None:
         """Read what arrives before `deadline`, returning at the first bytes."""
         handle = self.sock if self.sock is not None else self.fd
         if handle is None:
             time.sleep(max(0.0, deadline - time.monotonic()))
-        elif wait_readable(handle, deadline):
+        elif wait_readable(handle, deadline, expected=self.anticipation.expected()):
             self._read()
 
     def _accept(self) -> bool:
@@ -128,6 +133,7 @@ class Emulator(Served):
         except OSError:
             data = b""
         now = time.monotonic()
+        self.anticipation.arrived(now)
         if data and self.tap is not None:
             self.tap("rx", data)
         if not data:
@@ -146,7 +152,12 @@ class Emulator(Served):
             # release the answer at `arrives`. The emulated robot so answers in
             # zero time, as the line's limit assumes, and the emulator's own
             # computing does not count as line time.
+            # The answer leaves as the command has arrived: the reply's line
+            # time runs from `arrives`, not from when this loop wakes for it.
             self.robot.receive(data, arrives)
+            reply = self.robot.due(arrives)
+            if reply:
+                self.outbound.append((self.tx_line.done_at(arrives, len(reply)), reply))
         else:                             # real time: the robot must not see it early
             self.inbound.append((arrives, data))
 
@@ -157,6 +168,7 @@ class Emulator(Served):
             self._write(data)
 
     def _write(self, data: bytes) -> None:
+        self.anticipation.sent(time.monotonic())
         if self.tap is not None:
             self.tap("tx", data)
         try:

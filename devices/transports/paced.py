@@ -23,7 +23,13 @@ class Paced(DeviceInFront):
         return frame
 
     def exchange(self, command: MotorCommand) -> SensorFrame:
-        frame = self.device.exchange(command)
+        return self._hold(self.device.exchange(command))
+
+    def receive(self) -> SensorFrame:
+        return self._hold(self.device.receive())
+
+    def _hold(self, frame: SensorFrame) -> SensorFrame:
+        """Return `frame` no sooner than the wall clock has caught up with it."""
         if self._origin is not None:
             wall0, t0 = self._origin
             ahead = (frame.t_s - t0) / self.speed - (self.clock() - wall0)

@@ -122,7 +122,7 @@ class ProtocolDevice(Device):
             self.lockstep = bool(info.capabilities & m.CAP_LOCKSTEP)
             self.operator = bool(info.capabilities & m.CAP_OPERATOR)
             self.info = DeviceInfo(self.kind, info.identity, info.sensor_count, info.ts_us / 1e6,
-                                   bool(info.capabilities & m.CAP_GROUND_TRUTH))
+                                   bool(info.capabilities & m.CAP_GROUND_TRUTH), self.operator)
             return self.info
         raise LinkLost(f"{self.name}: no answer to hello after {HELLO_TRIES} tries"
                        f" ({HELLO_TRIES * HELLO_TIMEOUT_S:.1f} s); is the robot powered, on this"
@@ -150,12 +150,22 @@ class ProtocolDevice(Device):
         return self._frame(got, self.now())
 
     def exchange(self, command: MotorCommand) -> SensorFrame:
-        left, right = m.duty_to_wire(command.left), m.duty_to_wire(command.right)
-        started = self.now()
+        self.send(command)
+        return self.receive()
+
+    def send(self, command: MotorCommand) -> None:
+        self._duties = (m.duty_to_wire(command.left), m.duty_to_wire(command.right))
+        self._started = self.now()
+        self._send_command()
+
+    def _send_command(self) -> None:
+        self._seq_sent = self._next()
+        self.link.send(m.Command(self._seq_sent, *self._duties, self._sample))
+        self._sent_at = self.now()
+
+    def receive(self) -> SensorFrame:
         while True:
-            seq = self._next()
-            self.link.send(m.Command(seq, left, right, self._sample))
-            sent = self.now()
+            seq, sent, started = self._seq_sent, self._sent_at, self._started
             if self.lockstep:
                 want = lambda x: isinstance(x, m.Sensor) and x.cmd_seq == seq  # noqa: E731
                 left_s = self.link_timeout_s - (sent - started)
@@ -168,6 +178,7 @@ class ProtocolDevice(Device):
                                        f" {self.link_timeout_s * 1000:.0f} ms, {self.loop.resends}"
                                        f" commands resent" + self._noise_hint()) from None
                     self.loop.resends += 1
+                    self._send_command()
                     continue
             frame = self._wait(lambda x: isinstance(x, m.Sensor), self.link_timeout_s,
                                "a sensor frame")

@@ -3,11 +3,11 @@ carrying COBS frames."""
 from __future__ import annotations
 
 import os
-import select
 
 from devices.device import LinkLost
 from devices.protocol.framing import Deframer, LinkStats, SequenceCheck, frame
 from devices.protocol.messages import Message
+from devices.robots.deadline import Anticipation, wait_readable
 from devices.transports.clock import WALL_NOW, Now
 
 READ_SLICE_S = 0.002        # how long one read may block while waiting
@@ -45,6 +45,8 @@ class SerialLink:
         self.deframer = Deframer(self.stats)
         self.incoming = SequenceCheck(self.stats)
         self.tap = None           # tap(direction, bytes): sees every byte both ways (logging)
+        # the answer to a send is polled for, not slept for (devices/robots/deadline.py)
+        self.anticipation = Anticipation()
 
     def send(self, msg: Message) -> None:
         data = frame(msg)
@@ -53,6 +55,7 @@ class SerialLink:
         except Exception as exc:                    # pyserial raises SerialException or OSError
             raise LinkLost(f"{self.name}: write failed ({exc}); was the device unplugged?") from None
         self.stats.bytes_out += len(data)
+        self.anticipation.sent(self.now())
         if self.tap is not None:
             self.tap("tx", data)
 
@@ -87,8 +90,10 @@ class SerialLink:
                 return []
 
     def _read_fd(self, deadline: float) -> bytes:
-        if not select.select([self.fd], [], [], max(0.0, deadline - self.now()))[0]:
+        # a port with a descriptor is a real one, on the wall clock
+        if not wait_readable(self.fd, deadline, 0.0, self.anticipation.expected()):
             return b""
+        self.anticipation.arrived(self.now())
         try:
             data = os.read(self.fd, READ_CHUNK)
         except BlockingIOError:

@@ -14,6 +14,8 @@ from hil.learning.encoding import StateEncoder
 from hil.learning.trainer import Progress
 from hil.logging_options import close_log, open_log
 from hil.progress import ProgressLine, bar, duration
+from hil.arguments import add_judge_option, device_help, device_spec
+from hil.commands.train_device import train_device_command
 from hil.arguments import MAX_AGENT_EPISODES, MAX_BUCKETS, MAX_EPISODES, MAX_SEEDS, add_robot_options, check_batch, count, number
 from hil.learning.learners import LEARNERS
 from hil.logging_options import add_log_options
@@ -42,6 +44,12 @@ def train_command(args) -> int:
     track = setup.track(args.track)
     config = setup.learner(args.controller, actions=args.actions, epsilon=args.epsilon,
                            beta=args.beta, alpha=args.alpha, gamma=args.gamma, q_init=args.q_init)
+    if args.device is not None:
+        return train_device_command(args, profile, track, config)
+    for flag, given in (("--resume", args.resume), ("--init", args.init),
+                        ("--schedule-from", args.schedule_from)):
+        if given:
+            raise UsageError(f"{flag} is for training on a device (--device)")
     encoder = StateEncoder.for_profile(profile, buckets=args.buckets, previous=args.previous)
     seeds = [args.seed + k for k in range(args.seeds)]
     paths = output_paths(args.out, args.controller, seeds)
@@ -132,6 +140,18 @@ def register(sub) -> None:
                    help=f"error buckets of the state (default: 11, at most {MAX_BUCKETS})")
     p.add_argument("--previous", action="store_true",
                    help="add the previous frame's bucket to the state")
+    p.add_argument("--device", type=device_spec, metavar="KIND",
+                   help=device_help("train one robot there, episode by episode, checkpointed after"
+                                    " each", "the batched simulator"))
+    p.add_argument("--resume", metavar="AGENT.npz",
+                   help="with --device: go on from this checkpoint (its episodes, stream, curve)")
+    p.add_argument("--init", metavar="AGENT.npz",
+                   help="with --device: start from this agent's tables (sim to real)")
+    p.add_argument("--schedule-from", type=int, default=0, metavar="N",
+                   help="with --init: eq (24)'s t counts N episodes before this run's first"
+                        " (the agent's training episodes to continue its temperature; default 0:"
+                        " a fresh schedule)")
+    add_judge_option(p)
     add_robot_options(p, "paper-train")
     add_log_options(p)
     p.add_argument("--log-frames", default=DEFAULT_LOG_FRAMES, metavar="all|every:N|none",

@@ -9,6 +9,7 @@ which is how `hil tune` searches a whole grid in one batch.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from hil.controllers.base import Observation
 
@@ -34,17 +35,29 @@ class PDController:
         self.fresh = self.fresh | which
 
     def act(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
-        e = obs.error
-        previous = np.where(self.fresh, e, self.previous)
-        turn = self.kp * e + self.kd * (e - previous) / self.ts
-        self.previous = e.copy()
-        self.fresh = np.zeros_like(self.fresh)
-        return (np.clip(self.base - turn, -1.0, 1.0), np.clip(self.base + turn, -1.0, 1.0))
+        n = len(obs.error)
+        left, right = np.empty(n), np.empty(n)
+        _act(self.base, self.kp, self.kd, self.ts, np.asarray(obs.error, float), self.previous,
+             self.fresh, left, right)
+        return left, right
 
     def config(self) -> dict:
         one = lambda a: float(a[0]) if np.all(a == a[0]) else a.tolist()  # noqa: E731
         return {"controller": self.name, "base": one(self.base), "kp": one(self.kp),
                 "kd": one(self.kd)}
+
+
+# compiled: on one robot, numpy's per-call overhead made this a fifth of a
+# lockstep step's work on the bench (docs/transports.md)
+@njit(cache=True)
+def _act(base, kp, kd, ts, e, previous, fresh, left, right):
+    for i in range(e.size):
+        before = e[i] if fresh[i] else previous[i]
+        turn = kp[i] * e[i] + kd[i] * (e[i] - before) / ts
+        previous[i] = e[i]
+        fresh[i] = False
+        left[i] = min(max(base[i] - turn, -1.0), 1.0)
+        right[i] = min(max(base[i] + turn, -1.0), 1.0)
 
 
 def make_p(ts_s: float, n: int = 1, base=None, kp=None) -> PDController:

@@ -15,6 +15,7 @@ import numpy as np
 
 from hil.files import atomic_write
 from hil.learning.actions import ACTION_SETS
+from hil.learning.curves import EpisodeLog
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LEARNERS, LearnerConfig
 
@@ -28,12 +29,25 @@ class AgentFileError(ValueError):
 
 
 @dataclass
+class TrainingState:
+    """What resuming a training run needs besides the tables (a checkpoint
+    of `hil train --device`): episodes done, the agent's random stream, the
+    episodes before this run that the annealing schedule counts, the curve."""
+
+    episodes: int
+    rng: int                          # the agent's stream state (uint64)
+    schedule_from: int
+    curve: EpisodeLog
+
+
+@dataclass
 class Agent:
     config: LearnerConfig
     encoder: StateEncoder
     q: np.ndarray                     # (tables, states, actions): 1 table MISO, 2 MIMO
     seed: int
     meta: dict = field(default_factory=dict)
+    training: TrainingState | None = None
 
     @property
     def tables(self) -> int:
@@ -53,6 +67,12 @@ def save_agent(agent: Agent, path: Path) -> None:
         "act_left": c.action_set.left, "act_right": c.action_set.right,
         "seed": np.array(agent.seed), "meta_json": np.array(json.dumps(agent.meta, sort_keys=True)),
     }
+    t = agent.training
+    if t is not None:
+        arrays.update({"train_episodes": np.array(t.episodes),
+                       "train_rng": np.array(t.rng, np.uint64),
+                       "train_schedule_from": np.array(t.schedule_from)})
+        arrays.update({f"curve_{k}": np.asarray(v) for k, v in vars(t.curve).items()})
     with atomic_write(Path(path)) as f:
         np.savez_compressed(f, **arrays)
 
@@ -137,4 +157,24 @@ def _validate(path: Path, data: dict) -> Agent:
         meta = json.loads(_field(path, data, "meta_json", "str"))
     except json.JSONDecodeError as exc:
         raise AgentFileError(f"{path}: 'meta_json' is not JSON: {exc}") from None
-    return Agent(config, encoder, q.astype(float), _field(path, data, "seed", "int"), meta)
+    return Agent(config, encoder, q.astype(float), _field(path, data, "seed", "int"), meta,
+                 _training(path, data))
+
+
+def _training(path: Path, data: dict) -> TrainingState | None:
+    """The checkpoint's training state, if the file has one."""
+    if "train_episodes" not in data:
+        return None
+    episodes = _field(path, data, "train_episodes", "int")
+    rng = data["train_rng"]
+    if rng.shape != () or rng.dtype != np.uint64:
+        raise AgentFileError(f"{path}: 'train_rng' should be one uint64, is {rng.dtype} {rng.shape}")
+    columns = {}
+    for name in EpisodeLog.__dataclass_fields__:
+        values = _field(path, data, f"curve_{name}", "array")
+        if values.shape != (episodes,):
+            raise AgentFileError(f"{path}: 'curve_{name}' has shape {values.shape}, expected"
+                                 f" ({episodes},) for {episodes} episodes")
+        columns[name] = values
+    return TrainingState(episodes, int(rng), _field(path, data, "train_schedule_from", "int"),
+                         EpisodeLog(**columns))

@@ -45,6 +45,7 @@ class Agents(NamedTuple):
     rng: np.ndarray           # (N,) uint64: exploration and directions
     episode: np.ndarray       # (N,) episodes finished
     temperature: np.ndarray   # current T (annealing agents)
+    schedule_from: np.ndarray # (N,) episodes before this run that eq (24)'s t counts (fine-tuning)
     prev_symbol: np.ndarray
     ep_steps: np.ndarray
     ep_explored: np.ndarray
@@ -73,6 +74,7 @@ class World(NamedTuple):
 
     params: physics.SimParams
     state: physics.SimState
+    streams: np.ndarray       # (N, episodes) uint64: each episode's noise stream (episode_seeds)
     sensors: np.ndarray       # (N, count) bool
     markers: np.ndarray       # (N, 2) bool
 
@@ -161,45 +163,42 @@ def make_capture(n: int, every: int, best: bool, max_steps: int, q_shape: tuple)
 
 
 @njit(cache=True)
-def _start(w, jd, le, cap, i):
-    ag, enc, ss, js = le.agents, le.encoder, w.state, jd.state
-    _remember_start(cap, ag, ss, i)
-    rev = 1 if uniform(ag.rng, i) < 0.5 else 0
-    physics.place_robot(w.params, ss, i, rev)
-    physics.read_robot(w.params, ss, i, w.sensors, w.markers)
-    begin_robot(jd.rules, jd.geometry, js, i, w.sensors, w.markers, 0.0, ss.progress[i], rev)
-    ag.prev_symbol[i] = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
-    ag.temperature[i] = temperature(ag.beta[i], ag.episode[i] + 1)   # eq (24), t from 1
-    ag.ep_steps[i] = 0
-    ag.ep_explored[i] = 0
-    ag.ep_reward[i] = 0.0
-    cap.cur_len[i] = 0
-    if cap.on[i]:
-        _capture_row(cap, w, js, i, np.nan, np.nan, 0.0, -1, -1, -1, False)
+def draw_direction(ag, i) -> int:
+    """The next episode's direction (1: reverse), from agent i's stream."""
+    return 1 if uniform(ag.rng, i) < 0.5 else 0
 
 
 @njit(cache=True)
-def _step(sp, ss, sensors, markers, rules, geometry, js, ag, enc, cap, i):
-    """One step of agent i; returns True when its episode ended. It takes the
-    contexts' parts (World, Judging, Learner in turn), not the contexts: it
-    runs every step, and passing nested tuples here costs about a tenth of
-    the training speed (measured)."""
-    symbols = symbol_count(enc.buckets)
-    n = ag.n_actions[i]
+def start_learning(ag, enc, js, i):
+    """Agent i's episode begins, once the judge has begun it (js)."""
+    ag.prev_symbol[i] = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
+    ag.temperature[i] = temperature(ag.beta[i], ag.schedule_from[i] + ag.episode[i] + 1)  # eq (24)
+    ag.ep_steps[i] = 0
+    ag.ep_explored[i] = 0
+    ag.ep_reward[i] = 0.0
+
+
+@njit(cache=True)
+def choose_step(ag, enc, js, i):
+    """Agent i's action for the frame the judge saw last: (the frame's symbol,
+    the learner state, the action of each table, explored?)."""
     cur = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
-    s = state(cur, ag.prev_symbol[i], symbols, enc.previous)
-    eps, temp = ag.epsilon[i], ag.temperature[i]
+    s = state(cur, ag.prev_symbol[i], symbol_count(enc.buckets), enc.previous)
+    n, eps, temp = ag.n_actions[i], ag.epsilon[i], ag.temperature[i]
     a0, x0 = choose(ag.q[i, 0], s, n, ag.annealing[i], eps, temp, ag.rng, i)
     a1, x1 = a0, False
     if ag.mimo[i]:
         a1, x1 = choose(ag.q[i, 1], s, n, ag.annealing[i], eps, temp, ag.rng, i)
-    dl, dr = ag.act_left[i, a0], ag.act_right[i, a1]
-    physics.step_robot(sp, ss, i, dl, dr)
-    physics.read_robot(sp, ss, i, sensors, markers)
-    r = update_robot(rules, geometry, js, i, sensors, markers, ss.t[i], dl, dr, ss.progress[i],
-                     ss.off_track[i], True)
+    return cur, s, a0, a1, x0 or x1
+
+
+@njit(cache=True)
+def learn_step(ag, enc, js, i, cur, s, a0, a1, explored, r) -> bool:
+    """Eq (22) for the transition the judge just closed (reward r); at the
+    episode's end, its results. True when the episode ended."""
+    n = ag.n_actions[i]
     nxt = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
-    s2 = state(nxt, cur, symbols, enc.previous)
+    s2 = state(nxt, cur, symbol_count(enc.buckets), enc.previous)
     end = js.end[i]
     terminal = is_terminal(end)
     q_update(ag.q[i, 0], s, a0, r, s2, n, ag.alpha[i], ag.gamma[i], terminal)
@@ -207,11 +206,9 @@ def _step(sp, ss, sensors, markers, rules, geometry, js, ag, enc, cap, i):
         q_update(ag.q[i, 1], s, a1, r, s2, n, ag.alpha[i], ag.gamma[i], terminal)
     ag.prev_symbol[i] = cur
     ag.ep_steps[i] += 1
-    if x0 or x1:
+    if explored:
         ag.ep_explored[i] += 1
     ag.ep_reward[i] += r
-    if cap.on[i]:
-        _capture_row(cap, World(sp, ss, sensors, markers), js, i, dl, dr, r, s, a0, a1, x0 or x1)
     if end == RUNNING:
         return False
     k = ag.episode[i]
@@ -222,12 +219,50 @@ def _step(sp, ss, sensors, markers, rules, geometry, js, ag, enc, cap, i):
     ag.r_steps[i, k] = ag.ep_steps[i]
     ag.r_reward[i, k] = ag.ep_reward[i]
     ag.r_explore[i, k] = ag.ep_explored[i] / ag.ep_steps[i]
-    ag.r_reverse[i, k] = ss.reverse[i]
-    ag.r_param[i, k] = temp if ag.annealing[i] else eps
+    ag.r_reverse[i, k] = 1 if js.reverse[i] else 0
+    ag.r_param[i, k] = ag.temperature[i] if ag.annealing[i] else ag.epsilon[i]
     ag.episode[i] = k + 1
-    if cap.on[i] or cap.best_on:
-        _keep(cap, i, k + 1, ag.r_score[i, k])
     return True
+
+
+@njit(cache=True)
+def _start(w, jd, le, cap, i):
+    ag, enc, ss, js = le.agents, le.encoder, w.state, jd.state
+    _remember_start(cap, ag, ss, i)
+    rev = draw_direction(ag, i)
+    ss.rng[i] = w.streams[i, ag.episode[i]]     # the episode's noise, from its seed
+    physics.place_robot(w.params, ss, i, rev)
+    physics.read_robot(w.params, ss, i, w.sensors, w.markers)
+    begin_robot(jd.rules, jd.geometry, js, i, w.sensors, w.markers, 0.0,
+                float(np.float32(ss.progress[i])), rev)
+    start_learning(ag, enc, js, i)
+    cap.cur_len[i] = 0
+    if cap.on[i]:
+        _capture_row(cap, w, js, i, np.nan, np.nan, 0.0, -1, -1, -1, False)
+
+
+@njit(cache=True)
+def _step(sp, ss, streams, sensors, markers, rules, geometry, js, ag, enc, cap, i):
+    """One step of agent i; returns True when its episode ended. It takes the
+    contexts' parts (World, Judging, Learner in turn), not the contexts: it
+    runs every step, and passing nested tuples here costs about a tenth of
+    the training speed (measured)."""
+    cur, s, a0, a1, explored = choose_step(ag, enc, js, i)
+    dl, dr = ag.act_left[i, a0], ag.act_right[i, a1]
+    physics.step_robot(sp, ss, i, dl, dr)
+    physics.read_robot(sp, ss, i, sensors, markers)
+    # judged at the wire's precision, as a device's frame carries it (SimDevice)
+    r = update_robot(rules, geometry, js, i, sensors, markers, np.rint(ss.t[i] * 1e6) / 1e6, dl,
+                     dr, float(np.float32(ss.progress[i])), float(np.float32(ss.off_track[i])),
+                     True)
+    ended = learn_step(ag, enc, js, i, cur, s, a0, a1, explored, r)
+    if cap.on[i]:
+        _capture_row(cap, World(sp, ss, streams, sensors, markers), js, i, dl, dr, r, s, a0, a1,
+                     explored)
+    if ended and (cap.on[i] or cap.best_on):
+        k = ag.episode[i]
+        _keep(cap, i, k, ag.r_score[i, k - 1])
+    return ended
 
 
 @njit(cache=True)
@@ -240,24 +275,24 @@ def _start_all(w, jd, le, cap):
 def _run_one_episode(w, jd, le, cap):
     """Agent 0's next episode from start to end (re-running a kept one)."""
     _start(w, jd, le, cap, 0)
-    while not _step(w.params, w.state, w.sensors, w.markers, jd.rules, jd.geometry, jd.state,
-                    le.agents, le.encoder, cap, 0):
+    while not _step(w.params, w.state, w.streams, w.sensors, w.markers, jd.rules, jd.geometry,
+                    jd.state, le.agents, le.encoder, cap, 0):
         pass
 
 
 # nogil: a terminal UI (or any other thread) keeps running while agents train.
 # The contexts come in by their parts: a parallel loop takes tuples one level deep.
 @njit(parallel=True, cache=True, nogil=True)
-def _train_until(sim_params, sim_state, sensors, markers, rules, geometry, judge, agents, encoder,
-                 cap, target, steps_out):
+def _train_until(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge, agents,
+                 encoder, cap, target, steps_out):
     for i in prange(target.size):
         steps = 0
         while agents.episode[i] < target[i]:
             steps += 1
-            if _step(sim_params, sim_state, sensors, markers, rules, geometry, judge, agents,
-                     encoder, cap, i):
+            if _step(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge,
+                     agents, encoder, cap, i):
                 if agents.episode[i] < agents.r_score.shape[1]:
-                    _start(World(sim_params, sim_state, sensors, markers),
+                    _start(World(sim_params, sim_state, streams, sensors, markers),
                            Judging(rules, geometry, judge), Learner(agents, encoder), cap, i)
         steps_out[i] += steps
 
@@ -273,6 +308,67 @@ class Progress:
     eta_s: float
 
 
+def episode_seeds(seed: int, episodes: int) -> np.ndarray:
+    """The device seed of each of an agent's episodes (what EpisodeStart
+    carries): from the agent's seed and the episode's number alone, so a
+    batched run, a run on a device and a resumed run drive the same episodes."""
+    return np.random.default_rng([seed, 0x5EED]).integers(2**31, size=episodes)
+
+
+def episode_streams(seeds: np.ndarray) -> np.ndarray:
+    """The noise stream each seed gives a simulated robot (BatchSim.reseed)."""
+    return np.array([seed_states(int(s), 1)[0] for s in seeds], np.uint64)
+
+
+def make_agents(learners: list[LearnerConfig], seeds: list[int], episodes: int,
+                encoder: StateEncoder) -> Agents:
+    """N fresh agents, each with its own stream from its seed alone."""
+    n = len(learners)
+    width = max(c.action_set.size for c in learners)
+    z = lambda dtype=float: np.zeros(n, dtype)  # noqa: E731
+    zr = lambda dtype=float: np.zeros((n, episodes), dtype)  # noqa: E731
+    act_l, act_r = np.zeros((n, width)), np.zeros((n, width))
+    for i, c in enumerate(learners):
+        act_l[i, :c.action_set.size] = c.action_set.left
+        act_r[i, :c.action_set.size] = c.action_set.right
+    return Agents(
+        q=np.repeat(np.array([c.q_init for c in learners], float),
+                    2 * encoder.states * width).reshape(n, 2, encoder.states, width),
+        n_actions=np.array([c.action_set.size for c in learners], np.int64),
+        mimo=np.array([c.action_set.mimo for c in learners]),
+        annealing=np.array([c.annealing for c in learners]),
+        epsilon=np.array([c.epsilon for c in learners], float),
+        beta=np.array([c.beta for c in learners], float),
+        alpha=np.array([c.alpha for c in learners], float),
+        gamma=np.array([c.gamma for c in learners], float),
+        act_left=act_l, act_right=act_r,
+        rng=np.array([seed_states(s, 2)[0] for s in seeds], np.uint64),   # exploration, directions
+        episode=z(np.int64), temperature=z(), schedule_from=z(np.int64),
+        prev_symbol=z(np.int64), ep_steps=z(np.int64),
+        ep_explored=z(np.int64), ep_reward=z(),
+        r_score=zr(), r_segments=zr(np.int64), r_time=zr(), r_end=zr(np.int8),
+        r_steps=zr(np.int64), r_reward=zr(), r_explore=zr(), r_reverse=zr(np.int8),
+        r_param=zr())
+
+
+def agent_of(config: LearnerConfig, encoder: StateEncoder, agents: Agents, i: int, seed: int,
+             meta: dict) -> Agent:
+    """Agent i of a batch as an agent file holds it."""
+    tables = 2 if config.action_set.mimo else 1
+    q = agents.q[i, :tables, :, :config.action_set.size].copy()
+    return Agent(config, encoder, q, seed, meta)
+
+
+def curve_of(agents: Agents, i: int) -> EpisodeLog:
+    """Agent i's episodes so far."""
+    a, k = agents, int(agents.episode[i])
+    return EpisodeLog(score=a.r_score[i, :k].copy(), segments=a.r_segments[i, :k].copy(),
+                      time_s=a.r_time[i, :k].copy(), end=a.r_end[i, :k].copy(),
+                      steps=a.r_steps[i, :k].copy(), reward=a.r_reward[i, :k].copy(),
+                      explored=a.r_explore[i, :k].copy(), reverse=a.r_reverse[i, :k].copy(),
+                      exploration=a.r_param[i, :k].copy())
+
+
 class BatchTrainer:
     """N independent agents (learner configs and seeds), trained together."""
 
@@ -286,35 +382,11 @@ class BatchTrainer:
         n = len(learners)
         self.rules = rules or EpisodeRules.for_run(track, profile)
         sim = BatchSim(profile, track, n=n)
-        self.world = World(sim.params, sim.state, np.zeros((n, profile.sensor_count), bool),
-                           np.zeros((n, 2), bool))
-        # each agent's streams depend on its seed alone, not on the batch
-        streams = np.array([seed_states(s, 2) for s in seeds])
-        self.world.state.rng[:] = streams[:, 1]
+        streams = np.array([episode_streams(episode_seeds(s, episodes)) for s in seeds])
+        self.world = World(sim.params, sim.state, streams,
+                           np.zeros((n, profile.sensor_count), bool), np.zeros((n, 2), bool))
         self.judging = Judging(self.rules, ArrayGeometry.of(profile), judge_state(n))
-        width = max(c.action_set.size for c in learners)
-        z = lambda dtype=float: np.zeros(n, dtype)  # noqa: E731
-        zr = lambda dtype=float: np.zeros((n, episodes), dtype)  # noqa: E731
-        act_l, act_r = np.zeros((n, width)), np.zeros((n, width))
-        for i, c in enumerate(learners):
-            act_l[i, :c.action_set.size] = c.action_set.left
-            act_r[i, :c.action_set.size] = c.action_set.right
-        agents = Agents(
-            q=np.repeat(np.array([c.q_init for c in learners], float), 2 * encoder.states * width
-                        ).reshape(n, 2, encoder.states, width),
-            n_actions=np.array([c.action_set.size for c in learners], np.int64),
-            mimo=np.array([c.action_set.mimo for c in learners]),
-            annealing=np.array([c.annealing for c in learners]),
-            epsilon=np.array([c.epsilon for c in learners], float),
-            beta=np.array([c.beta for c in learners], float),
-            alpha=np.array([c.alpha for c in learners], float),
-            gamma=np.array([c.gamma for c in learners], float),
-            act_left=act_l, act_right=act_r, rng=streams[:, 0].copy(),
-            episode=z(np.int64), temperature=z(), prev_symbol=z(np.int64), ep_steps=z(np.int64),
-            ep_explored=z(np.int64), ep_reward=z(),
-            r_score=zr(), r_segments=zr(np.int64), r_time=zr(), r_end=zr(np.int8),
-            r_steps=zr(np.int64), r_reward=zr(), r_explore=zr(), r_reverse=zr(np.int8),
-            r_param=zr())
+        agents = make_agents(learners, seeds, episodes, encoder)
         self.learner = Learner(agents, encoder)
         self.steps = np.zeros(n, np.int64)
         self.elapsed_s = 0.0
@@ -399,7 +471,8 @@ class BatchTrainer:
         ss = type(w.state)(*(a[one].copy() for a in w.state))
         ss.rng[0] = cap.best_rng[i, 1]
         rerun = make_capture(1, 1, False, self.max_steps, ())
-        _run_one_episode(World(w.params, ss, w.sensors[one].copy(), w.markers[one].copy()),
+        _run_one_episode(World(w.params, ss, w.streams[one], w.sensors[one].copy(),
+                               w.markers[one].copy()),
                          self.judging._replace(state=judge_state(1)),
                          Learner(ag, self.encoder), rerun)
         k = episode - 1
@@ -411,20 +484,12 @@ class BatchTrainer:
 
     def agent(self, i: int, meta: dict) -> Agent:
         """Agent i as trained so far (its Q-tables, config and seed)."""
-        c = self.learners[i]
-        tables = 2 if c.action_set.mimo else 1
-        q = self.agents.q[i, :tables, :, :c.action_set.size].copy()
-        done = int(self.agents.episode[i])
-        return Agent(c, self.encoder, q, self.seeds[i], {**meta, "episodes": done})
+        return agent_of(self.learners[i], self.encoder, self.agents, i, self.seeds[i],
+                        {**meta, "episodes": int(self.agents.episode[i])})
 
     def curve(self, i: int) -> EpisodeLog:
         """Agent i's episodes so far."""
-        a, k = self.agents, int(self.agents.episode[i])
-        return EpisodeLog(score=a.r_score[i, :k].copy(), segments=a.r_segments[i, :k].copy(),
-                          time_s=a.r_time[i, :k].copy(), end=a.r_end[i, :k].copy(),
-                          steps=a.r_steps[i, :k].copy(), reward=a.r_reward[i, :k].copy(),
-                          explored=a.r_explore[i, :k].copy(), reverse=a.r_reverse[i, :k].copy(),
-                          exploration=a.r_param[i, :k].copy())
+        return curve_of(self.agents, i)
 
     def progress(self, done: int, started: float) -> Progress:
         elapsed = time.perf_counter() - started

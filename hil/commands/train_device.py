@@ -1,0 +1,139 @@
+"""`hil train --device`: Q-learning on one robot through any device, episode
+by episode, checkpointed after every episode (hil.device_training)."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from hil import setup, training_run
+from hil.device_training import ABORTED, Attempt, DeviceTraining, train_on_device
+from hil.errors import UsageError
+from hil.evaluation import JudgeError, choose_judge
+from hil.files import check_writable
+from hil.learning.agent_file import AgentFileError, load_agent, save_agent
+from hil.learning.curves import write_curve
+from hil.learning.encoding import StateEncoder
+from hil.logging_options import close_log, open_log
+from hil.rules import ArrayGeometry, EpisodeRules
+from hil.run_log import RunLog
+
+
+def start_agent(args, config, encoder):
+    """The agent to go on from: --resume's checkpoint or --init's tables."""
+    path = args.resume or args.init
+    if path is None:
+        return None
+    try:
+        agent = load_agent(path)
+    except AgentFileError as exc:
+        raise UsageError(str(exc)) from None
+    flag = "--resume" if args.resume else "--init"
+    if agent.config.name != config.name or agent.encoder != encoder:
+        raise UsageError(f"{flag} {path}: a {agent.config.name} agent with"
+                         f" {agent.encoder.describe()}; this run trains {config.name} with"
+                         f" {encoder.describe()}")
+    if args.resume and agent.training is None:
+        raise UsageError(f"--resume {path}: the file holds no training state (it was not"
+                         f" written by hil train --device); use --init to fine-tune it")
+    if args.init:
+        agent.training = None                 # its tables only; this run has its own curve
+    return agent
+
+
+def train_device_command(args, profile, track, config) -> int:
+    if args.seeds != 1:
+        raise UsageError("--device trains one robot: --seeds must be 1")
+    if args.judge == "operator":
+        raise UsageError("--judge operator: a learner needs each frame's reward from the rules;"
+                         " train with truth or markers, and let a person judge the evaluation")
+    encoder = StateEncoder.for_profile(profile, buckets=args.buckets, previous=args.previous)
+    start = start_agent(args, config, encoder)
+    out = Path(args.out or args.resume or f"{config.name}-s{args.seed}.npz")
+    if out.suffix != ".npz":
+        raise UsageError(f"--out {out}: agent files end in .npz")
+    if not args.resume or Path(args.resume) != out:
+        check_writable(out, args.force)
+        check_writable(out.with_suffix(".csv"), args.force)
+    seed = start.seed if args.resume else args.seed
+    device = setup.device(args.device, profile, track)
+    recorder = open_log(args, "train", f"{config.name}-{track.name}")
+    run_log = RunLog(recorder) if recorder is not None else None
+    if run_log is not None:
+        device.set_tap(run_log.wire)
+    labels = (track.direction_label(False), track.direction_label(True))
+    meta = training_run.agent_meta(profile, track, encoder, args.episodes, False,
+                                   f"hil train --device {args.device}")
+    try:
+        with device:
+            rules = EpisodeRules.for_run(track, profile, choose_judge(args.judge, device.info))
+            geometry = ArrayGeometry.of(profile)
+            training = DeviceTraining(device, config, encoder, seed, args.episodes, rules,
+                                      geometry, labels, start, args.schedule_from)
+            if run_log is not None:
+                run_log.begin(profile, track, rules, geometry,
+                              {"controller": config.name, "actions": config.actions,
+                               "training": True, "seed": seed}, args.device, seed)
+
+            def checkpoint() -> None:
+                save_agent(training.agent(meta), out)
+                write_curve(training.curve(), out.with_suffix(".csv"), labels)
+
+            ask = operator_prompt(args.episodes) if device.info.operator else None
+            if not args.json:
+                print(f"training {config.name} on {args.device} ({track.name}, robot"
+                      f" {profile.name}, judge {rules.judge}): episodes"
+                      f" {training.done + 1}..{args.episodes}; checkpoint {out}", flush=True)
+            outcome = train_on_device(training, checkpoint, run_log, ask,
+                                      None if args.json else show_attempt(args.episodes))
+    except JudgeError as exc:
+        raise UsageError(f"--judge {args.judge}: {exc}") from None
+    finally:
+        close_log(recorder, discard=run_log is not None and run_log.episode == 0)
+    curve = training.curve()
+    lost = [a for a in outcome.attempts if not a.learned and a.result.end != ABORTED]
+    done = training.done
+    summary = {"controller": config.name, "device": args.device, "track": track.name,
+               "episodes_done": done, "episodes": args.episodes, "agent": str(out),
+               "curve": str(out.with_suffix(".csv")), "interrupted": outcome.interrupted,
+               "attempts": len(outcome.attempts), "not_learned": [
+                   {"episode": a.episode, "end": a.result.end, "detail": a.result.detail}
+                   for a in outcome.attempts if not a.learned],
+               "steps": training.steps, **curve.summary()}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{done}/{args.episodes} episodes trained; agent {out}, curve"
+              f" {out.with_suffix('.csv')}")
+    if outcome.interrupted:
+        print(f"hil train: stopped; resume with hil train --device {args.device} --resume {out}"
+              f" --controller {config.name} --episodes {args.episodes}", file=sys.stderr)
+        return 130
+    if done < args.episodes:
+        print(f"hil train: {len(lost)} tries in a row did not end under the rules (last:"
+              f" {lost[-1].result.end}: {lost[-1].result.detail}); resume with --resume {out}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def show_attempt(total: int):
+    def show(a: Attempt) -> None:
+        r = a.result
+        note = "" if a.learned else "  (not learned from: driven again)"
+        print(f"episode {a.episode:>4}/{total}  {r.direction:<9}  {r.segments:>3} segments"
+              f"  {r.time_s:7.2f} s  score {r.score:7.2f}  {r.end}{note}", flush=True)
+    return show
+
+
+def operator_prompt(total: int, read=input):
+    """Before each try on a robot that a person starts: place it, then go."""
+    def ask(episode: int, direction: str) -> bool:
+        try:
+            answer = read(f"episode {episode}/{total}: place the robot at the start facing"
+                          f" {direction}, press Enter, then its start button"
+                          f" (q and Enter: stop training) ")
+        except EOFError:
+            return False
+        return answer.strip().lower() not in ("q", "quit", "stop")
+    return ask

@@ -32,7 +32,7 @@ from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LearnerConfig
 from hil.learning.trainer import (Learner, agent_of, choose_step, curve_of, draw_direction,
                                   episode_seeds, learn_step, make_agents, start_learning)
-from hil.rules import LINK_LOST, ArrayGeometry, EpisodeRules, compiled
+from hil.rules import LINK_LOST, ArrayGeometry, EpisodeRules, compiled, judge_state
 from hil.run_log import link_summary
 
 ABORTED = "aborted"          # a person stopped the try: not learned from, driven again
@@ -142,6 +142,15 @@ class DeviceTraining:
         return Attempt(judge.result(self.labels[reverse], detail, end), k + 1, learned, seed,
                        reverse, interrupted)
 
+    def warm_up(self) -> None:
+        """Compile (or load) the learner's kernels on a scratch agent now: at
+        the first frame they would stall the loop past the robot's watchdog,
+        which then stops the motors and the episode is not the batched one."""
+        scratch = make_agents([self.config], [self.seed], 1, self.encoder)
+        js = judge_state(1)
+        choice = self._choose(scratch, self.encoder, js, 0)
+        self._learn(scratch, self.encoder, js, 0, *choice, 0.0)
+
     def _roll_back(self, q0: np.ndarray, rng0: np.ndarray) -> None:
         self.agents.q[:] = q0
         self.agents.rng[:] = rng0
@@ -225,6 +234,7 @@ def train_on_device(training: DeviceTraining, checkpoint: Callable[[], None],
     (False: stop). A link lost `max_attempts` times in a row ends the run
     (default: 3), since a robot that is gone does not come back by itself."""
     warm_up(training.rules, training.geometry)      # before the first frame, not at it
+    training.warm_up()
     outcome = RunOutcome([])
     failures, limit = 0, max_attempts or 3
     hook = None

@@ -32,7 +32,7 @@ from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LearnerConfig
 from hil.learning.trainer import (Learner, agent_of, choose_step, curve_of, draw_direction,
                                   episode_seeds, learn_step, make_agents, start_learning)
-from hil.rules import LINK_LOST, ArrayGeometry, EpisodeRules, compiled, judge_state
+from hil.rules import LINK_LOST, ArrayGeometry, Direct, EpisodeRules, judge_state
 from hil.run_log import link_summary
 
 ABORTED = "aborted"          # a person stopped the try: not learned from, driven again
@@ -77,7 +77,7 @@ class DeviceTraining:
         self.learner = Learner(agents, encoder)
         self.seeds = episode_seeds(seed, episodes)
         self.steps = 0
-        self._choose, self._learn = _Direct(choose_step), _Direct(learn_step)
+        self._choose, self._learn = Direct(choose_step), Direct(learn_step)
 
     @property
     def agents(self):
@@ -167,23 +167,6 @@ class DeviceTraining:
         return a
 
 
-class _Direct:
-    """A kernel called through numba's dispatch until it has run once, then
-    through its compiled code directly: the dispatch would type the 40 arrays
-    of the agent and the judge at every frame (hil.rules.compiled)."""
-
-    def __init__(self, kernel) -> None:
-        self.kernel = kernel
-        self.fast = None
-
-    def __call__(self, *args):
-        if self.fast is not None:
-            return self.fast(*args)
-        out = self.kernel(*args)
-        self.fast = compiled(self.kernel, args)
-        return out
-
-
 def _telemetry(s: int, a0: int, a1: int, explored: bool, ag) -> dict:
     q = ag.q[0]
     value = q[0, s, a0] if not ag.mimo[0] else (q[0, s, a0] + q[1, s, a1]) / 2
@@ -245,13 +228,13 @@ def train_on_device(training: DeviceTraining, checkpoint: Callable[[], None],
     while training.done < training.episodes:
         k = training.done + 1
         ag = training.agents
-        direction = training.labels[_peek_direction(ag)]
+        reverse = bool(_peek_direction(ag))
+        direction = training.labels[reverse]
         if ask_start is not None and not ask_start(k, direction):
             outcome.interrupted = True
             break
         if run_log is not None:
-            run_log.episode_start(k, direction == training.labels[1], int(training.seeds[k - 1]),
-                                  direction)
+            run_log.episode_start(k, reverse, int(training.seeds[k - 1]), direction)
         attempt = training.attempt(hook, telemetry_on=run_log is not None)
         if run_log is not None:
             run_log.episode_end(k, attempt.result, attempt.reverse, attempt.seed,

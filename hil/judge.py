@@ -16,7 +16,7 @@ import numpy as np
 
 from devices.device import MARKER_LEFT, MARKER_RIGHT, GroundTruth, SensorFrame
 from hil.controllers.base import Observation
-from hil.rules import (END_NAMES, RUNNING, ArrayGeometry, EpisodeRules, EpisodeState, compiled,
+from hil.rules import (END_NAMES, RUNNING, ArrayGeometry, Direct, EpisodeRules, EpisodeState,
                        score_value, update_all)
 
 ONE = np.ones(1, bool)
@@ -79,7 +79,7 @@ class Judge:
         # frame is on the critical path of a lockstep link (docs/transports.md)
         self._t, self._left, self._right = np.zeros(1), np.zeros(1), np.zeros(1)
         self._progress, self._off, self._reward = np.zeros(1), np.zeros(1), np.zeros(1)
-        self._update = None
+        self._update = Direct(update_all)
 
     def begin(self, frame: SensorFrame, reverse: bool) -> None:
         sensors, markers, t, progress, _ = frame_arrays(frame, self.count)
@@ -98,11 +98,7 @@ class Judge:
             self._progress[0], self._off[0] = truth.progress_m, truth.off_track_m
         args = (self.state.judging, sensors, markers, self._t, self._left, self._right,
                 self._progress, self._off, truth is not None, self._reward)
-        if self._update is None:
-            update_all(*args)
-            self._update = compiled(update_all, args)
-        else:
-            self._update(*args)
+        self._update(*args)
         reward = float(self._reward[0])
         self.total_reward += reward
         self.steps += 1

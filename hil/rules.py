@@ -387,6 +387,23 @@ def compiled(kernel, args: tuple):
     return found.entry_point if found is not None else kernel
 
 
+class Direct:
+    """A kernel called through numba's dispatch until it has run once, then
+    through its compiled code for those types (`compiled`): for the per-frame
+    kernels of one robot, whose contexts are tuples of many arrays."""
+
+    def __init__(self, kernel) -> None:
+        self.kernel = kernel
+        self.fast = None
+
+    def __call__(self, *args):
+        if self.fast is not None:
+            return self.fast(*args)
+        out = self.kernel(*args)
+        self.fast = compiled(self.kernel, args)
+        return out
+
+
 class EpisodeState:
     """The rules applied to N robots' frames, one frame at a time."""
 

@@ -192,10 +192,16 @@ def median(runs: list[dict], *keys: str) -> float:
     return statistics.median(values)
 
 
+CASES = ("realtime-1ms", "realtime-10ms", "lockstep")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="runs of each case (default 3)")
+    ap.add_argument("--case", action="append", choices=CASES,
+                    help="run only this case (repeatable; default: all three)")
     args = ap.parse_args()
+    cases = args.case or CASES
     with tempfile.TemporaryDirectory() as tmp:
         fast = profile_with_ts(Path(tmp), 1.0)
         paper = builtin_profile_path()
@@ -203,6 +209,8 @@ def main() -> None:
         print(f"{'Ts':>6} {'target':>8} {'achieved':>9} {'loop rtt p50/p99':>18}"
               f" {'cmd->frame p50/p99':>20} {'missed':>14}   bare pty: rate, rtt p50/p99, missed")
         for ts, path in ((1.0, fast), (10.0, paper)):
+            if f"realtime-{ts:g}ms" not in cases:
+                continue
             ours, bare = [], []
             for _ in range(args.repeat):
                 bare.append(bare_realtime(ts / 1000))
@@ -215,6 +223,8 @@ def main() -> None:
                   f"   {median(bare, 'rate_hz'):.1f}Hz, {median(bare, 'rtt_p50_ms'):.3f}"
                   f"/{median(bare, 'rtt_p99_ms'):.3f}ms, {median(bare, 'missed'):.0f}"
                   f"/{median(bare, 'ticks'):.0f}")
+        if "lockstep" not in cases:
+            return
         limit = 115200 / (BITS_PER_BYTE * (SENSOR_BYTES + COMMAND_BYTES))
         ours, bare = [], []
         for _ in range(args.repeat):

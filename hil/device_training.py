@@ -21,13 +21,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from devices.device import Device, DeviceError, MotorCommand, quantize_one
+from hil.evaluation import choose_judge
 from hil.judge import EpisodeResult, Judge, warm_up
-from hil.learning.agent_file import Agent, TrainingState
-from hil.learning.curves import EpisodeLog
+from hil.learning.agent_file import Agent, TrainingState, save_agent
+from hil.learning.curves import EpisodeLog, write_curve
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LearnerConfig
 from hil.learning.trainer import (Learner, agent_of, choose_step, curve_of, draw_direction,
@@ -39,6 +41,8 @@ ABORTED = "aborted"          # a person stopped the try: not learned from, drive
 
 # ask_start(episode, direction) -> True to drive it, False to stop training
 AskStart = Callable[[int, str], bool]
+# on_frame(frame, command, state, reward, telemetry), after the next command is out
+OnFrame = Callable[..., None]
 
 
 class TryAborted(Exception):
@@ -201,6 +205,35 @@ def _restore(agents, start: Agent) -> None:
 
 
 
+def begin_training(device: Device, device_spec: str, profile, track, config: LearnerConfig,
+                   encoder: StateEncoder, seed: int, episodes: int, judge: str | None,
+                   start: Agent | None = None, schedule_from: int = 0,
+                   run_log=None) -> DeviceTraining:
+    """A training run on an open device with the rules for its judge (truth
+    where the device sends it, else markers; raises JudgeError for one it
+    cannot have), its log begun: how `hil train --device` and the TUI's
+    Train both start."""
+    rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info))
+    geometry = ArrayGeometry.of(profile)
+    labels = (track.direction_label(False), track.direction_label(True))
+    training = DeviceTraining(device, config, encoder, seed, episodes, rules, geometry, labels,
+                              start, schedule_from)
+    if run_log is not None:
+        run_log.begin(profile, track, rules, geometry,
+                      {"controller": config.name, "actions": config.actions, "training": True,
+                       "seed": seed}, device_spec, seed)
+    return training
+
+
+def checkpointer(training: DeviceTraining, meta: dict, out: Path) -> Callable[[], None]:
+    """checkpoint() writes the agent as trained so far (with what resuming
+    needs) and its learning curve beside it, each atomically."""
+    def checkpoint() -> None:
+        save_agent(training.agent(meta), out)
+        write_curve(training.curve(), out.with_suffix(".csv"), training.labels)
+    return checkpoint
+
+
 @dataclass
 class RunOutcome:
     attempts: list[Attempt]
@@ -210,21 +243,24 @@ class RunOutcome:
 def train_on_device(training: DeviceTraining, checkpoint: Callable[[], None],
                     run_log=None, ask_start: AskStart | None = None,
                     on_attempt: Callable[[Attempt], None] | None = None,
-                    max_attempts: int | None = None) -> RunOutcome:
+                    max_attempts: int | None = None, on_frame: OnFrame | None = None) -> RunOutcome:
     """Episodes until `training.episodes` are done (a cut-short try does not
     count), `checkpoint()` after each learned one. `ask_start(episode,
     direction)` before each try on a device where a person starts episodes
     (False: stop). A link lost `max_attempts` times in a row ends the run
-    (default: 3), since a robot that is gone does not come back by itself."""
+    (default: 3), since a robot that is gone does not come back by itself.
+    `on_frame` sees each frame after the log (it may raise TryAborted)."""
     warm_up(training.rules, training.geometry)      # before the first frame, not at it
     training.warm_up()
     outcome = RunOutcome([])
     failures, limit = 0, max_attempts or 3
-    hook = None
+    hook = on_frame
     if run_log is not None:
         def hook(frame, command, state, reward, telemetry):
             run_log.frame(frame, command, state, reward, command is None,
                           None if telemetry is None else lambda: telemetry)
+            if on_frame is not None:
+                on_frame(frame, command, state, reward, telemetry)
     while training.done < training.episodes:
         k = training.done + 1
         ag = training.agents

@@ -22,15 +22,16 @@ from logs.recorder_process import OP_EPISODES, OP_FRAMES, OP_TRAINING
 DEFAULT_FOLDER = Path("runs")
 
 
-def default_log_path(command: str, what: str) -> Path:
-    """runs/YYYYMMDD-HHMMSS-COMMAND-WHAT.mcap, never an existing file."""
-    DEFAULT_FOLDER.mkdir(exist_ok=True)
+def default_log_path(command: str, what: str, suffix: str = ".mcap",
+                     folder: Path = DEFAULT_FOLDER) -> Path:
+    """runs/YYYYMMDD-HHMMSS-COMMAND-WHAT.mcap (or `suffix`), never an existing file."""
+    folder.mkdir(exist_ok=True)
     stem = f"{datetime.now():%Y%m%d-%H%M%S}-{command}-{what}".replace("/", "_").replace(":", "_")
-    path = DEFAULT_FOLDER / f"{stem}.mcap"
+    path = folder / f"{stem}{suffix}"
     k = 1
     while path.exists():
         k += 1
-        path = DEFAULT_FOLDER / f"{stem}-{k}.mcap"
+        path = folder / f"{stem}-{k}{suffix}"
     return path
 
 

@@ -1,6 +1,7 @@
 """hil train --device (hil.device_training): the batched trainer's learning on
 one robot through a device, equal to it frame for frame on a lockstep device;
 a cut-short try is not learned from; a checkpoint resumes exactly."""
+import base64
 import json
 import signal
 import subprocess
@@ -176,3 +177,69 @@ def test_resume_needs_a_checkpoint_not_a_batch_agent(tmp_path, capsys, monkeypat
     code = main(["train", "--controller", "eps-miso", "--episodes", "4", "--no-log",
                  "--device", "sim", "--resume", "a.npz"])
     assert code == 2 and "holds no training state" in capsys.readouterr().err
+
+
+def _terminate_when(proc, ready, seconds=300.0):
+    """SIGTERM `proc` once ready() holds; its exit code."""
+    try:
+        deadline = time.monotonic() + seconds
+        while not ready() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert ready(), "the trainer never got going"
+        proc.send_signal(signal.SIGTERM)
+        return proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_sigterm_mid_training_stops_the_emulated_robot_before_exit(tmp_path):
+    from devices.robots.emulator import Emulator
+    from devices.robots.endpoint import RobotEndpoint
+    robot = RobotEndpoint(SimDevice(ROBOT, TRACK), lockstep=False)      # on its own clock
+    emu = Emulator(robot)
+    name = emu.start()
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "hil", "train", "--controller", "sa-mimo", "--robot",
+             "paper-real", "--track", "paper-train", "--episodes", "2000", "--no-log",
+             "--device", name, "--out", "agent.npz"], cwd=tmp_path,
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        trips = robot.watchdog_trips
+        assert _terminate_when(proc, lambda: robot.in_episode and robot.duty != (0.0, 0.0)) == 130
+        assert "resume with hil train" in proc.stderr.read().decode()
+        deadline = time.monotonic() + 10
+        while (robot.in_episode or robot.duty != (0.0, 0.0)) and time.monotonic() < deadline:
+            time.sleep(0.02)           # the emulator's thread may still read the last bytes
+        assert not robot.in_episode and robot.duty == (0.0, 0.0)
+        assert robot.watchdog_trips == trips       # stopped by the bench, not by its watchdog
+    finally:
+        emu.stop()
+
+
+def test_sigterm_mid_training_on_the_mock_puts_stop_last_on_the_wire(tmp_path):
+    from devices.protocol import messages as m
+    from devices.protocol.framing import Deframer
+    from logs.reader import read_log
+    log = tmp_path / "run.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil", "train", "--controller", "eps-miso", "--robot",
+         "paper-real", "--track", "paper-train", "--episodes", "2000", "--device", "mock:ok",
+         "--log", str(log), "--out", "agent.npz"], cwd=tmp_path,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = []
+
+    def three_episodes():
+        line = proc.stdout.readline()
+        assert line or proc.poll() is None, proc.stderr.read()
+        lines.append(line)
+        return sum(line.startswith("episode") for line in lines) >= 3
+    assert _terminate_when(proc, three_episodes) == 130
+    contents = read_log(log)                  # closed whole on the way out
+    tx = b"".join(base64.b64decode(w["data_b64"])
+                  for w in contents.topic("/wire") if w["direction"] == "tx")
+    sent = Deframer().feed(tx)
+    assert isinstance(sent[-1], m.Stop)
+    assert any(isinstance(s, m.Command) for s in sent)
+    assert load_agent(tmp_path / "agent.npz").training.episodes >= 3

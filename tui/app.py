@@ -40,7 +40,7 @@ from hil.evaluation import JudgeError, evaluate_on_device
 from hil.errors import UsageError
 from hil.learning.encoding import StateEncoder
 from hil.logging_options import close_log
-from hil.run_log import RunLog
+from hil.run_log import DEFAULT_FOLDER, RunLog, default_log_path
 from logs.recorder import RecorderError
 from tui.connection import CONNECTING, Connection
 from tui.controller_choice import ControllerChoice
@@ -50,6 +50,8 @@ from tui.drawing import TrackCanvas, duty_bar, sensor_row
 from tui.playback import Player, timeline
 from tui.referee_dialog import SegmentsDialog
 from tui.readouts import RateMeter, connection_line, escape, link_lines, recording_line
+from tui.start_dialog import StartDialog
+from tui.training_on_device import DeviceTrainingRun, describe
 
 BUSY = ("running", "training")
 
@@ -153,6 +155,8 @@ class BenchApp(ViewsApp):
                 Binding("space", "emergency_stop", "E-stop", priority=True),
                 Binding("c", "connect", "Connect"), Binding("d", "disconnect", "Disconnect"),
                 Binding("q", "quit", "Quit"),
+                # pause and resume a training on a robot (the Train tab says so)
+                Binding("p", "pause", "Pause", show=False),
                 Binding("1", "show_tab('run')", "Run", show=False),
                 Binding("2", "show_tab('train')", "Train", show=False),
                 Binding("3", "show_tab('device')", "Device", show=False),
@@ -162,12 +166,16 @@ class BenchApp(ViewsApp):
     def __init__(self, profile, track, controller: str = "pd", device: str = "sim", seed: int = 0,
                  tries: int = 5, recorder_factory=None, speed: float = 1.0,
                  learner: str = "sa-mimo", episodes: int = 2000, train_track=None,
-                 gains: dict | None = None, judge: str | None = None) -> None:
+                 gains: dict | None = None, judge: str | None = None,
+                 checkpoints: Path = DEFAULT_FOLDER) -> None:
         super().__init__(profile, track, tries)
         self.judge = judge              # None: truth where the device sends it, else markers
         self.train_track = train_track or resolve_track("paper-train")
         self.curve: list[float] = []
         self.train_progress = None      # hil.learning.trainer.Progress
+        self.checkpoints = checkpoints  # where a training on a robot keeps its agent
+        self.device_run: DeviceTrainingRun | None = None   # the training on a robot, if any
+        self.training_on = "the batched simulator"
         self.speed = speed              # simulated seconds per wall second (inf: flat out)
         self.device_spec, self.seed = device, seed
         self.choice = ControllerChoice(controller if controller in ("p", "pd") else "pd",
@@ -252,20 +260,61 @@ class BenchApp(ViewsApp):
         self.run_evaluation(controller, spec, agent_file)
 
     def action_train(self) -> None:
-        if self.state in BUSY:
+        """Train the chosen learner: on the batched simulator when the device
+        is `sim`, else on the device, episode by episode."""
+        if self.state in BUSY or self.connection.state == CONNECTING:
             return
         try:
             self.controller_panel.read_into(self.choice)
             config = self.choice.learner_config()
+            target = self.connection.spec if self.connection.connected else self.device_panel.spec()
         except UsageError as exc:
             self.fail(exc)
             return
+        self.curve, self.train_progress = [], None
+        self.query_one("#progress", ProgressBar).update(total=self.choice.episodes, progress=0)
+        if target == "sim":
+            self.device_run, self.training_on = None, "the batched simulator"
+            self._start_training()
+            self.run_training(config, self.choice.episodes)
+            return
+        path = default_log_path("tui", f"{config.name}-{self.track.name}", ".npz",
+                                self.checkpoints)
+        self.device_run = DeviceTrainingRun(config, StateEncoder.for_profile(self.profile),
+                                            self.seed, self.choice.episodes, path, self.track,
+                                            self.profile)
+        self._resume(None if self.connection.connected else target)
+
+    def action_pause(self) -> None:
+        """Pause a training on a robot (the try in progress is driven again),
+        or resume a paused or stopped one from its checkpoint."""
+        run = self.device_run
+        if run is None:
+            return
+        if self.state == "training":
+            run.pause.set()
+            self.message = "pausing: the try in progress is cut short and driven again"
+        elif self.state in ("paused", "stopped") and run.resumable:
+            if self.connection.state == CONNECTING:
+                return
+            spec = None
+            if not self.connection.connected:
+                try:
+                    spec = self.device_panel.spec()
+                except UsageError as exc:
+                    self.fail(exc)
+                    return
+            self._resume(spec)
+
+    def _resume(self, spec: str | None) -> None:
+        self._start_training()
+        self.training_on = spec or self.connection.spec or ""
+        self.run_device_training(spec)
+
+    def _start_training(self) -> None:
         self.action_show_tab("train")
         self.stop_event.clear()
-        self.curve = []
         self.state, self.message = "training", ""
-        self.query_one("#progress", ProgressBar).update(total=self.choice.episodes, progress=0)
-        self.run_training(config, self.choice.episodes)
 
     def action_stop(self) -> None:
         if self.state in BUSY:
@@ -366,6 +415,13 @@ class BenchApp(ViewsApp):
             self.fail(exc)
 
     @work(thread=True, exclusive=True, group="run")
+    def run_device_training(self, spec: str | None) -> None:
+        try:
+            self._train_on_device(spec)
+        except RecorderError as exc:
+            self.fail(exc)
+
+    @work(thread=True, exclusive=True, group="run")
     def run_evaluation(self, controller, spec: str | None, agent_file: Path | None) -> None:
         try:
             self._evaluate(controller, spec, agent_file)
@@ -412,6 +468,92 @@ class BenchApp(ViewsApp):
                         f" e evaluates it, save writes it"
                         + "".join(f"; {w}" for w in outcome.warnings))
 
+    def _train_on_device(self, spec: str | None) -> None:
+        """hil train --device's run on the connected device (connecting to
+        `spec` first), recorded as it records, until done, paused or stopped."""
+        conn, run = self.connection, self.device_run
+        if spec is not None and not conn.connect(spec):
+            self.state, self.message = "error", conn.message
+            return
+        self.training_on = conn.where or ""
+        recorder = run_log = None
+        done = False
+        try:
+            recorder = self.recorder = (self.recorder_factory(f"{run.config.name}-{self.track.name}")
+                                        if self.recorder_factory else None)
+            if recorder is not None:
+                run_log = RunLog(recorder)
+                conn.set_tap(run_log.wire)
+            ask = self._ask_start if conn.info.operator else None
+            done = run.run(conn.device, conn.spec, self.judge, run_log, ask, self._on_frame_trained,
+                           self.stop_event, self._on_attempt)
+        except (DeviceError, UsageError, JudgeError, ValueError) as exc:
+            self.fail(exc)
+            return
+        finally:
+            self._close_log(recorder, run_log)
+        if run.training.done:
+            labels = run.training.labels
+            self.choice.adopt(run.agent(), f"{run.config.name}-on-device", run.training.curve(),
+                              labels)
+            self.call_from_thread(self.controller_panel.show_kind, run.config.name)
+        last = run.last
+        if last is not None and not last.learned and last.result.end != "aborted":
+            conn.lost(last.result.detail)
+            self.state, self.message = "error", f"link lost: {last.result.detail}"
+        elif done:
+            self.state, self.message = "trained", (f"{run.config.name}: {run.training.done}"
+                                                   f" episodes on {conn.spec}; agent"
+                                                   f" {run.checkpoint}; e evaluates it")
+        elif self.stop_event.is_set():
+            self.state = "stopped"
+            self.message = (f"{self.message}; p resumes from {run.checkpoint}"
+                            if run.resumable else self.message)
+        else:
+            self.state, self.message = "paused", (f"paused after {run.training.done} episodes;"
+                                                  f" p resumes from {run.checkpoint}")
+
+    def _close_log(self, recorder, run_log) -> None:
+        """Untap the link and close the run's log; a log of no episode is removed."""
+        self.connection.set_tap(None)
+        discard = run_log is not None and run_log.episode == 0
+        close_log(recorder, discard)
+        if discard:
+            self.recorder = None
+
+    def _on_frame_trained(self, frame, command, state, reward) -> None:
+        self.frames_seen += 1
+        run = self.device_run
+        self.latest = Latest(frame, command, int(state.segments[0]), float(state.t[0]), reward,
+                             run.training.done + 1)
+        self.curve, self.train_progress = run.curve, run.progress
+
+    def _on_attempt(self, attempt) -> None:
+        run = self.device_run
+        self.curve, self.train_progress = run.curve, run.progress
+        if not attempt.learned and not run.pause.is_set() and not self.stop_event.is_set():
+            self.message = describe(attempt)
+
+    def _ask_start(self, episode: int, direction: str) -> bool:
+        """The operator's start, as a dialog; the training's thread waits
+        for it (a stop ends the wait; Escape pauses)."""
+        answer: list[bool] = []
+        given = threading.Event()
+
+        def take(go: bool | None) -> None:
+            answer.append(bool(go))
+            given.set()
+
+        self.call_from_thread(self.push_screen, StartDialog(episode, self.choice.episodes,
+                                                            direction), take)
+        while not given.wait(0.1):
+            if self.stop_event.is_set():
+                self.call_from_thread(self.pop_screen)
+                return False
+        if not answer[0]:
+            self.device_run.pause.set()
+        return answer[0]
+
     def _evaluate(self, controller, spec: str | None, agent_file: Path | None) -> None:
         conn = self.connection
         if spec is not None and not conn.connect(spec):
@@ -438,11 +580,7 @@ class BenchApp(ViewsApp):
             self.fail(exc)
             finished = None
         finally:
-            conn.set_tap(None)
-            discard = run_log is not None and run_log.episode == 0
-            close_log(recorder, discard)
-            if discard:
-                self.recorder = None
+            self._close_log(recorder, run_log)
         if finished is not None:             # only once the log is closed and whole
             self.state = finished
         lost = [r for r in self.results if r.end == "link-lost"]
@@ -490,6 +628,36 @@ class BenchApp(ViewsApp):
             self.message = f"best score {self.results[best].score:.2f} (try {best + 1}) ★"
 
     # -- drawing ---------------------------------------------------------------
+    def train_target(self) -> str | None:
+        """The device `t` would train on: the connected one, else the panel's
+        choice (None while the panel's fields do not make a device string)."""
+        if self.connection.connected:
+            return self.connection.spec
+        try:
+            return self.device_panel.spec()
+        except UsageError:
+            return None
+
+    def training_line(self, p) -> str:
+        """What trains where, and how far it is."""
+        on_device = self.device_run is not None
+        where = (f"on the robot ({escape(self.training_on)}), track {self.track.name}"
+                 if on_device else f"on the batched simulator, track {self.train_track.name}")
+        if p is None:
+            target = self.train_target()
+            if target not in (None, "sim") and not on_device:
+                where = f"on the robot ({escape(target)}), track {self.track.name}"
+            return (f"t trains {self.choice.learner_name} for {self.choice.episodes} episodes"
+                    f" {where}")
+        done = f"{p.episodes_done}/{p.episodes_total} episodes {where}"
+        if p.episodes_done:
+            done += f"\nmean({min(p.episodes_done, 100)}) {p.recent_mean:6.2f}  best {p.best:6.2f}"
+        if on_device:
+            left = (f"  about {p.eta_s / 60:.0f} min left" if p.eta_s == p.eta_s and p.eta_s >= 60
+                    else f"  about {p.eta_s:.0f} s left" if p.eta_s == p.eta_s else "")
+            return done + left + "\np pauses and resumes, space stops the motors"
+        return done + f"  {p.steps_per_s / 1e3:,.0f}k steps/s"
+
     def draw(self) -> None:
         super().draw()
         conn = self.connection
@@ -509,11 +677,7 @@ class BenchApp(ViewsApp):
             self._curve_shown, self._curve_at = self.curve, now
             self.query_one("#curve", Sparkline).data = self.curve[-400:]
         p = self.train_progress
-        self.show("#training", f"t trains {self.choice.learner_name} for {self.choice.episodes}"
-                               f" episodes on {self.train_track.name}" if p is None else
-                               f"{p.episodes_done}/{p.episodes_total} episodes  mean(100)"
-                               f" {p.recent_mean:6.2f}  best {p.best:6.2f}"
-                               f"  {p.steps_per_s / 1e3:,.0f}k steps/s")
+        self.show("#training", self.training_line(p))
         if p is not None:
             self.query_one("#progress", ProgressBar).update(progress=p.episodes_done)
         c = self.choice

@@ -113,8 +113,17 @@ class Emulator(Served):
         handle = self.sock if self.sock is not None else self.fd
         if handle is None:
             time.sleep(max(0.0, deadline - time.monotonic()))
-        elif wait_readable(handle, deadline, expected=self.anticipation.expected()):
+        elif wait_readable(handle, deadline, expected=self._expected()):
             self._read()
+
+    def _expected(self) -> float | None:
+        """When to start polling for the bench's answer: in lockstep only,
+        where the answer is all that is due and the rate is the figure. In
+        real time the robot sleeps until its bytes come, as the bare
+        baseline does: polling there holds a second core while the bench
+        computes, and on two cores that lengthened the p99 round trip at
+        Ts = 10 ms from about 0.85 to 1.55 ms (benchmarks/link_loop.py)."""
+        return self.anticipation.expected() if self.robot.lockstep else None
 
     def _accept(self) -> bool:
         ready, _, _ = select.select([self.server], [], [], 0.1)

@@ -7,15 +7,13 @@ import sys
 from pathlib import Path
 
 from hil import setup, training_run
-from hil.device_training import ABORTED, Attempt, DeviceTraining, train_on_device
+from hil.device_training import ABORTED, Attempt, begin_training, checkpointer, train_on_device
 from hil.errors import UsageError
-from hil.evaluation import JudgeError, choose_judge
+from hil.evaluation import JudgeError
 from hil.files import check_writable
-from hil.learning.agent_file import AgentFileError, load_agent, save_agent
-from hil.learning.curves import write_curve
+from hil.learning.agent_file import AgentFileError, load_agent
 from hil.learning.encoding import StateEncoder
 from hil.logging_options import close_log, open_log
-from hil.rules import ArrayGeometry, EpisodeRules
 from hil.run_log import RunLog
 
 
@@ -61,28 +59,18 @@ def train_device_command(args, profile, track, config) -> int:
     run_log = RunLog(recorder) if recorder is not None else None
     if run_log is not None:
         device.set_tap(run_log.wire)
-    labels = (track.direction_label(False), track.direction_label(True))
     meta = training_run.agent_meta(profile, track, encoder, args.episodes, False,
                                    f"hil train --device {args.device}")
     try:
         with device:
-            rules = EpisodeRules.for_run(track, profile, choose_judge(args.judge, device.info))
-            geometry = ArrayGeometry.of(profile)
-            training = DeviceTraining(device, config, encoder, seed, args.episodes, rules,
-                                      geometry, labels, start, args.schedule_from)
-            if run_log is not None:
-                run_log.begin(profile, track, rules, geometry,
-                              {"controller": config.name, "actions": config.actions,
-                               "training": True, "seed": seed}, args.device, seed)
-
-            def checkpoint() -> None:
-                save_agent(training.agent(meta), out)
-                write_curve(training.curve(), out.with_suffix(".csv"), labels)
-
+            training = begin_training(device, args.device, profile, track, config, encoder, seed,
+                                      args.episodes, args.judge, start, args.schedule_from,
+                                      run_log)
+            checkpoint = checkpointer(training, meta, out)
             ask = operator_prompt(args.episodes) if device.info.operator else None
             if not args.json:
                 print(f"training {config.name} on {args.device} ({track.name}, robot"
-                      f" {profile.name}, judge {rules.judge}): episodes"
+                      f" {profile.name}, judge {training.rules.judge}): episodes"
                       f" {training.done + 1}..{args.episodes}; checkpoint {out}", flush=True)
             outcome = train_on_device(training, checkpoint, run_log, ask,
                                       None if args.json else show_attempt(args.episodes))

@@ -36,6 +36,7 @@ from devices.device import DeviceError
 from devices.transports.paced import Paced
 from devices.world.tracks import resolve_track
 from hil import training_run
+from hil.device_training import ABORTED
 from hil.evaluation import JudgeError, evaluate_on_device
 from hil.errors import UsageError
 from hil.learning.encoding import StateEncoder
@@ -493,12 +494,11 @@ class BenchApp(ViewsApp):
         finally:
             self._close_log(recorder, run_log)
         if run.training.done:
-            labels = run.training.labels
             self.choice.adopt(run.agent(), f"{run.config.name}-on-device", run.training.curve(),
-                              labels)
+                              run.training.labels)
             self.call_from_thread(self.controller_panel.show_kind, run.config.name)
         last = run.last
-        if last is not None and not last.learned and last.result.end != "aborted":
+        if last is not None and not last.learned and last.result.end != ABORTED:
             conn.lost(last.result.detail)
             self.state, self.message = "error", f"link lost: {last.result.detail}"
         elif done:
@@ -526,7 +526,6 @@ class BenchApp(ViewsApp):
         run = self.device_run
         self.latest = Latest(frame, command, int(state.segments[0]), float(state.t[0]), reward,
                              run.training.done + 1)
-        self.curve, self.train_progress = run.curve, run.progress
 
     def _on_attempt(self, attempt) -> None:
         run = self.device_run
@@ -537,22 +536,10 @@ class BenchApp(ViewsApp):
     def _ask_start(self, episode: int, direction: str) -> bool:
         """The operator's start, as a dialog; the training's thread waits
         for it (a stop ends the wait; Escape pauses)."""
-        answer: list[bool] = []
-        given = threading.Event()
-
-        def take(go: bool | None) -> None:
-            answer.append(bool(go))
-            given.set()
-
-        self.call_from_thread(self.push_screen, StartDialog(episode, self.choice.episodes,
-                                                            direction), take)
-        while not given.wait(0.1):
-            if self.stop_event.is_set():
-                self.call_from_thread(self.pop_screen)
-                return False
-        if not answer[0]:
+        answered, go = self._ask(StartDialog(episode, self.choice.episodes, direction))
+        if answered and not go:
             self.device_run.pause.set()
-        return answer[0]
+        return bool(answered and go)
 
     def _evaluate(self, controller, spec: str | None, agent_file: Path | None) -> None:
         conn = self.connection
@@ -600,19 +587,27 @@ class BenchApp(ViewsApp):
     def _ask_segments(self, k: int, result) -> int:
         """The operator judge's question, as a dialog; the evaluation's thread
         waits for the answer (a stop ends the wait and the run)."""
-        answer: list[int] = []
+        answered, segments = self._ask(SegmentsDialog(k, result, len(self.track.segments)))
+        if not answered:
+            raise StopRun
+        return segments
+
+    def _ask(self, dialog) -> tuple[bool, object]:
+        """Show `dialog` from a worker thread and wait for its answer:
+        (True, answer), or (False, None) once a stop closes it unanswered."""
+        answer: list = []
         given = threading.Event()
 
-        def take(segments: int | None) -> None:
-            answer.append(segments)
+        def take(value) -> None:
+            answer.append(value)
             given.set()
 
-        self.call_from_thread(self.push_screen, SegmentsDialog(k, result, len(self.track.segments)),
-                              take)
+        self.call_from_thread(self.push_screen, dialog, take)
         while not given.wait(0.1):
             if self.stop_event.is_set():
-                raise StopRun
-        return answer[0]
+                self.call_from_thread(self.pop_screen)
+                return False, None
+        return True, answer[0]
 
     def _on_try(self, k: int, result) -> None:
         self.results.append(result)

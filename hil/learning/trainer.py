@@ -178,50 +178,83 @@ def start_learning(ag, enc, js, i):
     ag.ep_reward[i] = 0.0
 
 
+# The learning of one frame, in the pieces the batched kernel (_step) and the
+# device loop (choose_step, learn_step) both call. Each takes arrays and
+# numbers, not the Agents tuple: _step runs every step, and every array of a
+# tuple passed to a function is reference-counted (an atomic add) on the way
+# in and out; numba removes that only within one function. Passing Agents
+# down two more calls per step cost a third of the training speed (measured).
 @njit(cache=True)
-def choose_step(ag, enc, js, i):
-    """Agent i's action for the frame the judge saw last: (the frame's symbol,
-    the learner state, the action of each table, explored?)."""
-    cur = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
-    s = state(cur, ag.prev_symbol[i], symbol_count(enc.buckets), enc.previous)
-    n, eps, temp = ag.n_actions[i], ag.epsilon[i], ag.temperature[i]
-    a0, x0 = choose(ag.q[i, 0], s, n, ag.annealing[i], eps, temp, ag.rng, i)
+def _choose(q, rng, i, prev, n, mimo, annealing, eps, temp, error, seen, buckets, e_max,
+            previous):
+    """Agent i's choice for its frame: (the frame's symbol, the learner state,
+    the action of each table, explored?); q: its tables (2, states, A)."""
+    cur = symbol(error, seen, buckets, e_max)
+    s = state(cur, prev, symbol_count(buckets), previous)
+    a0, x0 = choose(q[0], s, n, annealing, eps, temp, rng, i)
     a1, x1 = a0, False
-    if ag.mimo[i]:
-        a1, x1 = choose(ag.q[i, 1], s, n, ag.annealing[i], eps, temp, ag.rng, i)
+    if mimo:
+        a1, x1 = choose(q[1], s, n, annealing, eps, temp, rng, i)
     return cur, s, a0, a1, x0 or x1
 
 
 @njit(cache=True)
-def learn_step(ag, enc, js, i, cur, s, a0, a1, explored, r) -> bool:
-    """Eq (22) for the transition the judge just closed (reward r); at the
-    episode's end, its results. True when the episode ended."""
-    n = ag.n_actions[i]
-    nxt = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
-    s2 = state(nxt, cur, symbol_count(enc.buckets), enc.previous)
-    end = js.end[i]
+def _learn(q, cur, s, a0, a1, r, n, mimo, alpha, gamma, error, seen, end, buckets, e_max,
+           previous):
+    """Eq (22) on each table for the transition that frame (error, seen) and
+    the judge's end closed."""
+    nxt = symbol(error, seen, buckets, e_max)
+    s2 = state(nxt, cur, symbol_count(buckets), previous)
     terminal = is_terminal(end)
-    q_update(ag.q[i, 0], s, a0, r, s2, n, ag.alpha[i], ag.gamma[i], terminal)
-    if ag.mimo[i]:
-        q_update(ag.q[i, 1], s, a1, r, s2, n, ag.alpha[i], ag.gamma[i], terminal)
-    ag.prev_symbol[i] = cur
-    ag.ep_steps[i] += 1
+    q_update(q[0], s, a0, r, s2, n, alpha, gamma, terminal)
+    if mimo:
+        q_update(q[1], s, a1, r, s2, n, alpha, gamma, terminal)
+
+
+@njit(cache=True)
+def _tally(prev_symbol, ep_steps, ep_explored, ep_reward, i, cur, explored, r):
+    prev_symbol[i] = cur
+    ep_steps[i] += 1
     if explored:
-        ag.ep_explored[i] += 1
-    ag.ep_reward[i] += r
-    if end == RUNNING:
-        return False
+        ep_explored[i] += 1
+    ep_reward[i] += r
+
+
+@njit(cache=True)
+def finish_episode(ag, js, i) -> None:
+    """Agent i's ended episode into its results; its episode count goes on."""
     k = ag.episode[i]
     ag.r_score[i, k] = score_value(js.segments[i], js.t[i])
     ag.r_segments[i, k] = js.segments[i]
     ag.r_time[i, k] = js.t[i]
-    ag.r_end[i, k] = end
+    ag.r_end[i, k] = js.end[i]
     ag.r_steps[i, k] = ag.ep_steps[i]
     ag.r_reward[i, k] = ag.ep_reward[i]
     ag.r_explore[i, k] = ag.ep_explored[i] / ag.ep_steps[i]
     ag.r_reverse[i, k] = 1 if js.reverse[i] else 0
     ag.r_param[i, k] = ag.temperature[i] if ag.annealing[i] else ag.epsilon[i]
     ag.episode[i] = k + 1
+
+
+@njit(cache=True)
+def choose_step(ag, enc, js, i):
+    """Agent i's action for the frame the judge saw last: (the frame's symbol,
+    the learner state, the action of each table, explored?)."""
+    return _choose(ag.q[i], ag.rng, i, ag.prev_symbol[i], ag.n_actions[i], ag.mimo[i],
+                   ag.annealing[i], ag.epsilon[i], ag.temperature[i], js.error[i], js.seen[i],
+                   enc.buckets, enc.e_max, enc.previous)
+
+
+@njit(cache=True)
+def learn_step(ag, enc, js, i, cur, s, a0, a1, explored, r) -> bool:
+    """Eq (22) for the transition the judge just closed (reward r); at the
+    episode's end, its results. True when the episode ended."""
+    _learn(ag.q[i], cur, s, a0, a1, r, ag.n_actions[i], ag.mimo[i], ag.alpha[i], ag.gamma[i],
+           js.error[i], js.seen[i], js.end[i], enc.buckets, enc.e_max, enc.previous)
+    _tally(ag.prev_symbol, ag.ep_steps, ag.ep_explored, ag.ep_reward, i, cur, explored, r)
+    if js.end[i] == RUNNING:
+        return False
+    finish_episode(ag, js, i)
     return True
 
 
@@ -244,10 +277,12 @@ def _start(w, jd, le, cap, i):
 @njit(cache=True)
 def _step(sp, ss, streams, sensors, markers, rules, geometry, js, ag, enc, cap, i):
     """One step of agent i; returns True when its episode ended. It takes the
-    contexts' parts (World, Judging, Learner in turn), not the contexts: it
-    runs every step, and passing nested tuples here costs about a tenth of
-    the training speed (measured)."""
-    cur, s, a0, a1, explored = choose_step(ag, enc, js, i)
+    contexts' parts (World, Judging, Learner in turn), not the contexts, and
+    does choose_step's and learn_step's work by their pieces: see _choose."""
+    cur, s, a0, a1, explored = _choose(
+        ag.q[i], ag.rng, i, ag.prev_symbol[i], ag.n_actions[i], ag.mimo[i], ag.annealing[i],
+        ag.epsilon[i], ag.temperature[i], js.error[i], js.seen[i], enc.buckets, enc.e_max,
+        enc.previous)
     dl, dr = ag.act_left[i, a0], ag.act_right[i, a1]
     physics.step_robot(sp, ss, i, dl, dr)
     physics.read_robot(sp, ss, i, sensors, markers)
@@ -255,14 +290,19 @@ def _step(sp, ss, streams, sensors, markers, rules, geometry, js, ag, enc, cap, 
     r = update_robot(rules, geometry, js, i, sensors, markers, np.rint(ss.t[i] * 1e6) / 1e6, dl,
                      dr, float(np.float32(ss.progress[i])), float(np.float32(ss.off_track[i])),
                      True)
-    ended = learn_step(ag, enc, js, i, cur, s, a0, a1, explored, r)
+    _learn(ag.q[i], cur, s, a0, a1, r, ag.n_actions[i], ag.mimo[i], ag.alpha[i], ag.gamma[i],
+           js.error[i], js.seen[i], js.end[i], enc.buckets, enc.e_max, enc.previous)
+    _tally(ag.prev_symbol, ag.ep_steps, ag.ep_explored, ag.ep_reward, i, cur, explored, r)
     if cap.on[i]:
         _capture_row(cap, World(sp, ss, streams, sensors, markers), js, i, dl, dr, r, s, a0, a1,
                      explored)
-    if ended and (cap.on[i] or cap.best_on):
+    if js.end[i] == RUNNING:
+        return False
+    finish_episode(ag, js, i)
+    if cap.on[i] or cap.best_on:
         k = ag.episode[i]
         _keep(cap, i, k, ag.r_score[i, k - 1])
-    return ended
+    return True
 
 
 @njit(cache=True)

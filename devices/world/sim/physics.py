@@ -166,13 +166,13 @@ def track_progress(p: SimParams, s: SimState, i: int) -> None:
     k_max = p.centre_xy.shape[1] - 1
     ax = s.x[i] - p.ahead * math.sin(s.heading[i])
     ay = s.y[i] + p.ahead * math.cos(s.heading[i])
-    line = p.centre_xy[s.reverse[i]]
+    r = s.reverse[i]         # indexed, not sliced: a view's reference count costs more than the search
     first = s.index[i] - p.window
     best, best_d2 = s.index[i], 1e300
     if p.period > 0:                       # a loop: the samples wrap, the index does not
         w = first % p.period
         for k in range(first, first + 2 * p.window + 1):
-            dx, dy = line[w, 0] - ax, line[w, 1] - ay
+            dx, dy = p.centre_xy[r, w, 0] - ax, p.centre_xy[r, w, 1] - ay
             d2 = dx * dx + dy * dy
             if d2 < best_d2:
                 best, best_d2 = k, d2
@@ -181,7 +181,7 @@ def track_progress(p: SimParams, s: SimState, i: int) -> None:
                 w = 0
     else:                                  # open track: the ends are where they are
         for k in range(max(first, 0), min(first + 2 * p.window, k_max) + 1):
-            dx, dy = line[k, 0] - ax, line[k, 1] - ay
+            dx, dy = p.centre_xy[r, k, 0] - ax, p.centre_xy[r, k, 1] - ay
             d2 = dx * dx + dy * dy
             if d2 < best_d2:
                 best, best_d2 = k, d2
@@ -195,7 +195,6 @@ def track_progress(p: SimParams, s: SimState, i: int) -> None:
     w0 = before % p.period if p.period > 0 else before
     w1 = after % p.period if p.period > 0 else after
     wb = best % p.period if p.period > 0 else best
-    r = s.reverse[i]
     tx = p.centre_xy[r, w1, 0] - p.centre_xy[r, w0, 0]
     ty = p.centre_xy[r, w1, 1] - p.centre_xy[r, w0, 1]
     norm = math.sqrt(tx * tx + ty * ty)

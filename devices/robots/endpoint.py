@@ -65,6 +65,7 @@ class RobotEndpoint:
         self.loop_rtt_s: list[float] = []      # sample sent -> the command answering it arrived
         self.answered = -1                     # sample the latest command answered
         self.missed_ticks = 0                  # real time: ticks with no answer to the last sample
+        self.missed_ticks_total = 0            # the same since the start, over every episode
         self.last_command_at = 0.0
         self.next_tick = 0.0
         self.next_heartbeat = 0.0
@@ -178,6 +179,7 @@ class RobotEndpoint:
     def _step(self, now: float) -> None:
         if not self.lockstep and self.answered != self.sample:
             self.missed_ticks += 1           # the command for the last sample came too late
+            self.missed_ticks_total += 1
         frame_ = self.device.exchange(MotorCommand(self.cmd_seq, *self.duty))
         self.sample = (self.sample + 1) & 0xFFFF
         self._send_sensor(frame_, now)
@@ -248,12 +250,13 @@ class RobotEndpoint:
             out[k // 8] ^= 1 << (k % 8)
 
     def report(self) -> dict:
-        """Link figures since the start, loop figures of the latest episode,
-        as the robot saw them."""
+        """Link figures since the start, loop figures of the latest episode
+        (and the missed ticks of all of them), as the robot saw them."""
         rtt = sorted(self.loop_rtt_s)
         pick = lambda q: rtt[min(len(rtt) - 1, int(q * len(rtt)))] * 1e3 if rtt else None  # noqa: E731
         return {**self.stats.as_dict(), "watchdog_trips": self.watchdog_trips,
                 "sensor_frames": self.sensor_frames, "missed_ticks": self.missed_ticks,
+                "missed_ticks_total": self.missed_ticks_total,
                 "loop_rtt_p50_ms": pick(0.5), "loop_rtt_p99_ms": pick(0.99)}
 
     def due(self, now: float) -> bytes:

@@ -274,7 +274,7 @@ def begin_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, sensor
     j.reverse[i] = reverse
     j.commanded_m[i] = 0.0
     j.stall_t[i] = 0.0
-    j.stall_from_m[i] = progress
+    j.stall_from_m[i] = progress if r.judge_code == TRUTH_JUDGE else 0.0   # see by_truth
     j.t0[i] = t_s
     j.t[i] = 0.0
     j.off_centre_s[i] = 0.0
@@ -337,18 +337,21 @@ def update_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, senso
         j.truth_segments[i] = k
     use_truth = has_progress and credits_truth(r)
     j.segments[i] = j.truth_segments[i] if use_truth else j.marker_segments[i]
+    # under the markers or the operator judge the ends come from the frames
+    # alone, as on a robot that sends no truth: the truth is only recorded
+    by_truth = has_progress and r.judge_code == TRUTH_JUDGE
     end = RUNNING
     if t >= r.time_limit_s - 1e-9:          # summed periods fall a hair short
         end = TIMEOUT
     # a stall: no forward progress (true, or commanded without truth) for a while
-    moved = j.best_progress[i] if has_progress else j.commanded_m[i]
+    moved = j.best_progress[i] if by_truth else j.commanded_m[i]
     if moved - j.stall_from_m[i] >= r.stall_progress_m:
         j.stall_t[i], j.stall_from_m[i] = t, moved
     elif r.stall_after_s > 0 and t - j.stall_t[i] >= r.stall_after_s - 1e-9:
         end = STALLED
     if t - j.last_seen_t[i] >= r.line_lost_after_s - 1e-9:
         end = LINE_LOST
-    if has_progress:
+    if by_truth:
         if progress < j.best_progress[i] - r.wrong_way_m:
             end = WRONG_WAY
         if r.off_course_m > 0 and off_track > r.off_course_m:

@@ -293,3 +293,23 @@ def test_hil_eval_serves_the_firmware_itself_with_device_firmware(firmware, caps
     assert main(argv + ["--judge", "markers"]) == 0      # the firmware sends no ground truth
     on_sim = json.loads(capsys.readouterr().out)
     assert [t["score"] for t in served["tries"]] == [t["score"] for t in on_sim["tries"]]
+
+
+@pytest.mark.parametrize("name", ["eps-miso", "sa-miso", "sa-mimo"])
+def test_training_over_the_firmware_is_the_emulators_judged_by_the_markers(firmware, name,
+                                                                           tmp_path, capsys):
+    """Issue 13: the firmware sends no ground truth, like a real robot; judged
+    from the frames alone, the emulator in lockstep trains the same agent. The
+    loop plays the operator (it presses the start button), so nobody is asked."""
+    agents = {}
+    for device in ("firmware", "emulator"):
+        out = tmp_path / f"{device}.npz"
+        assert main(["train", "--controller", name, "--device", device, "--judge", "markers",
+                     "--episodes", "6", "--seed", "2", "--track", "paper-train", "--out", str(out),
+                     "--no-log"]) == 0
+        agents[device] = np.load(out)
+    fw, em = agents["firmware"], agents["emulator"]
+    assert np.array_equal(fw["q"], em["q"]) and np.array_equal(fw["train_rng"], em["train_rng"])
+    assert (tmp_path / "firmware.csv").read_text() == (tmp_path / "emulator.csv").read_text()
+    assert len(set(fw["curve_steps"])) > 2       # six different episodes
+    assert "place the robot" not in capsys.readouterr().out

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hil.rules import (COMPLETE, LINE_LOST, RUNNING, TIMEOUT, WRONG_WAY, ArrayGeometry,
-                       EpisodeRules, EpisodeState, line_error, reward, score)
+                       JUDGES, EpisodeRules, EpisodeState, line_error, reward, score)
 
 GEOM = ArrayGeometry(np.array([(15.5 - i) * 0.005 for i in range(32)]), 0.10)
 
@@ -45,8 +45,8 @@ def test_score_eq28_hand_worked():
 RULES = EpisodeRules.make(segments=2, time_limit_s=1.0, max_speed_m_s=1.0)
 
 
-def begin(n=1, progress=None):
-    st = EpisodeState(RULES, GEOM, n)
+def begin(n=1, progress=None, rules=RULES):
+    st = EpisodeState(rules, GEOM, n)
     ones = np.ones(n, bool)
     st.begin(ones, np.repeat(row(15, 16), n, 0), np.zeros((n, 2), bool), np.zeros(n),
              None if progress is None else np.zeros(n))
@@ -96,12 +96,19 @@ def test_line_lost_after_the_grace_period_and_error_is_held():
 
 
 def test_wrong_way_needs_ground_truth_and_timeout_truncates():
-    st = begin(progress=True)
+    truth = RULES._replace(judge_code=JUDGES.index("truth"))
+    st = begin(progress=True, rules=truth)
     frame(st, 0.01, progress=0.30)
     frame(st, 0.02, progress=0.25)
     assert st.end[0] == RUNNING
     frame(st, 0.03, progress=0.19)
     assert st.end[0] == WRONG_WAY
+    # judged by the markers, the ends come from the frames alone: the truth
+    # is recorded, not used (what a robot without truth would have been judged)
+    st = begin(progress=True)
+    for t, p in ((0.01, 0.30), (0.02, 0.25), (0.03, 0.19)):
+        frame(st, t, progress=p)
+    assert st.end[0] == RUNNING
     st = begin()
     frame(st, 1.0)
     assert st.end[0] == TIMEOUT

@@ -3,6 +3,8 @@ firmware in the loop on a pty): the bench talks to it over the pty like any
 serial robot, and closing the device also ends the robot."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 from devices.device import Device, DeviceInFront, DeviceInfo
 from devices.transports.registry import DeviceSpecError
 from devices.transports.serial import SerialDevice
@@ -13,12 +15,22 @@ class ServedDevice(DeviceInFront):
         super().__init__(device)
         self.server, self.wire = server, wire
 
+    @property
+    def info(self) -> DeviceInfo:
+        """The robot's INFO; a robot whose start button the server presses
+        itself (the firmware in the loop plays the operator) needs no person."""
+        info = self.device.info
+        if info is not None and info.operator and getattr(self.server, "plays_operator", False):
+            return replace(info, operator=False)
+        return info
+
     def open(self) -> DeviceInfo:
         try:
-            return self.device.open()
+            self.device.open()
         except BaseException:
             self.close()              # no robot left running for a bench that never came
             raise
+        return self.info
 
     def close(self) -> None:
         try:

@@ -75,8 +75,8 @@ def register(sub) -> None:
                        " every evaluation and training is recorded as hil eval and hil train"
                        " record them. The options are the starting choices. Keys: c connect,"
                        " d disconnect, 1-4 show the Run, Train, Device and Controller tabs,"
-                       " t train, e evaluate, s stop, space emergency stop, escape leave a text"
-                       " field, q quit.")
+                       " t train (on a robot: p pauses and resumes), e evaluate, s stop, space"
+                       " emergency stop, escape leave a text field, q quit.")
     p.add_argument("--controller", default="pd", type=controller_name, metavar="p|pd|FILE",
                    help="p, pd or an agent file written by hil train (default: pd)")
     add_gain_options(p)

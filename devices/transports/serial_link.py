@@ -45,8 +45,10 @@ class SerialLink:
         self.deframer = Deframer(self.stats)
         self.incoming = SequenceCheck(self.stats)
         self.tap = None           # tap(direction, bytes): sees every byte both ways (logging)
-        # the answer to a send is polled for, not slept for (devices/robots/deadline.py)
+        # the answer to a send is polled for, not slept for (devices/robots/deadline.py),
+        # unless the robot is served by this process (`polls` off: see ServedDevice)
         self.anticipation = Anticipation()
+        self.polls = True
 
     def send(self, msg: Message) -> None:
         data = frame(msg)
@@ -91,7 +93,8 @@ class SerialLink:
 
     def _read_fd(self, deadline: float) -> bytes:
         # a port with a descriptor is a real one, on the wall clock
-        if not wait_readable(self.fd, deadline, 0.0, self.anticipation.expected()):
+        expected = self.anticipation.expected() if self.polls else None
+        if not wait_readable(self.fd, deadline, 0.0, expected):
             return b""
         self.anticipation.arrived(self.now())
         try:

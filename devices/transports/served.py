@@ -27,6 +27,9 @@ class ServedDevice(DeviceInFront):
     def open(self) -> DeviceInfo:
         try:
             self.device.open()
+            # the robot is a thread of this process: polling for its answer
+            # would hold the interpreter lock that it needs to send one
+            self.device.link.polls = False
         except BaseException:
             self.close()              # no robot left running for a bench that never came
             raise

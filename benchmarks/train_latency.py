@@ -25,6 +25,7 @@ import subprocess
 import sys
 import time
 
+from devices.device import DeviceInFront
 from devices.transports.serial import SerialDevice
 from devices.world.profiles import resolve_profile
 from devices.world.tracks import resolve_track
@@ -39,16 +40,13 @@ from hil.rules import ArrayGeometry, EpisodeRules
 TRACK = "paper-train"
 
 
-class Timed:
+class Timed(DeviceInFront):
     """A device whose commands are timed against the frame they answer."""
 
     def __init__(self, device) -> None:
-        self.device = device
+        super().__init__(device)
         self.latency_s: list[float] = []
         self._frame_at: float | None = None
-
-    def __getattr__(self, name):
-        return getattr(self.device, name)
 
     def _sent(self) -> None:
         if self._frame_at is not None:
@@ -56,28 +54,28 @@ class Timed:
             self._frame_at = None
 
     def start_episode(self, reverse, seed):
-        frame = self.device.start_episode(reverse, seed)
+        frame = super().start_episode(reverse, seed)
         self._frame_at = time.perf_counter()
         return frame
 
     def send(self, command) -> None:
         self._sent()
-        self.device.send(command)
+        super().send(command)
 
     def receive(self):
-        frame = self.device.receive()
+        frame = super().receive()
         self._frame_at = time.perf_counter()
         return frame
 
     def exchange(self, command):
         self._sent()
-        frame = self.device.exchange(command)
+        frame = super().exchange(command)
         self._frame_at = time.perf_counter()
         return frame
 
     def stop(self) -> None:
         self._frame_at = None           # a try's last frame is answered by STOP, not timed
-        self.device.stop()
+        super().stop()
 
 
 def percentile(values: list[float], q: float) -> float:

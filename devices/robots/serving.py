@@ -17,6 +17,7 @@ class Served:
 
     thread_name = "hil-robot"
     join_timeout_s = 2.0
+    plays_operator = False    # True: it presses the start button itself when asked for an episode
 
     def __init__(self) -> None:
         self.stop_event = threading.Event()

@@ -20,7 +20,7 @@ class ServedDevice(DeviceInFront):
         """The robot's INFO; a robot whose start button the server presses
         itself (the firmware in the loop plays the operator) needs no person."""
         info = self.device.info
-        if info is not None and info.operator and getattr(self.server, "plays_operator", False):
+        if info is not None and info.operator and self.server.plays_operator:
             return replace(info, operator=False)
         return info
 
@@ -28,7 +28,7 @@ class ServedDevice(DeviceInFront):
         try:
             self.device.open()
             # the robot is a thread of this process: polling for its answer
-            # would hold the interpreter lock that it needs to send one
+            # (the link is made at open) would hold the interpreter lock it needs
             self.device.link.polls = False
         except BaseException:
             self.close()              # no robot left running for a bench that never came

@@ -36,7 +36,7 @@ FREE_RUN_TS = 2              # after an answer, run free for at most this many T
 class FirmwareLoop(Served):
     thread_name = "hil-fil"
     join_timeout_s = 5.0
-    plays_operator = True    # it presses the start button when the bench asks for an episode
+    plays_operator = True
 
     def __init__(self, build: Build, profile, track, model: str | None = None,
                  clock: str = "virtual") -> None:

@@ -25,6 +25,8 @@ from hil import setup
 from hil.cli import main
 from logs.reader import read_log
 
+pytestmark = pytest.mark.firmware   # needs the AVR toolchain and simavr (pyproject.toml)
+
 TS = 160_000                  # cycles in 10 ms at 16 MHz
 
 

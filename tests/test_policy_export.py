@@ -57,6 +57,7 @@ def test_export_policy_errors_name_the_problem(tmp_path, capsys):
     assert "exists" in capsys.readouterr().err and out.read_text() == "keep me"
 
 
+@pytest.mark.firmware
 @pytest.mark.parametrize("source", ["agent", "pd"])
 def test_a_standalone_policy_on_board_completes_paper_train(tmp_path, capsys, source):
     if source == "agent":
@@ -86,6 +87,7 @@ def test_a_standalone_policy_on_board_completes_paper_train(tmp_path, capsys, so
             assert (on_board["score"], on_board["steps"]) == (on_bench["score"], on_bench["steps"])
 
 
+@pytest.mark.firmware
 def test_an_agent_with_the_previous_frame_in_its_state_drives_on_board_as_on_the_bench(
         tmp_path, capsys):
     agent, header = tmp_path / "prev.npz", tmp_path / "prev.h"
@@ -115,6 +117,7 @@ def test_an_even_bucket_count_is_refused(tmp_path, capsys):
     assert not (tmp_path / "p.h").exists()
 
 
+@pytest.mark.firmware
 def test_a_standalone_run_is_recorded_and_replays(tmp_path, capsys):
     header, log = tmp_path / "pd.h", tmp_path / "sa.mcap"
     assert main(["export-policy", "pd", "--out", str(header), "--json"]) == 0
@@ -157,6 +160,7 @@ def test_standalone_names_a_missing_file_and_a_folder(tmp_path, capsys):
     assert f"{tmp_path}: is a folder, not a policy header" in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.firmware
 def test_a_header_that_does_not_compile_does_not_blame_the_toolchain(tmp_path, capsys,
                                                                      monkeypatch):
     monkeypatch.setenv("HIL_CACHE", str(tmp_path / "cache"))

@@ -281,6 +281,7 @@ def test_evaluate_through_the_emulator_shows_the_link(profile):
     asyncio.run(session())
 
 
+@pytest.mark.firmware
 def test_evaluate_through_the_robot_firmware_on_simavr(profile):
     app = BenchApp(profile, resolve_track("paper-train"), "pd", "firmware", tries=1)
 

@@ -32,7 +32,7 @@ JUDGES = ("truth", "markers", "operator")
 TRUTH_JUDGE = JUDGES.index("truth")      # as the compiled rules hold the judge: its index
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def is_terminal(end: int) -> bool:
     return end == COMPLETE or end == LINE_LOST or end == WRONG_WAY or end == OFF_COURSE
 
@@ -58,7 +58,7 @@ class ArrayGeometry(NamedTuple):
         return float(np.abs(self.lateral_m).max())
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def error_of_row(sensors: np.ndarray, i: int, lateral: np.ndarray, ahead: float):
     """Error e (rad) of Fig. 2 for row i of a (N, count) sensor array, and
     whether any sensor is on the line.
@@ -77,7 +77,7 @@ def error_of_row(sensors: np.ndarray, i: int, lateral: np.ndarray, ahead: float)
     return math.atan2(total / count, ahead), True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reward_value(e_before: float, e_after: float, duty_left: float, duty_right: float,
                  off_centre_s: float) -> float:
     """Eq (25): r = delta_e + (w_l + w_r) / (2 w_m) - delta_t * e.
@@ -90,7 +90,7 @@ def reward_value(e_before: float, e_after: float, duty_left: float, duty_right: 
             - off_centre_s * abs(e_after))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def score_value(segments: float, t_rec: float) -> float:
     """Eq (28): S = 10 n - t_rec / n, with S = -t_rec when n = 0."""
     return 10.0 * segments - t_rec / max(segments, 1.0)
@@ -216,7 +216,7 @@ class EpisodeRules(NamedTuple):
         return "EpisodeRules.make(" + ", ".join(f"{k}={v!r}" for k, v in self.as_dict().items()) + ")"
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def credits_truth(r: EpisodeRules) -> bool:
     return r.judge_code == TRUTH_JUDGE and r.boundaries_m.shape[1] > 0
 
@@ -330,9 +330,9 @@ def update_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, senso
     if has_progress:
         j.best_progress[i] = max(j.best_progress[i], progress)
         # a segment is done when the array passes its end
-        ends = r.boundaries_m[1 if j.reverse[i] else 0]
+        way = 1 if j.reverse[i] else 0     # indexed, not sliced: see track_progress
         k = j.truth_segments[i]
-        while k < ends.size and ends[k] <= j.best_progress[i]:
+        while k < r.boundaries_m.shape[1] and r.boundaries_m[way, k] <= j.best_progress[i]:
             k += 1
         j.truth_segments[i] = k
     use_truth = has_progress and credits_truth(r)

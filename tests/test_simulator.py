@@ -9,6 +9,7 @@ from devices.world.profiles import resolve_profile
 from devices.world.sim.batch import BatchSim
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
+from devices.world.tracks.raster import LINE, MARKER, raster_for
 from hil.batch_runner import run_batch
 from hil.controllers.pd import make_p, make_pd
 from hil.episode import run_episode
@@ -31,6 +32,39 @@ def test_array_reads_the_line_where_it_is(profile):
     assert np.nonzero(r.sensors[1])[0].tolist() == [10, 11, 12, 13]
     assert np.nonzero(r.sensors[2])[0].tolist() == [2, 3, 4, 5]
     assert not r.markers.any()
+
+
+def test_every_sensor_reads_the_rasters_own_bit(profile):
+    """The simulator reads the raster's bits packed eight to a byte: at poses
+    all over a course with markers (and off its grid), every line sensor and
+    marker sensor reads what the byte raster holds at its point."""
+    track = resolve_track("paper-train")
+    raster = raster_for(track)
+    rng = np.random.default_rng(3)
+    centre = track.centreline(False).xy
+    pick = centre[rng.integers(len(centre), size=600)]
+    n = len(pick) + 2
+    sim = BatchSim(profile, track, n=n)
+    sim.x[:-2] = pick[:, 0] + rng.uniform(-0.12, 0.12, len(pick))
+    sim.y[:-2] = pick[:, 1] + rng.uniform(-0.12, 0.12, len(pick))
+    sim.x[-2:], sim.y[-2:] = (raster.x0 - 0.01, 50.0), (raster.y0 + 0.5, -50.0)   # off the grid
+    sim.heading[:] = rng.uniform(-math.pi, math.pi, n)
+    r = sim.read()
+    hx, hy = -np.sin(sim.heading), np.cos(sim.heading)       # ahead; the left is (-hy, hx)
+
+    def bits_at(ahead, lateral):
+        x = sim.x[:, None] + ahead * hx[:, None] - hy[:, None] * lateral
+        y = sim.y[:, None] + ahead * hy[:, None] + hx[:, None] * lateral
+        return raster.read(x.ravel(), y.ravel()).reshape(x.shape)
+
+    lateral = np.array(profile.sensor_lateral_m())
+    line = bits_at(profile.array_ahead_of_com_m, lateral) & LINE != 0
+    offset = profile.marker_sensor_offset_m
+    marker = bits_at(profile.marker_ahead_of_com_m, np.array([offset, -offset])) & MARKER != 0
+    assert line.any() and (~line).any() and marker.any()      # the test sees both values
+    assert (r.sensors == line).all()
+    assert (r.markers == marker).all()
+    assert not r.sensors[-2:].any() and not r.markers[-2:].any()
 
 
 def test_heading_turns_the_line_across_the_array(profile):

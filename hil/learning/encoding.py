@@ -23,7 +23,7 @@ from hil.rules import ArrayGeometry
 DEFAULT_BUCKETS = 11
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def symbol_count(buckets: int) -> int:
     """Distinct values of one frame: the buckets and the two lost states."""
     return buckets + 2
@@ -55,7 +55,7 @@ class StateEncoder(NamedTuple):
         return f"{self.buckets} error buckets + 2 line-lost{prev} = {self.states} states"
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def symbol(e: float, seen: bool, buckets: int, e_max: float) -> int:
     """One frame's symbol: 0..buckets-1 for the error bucket (0 = line far
     right), buckets for lost-with-line-last-left, buckets+1 for lost-right."""
@@ -65,7 +65,7 @@ def symbol(e: float, seen: bool, buckets: int, e_max: float) -> int:
     return min(max(int(math.floor(u)), 0), buckets - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def state(current: int, previous: int, symbols: int, use_previous: bool) -> int:
     return current * symbols + previous if use_previous else current
 

@@ -16,7 +16,7 @@ from devices.world.sim.rng import below, uniform
 EXP_FLOOR = -745.0     # exp() of anything lower is 0 in float64
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def greedy(q: np.ndarray, s: int, n: int) -> int:
     """argmax over the first n actions; ties go to the lowest index."""
     best, value = 0, q[s, 0]
@@ -26,12 +26,12 @@ def greedy(q: np.ndarray, s: int, n: int) -> int:
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def best_value(q: np.ndarray, s: int, n: int) -> float:
     return q[s, greedy(q, s, n)]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def annealing_accepts(q_random: float, q_greedy: float, temperature: float, sigma: float) -> bool:
     """Algorithm 2 step iv: take the random action if sigma < exp((Q_r - Q_o) / T).
 
@@ -49,7 +49,7 @@ def annealing_accepts(q_random: float, q_greedy: float, temperature: float, sigm
     return sigma < math.exp(x)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def choose(q: np.ndarray, s: int, n: int, annealing: bool, epsilon: float, temperature: float,
            rng: np.ndarray, i: int):
     """An action for state s, and whether it was exploratory (not the greedy one)."""
@@ -66,7 +66,7 @@ def choose(q: np.ndarray, s: int, n: int, annealing: bool, epsilon: float, tempe
     return a_o, False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def q_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, n: int, alpha: float,
              gamma: float, terminal: bool) -> None:
     """Eq (22): Q(s,a) += alpha (r + gamma max_a' Q(s',a') - Q(s,a)).

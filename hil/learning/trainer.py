@@ -184,7 +184,10 @@ def start_learning(ag, enc, js, i):
 # tuple passed to a function is reference-counted (an atomic add) on the way
 # in and out; numba removes that only within one function. Passing Agents
 # down two more calls per step cost a third of the training speed (measured).
-@njit(cache=True)
+# So the pieces, and _step that calls them, are inlined (numba's
+# inline="always") into _train_agent: one function per agent and chunk of
+# episodes, where the per-step calls left are the physics' and the rules'.
+@njit(cache=True, inline="always")
 def _choose(q, rng, i, prev, n, mimo, annealing, eps, temp, error, seen, buckets, e_max,
             previous):
     """Agent i's choice for its frame: (the frame's symbol, the learner state,
@@ -198,7 +201,7 @@ def _choose(q, rng, i, prev, n, mimo, annealing, eps, temp, error, seen, buckets
     return cur, s, a0, a1, x0 or x1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _learn(q, cur, s, a0, a1, r, n, mimo, alpha, gamma, error, seen, end, buckets, e_max,
            previous):
     """Eq (22) on each table for the transition that frame (error, seen) and
@@ -211,7 +214,7 @@ def _learn(q, cur, s, a0, a1, r, n, mimo, alpha, gamma, error, seen, end, bucket
         q_update(q[1], s, a1, r, s2, n, alpha, gamma, terminal)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tally(prev_symbol, ep_steps, ep_explored, ep_reward, i, cur, explored, r):
     prev_symbol[i] = cur
     ep_steps[i] += 1
@@ -274,7 +277,7 @@ def _start(w, jd, le, cap, i):
         _capture_row(cap, w, js, i, np.nan, np.nan, 0.0, -1, -1, -1, False)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _step(sp, ss, streams, sensors, markers, rules, geometry, js, ag, enc, cap, i):
     """One step of agent i; returns True when its episode ended. It takes the
     contexts' parts (World, Judging, Learner in turn), not the contexts, and
@@ -320,21 +323,31 @@ def _run_one_episode(w, jd, le, cap):
         pass
 
 
+@njit(cache=True)
+def _train_agent(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge, agents,
+                 encoder, cap, i, target):
+    """Agent i's steps until it has trained `target` episodes; how many it took.
+    _step is inlined here, so the contexts' arrays cross a call once per chunk
+    of episodes rather than once per step (see _choose)."""
+    steps = 0
+    while agents.episode[i] < target:
+        steps += 1
+        if _step(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge,
+                 agents, encoder, cap, i):
+            if agents.episode[i] < agents.r_score.shape[1]:
+                _start(World(sim_params, sim_state, streams, sensors, markers),
+                       Judging(rules, geometry, judge), Learner(agents, encoder), cap, i)
+    return steps
+
+
 # nogil: a terminal UI (or any other thread) keeps running while agents train.
 # The contexts come in by their parts: a parallel loop takes tuples one level deep.
 @njit(parallel=True, cache=True, nogil=True)
 def _train_until(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge, agents,
                  encoder, cap, target, steps_out):
     for i in prange(target.size):
-        steps = 0
-        while agents.episode[i] < target[i]:
-            steps += 1
-            if _step(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge,
-                     agents, encoder, cap, i):
-                if agents.episode[i] < agents.r_score.shape[1]:
-                    _start(World(sim_params, sim_state, streams, sensors, markers),
-                           Judging(rules, geometry, judge), Learner(agents, encoder), cap, i)
-        steps_out[i] += steps
+        steps_out[i] += _train_agent(sim_params, sim_state, streams, sensors, markers, rules,
+                                     geometry, judge, agents, encoder, cap, i, target[i])
 
 
 @dataclass

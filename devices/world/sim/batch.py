@@ -19,7 +19,7 @@ from devices.world.sim.dynamics import motor_coefficients
 from devices.world.sim.kinematics import MODEL_IDS
 from devices.world.sim.rng import seed_states
 from devices.world.tracks import Track
-from devices.world.tracks.raster import raster_for
+from devices.world.tracks.raster import planes_for, raster_for
 
 START_PAST_LINE_M = 0.010     # the array starts this far past the start marker's far edge
 
@@ -68,7 +68,7 @@ def _starts(profile: RobotProfile, track: Track, spacing: float) -> tuple[np.nda
 
 
 def sim_params(profile: RobotProfile, track: Track, model: str | None = None) -> physics.SimParams:
-    raster = raster_for(track)
+    raster, planes = raster_for(track), planes_for(track)
     lines = (track.centreline(False), track.centreline(True))
     spacing = lines[0].spacing_m
     samples = len(lines[0].s)
@@ -96,7 +96,8 @@ def sim_params(profile: RobotProfile, track: Track, model: str | None = None) ->
         ts=profile.ts_s, w_max=w_max, lag_gain=lag_gain,
         slip=profile.wheel_slip, flip=profile.sensor_flip, ahead=profile.array_ahead_of_com_m,
         marker_ahead=profile.marker_ahead_of_com_m,
-        lateral=np.array(lateral), count=profile.sensor_count, bits=raster.bits,
+        lateral=np.array(lateral), count=profile.sensor_count,
+        line_bits=planes.line, marker_bits=planes.marker, cols=planes.cols,
         x0=raster.x0, y0=raster.y0, cell=raster.cell_m,
         centre_xy=np.ascontiguousarray(np.stack([c.xy for c in lines])),
         period=samples - 1 if track.closed else 0, window=window, spacing=spacing,

@@ -43,7 +43,7 @@ def motor_coefficients(inertia: float, damping: float, h: float) -> tuple[float,
     return math.exp(-x), -math.expm1(-x) / (h * damping)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def motor_free(dc: int, w: float, duty: float, stall_torque: float, emf_per_w: float,
                current_cap: float, free_decay: float, free_mobility: float,
                capped_decay: float, capped_mobility: float, h: float):
@@ -67,7 +67,7 @@ def motor_free(dc: int, w: float, duty: float, stall_torque: float, emf_per_w: f
     return free_decay * w + h * free_mobility * stall_torque * duty, free_mobility
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, r0, r1, r2):
     """x with A x = r for a 3x3 A (Cramer's rule)."""
     c00 = a11 * a22 - a12 * a21
@@ -79,13 +79,13 @@ def _solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, r0, r1, r2):
             (c02 * r0 + (a01 * a20 - a00 * a21) * r1 + (a00 * a11 - a01 * a10) * r2) * inv)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve2(a00, a01, a10, a11, r0, r1):
     inv = 1.0 / (a00 * a11 - a01 * a10)
     return (a11 * r0 - a01 * r1) * inv, (a00 * r1 - a10 * r0) * inv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _onto_circle(x, y, cap):
     n = math.hypot(x, y)
     if n <= cap:
@@ -93,7 +93,7 @@ def _onto_circle(x, y, cap):
     return x * cap / n, y * cap / n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def contact_impulses(c_lat, c_l, c_r, ch, sh, im, ii, d, ha, jl, jr, cap_l, cap_r):
     """Friction impulses (lateral, longitudinal) at the left and right wheel.
 
@@ -133,7 +133,7 @@ def contact_impulses(c_lat, c_l, c_r, ch, sh, im, ii, d, ha, jl, jr, cap_l, cap_
     return xl, yl, xr, yr
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def half_turn(phi: float):
     """cos, sin and sin / (phi / 2) of the half turn phi / 2. body_step asks for
     the quarter of a substep's turn, far below 0.1 rad (a full-speed spin,
@@ -148,7 +148,7 @@ def half_turn(phi: float):
     return cos_t, t * sinc, sinc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def body_step(x, y, delta, vx_w, vy_w, om, wl, wr, dl, dr, cap_l, cap_r, ts, substeps, r, d,
               track, im, ii, dc, stall_torque, emf_per_w, current_cap, free_decay,
               free_mobility, capped_decay, capped_mobility):

@@ -28,12 +28,12 @@ class Geometry:
     wheel_radius_m: float   # r
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sign(v: float) -> float:
     return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def exact_motion(x, y, delta, w_left, w_right, a, d, r, ts):
     """Exact motion about the instantaneous centre of curvature.
 
@@ -53,7 +53,7 @@ def exact_motion(x, y, delta, w_left, w_right, a, d, r, ts):
     return new_x, new_y, new_delta
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def paper_motion(x, y, delta, w_left, w_right, a, d, r, ts):
     """Eqs (1)-(21) of the paper, with the interpretations of docs/model.md.
 
@@ -89,7 +89,7 @@ def paper_motion(x, y, delta, w_left, w_right, a, d, r, ts):
     return new_x, new_y, delta + phi + alpha_trn
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def motion(model, x, y, delta, w_left, w_right, a, d, r, ts):
     if model == PAPER:
         return paper_motion(x, y, delta, w_left, w_right, a, d, r, ts)

@@ -17,8 +17,6 @@ from devices.world.sim.dynamics import body_step
 from devices.world.sim.kinematics import motion
 from devices.world.sim.rng import normal, uniform
 
-LINE, MARKER = 1, 2
-
 
 class SimParams(NamedTuple):
     model: int
@@ -34,7 +32,9 @@ class SimParams(NamedTuple):
     marker_ahead: float       # marker sensors ahead of M
     lateral: np.ndarray       # (count + 2,) sensors then the two marker sensors, + left
     count: int
-    bits: np.ndarray          # raster (rows, cols) uint8
+    line_bits: np.ndarray     # the raster's bit-planes (tracks/raster.py BitPlanes): (rows, cols / 8) uint8
+    marker_bits: np.ndarray
+    cols: int
     x0: float
     y0: float
     cell: float
@@ -135,7 +135,7 @@ def step_robot(p: SimParams, s: SimState, i: int, duty_left: float, duty_right: 
     track_progress(p, s, i)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dynamics(p: SimParams, s: SimState, i: int, dl: float, dr: float) -> None:
     """One period of rigid-body motion (devices/world/sim/dynamics.py)."""
     cap_l = cap_r = p.grip * p.ts / p.substeps
@@ -154,7 +154,7 @@ def _dynamics(p: SimParams, s: SimState, i: int, dl: float, dr: float) -> None:
                                p.free_decay, p.free_mobility, p.capped_decay, p.capped_mobility)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def track_progress(p: SimParams, s: SimState, i: int) -> None:
     """Move robot i's centreline index to the sample nearest its sensor
     array's centre, searching only near the last one (continuity: a crossing
@@ -213,7 +213,7 @@ def read_robot(p: SimParams, s: SimState, i: int, sensors: np.ndarray, markers: 
     """Fill row i of sensors (N, count) and markers (N, 2) from the raster."""
     hx, hy = -math.sin(s.heading[i]), math.cos(s.heading[i])
     cx, cy = s.x[i] + p.ahead * hx, s.y[i] + p.ahead * hy
-    rows, cols = p.bits.shape
+    rows = p.line_bits.shape[0]
     for j in range(p.lateral.size):
         if j == p.count:                     # the marker sensors' row
             cx, cy = s.x[i] + p.marker_ahead * hx, s.y[i] + p.marker_ahead * hy
@@ -221,14 +221,14 @@ def read_robot(p: SimParams, s: SimState, i: int, sensors: np.ndarray, markers: 
         py = cy + hx * p.lateral[j]
         col = int(math.floor((px - p.x0) / p.cell))
         row = int(math.floor((py - p.y0) / p.cell))
-        cell = p.bits[row, col] if 0 <= col < cols and 0 <= row < rows else 0
+        inside = 0 <= col < p.cols and 0 <= row < rows
         if j < p.count:
-            on = (cell & LINE) != 0
+            on = inside and (p.line_bits[row, col >> 3] >> (col & 7)) & 1 != 0
             if p.flip > 0 and uniform(s.rng, i) < p.flip:
                 on = not on
             sensors[i, j] = on
         else:
-            markers[i, j - p.count] = (cell & MARKER) != 0
+            markers[i, j - p.count] = inside and (p.marker_bits[row, col >> 3] >> (col & 7)) & 1 != 0
 
 
 @njit(cache=True)

@@ -21,7 +21,7 @@ def seed_states(seed: int, n: int) -> np.ndarray:
     return np.random.SeedSequence(seed).generate_state(n, dtype=np.uint64).copy()
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def uniform(state: np.ndarray, i: int) -> float:
     """Next float in [0, 1) from stream i."""
     state[i] += _GOLDEN
@@ -32,7 +32,7 @@ def uniform(state: np.ndarray, i: int) -> float:
     return float(z >> _S11) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal(state: np.ndarray, i: int) -> float:
     """Standard normal from stream i (Box-Muller)."""
     u1 = 1.0 - uniform(state, i)          # (0, 1]
@@ -40,7 +40,7 @@ def normal(state: np.ndarray, i: int) -> float:
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def below(state: np.ndarray, i: int, n: int) -> int:
     """Uniform integer in [0, n) from stream i."""
     return min(int(uniform(state, i) * n), n - 1)

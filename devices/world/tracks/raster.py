@@ -41,6 +41,23 @@ class Raster:
         return np.where(inside, self.bits[row, col], 0).astype(np.uint8)
 
 
+@dataclass(frozen=True, eq=False)
+class BitPlanes:
+    """The raster's line and marker bits, eight cells to a byte (bit k of
+    byte c is cell 8 c + k). What the simulator reads 34 times a step: at one
+    bit a cell a course's line fits in a core's cache, where the byte-per-cell
+    raster (12 MB for paper-train) is read from main memory or L3."""
+    line: np.ndarray      # (rows, ceil(cols / 8)) uint8
+    marker: np.ndarray
+    cols: int
+
+
+def packed(bits: np.ndarray) -> BitPlanes:
+    def plane(mask: int) -> np.ndarray:
+        return np.packbits((bits & mask) != 0, axis=1, bitorder="little")
+    return BitPlanes(plane(LINE), plane(MARKER), bits.shape[1])
+
+
 def extent(track: Track) -> tuple[np.ndarray, np.ndarray, float]:
     """The grid's corners (x, y) and its cell size for `track`."""
     ends = [[p.x + length * hx, p.y + length * hy] for p, length in track.run_outs()
@@ -54,6 +71,11 @@ def extent(track: Track) -> tuple[np.ndarray, np.ndarray, float]:
     while ((hi - lo) / cell).prod() > MAX_CELLS:
         cell *= 2
     return lo, hi, cell
+
+
+@lru_cache(maxsize=8)
+def planes_for(track: Track) -> BitPlanes:
+    return packed(raster_for(track).bits)
 
 
 @lru_cache(maxsize=8)

@@ -33,6 +33,11 @@ class DeviceFault(DeviceError):
     """The device reported a fault of its own."""
 
 
+class SessionRefused(ProtocolViolation):
+    """The device refused the session (ERROR 5, unsupported version): no
+    further episode can run until a new hello."""
+
+
 @dataclass(frozen=True)
 class DeviceInfo:
     kind: str                 # "sim", "serial", ...
@@ -101,6 +106,7 @@ class Device(ABC):
     """One robot, frame by frame."""
 
     info: DeviceInfo
+    refused = False       # the robot refused the session (SessionRefused): no more episodes
 
     @abstractmethod
     def open(self) -> DeviceInfo: ...

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from devices.device import Device, DeviceError, MotorCommand, quantize_one
-from hil.evaluation import choose_judge
+from hil.evaluation import check_robot, choose_judge
 from hil.judge import EpisodeResult, Judge, warm_up
 from hil.learning.agent_file import Agent, TrainingState, save_agent
 from hil.learning.curves import EpisodeLog, write_curve
@@ -34,7 +34,7 @@ from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LearnerConfig
 from hil.learning.trainer import (Learner, agent_of, choose_step, curve_of, draw_direction,
                                   episode_seeds, learn_step, make_agents, start_learning)
-from hil.rules import LINK_LOST, ArrayGeometry, Direct, EpisodeRules, judge_state
+from hil.rules import ArrayGeometry, Direct, EpisodeRules, judge_state
 from hil.run_log import link_summary
 
 ABORTED = "aborted"          # a person stopped the try: not learned from, driven again
@@ -130,8 +130,7 @@ class DeviceTraining:
             if on_frame is not None:
                 on_frame(*shown)
         except DeviceError as exc:
-            judge.end_as(LINK_LOST)
-            detail = str(exc)
+            detail = judge.end_by(exc)
         except TryAborted:             # after the rules ended it, the try stands
             if not learned:
                 end, detail = ABORTED, "stopped by a person"
@@ -213,6 +212,7 @@ def begin_training(device: Device, device_spec: str, profile, track, config: Lea
     where the device sends it, else markers; raises JudgeError for one it
     cannot have), its log begun: how `hil train --device` and the TUI's
     Train both start."""
+    check_robot(device.info, profile)
     rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info))
     geometry = ArrayGeometry.of(profile)
     labels = (track.direction_label(False), track.direction_label(True))

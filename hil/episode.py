@@ -6,7 +6,7 @@ import numpy as np
 from devices.device import Device, DeviceError, MotorCommand, quantize_one
 from hil.controllers.base import Controller, Observation
 from hil.judge import ONE, EpisodeResult, Judge, warm_up
-from hil.rules import LINK_LOST, ArrayGeometry, EpisodeRules
+from hil.rules import ArrayGeometry, EpisodeRules
 
 __all__ = ["EpisodeResult", "run_episode", "try_seeds"]
 
@@ -38,8 +38,7 @@ def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
             if on_frame is not None:
                 on_frame(frame, command, state, reward)
     except DeviceError as exc:
-        judge.end_as(LINK_LOST)
-        detail = str(exc)
+        detail = judge.end_by(exc)
     finally:
         device.stop()
     return judge.result(direction, detail)

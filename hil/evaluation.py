@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from devices.device import Device, DeviceInfo
+from devices.device import Device, DeviceInfo, ProtocolViolation
 from hil.controllers.base import Controller
 from hil.episode import run_episode, try_seeds
 from hil.judge import EpisodeResult, operator_verdict
@@ -25,6 +25,22 @@ Referee = Callable[[int, EpisodeResult], int]
 
 class JudgeError(ValueError):
     """A judge that this device cannot support (truth without ground truth)."""
+
+
+def check_robot(info: DeviceInfo, profile) -> None:
+    """Refuse a robot whose hello does not match the profile the bench uses
+    for it: the array's geometry, the error and the controllers' timing come
+    from the profile, so a robot of another shape would be judged wrong."""
+    if info.sensor_count != profile.sensor_count:
+        raise ProtocolViolation(
+            f"the robot reports {info.sensor_count} sensors, and the robot profile"
+            f" {profile.name} has {profile.sensor_count}: give --robot a profile of this robot"
+            f" (its [sensors] count = {info.sensor_count}, with the array's pitch; docs/model.md)")
+    if abs(info.ts_s - profile.ts_s) > 1e-3 * profile.ts_s:
+        raise ProtocolViolation(
+            f"the robot samples every {info.ts_s * 1e3:g} ms, and the robot profile"
+            f" {profile.name} every {profile.ts_s * 1e3:g} ms: give --robot a profile with [timing]"
+            f" ts_ms = {info.ts_s * 1e3:g}")
 
 
 def choose_judge(choice: str | None, info: DeviceInfo) -> str:
@@ -74,6 +90,8 @@ def evaluate(play: Play, track, rules: EpisodeRules, tries: int = 5, seed: int =
         results.append(result)
         if on_try is not None:
             on_try(k, result)
+        if device is not None and device.refused:
+            break                    # ERROR 5: the session is over, later tries cannot run
     return results
 
 
@@ -98,6 +116,7 @@ def evaluate_on_device(device: Device, controller: Controller, profile, track, t
     eval` and the TUI run. Returns the rules it judged by and the results.
     Tapping the device's wire into the log is the caller's: from before the
     hello to after the closing STOP, which are outside the tries."""
+    check_robot(device.info, profile)
     rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info))
     geometry = ArrayGeometry.of(profile)
     if run_log is not None:

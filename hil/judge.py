@@ -14,10 +14,11 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from devices.device import MARKER_LEFT, MARKER_RIGHT, GroundTruth, SensorFrame
+from devices.device import (MARKER_LEFT, MARKER_RIGHT, DeviceError, DeviceFault, GroundTruth,
+                            ProtocolViolation, SensorFrame)
 from hil.controllers.base import Observation
-from hil.rules import (END_NAMES, RUNNING, ArrayGeometry, Direct, EpisodeRules, EpisodeState,
-                       score_value, update_all)
+from hil.rules import (DEVICE_FAULT, END_NAMES, LINK_LOST, PROTOCOL_ERROR, RUNNING, ArrayGeometry,
+                       Direct, EpisodeRules, EpisodeState, score_value, update_all)
 
 ONE = np.ones(1, bool)
 
@@ -35,21 +36,46 @@ class EpisodeResult:
     judge: str = "markers"     # who credited the segments (hil.rules.JUDGES)
     marker_segments: int = 0   # what the marker sensors counted
     truth_segments: int | None = None   # what the true progress passed (None: no truth)
+    # the boundaries the marker sensors had passed, by the truth: what their
+    # count should be (they trail the array, so a lap the truth completes
+    # ends before they reach the goal marker)
+    markers_passed: int | None = None
 
     @property
     def disagreement(self) -> str:
-        """'' when every count there is agrees with the credited one, else what differs."""
+        """'' when every count agrees with what it should be, else what differs:
+        the markers against the boundaries the marker sensors passed, the
+        truth against a referee's count."""
+        markers_due = self.markers_passed if self.markers_passed is not None else self.truth_segments
+        wrong = markers_due is not None and self.marker_segments != markers_due
         counts = [("markers", self.marker_segments)]
         if self.truth_segments is not None:
             counts.append(("truth", self.truth_segments))
         if self.judge == "operator":
             counts.append(("operator", self.segments))
-        if len({n for _, n in counts}) <= 1:
+            if self.truth_segments is not None:
+                wrong = wrong or self.segments != self.truth_segments
+            else:
+                wrong = self.segments != self.marker_segments
+        if not wrong:
             return ""
-        return ", ".join(f"{name} {n}" for name, n in counts)
+        text = ", ".join(f"{name} {n}" for name, n in counts)
+        if markers_due is not None and markers_due != self.truth_segments:
+            text += f"; the marker sensors had passed {markers_due}"
+        return text
 
     def as_dict(self) -> dict:
         return {**asdict(self), "disagreement": self.disagreement}
+
+
+def device_end(exc: DeviceError) -> int:
+    """The end a device's error makes: a fault the robot reported (an ERROR
+    frame), a frame or a sequence the protocol does not allow, or silence."""
+    if isinstance(exc, DeviceFault):
+        return DEVICE_FAULT
+    if isinstance(exc, ProtocolViolation):
+        return PROTOCOL_ERROR
+    return LINK_LOST
 
 
 def frame_arrays(frame: SensorFrame, count: int):
@@ -113,6 +139,11 @@ class Judge:
     def end(self) -> str:
         return END_NAMES.get(int(self.state.end[0]), "running")
 
+    def end_by(self, exc: DeviceError) -> str:
+        """End the episode for a device's error; the error's text, for the result's detail."""
+        self.end_as(device_end(exc))
+        return str(exc)
+
     def end_as(self, code: int) -> None:
         """End the episode for a cause outside the rules (the link, a person)."""
         self.state.end[0] = code
@@ -125,7 +156,17 @@ class Judge:
         return EpisodeResult(direction, int(j.segments[0]), float(j.t[0]),
                              float(self.state.scores()[0]), end or self.end, self.steps,
                              self.total_reward, detail, judge, int(j.marker_segments[0]),
-                             int(j.truth_segments[0]) if self.has_truth else None)
+                             int(j.truth_segments[0]) if self.has_truth else None,
+                             self._markers_passed() if self.has_truth else None)
+
+    def _markers_passed(self) -> int | None:
+        """The boundaries the marker sensors had passed at the furthest true
+        progress (None without course geometry)."""
+        rules, j = self.state.rules, self.state.judge
+        if rules.boundaries_m.shape[1] == 0:
+            return None
+        ends = rules.boundaries_m[1 if j.reverse[0] else 0]
+        return int(np.searchsorted(ends, j.best_progress[0] - rules.marker_lag_m, side="right"))
 
 
 def warm_up(rules: EpisodeRules, geometry: ArrayGeometry, controller=None) -> None:

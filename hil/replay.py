@@ -12,10 +12,10 @@ from devices.device import GroundTruth, SensorFrame
 from devices.protocol import messages as m
 from devices.protocol.framing import Deframer
 from hil.judge import EpisodeResult, Judge, operator_verdict
-from hil.rules import ArrayGeometry, EpisodeRules, EpisodeState
+from hil.rules import DEVICE_ENDS, ArrayGeometry, EpisodeRules, EpisodeState
 
 # ends that the rules do not make, which a replay takes from the record
-OUTSIDE_ENDS = ("link-lost",)
+OUTSIDE_ENDS = DEVICE_ENDS
 TEXT_RULES = ("judge",)        # the rules' fields that are text
 from logs.reader import LogContents, LogError
 

@@ -15,10 +15,14 @@ import numba
 from numba import njit
 
 # End reasons, as small integers in arrays and as names in results.
-RUNNING, COMPLETE, LINE_LOST, WRONG_WAY, TIMEOUT, LINK_LOST, OFF_COURSE, STALLED = range(8)
+(RUNNING, COMPLETE, LINE_LOST, WRONG_WAY, TIMEOUT, LINK_LOST, OFF_COURSE, STALLED, DEVICE_FAULT,
+ PROTOCOL_ERROR) = range(10)
 END_NAMES = {COMPLETE: "complete", LINE_LOST: "line-lost", WRONG_WAY: "wrong-way",
              TIMEOUT: "timeout", LINK_LOST: "link-lost", OFF_COURSE: "off-course",
-             STALLED: "stalled"}
+             STALLED: "stalled", DEVICE_FAULT: "device-fault", PROTOCOL_ERROR: "protocol-error"}
+# The ends a device makes, outside the rules: the link went quiet, the robot
+# reported a fault of its own (an ERROR), or it broke the protocol.
+DEVICE_ENDS = ("link-lost", "device-fault", "protocol-error")
 # The ends that are the robot's own doing, where its state has no future (a
 # learning transition into them does not bootstrap); the others only cut the
 # episode short: the time limit, a stall, the link.
@@ -149,13 +153,17 @@ class EpisodeRules(NamedTuple):
     off_course_m: float           # the array this far from its tracked point of the line ends it
     stall_after_s: float          # no stall_progress_m of forward progress for this long ends it
     stall_progress_m: float
+    # how far the marker sensors' view of a boundary's marker trails the array's
+    # passing of that boundary: to tell a missed marker from one not reached yet
+    marker_lag_m: float
 
     @classmethod
     def make(cls, segments: int, time_limit_s: float, max_speed_m_s: float,
              line_lost_after_s: float = 0.05, wrong_way_m: float = 0.10,
              marker_spacing_m: float = 0.05, judge: str = "markers",
              boundaries_m=((), ()), off_course_m: float = 0.0, stall_after_s: float = 0.0,
-             stall_progress_m: float = STALL_PROGRESS_M) -> "EpisodeRules":
+             stall_progress_m: float = STALL_PROGRESS_M,
+             marker_lag_m: float = 0.0) -> "EpisodeRules":
         if judge not in JUDGES:
             raise ValueError(f"unknown judge '{judge}' (expected one of {', '.join(JUDGES)})")
         forward, backward = (tuple(float(b) for b in way) for way in boundaries_m)
@@ -167,7 +175,7 @@ class EpisodeRules(NamedTuple):
         return cls(int(segments), float(time_limit_s), float(max_speed_m_s),
                    float(line_lost_after_s), float(wrong_way_m), float(marker_spacing_m),
                    JUDGES.index(judge), ends, float(off_course_m), float(stall_after_s),
-                   float(stall_progress_m))
+                   float(stall_progress_m), float(marker_lag_m))
 
     @classmethod
     def for_run(cls, track, profile, judge: str = "truth", **overrides) -> "EpisodeRules":
@@ -177,7 +185,10 @@ class EpisodeRules(NamedTuple):
                         max_speed_m_s=profile.max_speed_m_s, judge=judge,
                         boundaries_m=(track.boundaries_m(False), track.boundaries_m(True)),
                         off_course_m=half_span + 0.5 * track.line_width_m + OFF_COURSE_MARGIN_M,
-                        stall_after_s=STALL_AFTER_S, **overrides)
+                        stall_after_s=STALL_AFTER_S,
+                        # a marker sensor meets a marker half its length before its boundary
+                        marker_lag_m=(profile.array_ahead_of_com_m - profile.marker_ahead_of_com_m
+                                      - 0.5 * track.markers.length_m), **overrides)
 
     @property
     def judge(self) -> str:

@@ -149,10 +149,21 @@ def link_summary(device) -> dict | None:
         "frames", "crc_errors", "cobs_errors", "malformed", "overruns", "gaps", "duplicates")}
     summary = loop.summary() if loop is not None else {}
     rtt50, rtt99 = summary.get("rtt_p50_ms"), summary.get("rtt_p99_ms")
-    s["resends"] = int(getattr(loop, "resends", 0))
+    for counter in ("resends", "watchdog_trips", "missed_deadlines", "sample_gaps"):
+        s[counter] = int(getattr(loop, counter, 0))
     s["rtt_p50_ms"] = None if rtt50 is None or np.isnan(rtt50) else float(rtt50)
     s["rtt_p99_ms"] = None if rtt99 is None or np.isnan(rtt99) else float(rtt99)
     return s
+
+
+def describe_link(s: dict) -> str:
+    """One line of a link's counters (link_summary), for the end of a run."""
+    damaged = s["crc_errors"] + s["cobs_errors"] + s["malformed"] + s["overruns"]
+    return (f"link: {s['frames']:,} frames received, {damaged:,} damaged ({s['crc_errors']:,} CRC,"
+            f" {s['cobs_errors']:,} COBS, {s['malformed']:,} malformed, {s['overruns']:,}"
+            f" overruns); {s['gaps']:,} sequence gaps, {s['duplicates']:,} duplicates,"
+            f" {s['sample_gaps']:,} samples skipped, {s['resends']:,} commands resent,"
+            f" {s['watchdog_trips']:,} watchdog trips, {s['missed_deadlines']:,} missed deadlines")
 
 
 class TrainingLog:

@@ -141,7 +141,7 @@ def test_mock_links_that_still_work(scenario, profile):
 
 
 @pytest.mark.parametrize("scenario, error, message", [
-    ("wrong-version", ProtocolViolation, "the robot speaks protocol version 99; this bench speaks 1"),
+    ("wrong-version", ProtocolViolation, "INFO says protocol version 99; this bench speaks 1"),
     ("silent", LinkLost, "no answer to hello after 3 tries"),
 ])
 def test_mock_peers_that_fail_the_hello(scenario, error, message, profile):
@@ -153,7 +153,7 @@ def test_mock_disconnect_ends_the_run_with_link_lost(capsys):
     code = main(["eval", "--tries", "2", "--device", "mock:disconnect:0.02"])
     out, err = capsys.readouterr()
     assert code == 1
-    assert "link-lost" in out and "lost the link: mock:disconnect:0.02:" in err
+    assert "link-lost" in out and "try 1 ended link-lost: mock:disconnect:0.02:" in err
 
 
 def test_realtime_mode_reports_loop_statistics(emulator, profile):

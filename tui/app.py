@@ -42,6 +42,7 @@ from hil.errors import UsageError
 from hil.learning.encoding import StateEncoder
 from hil.logging_options import close_log
 from hil.run_log import DEFAULT_FOLDER, RunLog, default_log_path
+from hil.rules import DEVICE_ENDS
 from logs.recorder import RecorderError
 from tui.connection import CONNECTING, Connection
 from tui.controller_choice import ControllerChoice
@@ -570,10 +571,10 @@ class BenchApp(ViewsApp):
             self._close_log(recorder, run_log)
         if finished is not None:             # only once the log is closed and whole
             self.state = finished
-        lost = [r for r in self.results if r.end == "link-lost"]
+        lost = [r for r in self.results if r.end in DEVICE_ENDS]
         if lost:
             conn.lost(lost[0].detail)
-            self.state, self.message = "error", f"link lost: {lost[0].detail}"
+            self.state, self.message = "error", f"{lost[0].end}: {lost[0].detail}"
 
     def _on_frame(self, frame, command, state, reward) -> None:
         if self.stop_event.is_set():
@@ -612,7 +613,7 @@ class BenchApp(ViewsApp):
     def _on_try(self, k: int, result) -> None:
         self.results.append(result)
         self.call_from_thread(self._add_result, k, result)
-        if result.end == "link-lost":          # the next tries would only wait for a dead link
+        if result.end in DEVICE_ENDS:         # the next tries would only wait for a dead link
             raise StopRun
 
     def _add_result(self, k: int, r) -> None:

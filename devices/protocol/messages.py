@@ -5,6 +5,7 @@ endian. The framing layer (devices/protocol/framing.py) adds the CRC and COBS.
 """
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 
@@ -41,6 +42,7 @@ _INFO = struct.Struct("<BBIH")
 _START = struct.Struct("<BI")
 _SENSOR = struct.Struct("<IIBBHH")
 _TRUTH = struct.Struct("<5f")
+TRUTH_FIELDS = ("x", "y", "heading", "progress", "off-track distance")
 _COMMAND = struct.Struct("<hhH")
 _HEARTBEAT = struct.Struct("<IHHH")
 _ERROR = struct.Struct("<B")
@@ -202,6 +204,9 @@ def decode(raw: bytes) -> Message:
             if len(rest) != _TRUTH.size:
                 raise ProtocolError(f"SENSOR ground truth of {len(rest)} bytes, expected {_TRUTH.size}")
             truth = _TRUTH.unpack(rest)
+            for name, value in zip(TRUTH_FIELDS, truth):
+                if not math.isfinite(value):
+                    raise ProtocolError(f"SENSOR ground truth {name} is {value}, not a number")
         elif rest:
             raise ProtocolError(f"SENSOR has {len(rest)} extra bytes")
         if markers > 3:

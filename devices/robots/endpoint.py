@@ -39,6 +39,9 @@ class Faults:
     version: int = m.PROTOCOL_VERSION  # the version the robot claims
     silent: bool = False              # never answers anything
     ground_truth: bool = True         # False: sends no true pose, as a real robot
+    mislabel_frame: int | None = None  # this sensor frame's sample number is 10 ahead
+    nan_truth_frame: int | None = None  # this sensor frame's true x is NaN
+    error_after: tuple[int, int] | None = None  # (frames, code): ERROR code after that many
     seed: int = 0
 
 
@@ -198,8 +201,16 @@ class RobotEndpoint:
             self._sample_sent_at[self.sample] = now
             if len(self._sample_sent_at) > 64:
                 self._sample_sent_at.pop(next(iter(self._sample_sent_at)))
+        sample, faults = self.sample, self.faults
+        if fresh and self.sensor_frames == faults.mislabel_frame:
+            sample = (sample + 10) & 0xFFFF
+        if fresh and truth is not None and self.sensor_frames == faults.nan_truth_frame:
+            truth = (math.nan,) + truth[1:]
         self._send(now, m.Sensor, int(round(f.t_s * 1e6)), f.sensors, f.markers, self.cmd_seq,
-                   self.sample, truth)
+                   sample, truth)
+        if fresh and faults.error_after is not None and self.sensor_frames == faults.error_after[0]:
+            code = faults.error_after[1]
+            self._send(now, m.Error, code, f"mock: error {code} after {self.sensor_frames} frames")
 
     # -- output, with faults ---------------------------------------------------
     def _send(self, now: float, kind: type, *body) -> None:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+from devices.protocol import messages as m
 from devices.transports.clock import VirtualClock
 from devices.transports.protocol_device import ProtocolDevice
 from devices.transports.registry import DeviceSpecError, Transport, register
@@ -30,9 +31,12 @@ from devices.world.sim_device import SimDevice
 from devices.world.tracks import Track
 
 SCENARIOS = ("ok", "noisy", "garbage", "truncated", "wrong-version", "silent", "vanish",
-             "disconnect", "realtime", "blind")
+             "disconnect", "realtime", "blind", "mislabel", "nan-truth", "error")
 PARAMETERS = {"vanish": "N, a whole number of sensor frames >= 0",
-              "disconnect": "S, a finite number of seconds >= 0"}
+              "disconnect": "S, a finite number of seconds >= 0",
+              "mislabel": "N, the sensor frame (from 1) whose sample number is 10 ahead",
+              "nan-truth": "N, the sensor frame (from 1) whose true x is NaN",
+              "error": "CODE, the ERROR code (1-255) sent after 20 sensor frames"}
 
 
 # The mock runs in virtual time (devices/transports/clock.py): its robot is in
@@ -53,6 +57,13 @@ def _limit(value: float) -> float:
     the robot would never misbehave."""
     if not value >= 0 or value == math.inf:
         raise ValueError(value)
+    return value
+
+
+def _whole(text: str, low: int, high: int | None = None) -> int:
+    value = int(text)
+    if value < low or (high is not None and value > high):
+        raise ValueError(text)
     return value
 
 
@@ -80,6 +91,12 @@ def scenario_faults(spec: str) -> tuple[Faults, bool]:
             return Faults(), False
         if name == "blind":                  # a robot that knows no ground truth, as a real one
             return Faults(ground_truth=False), True
+        if name == "mislabel":
+            return Faults(mislabel_frame=_whole(arg or "20", 1)), True
+        if name == "nan-truth":
+            return Faults(nan_truth_frame=_whole(arg or "20", 1)), True
+        if name == "error":
+            return Faults(error_after=(20, _whole(arg or str(m.ERR_FAULT), 1, 255))), True
     except ValueError:
         raise ScenarioError(f"mock scenario '{spec}': bad parameter '{arg}' (expected"
                             f" {PARAMETERS[name]})") from None

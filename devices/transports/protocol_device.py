@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from devices.device import (Device, DeviceFault, DeviceInfo, GroundTruth, LinkLost, MotorCommand,
-                            ProtocolViolation, SensorFrame)
+                            ProtocolViolation, SensorFrame, SessionRefused)
 from devices.protocol import messages as m
 from devices.transports.clock import WALL_NOW, Now
 from devices.transports.link import Link
@@ -33,6 +33,7 @@ class LoopStats:
     missed_deadlines: int = 0        # frames sampled before our command for them arrived
     watchdog_trips: int = 0
     resends: int = 0                 # lockstep commands sent again after no answer
+    sample_gaps: int = 0             # real time: sample numbers skipped (frames the robot dropped)
 
     def summary(self) -> dict:
         span = (self.last_frame_at or 0) - (self.first_frame_at or 0)
@@ -42,7 +43,37 @@ class LoopStats:
                 "rtt_p50_ms": float(np.percentile(rtt, 50) * 1e3),
                 "rtt_p99_ms": float(np.percentile(rtt, 99) * 1e3),
                 "missed_deadlines": self.missed_deadlines,
-                "watchdog_trips": self.watchdog_trips, "resends": self.resends}
+                "watchdog_trips": self.watchdog_trips, "resends": self.resends,
+                "sample_gaps": self.sample_gaps}
+
+
+# What an INFO may say (docs/protocol.md, "INFO"): any other value is refused at the hello.
+SENSOR_COUNTS = range(5, 33)             # the line followers there are: 5 to 32 sensors
+TS_US = range(1000, 100_001)             # a sampling period of 1 ms to 100 ms
+KNOWN_CAPABILITIES = m.CAP_GROUND_TRUTH | m.CAP_LOCKSTEP | m.CAP_OPERATOR
+IDENTITY_BYTES = 64
+
+
+def info_problem(info: m.Info) -> str:
+    """'' for an INFO the bench accepts, else what is wrong with it."""
+    if info.version != m.PROTOCOL_VERSION:
+        return f"says protocol version {info.version}; this bench speaks {m.PROTOCOL_VERSION}"
+    if info.sensor_count not in SENSOR_COUNTS:
+        return (f"reports {info.sensor_count} sensors; the bench takes"
+                f" {SENSOR_COUNTS.start} to {SENSOR_COUNTS.stop - 1}")
+    if info.ts_us not in TS_US:
+        return (f"reports a sampling period of {info.ts_us} us; the bench takes"
+                f" {TS_US.start} to {TS_US.stop - 1} us")
+    if info.capabilities & ~KNOWN_CAPABILITIES:
+        return (f"sets capability bits {info.capabilities & ~KNOWN_CAPABILITIES:#04x}, which"
+                f" version {m.PROTOCOL_VERSION} does not define (it defines"
+                f" {KNOWN_CAPABILITIES:#04x})")
+    raw = info.identity.encode("utf-8")
+    if "\ufffd" in info.identity or len(raw) > IDENTITY_BYTES:
+        return f"identity is not UTF-8 text of at most {IDENTITY_BYTES} bytes"
+    if any(ord(c) < 0x20 or ord(c) == 0x7F for c in info.identity):
+        return f"identity {info.identity!r} has control characters"
+    return ""
 
 
 class ProtocolDevice(Device):
@@ -58,7 +89,8 @@ class ProtocolDevice(Device):
         self.operator = False
         self.loop = LoopStats()
         self.info: DeviceInfo | None = None
-        self._sample = 0
+        self._sample = 0                 # the sample our next command answers
+        self._seen_sample = 0            # the last sample number received
         self._pending: deque = deque()
         self.tap = None                  # handed to the link: sees the raw traffic (logging)
 
@@ -101,7 +133,8 @@ class ProtocolDevice(Device):
             self.loop.watchdog_trips += 1
             return
         if msg.code == m.ERR_VERSION:
-            raise ProtocolViolation(f"{self.name}: the robot refused the protocol: {msg.describe()}")
+            self.refused = True
+            raise SessionRefused(f"{self.name}: the robot refused the protocol: {msg.describe()}")
         raise DeviceFault(f"{self.name}: the robot reported {msg.describe()}")
 
     # -- lifecycle -------------------------------------------------------------
@@ -113,12 +146,9 @@ class ProtocolDevice(Device):
                 info = self._wait(lambda x: isinstance(x, m.Info), HELLO_TIMEOUT_S, "an answer to hello")
             except LinkLost:
                 continue
-            if info.version != m.PROTOCOL_VERSION:
-                raise ProtocolViolation(f"{self.name}: the robot speaks protocol version"
-                                        f" {info.version}; this bench speaks {m.PROTOCOL_VERSION}")
-            if not 1 <= info.sensor_count <= 32 or info.ts_us == 0:
-                raise ProtocolViolation(f"{self.name}: implausible hello: {info.sensor_count}"
-                                        f" sensors, Ts {info.ts_us} us")
+            problem = info_problem(info)
+            if problem:
+                raise ProtocolViolation(f"{self.name}: the robot's INFO {problem}")
             self.lockstep = bool(info.capabilities & m.CAP_LOCKSTEP)
             self.operator = bool(info.capabilities & m.CAP_OPERATOR)
             self.info = DeviceInfo(self.kind, info.identity, info.sensor_count, info.ts_us / 1e6,
@@ -146,7 +176,7 @@ class ProtocolDevice(Device):
             except LinkLost:
                 if self.now() >= deadline:
                     raise
-        self._sample = got.sample
+        self._sample = self._seen_sample = got.sample
         return self._frame(got, self.now())
 
     def exchange(self, command: MotorCommand) -> SensorFrame:
@@ -183,11 +213,13 @@ class ProtocolDevice(Device):
             frame = self._wait(lambda x: isinstance(x, m.Sensor), self.link_timeout_s,
                                "a sensor frame")
             break
+        self._check_sample(frame)
         if not self.lockstep:           # act on the newest sample, drop the ones queued behind it
             self._pending.extend(self.link.receive(0.0))
             while self._pending:
                 msg = self._pending.popleft()
                 if isinstance(msg, m.Sensor):
+                    self._check_sample(msg)
                     frame = msg
                 elif isinstance(msg, m.Error):
                     self._device_error(msg)
@@ -198,6 +230,24 @@ class ProtocolDevice(Device):
             self.loop.missed_deadlines += 1
         self._sample = frame.sample
         return self._frame(frame, now)
+
+    def _check_sample(self, frame: m.Sensor) -> None:
+        """The sample numbers a robot may send (docs/protocol.md, "Sample numbers"):
+        in lockstep the answer to the command for sample k is sample k + 1; in
+        real time each frame's number is past the last one's (numbers skipped
+        are samples the robot dropped, counted), modulo 65536."""
+        step = (frame.sample - self._seen_sample) & 0xFFFF
+        if self.lockstep and step != 1:
+            raise ProtocolViolation(
+                f"{self.name}: sample numbers jumped from {self._seen_sample} to {frame.sample}:"
+                f" in lockstep the answer to the command for sample {self._sample} is sample"
+                f" {(self._sample + 1) & 0xFFFF}")
+        if step == 0 or step >= 0x8000:
+            raise ProtocolViolation(
+                f"{self.name}: sample numbers went from {self._seen_sample} back to"
+                f" {frame.sample}: each frame's number must follow the last one's")
+        self.loop.sample_gaps += step - 1
+        self._seen_sample = frame.sample
 
     def stop(self) -> None:
         if self.link is None:             # never opened

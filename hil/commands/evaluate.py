@@ -13,7 +13,8 @@ from hil.evaluation import JudgeError, choose_judge, evaluate_on_device
 from hil.judge import EpisodeResult
 from hil.logging_options import add_log_options, close_log, open_log
 from hil.referee import terminal_referee
-from hil.run_log import RunLog
+from hil.rules import DEVICE_ENDS
+from hil.run_log import RunLog, describe_link, link_summary
 
 
 def eval_command(args) -> int:
@@ -47,33 +48,51 @@ def eval_command(args) -> int:
     finally:
         # a run that never reached its first episode recorded nothing worth keeping
         close_log(recorder, discard=run_log is not None and run_log.episode == 0)
+    link = link_summary(device)
     print_results(results, args.json, {
         "controller": controller.config(), "track": track.name, "robot": profile.name,
         "kinematics": profile.motion, "device": args.device, "seed": args.seed,
-        "judge": rules.judge, "segments_total": rules.segments})
-    failed = [r for r in results if r.end == "link-lost"]
-    if failed:
-        print(f"hil eval: {len(failed)} tries lost the link: {failed[0].detail}", file=sys.stderr)
-        return 1
-    return 0
+        "judge": rules.judge, "segments_total": rules.segments}, {"link": link})
+    if link is not None and not args.json:
+        print(describe_link(link))
+    if len(results) < args.tries:
+        print(f"hil eval: the robot refused the session in try {len(results)}; tries"
+              f" {len(results) + 1}-{args.tries} were not run", file=sys.stderr)
+    return report_device_ends(results, "hil eval")
+
+
+def report_device_ends(results: list[EpisodeResult], prog: str) -> int:
+    """Each try that the device ended, and why, on stderr; exit status 1 if any."""
+    ended = [(k, r) for k, r in enumerate(results, 1) if r.end in DEVICE_ENDS]
+    for k, r in ended:
+        print(f"{prog}: try {k} ended {r.end}: {r.detail}", file=sys.stderr)
+    return 1 if ended else 0
 
 
 def print_results(results: list[EpisodeResult], as_json: bool, context: dict,
                   after: dict | None = None) -> None:
     """The tries and the best of them: one JSON object (`context`, the tries,
-    the best, then `after`), or the table's closing line."""
-    best = max(range(len(results)), key=lambda i: results[i].score)
+    the best, then `after`), or the table's closing line. A try the device
+    ended (the link, a fault, the protocol) has no valid score: the best is
+    of the others, and there is none when every try was."""
+    valid = [i for i, r in enumerate(results) if r.end not in DEVICE_ENDS]
+    best = max(valid, key=lambda i: results[i].score) if valid else None
     if as_json:
         print(json.dumps({**context,
                           "tries": [{"try": k, **r.as_dict()} for k, r in enumerate(results, 1)],
-                          "best_score": results[best].score, "best_try": best + 1,
+                          "best_score": None if best is None else results[best].score,
+                          "best_try": None if best is None else best + 1,
                           **(after or {})}, indent=2))
+        return
+    if best is None:
+        ends = sorted({r.end for r in results})
+        print(f"no valid score: the device ended every try ({', '.join(ends)})")
     else:
         print(f"best score {results[best].score:.2f} (try {best + 1} of {len(results)})")
-        for k, r in enumerate(results, 1):
-            if r.disagreement:
-                print(f"try {k}: the counts disagree ({r.disagreement}); the {r.judge} count"
-                      f" is credited")
+    for k, r in enumerate(results, 1):
+        if r.disagreement:
+            print(f"try {k}: the counts disagree ({r.disagreement}); the {r.judge} count"
+                  f" is credited")
 
 
 TABLE_HEAD = f"{'try':>3}  {'direction':<9}  {'segments':>8}  {'time [s]':>8}  {'score':>8}  end"

@@ -107,6 +107,7 @@ class Device(ABC):
 
     info: DeviceInfo
     refused = False       # the robot refused the session (SessionRefused): no more episodes
+    operator_wait_s = 300.0   # how long start_episode waits for a person to start the robot
 
     @abstractmethod
     def open(self) -> DeviceInfo: ...

@@ -172,6 +172,15 @@ def check_batch(args: argparse.Namespace) -> None:
                          f" most {MAX_Q_VALUES:,} (the Q-tables are held in memory)")
 
 
+def add_operator_wait_option(parser) -> None:
+    """--operator-wait, for the commands that start episodes on a device."""
+    parser.add_argument("--operator-wait", type=lambda t: _finite(t, 0.0, True), default=300.0,
+                        metavar="SECONDS",
+                        help="how long each try waits for a person to start a robot that needs"
+                             " its operator (one whose hello sets capability bit 2, such as the"
+                             " reference firmware) (default: 300)")
+
+
 def add_judge_option(parser, operator_asked: str = "asked after each try") -> None:
     """--judge, for the commands that judge tries (hil.rules.JUDGES)."""
     parser.add_argument("--judge", choices=JUDGES, default=None,

@@ -271,7 +271,9 @@ def check_wire(log: LogContents) -> WireCheck:
     from_robot, from_bench = (tx, rx) if robot_side else (rx, tx)
     on_wire = [msg for msg in from_robot if isinstance(msg, m.Sensor)]
     wire_seqs = unwrap_seq([s.seq for s in on_wire])
-    by_seq = dict(zip(wire_seqs, on_wire))
+    by_seq: dict = {}
+    for seq, msg in zip(wire_seqs, on_wire):
+        by_seq.setdefault(seq, msg)    # a reused seq is a duplicate: the bench kept the first
     samples = list(by_seq.values())
     logged = log.topic("/sensor")
     logged_seqs = unwrap_seq([f["seq"] for f in logged], wire_seqs[0] if wire_seqs else 0)

@@ -44,3 +44,18 @@ def test_the_wire_check_follows_seq_across_65535(tmp_path, capsys):
     assert main(["replay", str(bad), "--wire", "--json"]) == 1
     w = json.loads(capsys.readouterr().out)
     assert w["mismatches"] == [f"sensor frame seq {_sensor(65_900).seq} differs from its bytes"]
+
+
+def test_a_reused_seq_the_bench_dropped_is_no_mismatch(tmp_path, capsys):
+    """A robot that sends a second frame under a seq it used already: the
+    live bench dropped it as a duplicate and logged the first, so the wire
+    check compares the log with the first."""
+    first = m.Sensor(8, 70_000, 0x3C000, 0, 7, 7)
+    reused = m.Sensor(8, 80_000, 0x78000, 1, 8, 8)
+    path = tmp_path / "reused.mcap"
+    with Recorder(path) as rec:
+        rec.wire("rx", frame(first) + frame(reused))
+        rec.write("/sensor", {"run": 1, "episode": 1, "seq": 8, "t_s": 0.07, "sensors": 0x3C000,
+                              "markers": 0, "truth": None}, 0)
+    assert main(["replay", str(path), "--wire", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["matches"]

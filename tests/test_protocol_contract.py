@@ -164,3 +164,57 @@ def test_a_marker_really_missed_is_reported():
     assert r.disagreement == "markers 6, truth 8; the marker sensors had passed 7"
     assert EpisodeResult("cw", 8, 5.0, 79.4, "complete", 500, 1.0, judge="truth",
                          marker_segments=7, truth_segments=8, markers_passed=7).disagreement == ""
+
+
+def test_a_robot_waiting_for_its_operator_has_its_own_timeout_and_message(capsys):
+    code = main(["eval", "--tries", "1", "--no-log", "--device", "mock:unattended",
+                 "--operator-wait", "2"])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert "the robot waits for its operator before each try: place it on the start line" in err
+    assert ("try 1 ended link-lost: mock:unattended: no one started the robot within 2 s: place"
+            " it on the start line, driving forward (direction 0), and press its start button;"
+            " --operator-wait gives a person longer") in err
+
+
+def test_operator_wait_must_be_a_positive_time(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["eval", "--device", "mock:unattended", "--operator-wait", "0"])
+    assert exit_.value.code == 2
+    assert "--operator-wait: expected a finite number > 0, got 0" in capsys.readouterr().err
+
+
+def test_the_documents_worked_example_is_one_consistent_exchange():
+    """docs/protocol.md's worked example decodes frame by frame, and follows
+    the document's rules: each side numbers its messages from 1, sample 0
+    answers no command, every later SENSOR answers the COMMAND for the sample
+    before it with that command's seq."""
+    from pathlib import Path
+
+    from devices.protocol.framing import Deframer
+    text = (Path(__file__).resolve().parents[1] / "docs" / "protocol.md").read_text()
+    section = text[text.index("## Worked example"):text.index("Sizes on the wire:")]
+    rows = [line.split("|") for line in section.splitlines() if line.startswith("| host")
+            or line.startswith("| robot")]
+    assert len(rows) >= 8
+    deframer = Deframer()
+    exchange = []
+    for row in rows:
+        frame_bytes = bytes.fromhex(row[4].strip().strip("`"))
+        (msg,) = deframer.feed(frame_bytes)
+        assert len(m.encode(msg)) == int(row[3])
+        exchange.append((row[1].strip(), msg))
+    assert deframer.stats.errors == 0
+    for side in ("host", "robot"):
+        assert [msg.seq for who, msg in exchange if who == side] == list(
+            range(1, 1 + sum(who == side for who, _ in exchange)))
+    last_command = None
+    for who, msg in exchange:
+        if isinstance(msg, m.Command):
+            last_command = msg
+        if isinstance(msg, m.Sensor):
+            if msg.sample == 0:
+                assert msg.cmd_seq == 0
+            else:
+                assert msg.cmd_seq == last_command.seq and msg.sample == last_command.sample + 1
+    assert info_problem(next(x for _, x in exchange if isinstance(x, m.Info))) == ""

@@ -42,6 +42,7 @@ class Faults:
     mislabel_frame: int | None = None  # this sensor frame's sample number is 10 ahead
     nan_truth_frame: int | None = None  # this sensor frame's true x is NaN
     error_after: tuple[int, int] | None = None  # (frames, code): ERROR code after that many
+    unattended: bool = False          # an operator's robot that no one starts: never ready
     seed: int = 0
 
 
@@ -104,10 +105,13 @@ class RobotEndpoint:
                 return
             info = self.device.info
             caps = ((m.CAP_GROUND_TRUTH if self.faults.ground_truth else 0)
-                    | (m.CAP_LOCKSTEP if self.lockstep else 0))
+                    | (m.CAP_LOCKSTEP if self.lockstep else 0)
+                    | (m.CAP_OPERATOR if self.faults.unattended else 0))
             self._send(now, m.Info, self.faults.version, info.sensor_count,
                        int(round(info.ts_s * 1e6)), caps, self.identity)
         elif isinstance(msg, m.EpisodeStart):
+            if self.faults.unattended:
+                return
             first = self.device.start_episode(msg.reverse, msg.seed)
             self.in_episode = True
             self.duty = (0.0, 0.0)

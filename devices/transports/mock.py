@@ -31,7 +31,7 @@ from devices.world.sim_device import SimDevice
 from devices.world.tracks import Track
 
 SCENARIOS = ("ok", "noisy", "garbage", "truncated", "wrong-version", "silent", "vanish",
-             "disconnect", "realtime", "blind", "mislabel", "nan-truth", "error")
+             "disconnect", "realtime", "blind", "mislabel", "nan-truth", "error", "unattended")
 PARAMETERS = {"vanish": "N, a whole number of sensor frames >= 0",
               "disconnect": "S, a finite number of seconds >= 0",
               "mislabel": "N, the sensor frame (from 1) whose sample number is 10 ahead",
@@ -91,6 +91,8 @@ def scenario_faults(spec: str) -> tuple[Faults, bool]:
             return Faults(), False
         if name == "blind":                  # a robot that knows no ground truth, as a real one
             return Faults(ground_truth=False), True
+        if name == "unattended":
+            return Faults(unattended=True), True
         if name == "mislabel":
             return Faults(mislabel_frame=_whole(arg or "20", 1)), True
         if name == "nan-truth":

@@ -17,9 +17,9 @@ from devices.transports.link import Link
 HELLO_TIMEOUT_S = 0.5
 HELLO_TRIES = 3
 READY_TIMEOUT_S = 2.0            # a simulator places its robot at once
-OPERATOR_TIMEOUT_S = 300.0       # a real robot waits for a person to press start
 LINK_TIMEOUT_S = 0.25            # no sensor frame for this long: the link is lost
 RETRY_S = 0.03                   # lockstep: resend a command unanswered for this long
+START_REPEAT_S = 0.5             # EPISODE_START is sent again after this long without a ready
 
 
 @dataclass
@@ -162,20 +162,27 @@ class ProtocolDevice(Device):
         # The first frame of an episode (sample 0, answering no command) also
         # proves the robot ready if its EPISODE_READY was lost on the way.
         first_frame = lambda x: isinstance(x, m.Sensor) and x.sample == 0 and x.cmd_seq == 0  # noqa: E731
-        timeout = OPERATOR_TIMEOUT_S if self.operator else READY_TIMEOUT_S
+        timeout = self.operator_wait_s if self.operator else READY_TIMEOUT_S
         deadline = self.now() + timeout
         while True:
             self._pending.clear()
             self.link.send(m.EpisodeStart(self._next(), reverse, seed))
             try:
                 got = self._wait(lambda x: isinstance(x, m.EpisodeReady) or first_frame(x),
-                                 min(HELLO_TIMEOUT_S, timeout), "the robot's ready")
+                                 min(START_REPEAT_S, timeout), "the robot's ready")
                 if not isinstance(got, m.Sensor):
                     got = self._wait(first_frame, self.link_timeout_s, "the first sensor frame")
                 break
             except LinkLost:
-                if self.now() >= deadline:
-                    raise
+                if self.now() < deadline:
+                    continue
+                if self.operator:
+                    raise LinkLost(
+                        f"{self.name}: no one started the robot within {timeout:g} s: place it"
+                        f" on the start line, driving {'reversed' if reverse else 'forward'}"
+                        f" (direction {int(reverse)}), and press its start button; --operator-wait"
+                        f" gives a person longer") from None
+                raise
         self._sample = self._seen_sample = got.sample
         return self._frame(got, self.now())
 

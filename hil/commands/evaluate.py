@@ -6,8 +6,9 @@ import sys
 from pathlib import Path
 
 from hil import setup
-from hil.arguments import (MAX_TRIES, add_gain_options, add_judge_option, add_robot_options,
-                           controller_name, count, device_help, device_spec)
+from hil.arguments import (MAX_TRIES, add_gain_options, add_judge_option,
+                           add_operator_wait_option, add_robot_options, controller_name, count,
+                           device_help, device_spec)
 from hil.errors import UsageError
 from hil.evaluation import JudgeError, choose_judge, evaluate_on_device
 from hil.judge import EpisodeResult
@@ -22,6 +23,7 @@ def eval_command(args) -> int:
     track = setup.track(args.track)
     controller = setup.controller(args.controller, profile, args.base, args.kp, args.kd)
     device = setup.device(args.device, profile, track)
+    device.operator_wait_s = args.operator_wait
     header = (f"controller {describe(controller)} | track {track.name} ({len(track.segments)}"
               f" segments, {track.length_m:.2f} m) | robot {profile.name}"
               f" ({profile.motion}) | device {args.device} | seed {args.seed}")
@@ -36,6 +38,10 @@ def eval_command(args) -> int:
     try:
         with device:
             judge = choose_judge(args.judge, device.info)
+            if device.info.operator:
+                print(f"hil eval: the robot waits for its operator before each try: place it on"
+                      f" the start line and press its start button (each try waits up to"
+                      f" {args.operator_wait:g} s; --operator-wait)", file=sys.stderr)
             if not args.json:
                 print(f"{header} | judge {judge}")
                 print(TABLE_HEAD)
@@ -124,6 +130,7 @@ def register(sub) -> None:
     p.add_argument("--device", default="sim", type=device_spec, metavar="KIND",
                    help=device_help("where the robot is"))
     add_judge_option(p)
+    add_operator_wait_option(p)
     add_robot_options(p, "paper-complex")
     add_log_options(p)
     p.set_defaults(run=eval_command)

@@ -14,7 +14,7 @@ from hil.learning.encoding import StateEncoder
 from hil.learning.trainer import Progress
 from hil.logging_options import close_log, open_log
 from hil.progress import ProgressLine, bar, duration
-from hil.arguments import add_judge_option, device_help, device_spec
+from hil.arguments import add_judge_option, add_operator_wait_option, device_help, device_spec
 from hil.commands.train_device import train_device_command
 from hil.arguments import MAX_AGENT_EPISODES, MAX_BUCKETS, MAX_EPISODES, MAX_SEEDS, add_robot_options, check_batch, count, number
 from hil.learning.learners import LEARNERS
@@ -152,6 +152,7 @@ def register(sub) -> None:
                         " (the agent's training episodes to continue its temperature; default 0:"
                         " a fresh schedule)")
     add_judge_option(p)
+    add_operator_wait_option(p)
     add_robot_options(p, "paper-train")
     add_log_options(p)
     p.add_argument("--log-frames", default=DEFAULT_LOG_FRAMES, metavar="all|every:N|none",

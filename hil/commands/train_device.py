@@ -55,6 +55,7 @@ def train_device_command(args, profile, track, config) -> int:
         check_writable(out.with_suffix(".csv"), args.force)
     seed = start.seed if args.resume else args.seed
     device = setup.device(args.device, profile, track)
+    device.operator_wait_s = args.operator_wait
     recorder = open_log(args, "train", f"{config.name}-{track.name}")
     run_log = RunLog(recorder) if recorder is not None else None
     if run_log is not None:

@@ -172,9 +172,13 @@ def check_batch(args: argparse.Namespace) -> None:
                          f" most {MAX_Q_VALUES:,} (the Q-tables are held in memory)")
 
 
+def positive_seconds(text: str) -> float:
+    return _finite(text, 0.0, True)
+
+
 def add_operator_wait_option(parser) -> None:
     """--operator-wait, for the commands that start episodes on a device."""
-    parser.add_argument("--operator-wait", type=lambda t: _finite(t, 0.0, True), default=300.0,
+    parser.add_argument("--operator-wait", type=positive_seconds, default=300.0,
                         metavar="SECONDS",
                         help="how long each try waits for a person to start a robot that needs"
                              " its operator (one whose hello sets capability bit 2, such as the"

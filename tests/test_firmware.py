@@ -315,3 +315,14 @@ def test_training_over_the_firmware_is_the_emulators_judged_by_the_markers(firmw
     assert (tmp_path / "firmware.csv").read_text() == (tmp_path / "emulator.csv").read_text()
     assert len(set(fw["curve_steps"])) > 2       # six different episodes
     assert "place the robot" not in capsys.readouterr().out
+
+
+def test_the_firmware_keeps_every_clause_of_the_protocol(capsys):
+    """hil check-robot against the reference firmware on simavr: a real-time
+    robot with an operator (the loop presses its start button)."""
+    assert main(["check-robot", "--device", "firmware", "--json", "--start-wait", "10"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    outcomes = {c["clause"]: c["outcome"] for c in doc["clauses"]}
+    assert doc["broken"] == 0 and doc["kept"] == 7
+    assert outcomes["answers a resent COMMAND with its latest SENSOR, not a second step"] == \
+        "not applicable"

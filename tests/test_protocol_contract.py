@@ -218,3 +218,29 @@ def test_the_documents_worked_example_is_one_consistent_exchange():
             else:
                 assert msg.cmd_seq == last_command.seq and msg.sample == last_command.sample + 1
     assert info_problem(next(x for _, x in exchange if isinstance(x, m.Info))) == ""
+
+
+def test_a_sixteen_sensor_robot_with_its_profile_is_judged_and_replayed_alike(tmp_path, capsys):
+    """Any count from 5 to 32 works when the profile says it: the array, the
+    error, the rules, the log and its replay all take the robot's count."""
+    from pathlib import Path
+    paper = Path(__file__).resolve().parents[1] / "devices/world/profiles/builtin/paper.toml"
+    text = paper.read_text().replace("count = 32", "count = 16").replace("pitch_mm = 5.0",
+                                                                        "pitch_mm = 10.0")
+    profile = tmp_path / "sixteen.toml"
+    profile.write_text(text)
+    log = tmp_path / "sixteen.mcap"
+    assert main(["eval", "--tries", "2", "--robot", str(profile), "--device", "mock:ok",
+                 "--track", "paper-train", "--log", str(log), "--json"]) == 0
+    tries = json.loads(capsys.readouterr().out)["tries"]
+    assert [t["end"] for t in tries] == ["complete", "complete"]
+    assert main(["replay", str(log), "--json"]) == 0
+    assert main(["eval", "--tries", "1", "--device", "mock:ok", "--no-log"]) == 0   # 32 again
+
+
+def test_training_on_a_robot_reports_the_link_too(tmp_path, capsys):
+    out = tmp_path / "agent.npz"
+    assert main(["train", "--controller", "sa-mimo", "--device", "mock:noisy", "--episodes", "2",
+                 "--out", str(out), "--no-log", "--json"]) == 0
+    link = json.loads(capsys.readouterr().out)["link"]
+    assert link["frames"] > 0 and link["crc_errors"] + link["cobs_errors"] > 0

@@ -98,7 +98,8 @@ class ProtocolDevice(Device):
     def name(self) -> str:
         return self.link.name
 
-    def _next(self) -> int:
+    def next_seq(self) -> int:
+        """The seq of the bench's next message (from 1, wrapping at 65535)."""
         self.seq = (self.seq + 1) & 0xFFFF
         return self.seq
 
@@ -141,7 +142,7 @@ class ProtocolDevice(Device):
     def open(self) -> DeviceInfo:
         self.link.tap = self.tap
         for _ in range(HELLO_TRIES):
-            self.link.send(m.Hello(self._next()))
+            self.link.send(m.Hello(self.next_seq()))
             try:
                 info = self._wait(lambda x: isinstance(x, m.Info), HELLO_TIMEOUT_S, "an answer to hello")
             except LinkLost:
@@ -166,7 +167,7 @@ class ProtocolDevice(Device):
         deadline = self.now() + timeout
         while True:
             self._pending.clear()
-            self.link.send(m.EpisodeStart(self._next(), reverse, seed))
+            self.link.send(m.EpisodeStart(self.next_seq(), reverse, seed))
             try:
                 got = self._wait(lambda x: isinstance(x, m.EpisodeReady) or first_frame(x),
                                  min(START_REPEAT_S, timeout), "the robot's ready")
@@ -196,7 +197,7 @@ class ProtocolDevice(Device):
         self._send_command()
 
     def _send_command(self) -> None:
-        self._seq_sent = self._next()
+        self._seq_sent = self.next_seq()
         self.link.send(m.Command(self._seq_sent, *self._duties, self._sample))
         self._sent_at = self.now()
 
@@ -260,7 +261,7 @@ class ProtocolDevice(Device):
         if self.link is None:             # never opened
             return
         try:
-            self.link.send(m.Stop(self._next()))
+            self.link.send(m.Stop(self.next_seq()))
         except LinkLost:
             pass
 

@@ -51,13 +51,16 @@ class SerialLink:
         self.polls = True
 
     def send(self, msg: Message) -> None:
-        data = frame(msg)
+        self.send_bytes(frame(msg))
+        self.anticipation.sent(self.now())
+
+    def send_bytes(self, data: bytes) -> None:
+        """Bytes on the line as they are: a frame, or (hil check-robot) garbage."""
         try:
             self._write(data)
         except Exception as exc:                    # pyserial raises SerialException or OSError
             raise LinkLost(f"{self.name}: write failed ({exc}); was the device unplugged?") from None
         self.stats.bytes_out += len(data)
-        self.anticipation.sent(self.now())
         if self.tap is not None:
             self.tap("tx", data)
 

@@ -14,7 +14,7 @@ from hil.files import check_writable
 from hil.learning.agent_file import AgentFileError, load_agent
 from hil.learning.encoding import StateEncoder
 from hil.logging_options import close_log, open_log
-from hil.run_log import RunLog
+from hil.run_log import RunLog, describe_link, link_summary
 
 
 def start_agent(args, config, encoder):
@@ -88,12 +88,14 @@ def train_device_command(args, profile, track, config) -> int:
                "attempts": len(outcome.attempts), "not_learned": [
                    {"episode": a.episode, "end": a.result.end, "detail": a.result.detail}
                    for a in outcome.attempts if not a.learned],
-               "steps": training.steps, **curve.summary()}
+               "steps": training.steps, **curve.summary(), "link": link_summary(device)}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         print(f"{done}/{args.episodes} episodes trained; agent {out}, curve"
               f" {out.with_suffix('.csv')}")
+        if summary["link"] is not None:
+            print(describe_link(summary["link"]))
     if outcome.interrupted:
         print(f"hil train: stopped; resume with hil train --device {args.device} --resume {out}"
               f" --controller {config.name} --episodes {args.episodes}", file=sys.stderr)

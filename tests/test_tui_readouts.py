@@ -103,8 +103,10 @@ def test_readouts():
     assert connection_line("connected", "sim", "simulator", "").endswith("sim: simulator")
     assert connection_line("disconnected", "sim", None, "") == "[$text-muted]● disconnected[/]"
     summary = {"crc_errors": 2, "cobs_errors": 1, "malformed": 0, "overruns": 0, "gaps": 3,
-               "duplicates": 4, "resends": 5, "rtt_p50_ms": 0.4, "rtt_p99_ms": 1.25}
-    assert link_lines(summary, 99.6) == ("crc 2 (3 damaged)  gaps 3  dups 4  resent 5\n"
+               "duplicates": 4, "resends": 5, "watchdog_trips": 1, "rtt_p50_ms": 0.4,
+               "rtt_p99_ms": 1.25}
+    assert link_lines(summary, 99.6) == ("crc 2 (3 damaged)  gaps 3  dups 4  resent 5"
+                                         "  watchdog 1\n"
                                          "loop   100 Hz  rtt 0.40/1.25 ms p50/p99")
     assert link_lines(None, None).startswith("link  in-process")
     assert recording_line(Path("logs/a.mcap"), 20480, 1234, True) == \

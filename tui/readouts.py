@@ -41,7 +41,7 @@ def link_lines(summary: dict | None, rate_hz: float | None) -> str:
     crc_note = f" ({damaged} damaged)" if damaged != summary["crc_errors"] else ""
     return (f"crc {summary['crc_errors']}{crc_note}  gaps {summary['gaps']}"
             f"  dups {summary['duplicates']}  resent {summary['resends']}"
-            f"\nloop {rate}  {rtt}")
+            f"  watchdog {summary.get('watchdog_trips', 0)}\nloop {rate}  {rtt}")
 
 
 def recording_line(path: Path | None, size_bytes: int | None, messages: int,

@@ -44,9 +44,9 @@ class Raster:
 @dataclass(frozen=True, eq=False)
 class BitPlanes:
     """The raster's line and marker bits, eight cells to a byte (bit k of
-    byte c is cell 8 c + k). What the simulator reads 34 times a step: at one
-    bit a cell a course's line fits in a core's cache, where the byte-per-cell
-    raster (12 MB for paper-train) is read from main memory or L3."""
+    byte c is cell 8 c + k). What the simulator reads 34 times a step: an
+    eighth of the byte-per-cell raster's memory (paper-train's line plane is
+    1.5 MB, about what a core's cache holds here; its raster 12 MB)."""
     line: np.ndarray      # (rows, ceil(cols / 8)) uint8
     marker: np.ndarray
     cols: int

@@ -135,13 +135,14 @@ def add_robot_options(p: argparse.ArgumentParser, default_track: str,
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
-def device_help(intro: str, default: str = "sim") -> str:
+def device_help(intro: str, default: str | None = "sim") -> str:
     """--device's help: `intro`, then every kind in the table of transports
-    with its help line, then the names of installed ones not loaded yet."""
+    with its help line, then the names of installed ones not loaded yet; and
+    the default, unless there is none (a required --device)."""
     kinds = ", ".join(f"{t.syntax} ({t.help})" for t in transports.transports())
     plugins = transports.plugin_names()
     return (f"{intro}: {kinds}" + (f"; installed: {', '.join(plugins)}" if plugins else "")
-            + f" (default: {default})")
+            + (f" (default: {default})" if default is not None else " (required)"))
 
 
 def device_spec(text: str) -> str:

@@ -53,7 +53,7 @@ def register(sub) -> None:
                        " zero duty except once, at 0.1 duty, for the watchdog to stop (about"
                        " 0.2 s): lift its wheels or give it room.")
     p.add_argument("--device", required=True, type=device_spec, metavar="KIND",
-                   help=device_help("the robot to check"))
+                   help=device_help("the robot to check", default=None))
     p.add_argument("--start-wait", type=positive_seconds, default=30.0, metavar="SECONDS",
                    help="how long to wait for a person to start a robot that needs its operator"
                         " (default: 30)")

@@ -242,3 +242,27 @@ def test_main_gives_back_the_sigterm_handler_it_found(capsys):
     finally:
         signal.signal(signal.SIGTERM, before)
     capsys.readouterr()
+
+
+def test_every_option_has_help_and_every_command_an_example_that_parses():
+    import shlex
+
+    from hil import cli
+    parser = cli.build_parser()
+    commands = {a.dest: a for a in parser._subparsers._group_actions}["command"].choices
+    for name, sub in commands.items():
+        bare = [a.option_strings or [a.dest] for a in sub._actions if a.help is None]
+        assert bare == [["-h", "--help"]] or bare == [], f"hil {name}: no help for {bare}"
+        text = sub.format_help()
+        assert sub.epilog and sub.epilog.startswith("example"), f"hil {name} has no example"
+        assert text.rstrip().endswith(sub.epilog.splitlines()[-1].strip())
+        for line in sub.epilog.splitlines()[1:]:
+            words = shlex.split(line)
+            assert words[:2] == ["hil", name]
+            assert parser.parse_args(words[1:]).command == name      # the example is valid
+
+
+def test_the_tui_refuses_json(capsys):
+    from hil.cli import main
+    assert main(["tui", "--json"]) == 2
+    assert "--json: the terminal UI is interactive and prints no JSON" in capsys.readouterr().err

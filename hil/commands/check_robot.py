@@ -58,4 +58,5 @@ def register(sub) -> None:
                    help="how long to wait for a person to start a robot that needs its operator"
                         " (default: 30)")
     add_robot_options(p, "paper-train")
+    p.epilog = "example:\n  hil check-robot --device serial:/dev/ttyUSB0"
     p.set_defaults(run=check_robot_command)

@@ -99,5 +99,6 @@ def register(sub) -> None:
                    help="the link goes dead S seconds after the bench's first byte")
     add_robot_options(p, "paper-complex")
     add_log_options(p)
+    p.epilog = "example:\n  hil emulate --mode realtime --ber 1e-5"
     p.set_defaults(run=emulate_command)
 

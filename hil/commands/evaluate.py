@@ -133,5 +133,7 @@ def register(sub) -> None:
     add_operator_wait_option(p)
     add_robot_options(p, "paper-complex")
     add_log_options(p)
+    p.epilog = ("examples:\n  hil eval --tries 5\n"
+                "  hil eval --controller sa-mimo-s0.npz --device serial:/dev/ttyUSB0 --judge markers")
     p.set_defaults(run=eval_command)
 

@@ -177,19 +177,23 @@ def register(sub) -> None:
     p.add_argument("--tries", type=count(MAX_TRIES), default=5, help="with --standalone (default: 5)")
     add_robot_options(p, "paper-complex")
     add_log_options(p)
+    p.epilog = "example:\n  hil fil --tries 5"
     p.set_defaults(run=fil_command)
 
     p = sub.add_parser("export-policy", help="a controller as C for the firmware's stand-alone mode",
                        description="Write a trained agent (its greedy action for every state, with"
                        " the state computed on board exactly as the bench computes it) or the P/PD"
                        " gains as a C header for devices/firmware (make POLICY=FILE).")
-    p.add_argument("controller", type=controller_name, metavar="AGENT.npz|p|pd")
-    p.add_argument("--out", required=True, metavar="FILE.h")
+    p.add_argument("controller", type=controller_name, metavar="AGENT.npz|p|pd",
+                   help="an agent file written by hil train, or the p or pd controller")
+    p.add_argument("--out", required=True, metavar="FILE.h",
+                   help="the C header to write (the firmware's policy.h)")
     p.add_argument("--robot", type=robot_name, metavar="NAME|FILE",
                    help="the robot profile the agent was trained with (default: paper)")
     p.add_argument("--force", action="store_true", help="overwrite --out")
     p.add_argument("--size", action="store_true",
                    help="build the firmware with it and report flash and RAM use (avr-size)")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.epilog = "example:\n  hil export-policy pd --out policy.h"
     p.set_defaults(run=export_policy_command)
 

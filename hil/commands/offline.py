@@ -111,25 +111,30 @@ def register(sub) -> None:
                        description="Rebuild state, action, reward and next state from the frames"
                        " and commands of one or more logs, and sweep eq (22) over them K times."
                        " Logged duties map to the learner's nearest action.")
-    p.add_argument("logs", nargs="+", metavar="LOG.mcap")
-    p.add_argument("--controller", required=True, choices=tuple(LEARNERS))
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap",
+                   help="logs whose transitions the agent learns from, in order")
+    p.add_argument("--controller", required=True, choices=tuple(LEARNERS),
+                   help="the learner whose action set and update are used")
     p.add_argument("--sweeps", type=count(MAX_SWEEPS), default=50,
                    help=f"passes over the data (default: 50, at most {MAX_SWEEPS:,})")
-    p.add_argument("--out", required=True, metavar="FILE.npz")
+    p.add_argument("--out", required=True, metavar="FILE.npz", help="the agent file to write")
     p.add_argument("--force", action="store_true", help="overwrite --out")
     p.add_argument("--buckets", type=count(MAX_BUCKETS), default=11,
                    help=f"error buckets (default: 11, at most {MAX_BUCKETS})")
     p.add_argument("--previous", action="store_true", help="add the previous frame's bucket")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.epilog = "example:\n  hil retrain runs/a.mcap runs/b.mcap --controller sa-mimo --out offline.npz"
     p.set_defaults(run=retrain_command)
 
     p = sub.add_parser("export", help="MCAP logs as an offline-RL dataset (.npz)",
                        description="Write the transitions of the logs as flat arrays:"
                        " observations, actions, rewards, terminations, truncations,"
                        " next_observations, with an episode index (docs/logs.md).")
-    p.add_argument("logs", nargs="+", metavar="LOG.mcap")
-    p.add_argument("--out", required=True, metavar="FILE.npz")
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap", help="logs to turn into a dataset")
+    p.add_argument("--out", required=True, metavar="FILE.npz",
+                   help="the dataset to write (docs/logs.md lists its arrays)")
     p.add_argument("--force", action="store_true", help="overwrite --out")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.epilog = "example:\n  hil export runs/a.mcap --out dataset.npz"
     p.set_defaults(run=export_command)
 

@@ -24,5 +24,6 @@ def register(sub) -> None:
     """The `hil ports` subcommand: options, help and run function."""
     p = sub.add_parser("ports", help="list the serial ports pyserial finds")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.epilog = "example:\n  hil ports --json"
     p.set_defaults(run=ports_command)
 

@@ -90,10 +90,11 @@ def register(sub) -> None:
                        " crash: everything that was flushed), recompute every episode's reward"
                        " and score from the logged frames and commands alone, and check them"
                        " against what was recorded. Exit 1 if any differ.")
-    p.add_argument("log", metavar="LOG.mcap")
+    p.add_argument("log", metavar="LOG.mcap", help="a log written by hil eval, train, emulate or tui")
     p.add_argument("--wire", action="store_true",
                    help="re-decode the raw bytes on the wire and check them against the decoded"
                         " sensor and command channels")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.epilog = "example:\n  hil replay runs/eval.mcap --wire"
     p.set_defaults(run=replay_command)
 

@@ -84,8 +84,10 @@ def register(sub) -> None:
                    help=f"(default: 2000, at most {MAX_EPISODES:,})")
     p.add_argument("--tries", type=count(MAX_TRIES), default=5,
                    help=f"(default: 5, at most {MAX_TRIES:,})")
-    p.add_argument("--train-track", default="paper-train", type=track_name, metavar="NAME|FILE")
-    p.add_argument("--eval-track", default="paper-complex", type=track_name, metavar="NAME|FILE")
+    p.add_argument("--train-track", default="paper-train", type=track_name, metavar="NAME|FILE",
+                   help="where the agents learn (Fig. 6; default: paper-train)")
+    p.add_argument("--eval-track", default="paper-complex", type=track_name, metavar="NAME|FILE",
+                   help="where the five tries run (Table II; default: paper-complex)")
     p.add_argument("--robot", type=robot_name, metavar="NAME|FILE", default=DEFAULT_PAPER_ROBOT,
                    help=f"robot profile (default: {DEFAULT_PAPER_ROBOT}, the paper's equations;"
                         f" paper-real is the physical robot)")
@@ -95,5 +97,6 @@ def register(sub) -> None:
                         " (default: reproduction)")
     p.add_argument("--force", action="store_true", help="overwrite an existing report")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.epilog = "example:\n  hil reproduce --seeds 10 --out runs/reproduce"
     p.set_defaults(run=reproduce_command, check=check_batch)
 

@@ -34,5 +34,6 @@ def register(sub) -> None:
                        description="List the built-in tracks. Any command that takes --track"
                        " also takes a path to a track TOML file (see docs/tracks.md).")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.epilog = "example:\n  hil tracks --json"
     p.set_defaults(run=tracks_command)
 

@@ -159,5 +159,7 @@ def register(sub) -> None:
                    help="which training episodes the log keeps frame by frame, besides every"
                         f" episode's events: every Nth and each agent's best (default:"
                         f" {DEFAULT_LOG_FRAMES})")
+    p.epilog = ("examples:\n  hil train --controller sa-mimo --episodes 2000 --seeds 10\n"
+                "  hil train --controller sa-mimo --device emulator --init sa-mimo-s0.npz --episodes 30")
     p.set_defaults(run=train_command, check=check_batch)
 

@@ -36,6 +36,9 @@ def tui_command(args) -> int:
     from tui.app import BenchApp, ReplayApp  # textual is loaded only for this command
     from tui.connection import split_spec
 
+    if args.json:
+        raise UsageError("--json: the terminal UI is interactive and prints no JSON; hil eval,"
+                         " hil train and hil replay take --json")
     if not args.speed > 0:
         raise UsageError(f"--speed {args.speed}: expected a positive number (inf for flat out)")
     profile = setup.robot(args.robot, args.model)
@@ -96,5 +99,6 @@ def register(sub) -> None:
     add_judge_option(p, "asked in a dialog")
     add_robot_options(p, "paper-complex")
     add_log_options(p)
+    p.epilog = "example:\n  hil tui --device emulator --learner sa-mimo"
     p.set_defaults(run=tui_command)
 

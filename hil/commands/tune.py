@@ -46,4 +46,5 @@ def register(sub) -> None:
     p.add_argument("--controller", default="pd", choices=tuple(setup.BASELINES), help="(default: pd)")
     p.add_argument("--top", type=positive_int, default=5, help="rows to show (default: 5)")
     add_robot_options(p, "paper-train")
+    p.epilog = "example:\n  hil tune --controller pd --track paper-complex"
     p.set_defaults(run=tune_command)

@@ -24,6 +24,20 @@ HEARTBEAT_WAIT_S = 1.2        # two of the robot's 0.5 s heartbeat periods and s
 WATCHDOG_DUTY = 1000          # 0.1 duty on the wire: the one command that moves the robot
 
 
+# The clauses, in the order they are checked (SAMPLES: a real-time robot's STEP)
+HELLO = "answers HELLO with a valid INFO"
+HEARTBEAT = "sends HEARTBEAT outside an episode"
+START = "starts an episode: EPISODE_READY, then SENSOR sample 0"
+STEP = "steps once for the COMMAND of its sample, answering with the next"
+SAMPLES = "samples on its own clock, numbering each frame on from the last"
+RESEND = "answers a resent COMMAND with its latest SENSOR, not a second step"
+STALE = "ignores a COMMAND for any other sample"
+GARBAGE = "resynchronises after garbage on the line"
+WATCHDOG = "stops the motors and sends ERROR 4 after 200 ms without a COMMAND"
+STOP = "leaves the episode on STOP (a COMMAND after it is ERROR 3)"
+HELLO_SECTION = "The exchange 1; What the bench accepts in INFO"
+
+
 @dataclass(frozen=True)
 class Verdict:
     clause: str               # what the document asks, in a few words
@@ -94,17 +108,15 @@ def check_robot(device, start_wait_s: float = 30.0) -> list[Verdict]:
     try:
         info = device.open()
     except DeviceError as exc:
-        add(Verdict("answers HELLO with a valid INFO", "The exchange 1; What the bench accepts"
-                    " in INFO", "broken", str(exc)))
+        add(Verdict(HELLO, HELLO_SECTION, "broken", str(exc)))
         return verdicts + _unreached("no hello")
-    add(Verdict("answers HELLO with a valid INFO", "The exchange 1; What the bench accepts in"
-                " INFO", "kept", f"{info.identity!r}: {info.sensor_count} sensors, Ts"
-                f" {info.ts_s * 1e3:g} ms, {'lockstep' if device.lockstep else 'real time'}"
+    mode = "lockstep" if device.lockstep else "real time"
+    add(Verdict(HELLO, HELLO_SECTION, "kept", f"{info.identity!r}: {info.sensor_count}"
+                f" sensors, Ts {info.ts_s * 1e3:g} ms, {mode}"
                 f"{', operator' if device.operator else ''}"))
     s = Session(device)
     heartbeat = s.wait_for(lambda x: isinstance(x, m.Heartbeat), HEARTBEAT_WAIT_S)
-    add(Verdict("sends HEARTBEAT outside an episode", "The robot's watchdog",
-                "kept" if heartbeat else "broken",
+    add(Verdict(HEARTBEAT, "The robot's watchdog", "kept" if heartbeat else "broken",
                 "" if heartbeat else f"none within {HEARTBEAT_WAIT_S:g} s"))
     start_seq = s.send(m.EpisodeStart, False, 0)
     wait = start_wait_s if device.operator else 2.0
@@ -113,16 +125,14 @@ def check_robot(device, start_wait_s: float = 30.0) -> list[Verdict]:
               f" (waiting {wait:g} s)", file=sys.stderr, flush=True)
     first = s.wait_for(sensor(sample=0), wait)
     if first is None:
-        add(Verdict("starts an episode: EPISODE_READY, then SENSOR sample 0", "The exchange 2",
-                    "broken", f"no SENSOR of sample 0 within {wait:g} s of EPISODE_START"
-                    f" seq {start_seq}"))
+        add(Verdict(START, "The exchange 2", "broken", f"no SENSOR of sample 0 within {wait:g} s"
+                    f" of EPISODE_START seq {start_seq}"))
         return verdicts + _unreached("no episode")
-    add(Verdict("starts an episode: EPISODE_READY, then SENSOR sample 0", "The exchange 2",
-                "kept" if first.cmd_seq == 0 else "broken",
+    add(Verdict(START, "The exchange 2", "kept" if first.cmd_seq == 0 else "broken",
                 "" if first.cmd_seq == 0 else f"sample 0 carries cmd_seq {first.cmd_seq}, not 0"))
     sample = _lockstep_checks(s, add) if device.lockstep else _realtime_checks(s, add)
     _watchdog_check(s, add, sample)
-    _stop_check(s, add, device.lockstep)
+    _stop_check(s, add)
     return verdicts
 
 
@@ -131,22 +141,20 @@ def _lockstep_checks(s: Session, add) -> int:
     seq = s.send(m.Command, 0, 0, 0)
     one = s.wait_for(sensor(cmd_seq=seq), ANSWER_S)
     ok = one is not None and one.sample == 1
-    add(Verdict("steps once for the COMMAND of its sample, answering with the next",
-                "The exchange 3; Sample numbers", "kept" if ok else "broken",
+    add(Verdict(STEP, "The exchange 3; Sample numbers", "kept" if ok else "broken",
                 "" if ok else ("no answer" if one is None else f"answered with sample {one.sample}")))
     if not ok:
         return 0 if one is None else one.sample
     again = s.send(m.Command, 0, 0, 0)                 # the host lost the answer: the same sample
     repeat = s.wait_for(sensor(cmd_seq=again), ANSWER_S)
     ok = repeat is not None and repeat.sample == 1
-    add(Verdict("answers a resent COMMAND with its latest SENSOR, not a second step",
-                "The exchange 3 (lockstep)", "kept" if ok else "broken",
+    add(Verdict(RESEND, "The exchange 3 (lockstep)", "kept" if ok else "broken",
                 "" if ok else ("no answer" if repeat is None
                                else f"answered with sample {repeat.sample}, not 1 again")))
     stale = s.send(m.Command, 0, 0, (1 - 5) & 0xFFFF)  # a command for a sample long past
     moved = [x for x in s.quiet(0.1) if isinstance(x, m.Sensor) and x.cmd_seq == stale]
-    add(Verdict("ignores a COMMAND for any other sample", "What a robot does: a COMMAND for"
-                " another sample", "kept" if not moved else "broken",
+    add(Verdict(STALE, "What a robot does: a COMMAND for another sample",
+                "kept" if not moved else "broken",
                 "" if not moved else f"answered it with sample {moved[0].sample}"))
     if not _garbage(s, add):
         return 1
@@ -156,9 +164,6 @@ def _lockstep_checks(s: Session, add) -> int:
     add(Verdict(GARBAGE, "Framing (serial)", "kept" if ok else "broken",
                 "" if ok else "no answer to the next COMMAND"))
     return 2 if ok else 1
-
-
-GARBAGE = "resynchronises after garbage on the line"
 
 
 def _garbage(s: Session, add) -> bool:
@@ -183,11 +188,9 @@ def _realtime_checks(s: Session, add) -> int:
         s.send(m.Command, 0, 0, frame.sample)
     forward = len(samples) >= 2 and all(((b - a) & 0xFFFF) in range(1, 0x8000)
                                         for a, b in zip(samples, samples[1:]))
-    add(Verdict("samples on its own clock, numbering each frame on from the last",
-                "The exchange 3; Sample numbers", "kept" if forward else "broken",
+    add(Verdict(SAMPLES, "The exchange 3; Sample numbers", "kept" if forward else "broken",
                 f"samples {samples[:6]}{'...' if len(samples) > 6 else ''}"))
-    for clause in ("answers a resent COMMAND with its latest SENSOR, not a second step",
-                   "ignores a COMMAND for any other sample"):
+    for clause in (RESEND, STALE):
         add(Verdict(clause, "The exchange 3 (lockstep)", "not applicable", "a real-time robot"))
     newest = samples[-1] if samples else 0
     if not _garbage(s, add):
@@ -212,36 +215,25 @@ def _realtime_checks(s: Session, add) -> int:
 def _watchdog_check(s: Session, add, sample: int) -> None:
     # the watchdog stops motors that run: one COMMAND at a low duty, then none
     s.send(m.Command, WATCHDOG_DUTY, WATCHDOG_DUTY, sample)
-    before = len(s.errors)
     tripped = s.wait_for(lambda x: isinstance(x, m.Error) and x.code == m.ERR_WATCHDOG,
                          WATCHDOG_WAIT_S) is not None
-    tripped = tripped or any(e.code == m.ERR_WATCHDOG for e in s.errors[before:])
-    add(Verdict("stops the motors and sends ERROR 4 after 200 ms without a COMMAND",
-                "The robot's watchdog", "kept" if tripped else "broken",
+    add(Verdict(WATCHDOG, "The robot's watchdog", "kept" if tripped else "broken",
                 "" if tripped else f"no ERROR 4 within {WATCHDOG_WAIT_S:g} s"))
 
 
-def _stop_check(s: Session, add, lockstep: bool) -> None:
+def _stop_check(s: Session, add) -> None:
     s.send(m.Stop)
     s.quiet(0.05)
     before = len(s.errors)
     s.send(m.Command, 0, 0, 0)
     s.quiet(0.15)
     refused = any(e.code == m.ERR_BAD_STATE for e in s.errors[before:])
-    add(Verdict("leaves the episode on STOP (a COMMAND after it is ERROR 3)", "The exchange 4;"
-                " Messages: code", "kept" if refused else "broken",
+    add(Verdict(STOP, "The exchange 4; Messages: code", "kept" if refused else "broken",
                 "" if refused else "no ERROR 3 for a COMMAND after STOP"))
 
 
 def _unreached(why: str) -> list[Verdict]:
-    later = ["sends HEARTBEAT outside an episode",
-             "starts an episode: EPISODE_READY, then SENSOR sample 0",
-             "steps once for the COMMAND of its sample, answering with the next",
-             "answers a resent COMMAND with its latest SENSOR, not a second step",
-             "ignores a COMMAND for any other sample",
-             GARBAGE,
-             "stops the motors and sends ERROR 4 after 200 ms without a COMMAND",
-             "leaves the episode on STOP (a COMMAND after it is ERROR 3)"]
+    later = [HEARTBEAT, START, STEP, RESEND, STALE, GARBAGE, WATCHDOG, STOP]
     if why == "no episode":
         later = later[2:]
     return [Verdict(c, "", "not applicable", why) for c in later]

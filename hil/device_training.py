@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from devices.device import Device, DeviceError, MotorCommand, quantize_one
-from hil.evaluation import check_robot, choose_judge
+from hil.evaluation import check_fits_profile, choose_judge
 from hil.judge import EpisodeResult, Judge, warm_up
 from hil.learning.agent_file import Agent, TrainingState, save_agent
 from hil.learning.curves import EpisodeLog, write_curve
@@ -212,7 +212,7 @@ def begin_training(device: Device, device_spec: str, profile, track, config: Lea
     where the device sends it, else markers; raises JudgeError for one it
     cannot have), its log begun: how `hil train --device` and the TUI's
     Train both start."""
-    check_robot(device.info, profile)
+    check_fits_profile(device.info, profile)
     rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info))
     geometry = ArrayGeometry.of(profile)
     labels = (track.direction_label(False), track.direction_label(True))

@@ -27,7 +27,7 @@ class JudgeError(ValueError):
     """A judge that this device cannot support (truth without ground truth)."""
 
 
-def check_robot(info: DeviceInfo, profile) -> None:
+def check_fits_profile(info: DeviceInfo, profile) -> None:
     """Refuse a robot whose hello does not match the profile the bench uses
     for it: the array's geometry, the error and the controllers' timing come
     from the profile, so a robot of another shape would be judged wrong."""
@@ -116,7 +116,7 @@ def evaluate_on_device(device: Device, controller: Controller, profile, track, t
     eval` and the TUI run. Returns the rules it judged by and the results.
     Tapping the device's wire into the log is the caller's: from before the
     hello to after the closing STOP, which are outside the tries."""
-    check_robot(device.info, profile)
+    check_fits_profile(device.info, profile)
     rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info))
     geometry = ArrayGeometry.of(profile)
     if run_log is not None:

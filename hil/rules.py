@@ -22,7 +22,7 @@ END_NAMES = {COMPLETE: "complete", LINE_LOST: "line-lost", WRONG_WAY: "wrong-way
              STALLED: "stalled", DEVICE_FAULT: "device-fault", PROTOCOL_ERROR: "protocol-error"}
 # The ends a device makes, outside the rules: the link went quiet, the robot
 # reported a fault of its own (an ERROR), or it broke the protocol.
-DEVICE_ENDS = ("link-lost", "device-fault", "protocol-error")
+DEVICE_ENDS = tuple(END_NAMES[code] for code in (LINK_LOST, DEVICE_FAULT, PROTOCOL_ERROR))
 # The ends that are the robot's own doing, where its state has no future (a
 # learning transition into them does not bootstrap); the others only cut the
 # episode short: the time limit, a stall, the link.

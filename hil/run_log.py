@@ -156,10 +156,15 @@ def link_summary(device) -> dict | None:
     return s
 
 
+def damaged_frames(s: dict) -> int:
+    """Frames a link_summary counts as damaged, of every kind (a counter an
+    older log's summary lacks counts 0)."""
+    return sum(s.get(kind, 0) for kind in ("crc_errors", "cobs_errors", "malformed", "overruns"))
+
+
 def describe_link(s: dict) -> str:
     """One line of a link's counters (link_summary), for the end of a run."""
-    damaged = s["crc_errors"] + s["cobs_errors"] + s["malformed"] + s["overruns"]
-    return (f"link: {s['frames']:,} frames received, {damaged:,} damaged ({s['crc_errors']:,} CRC,"
+    return (f"link: {s['frames']:,} frames received, {damaged_frames(s):,} damaged ({s['crc_errors']:,} CRC,"
             f" {s['cobs_errors']:,} COBS, {s['malformed']:,} malformed, {s['overruns']:,}"
             f" overruns); {s['gaps']:,} sequence gaps, {s['duplicates']:,} duplicates,"
             f" {s['sample_gaps']:,} samples skipped, {s['resends']:,} commands resent,"

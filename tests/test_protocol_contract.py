@@ -17,7 +17,7 @@ from devices.world.tracks import resolve_track
 from hil.cli import main
 from hil.controllers.pd import make_pd
 from hil.episode import run_episode
-from hil.evaluation import check_robot, evaluate, on_device
+from hil.evaluation import check_fits_profile, evaluate, on_device
 from hil.judge import EpisodeResult
 from hil.rules import ArrayGeometry, EpisodeRules
 
@@ -52,11 +52,11 @@ def test_a_robot_of_another_shape_than_its_profile_is_refused(profile):
     sixteen = DeviceInfo("serial", "robot", 16, profile.ts_s, False)
     with pytest.raises(ProtocolViolation, match="reports 16 sensors, and the robot profile"
                        f" {profile.name} has 32: give --robot a profile of this robot"):
-        check_robot(sixteen, profile)
+        check_fits_profile(sixteen, profile)
     slower = DeviceInfo("serial", "robot", 32, 0.02, False)
     with pytest.raises(ProtocolViolation, match="samples every 20 ms, and the robot profile"):
-        check_robot(slower, profile)
-    check_robot(DeviceInfo("serial", "robot", 32, profile.ts_s, False), profile)
+        check_fits_profile(slower, profile)
+    check_fits_profile(DeviceInfo("serial", "robot", 32, profile.ts_s, False), profile)
 
 
 @pytest.mark.parametrize("field, value", [(0, math.nan), (2, math.inf), (3, -math.inf)])

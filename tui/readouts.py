@@ -7,6 +7,7 @@ import time
 from collections import deque
 from pathlib import Path
 
+from hil.run_log import damaged_frames
 from tui.connection import CONNECTED, CONNECTING, DISCONNECTED, FAILED
 
 _STATE_STYLE = {DISCONNECTED: "$text-muted", CONNECTING: "$warning", CONNECTED: "$success",
@@ -36,8 +37,7 @@ def link_lines(summary: dict | None, rate_hz: float | None) -> str:
         return f"link  in-process, no wire\nloop {rate}"
     rtt = ("rtt -" if summary.get("rtt_p50_ms") is None else
            f"rtt {summary['rtt_p50_ms']:.2f}/{summary['rtt_p99_ms']:.2f} ms p50/p99")
-    damaged = (summary["crc_errors"] + summary.get("cobs_errors", 0)
-               + summary.get("malformed", 0) + summary.get("overruns", 0))
+    damaged = damaged_frames(summary)
     crc_note = f" ({damaged} damaged)" if damaged != summary["crc_errors"] else ""
     return (f"crc {summary['crc_errors']}{crc_note}  gaps {summary['gaps']}"
             f"  dups {summary['duplicates']}  resent {summary['resends']}"

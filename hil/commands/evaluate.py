@@ -61,7 +61,7 @@ def eval_command(args) -> int:
         "judge": rules.judge, "segments_total": rules.segments}, {"link": link})
     if link is not None and not args.json:
         print(describe_link(link))
-    if len(results) < args.tries:
+    if device.refused:
         print(f"hil eval: the robot refused the session in try {len(results)}; tries"
               f" {len(results) + 1}-{args.tries} were not run", file=sys.stderr)
     return report_device_ends(results, "hil eval")

@@ -13,12 +13,14 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
+from numba import njit
 
 from devices.device import (MARKER_LEFT, MARKER_RIGHT, DeviceError, DeviceFault, GroundTruth,
                             ProtocolViolation, SensorFrame)
 from hil.controllers.base import Observation
 from hil.rules import (DEVICE_FAULT, END_NAMES, LINK_LOST, PROTOCOL_ERROR, RUNNING, ArrayGeometry,
-                       Direct, EpisodeRules, EpisodeState, score_value, update_all)
+                       Direct, EpisodeRules, EpisodeState, begin_robot, score_value, update_all,
+                       update_robot)
 
 ONE = np.ones(1, bool)
 
@@ -131,6 +133,23 @@ class Judge:
         self.sensors, self.markers = sensors, markers
         return reward
 
+    def run_frames(self, f: "FrameArrays", reverse: bool) -> "JudgedFrames":
+        """A whole recorded episode at once: `begin` with its first frame, then
+        `update` with each frame that followed a command, while running, as a
+        feeder would call them one by one (the same compiled rules, in one
+        call: a replay judges millions of frames)."""
+        n = len(f.t_s)
+        out = JudgedFrames(np.zeros(n, np.int64), np.zeros(n), np.zeros(n), np.zeros(n, bool),
+                           np.zeros(n))
+        r, g, j = self.state.judging
+        judged, total = _judge_frames(r, g, j, f.sensors, f.markers, f.t_s, f.left, f.right,
+                                      f.progress, f.off_track, f.has_truth, reverse, out.segments,
+                                      out.t, out.error, out.seen, out.reward)
+        self.has_truth = bool(f.has_truth[0])
+        self.steps, self.total_reward = judged - 1, total
+        self.sensors, self.markers = f.sensors[judged - 1:judged], f.markers[judged - 1:judged]
+        return out.cut(judged)
+
     @property
     def running(self) -> bool:
         return self.state.end[0] == RUNNING
@@ -167,6 +186,54 @@ class Judge:
             return None
         ends = rules.boundaries_m[1 if j.reverse[0] else 0]
         return int(np.searchsorted(ends, j.best_progress[0] - rules.marker_lag_m, side="right"))
+
+
+@dataclass
+class FrameArrays:
+    """An episode's frames and the commands that followed them, as logged:
+    frame k+1 followed command k. Truth fields are 0 where a frame has none."""
+
+    sensors: np.ndarray       # (n, count) bool
+    markers: np.ndarray       # (n, 2) bool
+    t_s: np.ndarray           # (n,) device time
+    progress: np.ndarray      # (n,) ground truth, where has_truth
+    off_track: np.ndarray
+    has_truth: np.ndarray     # (n,) bool
+    left: np.ndarray          # (m,) the commands, in order
+    right: np.ndarray
+
+
+@dataclass
+class JudgedFrames:
+    """The judge's view after each judged frame (the first n of the episode's)."""
+
+    segments: np.ndarray
+    t: np.ndarray
+    error: np.ndarray
+    seen: np.ndarray
+    reward: np.ndarray        # of the transition into the frame (0 for the first)
+
+    def cut(self, n: int) -> "JudgedFrames":
+        return JudgedFrames(*(a[:n] for a in (self.segments, self.t, self.error, self.seen,
+                                              self.reward)))
+
+
+@njit(cache=True)
+def _judge_frames(r, g, j, sensors, markers, t_s, left, right, progress, off_track, has_truth,
+                  reverse, segments, t, error, seen, reward):
+    """Judge.begin then Judge.update over an episode's arrays; the frames
+    judged and the summed reward (summed in order, as Judge.update does)."""
+    begin_robot(r, g, j, 0, sensors[0:1], markers[0:1], t_s[0], progress[0], reverse)
+    segments[0], t[0], error[0], seen[0], reward[0] = j.segments[0], j.t[0], j.error[0], j.seen[0], 0.0
+    total = 0.0
+    k = 1
+    while k < t_s.size and k - 1 < left.size and j.end[0] == RUNNING:
+        rew = update_robot(r, g, j, 0, sensors[k:k + 1], markers[k:k + 1], t_s[k], left[k - 1],
+                           right[k - 1], progress[k], off_track[k], has_truth[k])
+        total += rew
+        segments[k], t[k], error[k], seen[k], reward[k] = j.segments[0], j.t[0], j.error[0], j.seen[0], rew
+        k += 1
+    return k, total
 
 
 def warm_up(rules: EpisodeRules, geometry: ArrayGeometry, controller=None) -> None:

@@ -44,3 +44,28 @@ def bar(done: int, total: int, width: int = 24) -> str:
 def duration(seconds: float) -> str:
     seconds = int(round(seconds))
     return f"{seconds // 60}m{seconds % 60:02d}s" if seconds >= 60 else f"{seconds}s"
+
+
+class ReadingProgress:
+    """How far the reading of one or more logs has got: messages, episodes
+    and the time left, from the bytes read (a log is read front to back)."""
+
+    def __init__(self, line: ProgressLine, total_bytes: int, every_s: float = 0.2) -> None:
+        self.line, self.total = line, max(total_bytes, 1)
+        self.before = 0                 # bytes of the logs already read
+        self.started = time.monotonic()
+        self.every_s, self.last = every_s, 0.0
+
+    def next_file(self, size: int) -> None:
+        self.before += size
+
+    def show(self, name: str, position: int, messages: int, episodes: int) -> None:
+        now = time.monotonic()
+        if now - self.last < self.every_s:
+            return
+        self.last = now
+        done = self.before + position
+        elapsed = now - self.started
+        left = elapsed * (self.total - done) / done if done > 0 else 0.0
+        self.line.show(f"  reading {name} {bar(done, self.total)} {100 * done / self.total:3.0f}%"
+                       f"  {messages:,} messages, {episodes:,} episodes, {duration(left)} left")

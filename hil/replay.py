@@ -3,21 +3,25 @@ from __future__ import annotations
 
 import base64
 import json
-from dataclasses import dataclass
+import tempfile
+from collections import OrderedDict, deque
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 
 import numpy as np
+import orjson
 
 from devices.protocol import can_codec
-from devices.device import GroundTruth, SensorFrame
+from devices.device import MARKER_LEFT, MARKER_RIGHT, SENSOR_BITS, GroundTruth, SensorFrame
 from devices.protocol import messages as m
 from devices.protocol.framing import Deframer
-from hil.judge import EpisodeResult, Judge, operator_verdict
+from hil.judge import EpisodeResult, FrameArrays, Judge, JudgedFrames, operator_verdict
 from hil.rules import DEVICE_ENDS, ArrayGeometry, EpisodeRules, EpisodeState
 
 # ends that the rules do not make, which a replay takes from the record
 OUTSIDE_ENDS = DEVICE_ENDS
 TEXT_RULES = ("judge",)        # the rules' fields that are text
-from logs.reader import LogContents, LogError
+from logs.reader import LogContents, LogError, LogStream
 
 
 @dataclass
@@ -62,7 +66,7 @@ def malformed(path, exc: Exception) -> str:
             f" was it edited, or written by another program?")
 
 
-def rules_of(log: LogContents) -> tuple[EpisodeRules, ArrayGeometry]:
+def rules_of(log: LogStream | LogContents) -> tuple[EpisodeRules, ArrayGeometry]:
     meta = log.metadata.get("rules")
     if meta is None:
         run = log.metadata.get("run", {})
@@ -101,9 +105,24 @@ class ReplayedEpisode:
     key: tuple[int, int]
     start: dict
     recorded: dict | None
-    steps: list[Step]
+    frames: list[dict]        # the judged frames as logged (/sensor messages)
+    arrays: FrameArrays
+    judged: JudgedFrames
     judge: Judge
     damaged: bool = False     # frames or commands of it were lost with a damaged chunk
+
+    def __len__(self) -> int:
+        return len(self.judged.t)
+
+    @property
+    def steps(self) -> list[Step]:
+        """The judged frames one by one (for views that show a frame at a time)."""
+        a, j, n = self.arrays, self.judged, len(self)
+        return [Step(logged_frame(self.frames[k]), int(j.segments[k]), float(j.t[k]),
+                     float(j.error[k]), bool(j.seen[k]), a.sensors[k], a.markers[k],
+                     float(a.left[k]) if k < len(a.left) else None,
+                     float(a.right[k]) if k < len(a.right) else None, float(j.reward[k]))
+                for k in range(n)]
 
     @property
     def state(self) -> EpisodeState:
@@ -128,67 +147,239 @@ class ReplayedEpisode:
         return result
 
 
-def replay_episodes(log: LogContents) -> list[ReplayedEpisode]:
-    """Every episode of the log, re-run through the rules from its frames and
-    commands alone."""
-    rules, geometry = rules_of(log)
-    starts = {(e["run"], e["episode"]): e for e in log.topic("/episode") if e["event"] == "start"}
-    ends = {(e["run"], e["episode"]): e for e in log.topic("/episode") if e["event"] == "end"}
-    spans = _episode_spans(log)
-    frames: dict = {}
-    for f in log.topic("/sensor"):
-        frames.setdefault((f["run"], f["episode"]), []).append(f)
-    commands: dict = {}
-    for c in log.topic("/command"):
-        commands.setdefault((c["run"], c["episode"]), []).append(c)
-    out = []
-    for key, start in starts.items():
-        fs, cs = frames.get(key, []), commands.get(key, [])
-        if not fs:
-            continue
+def frame_arrays(frames: list[dict], commands: list[dict], count: int) -> FrameArrays:
+    """/sensor and /command messages of one episode as the judge's arrays."""
+    bits = np.array([f["sensors"] for f in frames], np.uint64)
+    marks = np.array([f["markers"] for f in frames], np.int64)
+    truths = [f["truth"] for f in frames]
+    has = np.array([t is not None for t in truths], bool)
+    progress = np.array([t["progress_m"] if t is not None else 0.0 for t in truths], float)
+    off = np.array([t["off_track_m"] if t is not None else 0.0 for t in truths], float)
+    return FrameArrays(
+        ((bits[:, None] >> SENSOR_BITS[None, :count]) & np.uint64(1)).astype(bool),
+        np.stack([(marks & MARKER_LEFT) != 0, (marks & MARKER_RIGHT) != 0], axis=1),
+        np.array([f["t_s"] for f in frames], float), progress, off, has,
+        np.array([c["left"] for c in commands], float),
+        np.array([c["right"] for c in commands], float))
+
+
+@dataclass
+class _Gathering:
+    """An episode whose messages are still being read."""
+
+    start: dict | None = None
+    end: dict | None = None
+    frames: list = field(default_factory=list)
+    commands: list = field(default_factory=list)
+    first_ns: int = 1 << 63
+    last_ns: int = 0
+    after_ns: int | None = None     # the next episode's first frame: its span's bound without an end
+    done: bool = False              # another episode's frames have begun since its own
+
+    def saw(self, t_ns: int) -> None:
+        self.first_ns, self.last_ns = min(self.first_ns, t_ns), max(self.last_ns, t_ns)
+
+
+class EventsOnly:
+    """The end events of episodes logged without frames (training): counted,
+    the first and last few kept for a summary, all spooled to a temporary
+    file when `keep_all` (for --json), never held in memory."""
+
+    SHOWN = 6
+
+    def __init__(self, keep_all: bool = False) -> None:
+        self.count = 0
+        self.first: list[dict] = []
+        self.last: deque = deque(maxlen=self.SHOWN)
+        self._spool = tempfile.TemporaryFile() if keep_all else None
+
+    def add(self, event: dict) -> None:
+        self.count += 1
+        if len(self.first) < self.SHOWN:
+            self.first.append(event)
+        else:
+            self.last.append(event)
+        if self._spool is not None:
+            self._spool.write(orjson.dumps(event) + b"\n")
+
+    def shown(self) -> list[dict]:
+        """The first and the last few, in order."""
+        return self.first + list(self.last)
+
+    def all(self) -> Iterator[dict]:
+        """Every one, in the order met (needs keep_all)."""
+        self._spool.seek(0)
+        for line in self._spool:
+            yield orjson.loads(line)
+
+
+class EpisodeReader:
+    """The episodes of a log, each replayed through the rules as soon as all of
+    it has been read: one chunk and the episodes being gathered are in memory,
+    whatever the log's size.
+
+    A bench records one episode's frames at a time (a robot drives one
+    episode at a time; the trainer hands over a captured episode whole), so
+    an episode's frames are complete once another episode's begin. Its end
+    event may come before its frames (logs of hil before 0.2 wrote events
+    first) or after them (training writes the events of many episodes in a
+    block, and the best episode's frames at the end of the run), so an
+    episode is replayed when both are in. End events of episodes with no
+    frames (training) go to `events_only`; up to WAITING of them wait for
+    frames that may follow."""
+
+    TOPICS = {"/episode", "/sensor", "/command"}
+    WAITING = 100_000
+
+    def __init__(self, source: LogStream | LogContents, keep_events: bool = False) -> None:
+        self.source = source
+        self.events_only = EventsOnly(keep_events)
+        self.frames_read = 0
+        self._rules: tuple[EpisodeRules, ArrayGeometry] | None = None
+        self._open: dict[tuple[int, int], _Gathering] = {}
+        self._waiting: OrderedDict[tuple[int, int], dict] = OrderedDict()   # ends without frames yet
+        self._held: dict[int, dict] = {}     # per run, the best-scoring end let go of (see _let_go)
+        self._current: tuple[int, int] | None = None
+        if isinstance(source, LogStream) and source.metadata:
+            self.rules()                     # a complete file: refuse a log without rules now
+
+    def rules(self) -> tuple[EpisodeRules, ArrayGeometry]:
+        if self._rules is None:
+            self._rules = rules_of(self.source)
+        return self._rules
+
+    def __iter__(self) -> Iterator[ReplayedEpisode]:
+        for found in self._chunks():
+            self._take(found)
+            yield from self._ready(final=False)
+        yield from self._ready(final=True)
+        if self._rules is None:
+            self.rules()                     # no episode needed them: a log without rules says so
+        for event in self._waiting.values():
+            self.events_only.add(event)
+        for event in self._held.values():
+            self.events_only.add(event)
+        self._waiting.clear()
+        self._held.clear()
+
+    def _chunks(self) -> Iterator[dict[str, tuple[list[int], list[dict]]]]:
+        """Each chunk's messages of TOPICS: their log times and payloads."""
+        source = self.source
+        if isinstance(source, LogContents):
+            yield {t: ([p[0] for p in pairs], [p[1] for p in pairs])
+                   for t in self.TOPICS if (pairs := source.messages.get(t))}
+            return
+        for found in source.chunks(self.TOPICS):
+            yield {t: source.decode_timed(t, m) for t, m in found.items()}
+
+    def _gathering(self, key: tuple[int, int]) -> _Gathering:
+        g = self._open.get(key)
+        if g is None:
+            g = self._open[key] = _Gathering()
+        return g
+
+    def _take(self, found: dict[str, tuple[list[int], list[dict]]]) -> None:
+        for topic in ("/sensor", "/command"):
+            times, payloads = found.get(topic, ((), ()))
+            for key, a, b in _runs(payloads):
+                if topic == "/sensor" and key != self._current:
+                    if self._current in self._open:
+                        before = self._open[self._current]
+                        before.done, before.after_ns = True, times[a]
+                    self._current = key
+                g = self._gathering(key)
+                (g.frames if topic == "/sensor" else g.commands).extend(payloads[a:b])
+                g.saw(min(times[a:b]))
+                g.saw(max(times[a:b]))
+        times, events = found.get("/episode", ((), ()))
+        for t, e in zip(times, events):
+            key = (e["run"], e["episode"])
+            if e["event"] == "start":
+                g = self._gathering(key)
+                g.start = e
+                g.saw(t)
+            elif e["event"] == "end":
+                g = self._open.get(key)
+                if g is not None:
+                    g.end = e
+                    g.saw(t)
+                else:
+                    self._waiting[key] = e
+                    if len(self._waiting) > self.WAITING:
+                        self._let_go(*self._waiting.popitem(last=False))
+
+    def _let_go(self, key: tuple[int, int], event: dict) -> None:
+        """An end that waited too long for frames goes to events_only, but for
+        each run the first end with the highest score so far is held back:
+        the trainer logs the frames of each agent's best episode (the first
+        with the highest score) at the end of the run."""
+        held = self._held.get(key[0])
+        if held is None or event["score"] > held["score"]:
+            self._held[key[0]] = event
+            event = held
+        if event is not None:
+            self.events_only.add(event)
+
+    def _end_of(self, key: tuple[int, int], g: _Gathering) -> dict | None:
+        if g.end is None:
+            g.end = self._waiting.pop(key, None)
+        if g.end is None and self._held.get(key[0], {}).get("episode") == key[1]:
+            g.end = self._held.pop(key[0])
+        return g.end
+
+    def _ready(self, final: bool) -> Iterator[ReplayedEpisode]:
+        for key in [k for k, g in self._open.items() if g.frames and (g.done or final)]:
+            g = self._open[key]
+            if self._end_of(key, g) is None and not final:
+                continue
+            del self._open[key]
+            self.frames_read += len(g.frames)
+            yield self._replayed(key, g)
+        if final:                  # starts (and ends) of episodes whose frames never came
+            for key, g in self._open.items():
+                if g.end is not None:
+                    self.events_only.add(g.end)
+            self._open.clear()
+
+    def _replayed(self, key: tuple[int, int], g: _Gathering) -> ReplayedEpisode:
+        rules, geometry = self.rules()
+        start = g.start or {"run": key[0], "episode": key[1], "try": None, "direction": "?",
+                            "reverse": False}
+        arrays = frame_arrays(g.frames, g.commands, len(geometry.lateral_m))
         judge = Judge(rules, geometry)
-        state, steps = judge.state, []
-        for k, f in enumerate(fs):
-            frame = logged_frame(f)
-            reward = 0.0
-            if k == 0:
-                judge.begin(frame, bool(start.get("reverse", False)))
-            else:
-                if k - 1 >= len(cs) or not judge.running:
-                    break
-                reward = judge.update(frame, cs[k - 1]["left"], cs[k - 1]["right"])
-            nxt = cs[k] if k < len(cs) else None
-            steps.append(Step(frame, int(state.segments[0]), float(state.t[0]),
-                              float(state.error[0]), bool(state.seen[0]), judge.sensors[0],
-                              judge.markers[0], None if nxt is None else nxt["left"],
-                              None if nxt is None else nxt["right"], reward))
-        out.append(ReplayedEpisode(key, start, ends.get(key), steps, judge,
-                                   log.lost_between(*spans[key])))
-    return out
+        judged = judge.run_frames(arrays, bool(start.get("reverse", False)))
+        last = g.last_ns if g.end is not None else (g.after_ns or 1 << 63)
+        return ReplayedEpisode(key, start, g.end, g.frames[:len(judged.t)], arrays, judged,
+                               judge, self.source.lost_between(g.first_ns, last))
 
 
-def _episode_spans(log: LogContents) -> dict[tuple[int, int], tuple[int, int]]:
-    """Each episode's log-time span, from its start event to its end event (to
-    the next start when the end event is missing): what a damaged chunk that
-    overlaps it may have taken from it."""
-    events = [(t, e) for t, e in log.messages.get("/episode", []) if e["event"] in ("start", "end")]
-    starts = sorted((t, (e["run"], e["episode"])) for t, e in events if e["event"] == "start")
-    ends = {(e["run"], e["episode"]): t for t, e in events if e["event"] == "end"}
-    spans = {}
-    for i, (t, key) in enumerate(starts):
-        after = starts[i + 1][0] if i + 1 < len(starts) else 1 << 63
-        spans[key] = (t, ends.get(key, after))
-    return spans
+def _runs(payloads: list[dict]) -> Iterator[tuple[tuple[int, int], int, int]]:
+    """The runs of consecutive messages of one episode: (key, first, end)."""
+    if not payloads:
+        return
+    runs = np.array([p["run"] for p in payloads], np.int64)
+    episodes = np.array([p["episode"] for p in payloads], np.int64)
+    cuts = np.flatnonzero((runs[1:] != runs[:-1]) | (episodes[1:] != episodes[:-1])) + 1
+    bounds = [0, *cuts.tolist(), len(payloads)]
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        yield (int(runs[a]), int(episodes[a])), a, b
 
 
-def check_episodes(log: LogContents) -> list[EpisodeCheck]:
-    out = []
-    for ep in replay_episodes(log):
-        r = ep.verdict()
-        out.append(EpisodeCheck(ep.key[0], ep.key[1], ep.start["try"], ep.start["direction"],
-                                ep.recorded, len(ep.steps), r.segments, r.time_s, r.score,
-                                r.total_reward, r.end, ep.damaged))
-    return out
+def replay_episodes(log: LogStream | LogContents) -> list[ReplayedEpisode]:
+    """Every episode of the log, re-run through the rules from its frames and
+    commands alone (all in memory: EpisodeReader streams them)."""
+    return list(EpisodeReader(log))
+
+
+def check_episode(ep: ReplayedEpisode) -> EpisodeCheck:
+    r = ep.verdict()
+    return EpisodeCheck(ep.key[0], ep.key[1], ep.start["try"], ep.start["direction"],
+                        ep.recorded, len(ep), r.segments, r.time_s, r.score, r.total_reward,
+                        r.end, ep.damaged)
+
+
+def check_episodes(log: LogStream | LogContents) -> list[EpisodeCheck]:
+    return [check_episode(ep) for ep in EpisodeReader(log)]
 
 
 def logged_frame(f: dict) -> SensorFrame:

@@ -1,34 +1,310 @@
-"""Reading a log back, including one cut short by a crash.
+"""Reading a log back, chunk by chunk, including one cut short by a crash.
 
-A complete file is read chunk by chunk through its index. A file without a
-summary (the writer was killed) is read record by record up to the point
-where it breaks off. A damaged chunk in either is skipped and the rest read.
-What was lost is reported in `problem` and `lost`, not raised.
+`LogStream` hands over the messages of the topics asked for one chunk at a
+time, in the order they are in the file, so a reader holds one chunk
+(about a megabyte) whatever the file's size. A complete file is read through
+its index; a file without a summary (the writer was killed) record by record
+up to the point where it breaks off. A damaged chunk in either is skipped
+and the rest read. What was lost is reported in `problem` and `lost`, not
+raised. `read_log` gathers a whole (small) log into memory on top of it.
 """
 from __future__ import annotations
 
 import io
+import os
 import struct
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
 import orjson
-from mcap.exceptions import EndOfFile, McapError
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Metadata
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.records import Attachment, Channel, Header, Metadata
 from zstandard import ZstdError
 
+from logs.chunks import (MESSAGE_HEAD, OP_CHANNEL, OP_CHUNK, OP_MESSAGE, ChunkError, chunk_head,
+                         chunk_records, channel_topic, record_table)
+
 MAGIC = b"\x89MCAP0\r\n"
+_OP_HEADER, _OP_FOOTER, _OP_ATTACHMENT, _OP_METADATA = 0x01, 0x02, 0x09, 0x0C
+_RECORD = struct.Struct("<BQ")
 
 
 class LogError(ValueError):
     """A file that is not a log we can read."""
 
 
+# what a damaged file can raise from inside the mcap library while it is read
+_BROKEN = (McapError, ValueError, EOFError, OSError, AssertionError, struct.error, ZstdError)
+
+
+@dataclass
+class Messages:
+    """One chunk's messages of one topic, in file order: their log times and
+    their payloads (JSON, undecoded)."""
+
+    times: list[int]
+    data: list[bytes]
+
+
+class LogStream:
+    """A log opened for reading front to back. `metadata`, `library` and the
+    attachments' names are known on opening when the file has its summary,
+    and as they are met otherwise; `complete`, `problem`, `lost` and `counts`
+    are final once `chunks` has been read to the end."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        try:
+            self._file = open(self.path, "rb")
+        except FileNotFoundError:
+            raise LogError(f"{self.path}: no such log file") from None
+        except IsADirectoryError:
+            raise LogError(f"{self.path}: is a folder, expected an .mcap log") from None
+        if self._file.read(len(MAGIC)) != MAGIC:
+            self._file.close()
+            raise LogError(f"{self.path}: not an MCAP file (it does not start with the MCAP"
+                           f" magic bytes)")
+        self.size = os.fstat(self._file.fileno()).st_size
+        self.position = len(MAGIC)          # how far the reading has got, for progress
+        self.metadata: dict[str, dict] = {}
+        self.attachment_names: list[str] = []
+        self.library = ""
+        self.complete = True
+        self.counts: dict[str, int] = {}    # messages read, by topic (all topics)
+        self.lost: list[tuple[int, int]] = []   # log-time spans of skipped chunks
+        self._skipped: list[tuple[int, int]] = []
+        self._problems: list[str] = []
+        self._not_json = ""
+        self._channels: dict[int, str] = {}
+        self._attached: dict[str, bytes] = {}   # a file without a summary: as met
+        self._summary = None
+        self._reader = None
+        try:
+            self._reader = make_reader(self._file)
+            summary = self._reader.get_summary()
+        except _BROKEN:
+            summary = None
+        if summary is not None and summary.chunk_indexes:
+            self._summary = summary
+            self._channels = {cid: c.topic for cid, c in summary.channels.items()}
+            try:
+                self.library = self._reader.get_header().library
+            except _BROKEN:
+                self.library = ""        # unknown: read it as ours rather than refuse it
+            try:
+                self.metadata = {m.name: dict(m.metadata) for m in self._reader.iter_metadata()}
+                self.attachment_names = [a.name for a in summary.attachment_indexes]
+            except _BROKEN as exc:
+                self._problems.append(f"its metadata or attachments are damaged"
+                                      f" ({type(exc).__name__}: {exc})")
+        else:
+            self.complete = False
+            self._peek_header()
+        if self.library and not self.library.startswith("hil"):
+            self._file.close()
+            raise LogError(f"{self.path}: an MCAP file written by '{self.library}', not by hil")
+
+    # -- what the reading found ------------------------------------------------------------
+    @property
+    def problem(self) -> str:
+        """What was lost, said once (final after the last chunk)."""
+        problems = list(self._problems)
+        if self._skipped:
+            n = len(self._skipped)
+            spans = ", ".join(f"{_clock(a)}-{_clock(b)}" for a, b in self._skipped[:5])
+            problems.append(f"{n} damaged chunk{'s' if n > 1 else ''} skipped (logged {spans}"
+                            f"{', ...' if n > 5 else ''} UTC): their messages are lost, the"
+                            f" rest was read")
+        if self._not_json:
+            problems.append(self._not_json)
+        return "; ".join(problems)
+
+    def lost_between(self, first_ns: int, last_ns: int) -> bool:
+        """Whether a damaged chunk held messages logged in [first_ns, last_ns]."""
+        return any(a <= last_ns and b >= first_ns for a, b in self.lost)
+
+    def attachments(self) -> dict[str, bytes]:
+        """The attachments, read now (they are only indexed on opening)."""
+        if self._summary is not None:
+            try:
+                with open(self.path, "rb") as f:
+                    return {a.name: a.data for a in make_reader(f).iter_attachments()}
+            except _BROKEN as exc:
+                self._problems.append(f"its metadata or attachments are damaged"
+                                      f" ({type(exc).__name__}: {exc})")
+                return {}
+        return dict(self._attached)
+
+    def decode(self, topic: str, messages: Messages) -> list[dict]:
+        """A chunk's messages of one topic as dicts; one that is not JSON is
+        dropped and said in `problem`."""
+        if not messages.data:
+            return []
+        try:
+            return orjson.loads(b"[" + b",".join(messages.data) + b"]")
+        except orjson.JSONDecodeError:
+            out = []
+            for data in messages.data:
+                try:
+                    out.append(orjson.loads(data))
+                except orjson.JSONDecodeError:
+                    self._not_json = self._not_json or f"a message on {topic} is not JSON"
+            return out
+
+    def decode_timed(self, topic: str, messages: Messages) -> tuple[list[int], list[dict]]:
+        """As `decode`, with the log times of the messages kept."""
+        try:
+            return messages.times, orjson.loads(b"[" + b",".join(messages.data) + b"]")
+        except orjson.JSONDecodeError:
+            times, payloads = [], []
+            for t, data in zip(messages.times, messages.data):
+                try:
+                    payloads.append(orjson.loads(data))
+                    times.append(t)
+                except orjson.JSONDecodeError:
+                    self._not_json = self._not_json or f"a message on {topic} is not JSON"
+            return times, payloads
+
+    # -- reading ---------------------------------------------------------------------------
+    def chunks(self, topics: set[str] | None = None) -> Iterator[dict[str, Messages]]:
+        """Each chunk's messages of `topics` (None: all), by topic, front to
+        back; once. Chunks that yield none of them are not handed over."""
+        try:
+            source = self._indexed() if self._summary is not None else self._records()
+            for table in source:
+                found = self._messages(table, topics)
+                if found:
+                    yield found
+        finally:
+            self._file.close()
+
+    def _indexed(self):
+        """A complete file's chunks, through its index: a damaged chunk is
+        skipped and reading goes on with the next, so one bad sector costs
+        one chunk, not the rest of the log."""
+        for index in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            self._file.seek(index.chunk_start_offset)
+            record = self._file.read(index.chunk_length)
+            self.position = index.chunk_start_offset + index.chunk_length
+            table = self._table(record[9:]) if record[:1] == bytes([OP_CHUNK]) else None
+            if table is None:
+                self._skip(index.message_start_time, index.message_end_time)
+            else:
+                yield table
+
+    def _records(self):
+        """Record by record, for a file with no summary (cut short by a crash):
+        a damaged chunk is skipped as in _indexed; a record that runs past the
+        end of the file ends the reading there."""
+        f = self._file
+        f.seek(len(MAGIC))
+        while True:
+            head = f.read(_RECORD.size)
+            if len(head) < _RECORD.size:
+                break
+            op, length = _RECORD.unpack(head)
+            if length > self.size - f.tell():
+                break                          # it stops in the middle of a record
+            content = f.read(length)
+            self.position = f.tell()
+            if op == OP_CHUNK:
+                table = self._table(content)
+                if table is None:
+                    try:
+                        c = chunk_head(content)
+                        self._skip(c.start_ns, c.end_ns)
+                    except ChunkError:
+                        self._skip(0, 0)
+                else:
+                    yield table
+            elif op in (OP_CHANNEL, OP_MESSAGE, _OP_HEADER, _OP_METADATA, _OP_ATTACHMENT):
+                try:
+                    table = self._loose(op, content)
+                except _BROKEN as exc:
+                    self._problems.append(f"the file breaks off ({type(exc).__name__}: {exc});"
+                                          f" read everything before it")
+                    return
+                if table is not None:
+                    yield table
+            elif op == _OP_FOOTER:
+                self.complete = True
+                break
+        if not self.complete and not self._problems:
+            self._problems.append("the file ends without its summary (the run was cut short,"
+                                  " or the file was not copied whole)")
+
+    def _peek_header(self) -> None:
+        """The library that wrote a file without a summary, from its Header."""
+        self._file.seek(len(MAGIC))
+        head = self._file.read(_RECORD.size)
+        if len(head) == _RECORD.size and head[0] == _OP_HEADER:
+            op, length = _RECORD.unpack(head)
+            try:
+                self.library = Header.read(ReadDataStream(io.BytesIO(self._file.read(length)))).library
+            except _BROKEN:
+                self.library = ""
+
+    def _loose(self, op: int, content: bytes):
+        """A record outside a chunk: taken in, or a one-message table."""
+        stream = ReadDataStream(io.BytesIO(content))
+        if op == OP_CHANNEL:
+            c = Channel.read(stream)
+            self._channels[c.id] = c.topic
+        elif op == _OP_HEADER:
+            self.library = Header.read(stream).library
+        elif op == _OP_METADATA:
+            m = Metadata.read(stream)
+            self.metadata[m.name] = dict(m.metadata)
+        elif op == _OP_ATTACHMENT:
+            a = Attachment.read(stream)
+            self._attached[a.name] = a.data
+            self.attachment_names.append(a.name)
+        elif op == OP_MESSAGE:
+            return record_table(_RECORD.pack(op, len(content)) + content)
+        return None
+
+    def _table(self, chunk: bytes):
+        try:
+            return record_table(chunk_records(chunk_head(chunk)))
+        except ChunkError:
+            return None
+
+    def _skip(self, start_ns: int, end_ns: int) -> None:
+        self._skipped.append((start_ns, end_ns))
+        self.lost.append((start_ns, end_ns))
+
+    def _messages(self, table, topics: set[str] | None) -> dict[str, Messages]:
+        for i in (table.op == OP_CHANNEL).nonzero()[0]:      # channels defined in the chunk
+            cid, topic = channel_topic(table.contents(int(i)))
+            self._channels[cid] = topic
+        is_message = table.op == OP_MESSAGE
+        found: dict[str, Messages] = {}
+        channels = table.channel[is_message]
+        for cid in set(channels.tolist()):
+            topic = self._channels.get(cid)
+            if topic is None:
+                continue
+            picked = is_message & (table.channel == cid)
+            count = int(picked.sum())
+            self.counts[topic] = self.counts.get(topic, 0) + count
+            if topics is not None and topic not in topics:
+                continue
+            data = table.data
+            at = (table.start[picked] + MESSAGE_HEAD).tolist()
+            ends = (table.start[picked] + table.size[picked]).tolist()
+            found[topic] = Messages(table.log_time[picked].tolist(),
+                                    [data[a:b] for a, b in zip(at, ends)])
+        return found
+
+
 @dataclass
 class LogContents:
+    """A whole log in memory: every message by topic (for small logs and tests)."""
+
     path: Path
     messages: dict[str, list[tuple[int, dict]]] = field(default_factory=dict)   # topic -> (t_ns, payload)
     metadata: dict[str, dict] = field(default_factory=dict)
@@ -47,144 +323,16 @@ class LogContents:
 
 
 def read_log(path: str | Path) -> LogContents:
-    path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            head = f.read(len(MAGIC))
-    except FileNotFoundError:
-        raise LogError(f"{path}: no such log file") from None
-    except IsADirectoryError:
-        raise LogError(f"{path}: is a folder, expected an .mcap log") from None
-    if head != MAGIC:
-        raise LogError(f"{path}: not an MCAP file (it does not start with the MCAP magic bytes)")
-    out = LogContents(path)
-    with open(path, "rb") as f:
-        try:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-        except _BROKEN:
-            summary = None
-        if summary is not None and summary.chunk_indexes:
-            _by_index(f, reader, summary, out)
-        else:
-            _stream(f, out)
-    if out.library and not out.library.startswith("hil"):
-        raise LogError(f"{path}: an MCAP file written by '{out.library}', not by hil")
+    """Every message of a log, in memory."""
+    stream = LogStream(path)
+    out = LogContents(stream.path, library=stream.library)
+    for found in stream.chunks():
+        for topic, messages in found.items():
+            out.messages.setdefault(topic, []).extend(zip(*stream.decode_timed(topic, messages)))
+    out.attachments = stream.attachments()
+    out.metadata, out.library, out.complete = stream.metadata, stream.library, stream.complete
+    out.problem, out.lost = stream.problem, stream.lost
     return out
-
-
-def _add(out: LogContents, topic: str, message: Message) -> None:
-    try:
-        payload = orjson.loads(message.data)
-    except orjson.JSONDecodeError:
-        out.problem = out.problem or f"a message on {topic} is not JSON"
-        return
-    out.messages.setdefault(topic, []).append((message.log_time, payload))
-
-
-# what a damaged file can raise from inside the mcap library while it is read
-_BROKEN = (McapError, ValueError, EOFError, OSError, AssertionError, struct.error, ZstdError)
-
-
-def _chunk_records(chunk: Chunk) -> list | None:
-    """The records of one chunk, or None if it fails to decompress or its CRC."""
-    try:
-        return breakup_chunk(chunk, validate_crc=True)
-    except _BROKEN:
-        return None
-
-
-def _by_index(f, reader, summary, out: LogContents) -> None:
-    """A complete file, chunk by chunk through its index: a damaged chunk is
-    skipped and reported, and reading goes on with the next one, so one bad
-    sector costs one chunk, not the rest of the log."""
-    try:
-        out.library = reader.get_header().library
-    except _BROKEN:
-        out.library = ""                # unknown: read it as ours rather than refuse it
-    topics = {cid: c.topic for cid, c in summary.channels.items()}
-    skipped = []
-    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        try:
-            f.seek(index.chunk_start_offset)
-            chunk = next(StreamReader(io.BytesIO(f.read(index.chunk_length)), skip_magic=True,
-                                      emit_chunks=True).records)
-        except (*_BROKEN, StopIteration):
-            chunk = None
-        records = _chunk_records(chunk) if isinstance(chunk, Chunk) else None
-        if records is None:
-            skipped.append(index)
-            continue
-        for record in records:
-            if isinstance(record, Message) and record.channel_id in topics:
-                _add(out, topics[record.channel_id], record)
-    problems = []
-    try:
-        out.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        out.attachments = {a.name: a.data for a in reader.iter_attachments()}
-    except _BROKEN as exc:
-        problems.append(f"its metadata or attachments are damaged ({type(exc).__name__}: {exc})")
-    _report(out, skipped, problems)
-
-
-def _stream(f, out: LogContents) -> None:
-    """Record by record, front to back, for a file with no summary (cut short
-    by a crash). A damaged chunk is skipped as in _by_index; a damaged record
-    outside a chunk ends the reading there."""
-    f.seek(0)
-    channels: dict[int, Channel] = {}
-    out.complete = False
-    skipped: list[Chunk] = []
-    problems = []
-
-    def take(record) -> None:
-        if isinstance(record, Channel):
-            channels[record.id] = record
-        elif isinstance(record, Message) and record.channel_id in channels:
-            _add(out, channels[record.channel_id].topic, record)
-        elif isinstance(record, Metadata):
-            out.metadata[record.name] = dict(record.metadata)
-        elif isinstance(record, Attachment):
-            out.attachments[record.name] = record.data
-        elif isinstance(record, Header):
-            out.library = record.library
-        elif isinstance(record, Footer):
-            out.complete = True
-
-    try:
-        for record in StreamReader(f, skip_magic=False, emit_chunks=True).records:
-            if not isinstance(record, Chunk):
-                take(record)
-                continue
-            inner = _chunk_records(record)   # with its channels, taken before its messages
-            if inner is None:
-                skipped.append(record)
-                continue
-            for r in inner:
-                take(r)
-    except (EndOfFile, struct.error):
-        out.complete = False            # it stops in the middle of a record: said below
-    except _BROKEN as exc:
-        out.complete = False
-        problems.append(f"the file breaks off ({type(exc).__name__}: {exc});"
-                        f" read everything before it")
-    if not out.complete and not problems:
-        problems.append("the file ends without its summary (the run was cut short, or the"
-                        " file was not copied whole)")
-    _report(out, skipped, problems)
-
-
-def _report(out: LogContents, skipped: list, problems: list[str]) -> None:
-    """What was lost, said once: `skipped` are damaged chunks (or their index entries)."""
-    out.lost = [(c.message_start_time, c.message_end_time) for c in skipped]
-    if skipped:
-        spans = ", ".join(f"{_clock(c.message_start_time)}-{_clock(c.message_end_time)}"
-                          for c in skipped[:5]) + (", ..." if len(skipped) > 5 else "")
-        problems.append(f"{len(skipped)} damaged chunk{'s' if len(skipped) > 1 else ''} skipped "
-                        f"(logged {spans} UTC): their messages are lost, the rest was read")
-    if out.problem:                     # a message that was not JSON
-        problems.append(out.problem)
-    out.problem = "; ".join(problems)
 
 
 def _clock(log_time_ns: int) -> str:

@@ -5,43 +5,52 @@ from __future__ import annotations
 import json
 
 from hil.errors import UsageError
-from hil.replay import MALFORMED, check_episodes, check_wire, malformed
-from logs.reader import LogError, read_log
+from hil.progress import ProgressLine, ReadingProgress
+from hil.replay import MALFORMED, EpisodeReader, check_episode, check_wire, malformed
+from logs.reader import LogError, LogStream, read_log
 
 
 def replay_command(args) -> int:
     try:
-        log = read_log(args.log)
         if args.wire:         # the raw bytes alone: also an emulator's log, which has no rules
-            return wire_report(log, args.json)
-        return episodes_report(log, args.json)
+            return wire_report(read_log(args.log), args.json)
+        return episodes_report(LogStream(args.log), args.json)
     except LogError as exc:
         raise UsageError(str(exc)) from None
     except MALFORMED as exc:
         raise UsageError(malformed(args.log, exc)) from None
 
 
-def episodes_report(log, as_json: bool) -> int:
-    checks = check_episodes(log)
-    counts = {t: len(v) for t, v in sorted(log.messages.items())}
+def read_checks(log: LogStream, quiet: bool, keep_events: bool):
+    """Every episode of the log checked, streamed, with progress on stderr."""
+    reader = EpisodeReader(log, keep_events)
+    progress = ReadingProgress(ProgressLine(quiet=quiet), log.size)
+    checks = []
+    for episode in reader:
+        checks.append(check_episode(episode))
+        progress.show(log.path.name, log.position, sum(log.counts.values()), len(checks))
+    progress.line.done()
+    return checks, reader.events_only
+
+
+def episodes_report(log: LogStream, as_json: bool) -> int:
+    checks, events_only = read_checks(log, as_json, keep_events=as_json)
+    counts = dict(sorted(log.counts.items()))
     mismatched = [c for c in checks if c.matches is False]
-    replayed = {(c.run, c.episode) for c in checks}
-    events_only = [e for e in log.topic("/episode") if e["event"] == "end"
-                   and (e["run"], e["episode"]) not in replayed]
     if as_json:
         print(json.dumps({"log": str(log.path), "complete": log.complete, "problem": log.problem,
                           "messages": counts, "metadata": log.metadata,
-                          "attachments": sorted(log.attachments),
+                          "attachments": sorted(log.attachment_names),
                           "episodes": [c.as_dict() for c in checks],
-                          "episodes_without_frames": events_only,
+                          "episodes_without_frames": list(events_only.all()),
                           "all_match": not mismatched}, indent=2))
         return 1 if mismatched else 0
     damage = ("" if not log.problem else f"; DAMAGED: {log.problem}" if log.complete
               else f"; INCOMPLETE: {log.problem}")
     print(f"{log.path}: {sum(counts.values())} messages{damage}")
     print("  " + ", ".join(f"{t} {n}" for t, n in counts.items()))
-    if log.attachments:
-        print(f"  attachments: {', '.join(sorted(log.attachments))}")
+    if log.attachment_names:
+        print(f"  attachments: {', '.join(sorted(log.attachment_names))}")
     print(f"{'run':>3} {'ep':>3} {'try':>3}  {'direction':<9} {'frames':>6} {'segments':>8}"
           f" {'time [s]':>8} {'score':>8}  {'end':<10} recorded")
     for c in checks:
@@ -52,14 +61,14 @@ def episodes_report(log, as_json: bool) -> int:
         print(f"{c.run:>3} {c.episode:>3} {c.try_no if c.try_no is not None else '-':>3}"
               f"  {c.direction:<9} {c.frames:>6} {c.segments:>8} {c.time_s:>8.2f}"
               f" {c.score:>8.2f}  {c.end:<10} {verdict}")
-    if events_only:
-        print(f"{len(events_only)} episodes recorded as events only (training; no frames):")
-        shown = events_only if len(events_only) <= 12 else events_only[:6] + events_only[-6:]
-        for e in shown:
+    if events_only.count:
+        print(f"{events_only.count} episodes recorded as events only (training; no frames):")
+        for e in events_only.shown():
             print(f"{e['run']:>3} {e['episode']:>5}  {e['direction']:<9} {e['segments']:>8}"
                   f" {e['time_s']:>8.2f} {e['score']:>8.2f}  {e['end']:<10} {e['detail']}")
-        if len(events_only) > 12:
-            print(f"  ... {len(events_only) - 12} more in the log (--json lists all)")
+        if events_only.count > len(events_only.shown()):
+            print(f"  ... {events_only.count - len(events_only.shown())} more in the log"
+                  f" (--json lists all)")
     if mismatched:
         print(f"hil replay: {len(mismatched)} episodes differ from their recorded result")
         return 1

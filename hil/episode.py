@@ -8,7 +8,7 @@ from hil.controllers.base import Controller, Observation
 from hil.judge import ONE, EpisodeResult, Judge, warm_up
 from hil.rules import ArrayGeometry, EpisodeRules
 
-__all__ = ["EpisodeResult", "run_episode", "try_seeds"]
+__all__ = ["EpisodeResult", "run_episode", "try_plan", "try_seeds"]
 
 
 def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
@@ -46,8 +46,13 @@ def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
 
 def try_seeds(seed: int, tries: int) -> list[tuple[bool, int]]:
     """Direction (reverse?) and device seed for each try, all from one seed."""
-    plan = []
-    for child in np.random.SeedSequence(seed).spawn(tries):
-        rng = np.random.default_rng(child)
-        plan.append((bool(rng.random() < 0.5), int(rng.integers(2**31))))
-    return plan
+    return [try_plan(child) for child in np.random.SeedSequence(seed).spawn(tries)]
+
+
+def try_plan(child: np.random.SeedSequence) -> tuple[bool, int]:
+    """One try's direction (reverse?) and device seed, from its SeedSequence
+    child: the k-th child spawned from SeedSequence(seed) is `hil eval --seed
+    seed`'s try k+1, however many are spawned (the Gymnasium environment
+    spawns one per episode)."""
+    rng = np.random.default_rng(child)
+    return bool(rng.random() < 0.5), int(rng.integers(2**31))

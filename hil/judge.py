@@ -151,22 +151,32 @@ class Judge:
     def result(self, direction: str, detail: str = "", end: str | None = None) -> EpisodeResult:
         """The verdict; `end` names an end the rules did not make (the firmware
         that never stopped)."""
-        j = self.state.judge
-        judge = "truth" if self.state.rules.credits_truth and self.has_truth else "markers"
-        return EpisodeResult(direction, int(j.segments[0]), float(j.t[0]),
-                             float(self.state.scores()[0]), end or self.end, self.steps,
-                             self.total_reward, detail, judge, int(j.marker_segments[0]),
-                             int(j.truth_segments[0]) if self.has_truth else None,
-                             self._markers_passed() if self.has_truth else None)
+        return verdict(self.state, 0, self.has_truth, self.steps, self.total_reward, direction,
+                       detail, end or self.end)
 
-    def _markers_passed(self) -> int | None:
-        """The boundaries the marker sensors had passed at the furthest true
-        progress (None without course geometry)."""
-        rules, j = self.state.rules, self.state.judge
-        if rules.boundaries_m.shape[1] == 0:
-            return None
-        ends = rules.boundaries_m[1 if j.reverse[0] else 0]
-        return int(np.searchsorted(ends, j.best_progress[0] - rules.marker_lag_m, side="right"))
+
+def verdict(state: EpisodeState, i: int, has_truth: bool, steps: int, total_reward: float,
+            direction: str, detail: str = "", end: str | None = None) -> EpisodeResult:
+    """Robot i's verdict from the rules' state of N robots (a Judge's is robot 0
+    of one; the Gymnasium vector environment judges N at once)."""
+    j, rules = state.judge, state.rules
+    judge = "truth" if rules.credits_truth and has_truth else "markers"
+    return EpisodeResult(direction, int(j.segments[i]), float(j.t[i]),
+                         score_value(float(j.segments[i]), float(j.t[i])),
+                         end or END_NAMES.get(int(j.end[i]), "running"), steps, total_reward,
+                         detail, judge, int(j.marker_segments[i]),
+                         int(j.truth_segments[i]) if has_truth else None,
+                         _markers_passed(state, i) if has_truth else None)
+
+
+def _markers_passed(state: EpisodeState, i: int) -> int | None:
+    """The boundaries robot i's marker sensors had passed at its furthest true
+    progress (None without course geometry)."""
+    rules, j = state.rules, state.judge
+    if rules.boundaries_m.shape[1] == 0:
+        return None
+    ends = rules.boundaries_m[1 if j.reverse[i] else 0]
+    return int(np.searchsorted(ends, j.best_progress[i] - rules.marker_lag_m, side="right"))
 
 
 def warm_up(rules: EpisodeRules, geometry: ArrayGeometry, controller=None) -> None:

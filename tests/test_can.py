@@ -1,5 +1,7 @@
 import json
+from pathlib import Path
 
+import cantools
 import pytest
 
 from devices.protocol import can_codec
@@ -17,12 +19,39 @@ from hil.rules import ArrayGeometry, EpisodeRules
 from test_protocol import ALL
 
 TRACK = resolve_track("paper-train")
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_dbc_defines_every_message_in_8_bytes():
     db = can_codec.database()
     assert all(msg.length <= 8 for msg in db.messages)
     assert db.get_message_by_name("HIL_COMMAND").frame_id == 0x130
+
+
+def test_can_tools_see_the_duties_as_floats_and_the_error_codes_by_name():
+    """What cantools (and so any DBC tool) shows for the bench's own frames:
+    the duty as a fraction, the error code by its name in docs/protocol.md."""
+    db = cantools.database.load_file(str(ROOT / "devices" / "protocol" / "hil.dbc"))
+    frame_id, data = can_codec.encode(m.Command(7, 10000, -2500, 3))[0]
+    assert data == bytes([7, 0, 0x10, 0x27, 0x3C, 0xF6, 3, 0])      # the raw integers, unchanged
+    assert db.decode_message(frame_id, data) == {"Seq": 7, "Left": 1.0, "Right": -0.25, "Sample": 3}
+    left = db.get_message_by_name("HIL_COMMAND").get_signal_by_name("Left")
+    assert (left.scale, left.unit, left.minimum, left.maximum) == (0.0001, "duty", -1, 1)
+    names = {code: str(db.decode_message(*can_codec.encode(m.Error(1, code, ""))[0])["Code"])
+             for code in range(1, 7)}
+    assert names == {1: "bad frame", 2: "unknown type", 3: "not allowed now", 4: "watchdog",
+                     5: "unsupported version", 6: "device fault"}
+    # a duty past full scale is refused by the DBC's range, as by the protocol
+    with pytest.raises(cantools.database.EncodeError, match="Left"):
+        can_codec.encode(m.Command(1, 10001, 0, 0))
+
+
+def test_the_dbc_error_names_follow_the_protocol_docs():
+    """The VAL_ table is the docs' error table, word for word in its first column."""
+    import re
+    rows = re.findall(r"^\| (\d) ([a-z ]+?) \|", (ROOT / "docs" / "protocol.md").read_text(), re.M)
+    choices = can_codec.database().get_message_by_name("HIL_ERROR").get_signal_by_name("Code").choices
+    assert {int(code): name for code, name in rows} == {k: str(v) for k, v in choices.items()}
 
 
 @pytest.mark.parametrize("msg", ALL, ids=lambda x: type(x).__name__)

@@ -22,8 +22,10 @@ def database():
 
 
 def _frame(name: str, signals: dict) -> tuple[int, bytes]:
+    # raw values: the DBC scales the duties (1e-4 a step) and names the error
+    # codes for CAN tools, while the bench speaks the protocol's integers
     msg = database().get_message_by_name(name)
-    return msg.frame_id, msg.encode(signals)
+    return msg.frame_id, msg.encode(signals, scaling=False)
 
 
 def encode(msg: m.Message) -> list[tuple[int, bytes]]:

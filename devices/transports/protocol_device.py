@@ -157,7 +157,11 @@ class ProtocolDevice(Device):
             return self.info
         raise LinkLost(f"{self.name}: no answer to hello after {HELLO_TRIES} tries"
                        f" ({HELLO_TRIES * HELLO_TIMEOUT_S:.1f} s); is the robot powered, on this"
-                       f" port, at this baud rate?" + self._noise_hint())
+                       f" port, at this baud rate?" + self.hello_hint() + self._noise_hint())
+
+    def hello_hint(self) -> str:
+        """More to say when the hello went unanswered, for a transport that knows more."""
+        return ""
 
     def start_episode(self, reverse: bool, seed: int) -> SensorFrame:
         # The first frame of an episode (sample 0, answering no command) also

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+import serial
+
 from devices.device import LinkLost
 from devices.protocol.framing import Deframer, LinkStats, SequenceCheck, frame
 from devices.protocol.messages import Message
@@ -14,11 +16,29 @@ READ_SLICE_S = 0.002        # how long one read may block while waiting
 READ_CHUNK = 4096
 
 
+def _plain_port_types() -> tuple[type, ...]:
+    """pyserial's own local port, and hwgrep:// (which only finds one by its
+    USB ids): nothing of pyserial's runs between their read() and the fd."""
+    try:
+        from serial.urlhandler.protocol_hwgrep import Serial as Hwgrep
+    except ImportError:                # hwgrep needs serial.tools.list_ports
+        return (serial.Serial,)
+    return (serial.Serial, Hwgrep)
+
+
+PLAIN_PORTS = _plain_port_types()
+
+
 def port_fd(port) -> int | None:
-    """The file descriptor of a port that has one (pyserial's POSIX ports:
-    a tty, a pty, a USB adapter), else None (sockets, the mock, Windows)."""
+    """The file descriptor of a plain local port (pyserial's POSIX Serial: a
+    tty, a pty, a USB adapter), else None. Every URL handler's port (spy://,
+    socket://, rfc2217://, loop://, alt://) is None even when it has a
+    fileno(): its read() and write() do its work (spy logs the traffic,
+    rfc2217 escapes it), so going behind its back would skip that."""
+    if type(port) not in PLAIN_PORTS:
+        return None
     fileno = getattr(port, "fileno", None)
-    if fileno is None:
+    if fileno is None:                 # Windows: a handle, not a descriptor
         return None
     try:
         fd = fileno()
@@ -31,15 +51,17 @@ class SerialLink:
     """`port` is a pyserial Serial (from serial_for_url) or the mock's
     in-memory port: write(), read(n), in_waiting, timeout and close().
 
-    A port with a file descriptor is read and written through it directly:
-    one select() and one read() per batch of bytes, one write() per frame.
-    pyserial's own read(1)/in_waiting/read(n) and write-then-select would
-    double the system calls of every frame in a 1 kHz loop."""
+    A plain local port (`port_fd`) is read and written through its file
+    descriptor directly: one select() and one read() per batch of bytes, one
+    write() per frame. pyserial's own read(1)/in_waiting/read(n) and
+    write-then-select would double the system calls of every frame in a 1 kHz
+    loop. Every other port goes through its own read() and write()."""
 
     def __init__(self, port, name: str, now: Now = WALL_NOW) -> None:
         self.port, self.name = port, name
         self.now = now            # the port's clock: the wall's, or the mock's virtual one
-        self.port.timeout = READ_SLICE_S
+        if self.port.timeout != READ_SLICE_S:     # rfc2217: a change is a round trip
+            self.port.timeout = READ_SLICE_S
         self.fd = port_fd(port)
         self.stats = LinkStats()
         self.deframer = Deframer(self.stats)

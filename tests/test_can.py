@@ -148,7 +148,11 @@ def test_the_can_emulator_records_its_side_of_the_bus(tmp_path, capsys):
                  "--log", str(path)]) == 0
     thread.join(timeout=30)
     assert codes == [0]
-    capsys.readouterr()
+    err = capsys.readouterr().err
+    # not "pass --device can:virtual:emu-log to hil eval": no other process could
+    assert ("can:virtual:emu-log is python-can's virtual bus, which only this process sees: a hil"
+            " eval in another process cannot reach it. Across processes use --transport"
+            " can:serial:pty") in err and "pass --device" not in err
     log = read_log(path)
     assert log.complete and log.metadata["run"]["perspective"] == "robot"
     assert "robot_report" in log.metadata
@@ -159,3 +163,30 @@ def test_the_can_emulator_records_its_side_of_the_bus(tmp_path, capsys):
     assert robot.sensor_frames_on_wire >= len(bench.topic("/sensor"))
     assert robot.rx_messages == check_wire(bench).tx_messages   # every frame the bench sent
     assert main(["replay", str(path), "--wire"]) == 0
+
+
+def test_python_cans_serial_interface_on_a_pty_pair_reaches_a_bench_in_another_process(capsys):
+    """What the virtual bus cannot do: `hil emulate --transport can:serial:pty`
+    in its own process, `hil eval --device can:serial:/dev/pts/N` in this one,
+    python-can's serial interface on both ends; lockstep scores as the simulator."""
+    import subprocess
+    import sys
+    emu = subprocess.Popen([sys.executable, "-m", "hil", "emulate", "--transport", "can:serial:pty",
+                            "--track", "paper-train", "--robot", "paper", "--no-log"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        device = emu.stdout.readline().strip()          # waits while the child compiles, if it must
+        assert device.startswith("can:serial:/dev/pts/")
+        results = []
+        for name in (device, "sim"):
+            assert main(["eval", "--tries", "2", "--track", "paper-train", "--json", "--device", name,
+                         "--robot", "paper", "--seed", "4", "--no-log"]) == 0
+            results.append([{k: v for k, v in t.items() if k != "link"}
+                            for t in json.loads(capsys.readouterr().out)["tries"]])
+        assert results[0] == results[1]
+        assert [t["end"] for t in results[0]] == ["complete", "complete"]
+    finally:
+        emu.terminate()
+        _, err = emu.communicate(timeout=30)
+    assert emu.returncode == 0
+    assert f"pass --device {device} to hil eval" in err

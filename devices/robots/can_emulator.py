@@ -1,7 +1,10 @@
 """The virtual robot on a CAN bus: the same robot as the serial emulator,
 answering on a python-can bus. With the `virtual` interface the bench and the
-emulator must share one process (tests, the TUI); on a real bus (socketcan,
-...) they may run anywhere on it."""
+emulator must share one process (tests, the TUI): python-can's virtual bus
+lives in the process's memory. On a real bus (socketcan, ...) they may run
+anywhere on it; `serial:pty` (python-can's serial interface on one end of a
+null-modem pty pair, devices/robots/null_modem.py) reaches a bench in another
+process on this machine with no CAN hardware and no vcan."""
 from __future__ import annotations
 
 import time
@@ -9,6 +12,7 @@ import time
 import can
 
 from devices.protocol import can_codec
+from devices.robots.null_modem import NullModem
 from devices.robots.serving import Served
 from devices.robots.endpoint import RobotEndpoint
 
@@ -20,17 +24,30 @@ class CanEmulator(Served):
         self.robot = robot
         self.interface, self.channel = interface, channel
         self.bus: can.BusABC | None = None
+        self.modem: NullModem | None = None
         self.assembler = can_codec.Assembler()
         Served.__init__(self)
         self.tap = None            # tap(direction, data, can_id) from the robot's side: rx in, tx out
 
     def open(self) -> str:
+        """The bus joined; returns the --device string for the bench."""
+        if (self.interface, self.channel) == ("serial", "pty"):
+            self.modem = NullModem()
+            robot_end, bench_end = self.modem.paths
+            try:
+                self.bus = can.Bus(interface="serial", channel=robot_end)
+            except BaseException:
+                self.modem.close()
+                raise
+            return f"can:serial:{bench_end}"
         self.bus = can.Bus(interface=self.interface, channel=self.channel)
         return f"can:{self.interface}:{self.channel}"
 
     def release(self) -> None:
         if self.bus is not None:
             self.bus.shutdown()
+        if self.modem is not None:
+            self.modem.close()
 
     def serve(self) -> None:
         while not self.stop_event.is_set():

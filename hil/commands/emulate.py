@@ -53,8 +53,8 @@ def emulate_command(args) -> int:
         record_setting(recorder, profile, track, scene=False)
         emulator.tap = recorder.wire        # serial: byte chunks; CAN: frames with their id
     print(device, flush=True)
-    print(f"hil emulate: {args.mode} robot on {track.name}; pass --device {device} to hil eval;"
-          f" Ctrl-C to stop", file=sys.stderr, flush=True)
+    print(f"hil emulate: {args.mode} robot on {track.name}; {how_to_reach(device)}; Ctrl-C to stop",
+          file=sys.stderr, flush=True)
     # Ctrl-C and SIGTERM end the loop between two messages, not inside a
     # write to the log, so the log closes whole
     previous = {sig: signal.signal(sig, lambda *_: emulator.stop_event.set())
@@ -75,17 +75,32 @@ def emulate_command(args) -> int:
     return 0
 
 
+def how_to_reach(device: str) -> str:
+    """What a bench does to reach the robot on `device`. python-can's virtual
+    bus lives in one process's memory: a hil eval elsewhere would find no
+    robot on a bus of the same name, so say what does work."""
+    if not device.startswith("can:virtual:"):
+        return f"pass --device {device} to hil eval"
+    return (f"{device} is python-can's virtual bus, which only this process sees: a hil eval in"
+            f" another process cannot reach it. Across processes use --transport can:serial:pty"
+            f" (python-can's serial interface on a pty pair; it prints the can:serial:/dev/pts/N to"
+            f" pass to hil eval --device) or a real bus (can:socketcan:can0); hil eval --device"
+            f" emulator serves this robot in its own process")
+
+
 def register(sub) -> None:
     """The `hil emulate` subcommand: options, help and run function."""
     p = sub.add_parser("emulate", help="run the virtual robot behind the wire protocol",
                        description="Run the simulator behind the wire protocol of"
-                       " docs/protocol.md on a pty (a real tty) or a TCP port. The first line"
+                       " docs/protocol.md on a pty (a real tty), a TCP port or a CAN bus. The first line"
                        " printed is the --device string for hil eval. Faults can be injected on"
                        " what the robot sends.")
     p.add_argument("--transport", default="pty", metavar="pty|tcp:PORT|can:IFACE:CHANNEL",
                    help="pty (default), tcp:PORT (tcp:0 picks a free port), or a python-can"
-                        " bus such as can:socketcan:can0 (the virtual interface only reaches"
-                        " benches in the same process)")
+                        " bus: can:serial:pty (python-can's serial interface on a pty pair this"
+                        " command makes; prints the can:serial:/dev/pts/N for hil eval),"
+                        " can:socketcan:can0; can:virtual:NAME reaches only benches in this"
+                        " process")
     p.add_argument("--mode", choices=EMULATOR_MODES, default="lockstep",
                    help="lockstep: step when a command arrives (scores equal --device sim);"
                         " realtime: run on its own clock at Ts (default: lockstep)")

@@ -1,5 +1,7 @@
 import json
+from pathlib import Path
 
+import cantools
 import pytest
 
 from devices.protocol import can_codec
@@ -17,12 +19,39 @@ from hil.rules import ArrayGeometry, EpisodeRules
 from test_protocol import ALL
 
 TRACK = resolve_track("paper-train")
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_dbc_defines_every_message_in_8_bytes():
     db = can_codec.database()
     assert all(msg.length <= 8 for msg in db.messages)
     assert db.get_message_by_name("HIL_COMMAND").frame_id == 0x130
+
+
+def test_can_tools_see_the_duties_as_floats_and_the_error_codes_by_name():
+    """What cantools (and so any DBC tool) shows for the bench's own frames:
+    the duty as a fraction, the error code by its name in docs/protocol.md."""
+    db = cantools.database.load_file(str(ROOT / "devices" / "protocol" / "hil.dbc"))
+    frame_id, data = can_codec.encode(m.Command(7, 10000, -2500, 3))[0]
+    assert data == bytes([7, 0, 0x10, 0x27, 0x3C, 0xF6, 3, 0])      # the raw integers, unchanged
+    assert db.decode_message(frame_id, data) == {"Seq": 7, "Left": 1.0, "Right": -0.25, "Sample": 3}
+    left = db.get_message_by_name("HIL_COMMAND").get_signal_by_name("Left")
+    assert (left.scale, left.unit, left.minimum, left.maximum) == (0.0001, "duty", -1, 1)
+    names = {code: str(db.decode_message(*can_codec.encode(m.Error(1, code, ""))[0])["Code"])
+             for code in range(1, 7)}
+    assert names == {1: "bad frame", 2: "unknown type", 3: "not allowed now", 4: "watchdog",
+                     5: "unsupported version", 6: "device fault"}
+    # a duty past full scale is refused by the DBC's range, as by the protocol
+    with pytest.raises(cantools.database.EncodeError, match="Left"):
+        can_codec.encode(m.Command(1, 10001, 0, 0))
+
+
+def test_the_dbc_error_names_follow_the_protocol_docs():
+    """The VAL_ table is the docs' error table, word for word in its first column."""
+    import re
+    rows = re.findall(r"^\| (\d) ([a-z ]+?) \|", (ROOT / "docs" / "protocol.md").read_text(), re.M)
+    choices = can_codec.database().get_message_by_name("HIL_ERROR").get_signal_by_name("Code").choices
+    assert {int(code): name for code, name in rows} == {k: str(v) for k, v in choices.items()}
 
 
 @pytest.mark.parametrize("msg", ALL, ids=lambda x: type(x).__name__)
@@ -119,7 +148,11 @@ def test_the_can_emulator_records_its_side_of_the_bus(tmp_path, capsys):
                  "--log", str(path)]) == 0
     thread.join(timeout=30)
     assert codes == [0]
-    capsys.readouterr()
+    err = capsys.readouterr().err
+    # not "pass --device can:virtual:emu-log to hil eval": no other process could
+    assert ("can:virtual:emu-log is python-can's virtual bus, which only this process sees: a hil"
+            " eval in another process cannot reach it. Across processes use --transport"
+            " can:serial:pty") in err and "pass --device" not in err
     log = read_log(path)
     assert log.complete and log.metadata["run"]["perspective"] == "robot"
     assert "robot_report" in log.metadata
@@ -130,3 +163,30 @@ def test_the_can_emulator_records_its_side_of_the_bus(tmp_path, capsys):
     assert robot.sensor_frames_on_wire >= len(bench.topic("/sensor"))
     assert robot.rx_messages == check_wire(bench).tx_messages   # every frame the bench sent
     assert main(["replay", str(path), "--wire"]) == 0
+
+
+def test_python_cans_serial_interface_on_a_pty_pair_reaches_a_bench_in_another_process(capsys):
+    """What the virtual bus cannot do: `hil emulate --transport can:serial:pty`
+    in its own process, `hil eval --device can:serial:/dev/pts/N` in this one,
+    python-can's serial interface on both ends; lockstep scores as the simulator."""
+    import subprocess
+    import sys
+    emu = subprocess.Popen([sys.executable, "-m", "hil", "emulate", "--transport", "can:serial:pty",
+                            "--track", "paper-train", "--robot", "paper", "--no-log"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        device = emu.stdout.readline().strip()          # waits while the child compiles, if it must
+        assert device.startswith("can:serial:/dev/pts/")
+        results = []
+        for name in (device, "sim"):
+            assert main(["eval", "--tries", "2", "--track", "paper-train", "--json", "--device", name,
+                         "--robot", "paper", "--seed", "4", "--no-log"]) == 0
+            results.append([{k: v for k, v in t.items() if k != "link"}
+                            for t in json.loads(capsys.readouterr().out)["tries"]])
+        assert results[0] == results[1]
+        assert [t["end"] for t in results[0]] == ["complete", "complete"]
+    finally:
+        emu.terminate()
+        _, err = emu.communicate(timeout=30)
+    assert emu.returncode == 0
+    assert f"pass --device {device} to hil eval" in err

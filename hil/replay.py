@@ -110,6 +110,7 @@ class ReplayedEpisode:
     judged: JudgedFrames
     judge: Judge
     damaged: bool = False     # frames or commands of it were lost with a damaged chunk
+    telemetry: list[dict] | None = None    # its /telemetry, when the reader was asked for it
 
     def __len__(self) -> int:
         return len(self.judged.t)
@@ -171,6 +172,7 @@ class _Gathering:
     end: dict | None = None
     frames: list = field(default_factory=list)
     commands: list = field(default_factory=list)
+    telemetry: list = field(default_factory=list)
     first_ns: int = 1 << 63
     last_ns: int = 0
     after_ns: int | None = None     # the next episode's first frame: its span's bound without an end
@@ -226,13 +228,16 @@ class EpisodeReader:
     block, and the best episode's frames at the end of the run), so an
     episode is replayed when both are in. End events of episodes with no
     frames (training) go to `events_only`; up to WAITING of them wait for
-    frames that may follow."""
+    frames that may follow. With `telemetry`, each episode's /telemetry (the
+    controller's view of each command: a learner's action) comes too."""
 
     TOPICS = {"/episode", "/sensor", "/command"}
     WAITING = 100_000
 
-    def __init__(self, source: LogStream | LogContents, keep_events: bool = False) -> None:
+    def __init__(self, source: LogStream | LogContents, keep_events: bool = False,
+                 telemetry: bool = False) -> None:
         self.source = source
+        self.topics = self.TOPICS | ({"/telemetry"} if telemetry else set())
         self.events_only = EventsOnly(keep_events)
         self.frames_read = 0
         self._rules: tuple[EpisodeRules, ArrayGeometry] | None = None
@@ -267,9 +272,9 @@ class EpisodeReader:
         source = self.source
         if isinstance(source, LogContents):
             yield {t: ([p[0] for p in pairs], [p[1] for p in pairs])
-                   for t in self.TOPICS if (pairs := source.messages.get(t))}
+                   for t in self.topics if (pairs := source.messages.get(t))}
             return
-        for found in source.chunks(self.TOPICS):
+        for found in source.chunks(self.topics):
             yield {t: source.decode_timed(t, m) for t, m in found.items()}
 
     def _gathering(self, key: tuple[int, int]) -> _Gathering:
@@ -279,7 +284,7 @@ class EpisodeReader:
         return g
 
     def _take(self, found: dict[str, tuple[list[int], list[dict]]]) -> None:
-        for topic in ("/sensor", "/command"):
+        for topic in ("/sensor", "/command", "/telemetry"):
             times, payloads = found.get(topic, ((), ()))
             for key, a, b in _runs(payloads):
                 if topic == "/sensor" and key != self._current:
@@ -288,7 +293,8 @@ class EpisodeReader:
                         before.done, before.after_ns = True, times[a]
                     self._current = key
                 g = self._gathering(key)
-                (g.frames if topic == "/sensor" else g.commands).extend(payloads[a:b])
+                gathered = {"/sensor": g.frames, "/command": g.commands, "/telemetry": g.telemetry}
+                gathered[topic].extend(payloads[a:b])
                 g.saw(min(times[a:b]))
                 g.saw(max(times[a:b]))
         times, events = found.get("/episode", ((), ()))
@@ -350,7 +356,8 @@ class EpisodeReader:
         judged = judge.run_frames(arrays, bool(start.get("reverse", False)))
         last = g.last_ns if g.end is not None else (g.after_ns or 1 << 63)
         return ReplayedEpisode(key, start, g.end, g.frames[:len(judged.t)], arrays, judged,
-                               judge, self.source.lost_between(g.first_ns, last))
+                               judge, self.source.lost_between(g.first_ns, last),
+                               g.telemetry if "/telemetry" in self.topics else None)
 
 
 def _runs(payloads: list[dict]) -> Iterator[tuple[tuple[int, int], int, int]]:

@@ -2,83 +2,200 @@
 
 Every logged episode is replayed through the rules (hil.replay); transition k
 goes from frame k, through the command that followed it, to frame k+1, with
-the reward of eq (25) recomputed from the frames.
+the reward of eq (25) recomputed from the frames. Logs are read one after
+the other and episode by episode (`LogEpisodes`), so a night of logs goes
+through in the memory of one episode.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from hil.replay import replay_episodes, rules_of
+from hil.errors import UsageError
+from hil.progress import ProgressLine, ReadingProgress
+from hil.replay import EpisodeReader, ReplayedEpisode
 from hil.rules import TERMINAL_ENDS
-from logs.reader import LogContents, LogError
+from logs.reader import LogContents, LogError, LogStream
+
+NO_ACTION = -1                 # a frame whose controller logged no discrete action
 
 
 @dataclass
-class Transitions:
-    observations: np.ndarray       # (N, count + 4): sensors, 2 markers, error, seen
+class EpisodeTransitions:
+    """One episode's transitions."""
+
+    source: str                    # "LOG#run/episode"
+    end: str
+    observations: np.ndarray       # (n, count + 4): sensors, 2 markers, error, seen
     next_observations: np.ndarray
-    actions: np.ndarray            # (N, 2): left and right duty
-    rewards: np.ndarray            # (N,)
-    terminations: np.ndarray       # (N,) bool: the episode ended by the rules here
-    truncations: np.ndarray        # (N,) bool: cut here (time limit, link, log end)
-    episode: np.ndarray            # (N,) int: index into the episode arrays
-    episode_source: list[str]      # per episode: "LOG#run/episode"
-    episode_end: list[str]
-    e_max: float                   # the error with the line under an end sensor
+    actions: np.ndarray            # (n, 2): left and right duty
+    rewards: np.ndarray            # (n,)
+    terminations: np.ndarray       # (n,) bool: the episode ended by the rules here
+    truncations: np.ndarray        # (n,) bool: cut here (time limit, link, log end)
+    action_index: np.ndarray       # (n, 2): the learner's action per motor, NO_ACTION if not logged
+    episode: ReplayedEpisode
 
     def __len__(self) -> int:
         return len(self.rewards)
 
-    @property
-    def errors(self) -> np.ndarray:
-        return self.observations[:, -2]
 
-    @property
-    def seen(self) -> np.ndarray:
-        return self.observations[:, -1] > 0.5
-
-    @property
-    def next_errors(self) -> np.ndarray:
-        return self.next_observations[:, -2]
-
-    @property
-    def next_seen(self) -> np.ndarray:
-        return self.next_observations[:, -1] > 0.5
+def observations(ep: ReplayedEpisode) -> np.ndarray:
+    """Each judged frame as (sensors, markers, error, seen), float32."""
+    a, j, n = ep.arrays, ep.judged, len(ep)
+    return np.concatenate([a.sensors[:n], a.markers[:n], j.error[:, None], j.seen[:, None]],
+                          axis=1).astype(np.float32)
 
 
-def _observation(step) -> np.ndarray:
-    return np.concatenate([step.sensors.astype(np.float32), step.markers.astype(np.float32),
-                           np.array([step.error, float(step.seen)], np.float32)])
+def of_episode(ep: ReplayedEpisode, source: str, telemetry: list[dict] | None = None
+               ) -> EpisodeTransitions | None:
+    """The episode's transitions; None for one that cannot give true ones (a
+    single frame, or frames lost to a damaged chunk: a gap would make false
+    transitions)."""
+    n = len(ep) - 1
+    if n < 1 or ep.damaged:
+        return None
+    obs = observations(ep)
+    terminal = ep.end in TERMINAL_ENDS
+    last = np.zeros(n, bool)
+    last[-1] = True
+    return EpisodeTransitions(
+        source, ep.end, obs[:-1], obs[1:],
+        np.stack([ep.arrays.left[:n], ep.arrays.right[:n]], axis=1).astype(np.float32),
+        ep.judged.reward[1:n + 1].copy(), last & terminal, last & (not terminal),
+        action_indexes(telemetry, n), ep)
+
+
+def action_indexes(telemetry: list[dict] | None, n: int) -> np.ndarray:
+    """The learner's action of each of the n commands, from /telemetry (one
+    message per command, in order); NO_ACTION where none was logged."""
+    out = np.full((n, 2), NO_ACTION, np.int64)
+    for k, t in enumerate((telemetry or [])[:n]):
+        action = t.get("action")
+        if isinstance(action, list) and len(action) == 2:
+            out[k] = action
+        elif isinstance(action, int):
+            out[k] = action, action
+    return out
+
+
+def log_paths(given: list[str]) -> list[Path]:
+    """The logs named: files as given, a folder as its .mcap files (sorted);
+    each once."""
+    out: list[Path] = []
+    seen: set[Path] = set()
+    for name in given:
+        path = Path(name)
+        found = sorted(path.glob("*.mcap")) if path.is_dir() else [path]
+        if path.is_dir() and not found:
+            raise UsageError(f"{path}: a folder with no .mcap logs in it")
+        for p in found:
+            resolved = p.resolve()
+            if resolved in seen:
+                raise UsageError(f"{p}: given twice; its episodes would count twice")
+            seen.add(resolved)
+            out.append(p)
+    return out
+
+
+@dataclass
+class LogSummary:
+    """What one log gave."""
+
+    path: Path
+    episodes: int = 0              # episodes with transitions
+    transitions: int = 0
+    problem: str = ""
+
+
+@dataclass
+class LogEpisodes:
+    """The transitions of several logs, episode by episode, log after log,
+    with progress on stderr; `logs` says what each gave."""
+
+    paths: list[Path]
+    quiet: bool = False
+    telemetry: bool = False        # read the learners' actions too (/telemetry)
+    logs: list[LogSummary] = field(default_factory=list)
+    e_max: float | None = None     # the error with the line under an end sensor
+    count: int | None = None       # sensors
+    ts_s: float | None = None      # the robot's period, from the first log
+    robot: str = ""
+    track: str = ""
+
+    def __iter__(self) -> Iterator[EpisodeTransitions]:
+        progress = ReadingProgress(ProgressLine(quiet=self.quiet),
+                                   sum(p.stat().st_size for p in self.paths if p.is_file()))
+        for path in self.paths:
+            stream = LogStream(path)
+            summary = LogSummary(path)
+            self.logs.append(summary)
+            reader = EpisodeReader(stream, telemetry=self.telemetry)
+            for ep in reader:
+                self._same_array(path, reader.rules()[1], stream.metadata)
+                t = of_episode(ep, f"{path.name}#{ep.key[0]}/{ep.key[1]}", ep.telemetry)
+                if t is not None:
+                    summary.episodes += 1
+                    summary.transitions += len(t)
+                    yield t
+                progress.show(path.name, stream.position, sum(stream.counts.values()),
+                              sum(s.episodes for s in self.logs))
+            summary.problem = stream.problem
+            progress.next_file(stream.size)
+        progress.line.done()
+        if not any(s.transitions for s in self.logs):
+            raise LogError("no transitions: the logs hold no episode with two frames or more")
+
+    def _same_array(self, path: Path, geometry, metadata: dict) -> None:
+        count = len(geometry.lateral_m)
+        if self.count is None:
+            self.count, self.e_max = count, geometry.e_max
+            robot = metadata.get("robot", {})
+            self.ts_s = float(robot["ts_s"]) if "ts_s" in robot else None
+            self.robot, self.track = robot.get("name", ""), metadata.get("track", {}).get("name", "")
+        elif count != self.count:
+            raise LogError(f"{path}: a robot with {count} sensors, the logs before it"
+                           f" {self.count}: one dataset holds one sensor array")
+
+    def problems(self) -> dict[str, str]:
+        """What each log lost (cut short, damaged chunks), by path."""
+        return {str(s.path): s.problem for s in self.logs if s.problem}
+
+
+@dataclass
+class Transitions:
+    """The transitions of small logs, all in memory (tests, a quick look)."""
+
+    observations: np.ndarray
+    next_observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminations: np.ndarray
+    truncations: np.ndarray
+    episode: np.ndarray            # (N,) int: index into the episode arrays
+    episode_source: list[str]
+    episode_end: list[str]
+    e_max: float
+
+    def __len__(self) -> int:
+        return len(self.rewards)
 
 
 def from_logs(logs: list[LogContents]) -> Transitions:
-    obs, nxt, act, rew, term, trunc, ep_index = [], [], [], [], [], [], []
-    sources, ends = [], []
-    e_max = None
+    parts, e_max = [], None
     for log in logs:
-        _, geometry = rules_of(log)
-        e_max = geometry.e_max
-        for ep in replay_episodes(log):
-            steps = ep.steps
-            if len(steps) < 2 or ep.damaged:      # a gap would make false transitions
-                continue
-            index = len(sources)
-            sources.append(f"{log.path.name}#{ep.key[0]}/{ep.key[1]}")
-            ends.append(ep.end)
-            terminal = ep.end in TERMINAL_ENDS
-            for k in range(len(steps) - 1):
-                last = k == len(steps) - 2
-                obs.append(_observation(steps[k]))
-                nxt.append(_observation(steps[k + 1]))
-                act.append((steps[k].left, steps[k].right))
-                rew.append(steps[k + 1].reward)
-                term.append(last and terminal)
-                trunc.append(last and not terminal)
-                ep_index.append(index)
-    if not rew:
+        reader = EpisodeReader(log)
+        for ep in reader:
+            e_max = reader.rules()[1].e_max
+            t = of_episode(ep, f"{log.path.name}#{ep.key[0]}/{ep.key[1]}")
+            if t is not None:
+                parts.append(t)
+    if not parts:
         raise LogError("no transitions: the logs hold no episode with two frames or more")
-    return Transitions(np.array(obs), np.array(nxt), np.array(act, np.float32), np.array(rew),
-                       np.array(term), np.array(trunc), np.array(ep_index, np.int32), sources,
-                       ends, e_max)
+    cat = lambda name: np.concatenate([getattr(t, name) for t in parts])  # noqa: E731
+    return Transitions(cat("observations"), cat("next_observations"), cat("actions"),
+                       cat("rewards"), cat("terminations"), cat("truncations"),
+                       np.concatenate([np.full(len(t), k, np.int32) for k, t in enumerate(parts)]),
+                       [t.source for t in parts], [t.end for t in parts], e_max)

@@ -1,6 +1,8 @@
 """`hil retrain` and `hil export`: learning from logs, and logs as a dataset."""
 from __future__ import annotations
 
+import base64
+import itertools
 import json
 from pathlib import Path
 
@@ -12,39 +14,50 @@ from hil.files import atomic_write, check_writable
 from hil.learning.agent_file import save_agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner
-from hil.learning.offline import retrained_agent
+from hil.can_export import can_log_formats, write_can_log
+from hil.learning.offline import encoded, retrained_agent
+from hil.npz_columns import NpzColumns
 from hil.progress import ProgressLine, bar
 from hil.replay import MALFORMED, malformed
-from hil.transitions import Transitions, from_logs
-from logs.reader import LogError, read_log
+from hil.transitions import LogEpisodes, log_paths
+from logs.reader import LogError, LogStream
 from hil.arguments import MAX_BUCKETS, MAX_SWEEPS, count
 from hil.learning.learners import LEARNERS
 
 
-def load_transitions(paths: list[str]) -> tuple[Transitions, list]:
-    seen: set[Path] = set()
-    for p in paths:
-        resolved = Path(p).resolve()
-        if resolved in seen:
-            raise UsageError(f"{p}: given twice; its episodes would count twice")
-        seen.add(resolved)
+def logs_of(given: list[str], quiet: bool, telemetry: bool = False) -> LogEpisodes:
     try:
-        logs = [read_log(p) for p in paths]
-        return from_logs(logs), logs
+        return LogEpisodes(log_paths(given), quiet, telemetry)
     except LogError as exc:
         raise UsageError(str(exc)) from None
-    except MALFORMED as exc:
-        raise UsageError(malformed(", ".join(paths), exc)) from None
 
 
-def log_problems(logs: list) -> dict[str, str]:
-    """What each log lost (cut short, damaged chunks), by path."""
-    return {str(log.path): log.problem for log in logs if log.problem}
+def reading(source: LogEpisodes, given: list[str]):
+    """Run `source`'s consumer with the log errors as the user's: a log that
+    cannot be read, or whose messages are not hil's."""
+    class Guard:
+        def __enter__(self):
+            return source
+
+        def __exit__(self, kind, exc, tb):
+            if isinstance(exc, LogError):
+                raise UsageError(str(exc)) from None
+            if isinstance(exc, MALFORMED):
+                raise UsageError(malformed(", ".join(given), exc)) from None
+            return False
+    return Guard()
 
 
-def print_problems(problems: dict[str, str]) -> None:
-    for path, problem in problems.items():
-        print(f"  note: {path}: {problem}; what could be read was used")
+def print_logs(source: LogEpisodes) -> None:
+    """Which episodes came from which log, and what each lost."""
+    for s in source.logs:
+        print(f"  {s.path}: {s.episodes} episodes, {s.transitions} transitions"
+              + (f"; note: {s.problem}; what could be read was used" if s.problem else ""))
+
+
+def logs_json(source: LogEpisodes) -> list[dict]:
+    return [{"log": str(s.path), "episodes": s.episodes, "transitions": s.transitions,
+             "problem": s.problem} for s in source.logs]
 
 
 def retrain_command(args) -> int:
@@ -52,56 +65,175 @@ def retrain_command(args) -> int:
     if out.suffix != ".npz":
         raise UsageError(f"--out {out}: agent files end in .npz")
     check_writable(out, args.force)
-    t, logs = load_transitions(args.logs)
     try:
         config = learner(args.controller)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    encoder = StateEncoder(args.buckets, args.previous, t.e_max)
+    source = logs_of(args.logs, args.json)
+    encoders: list[StateEncoder] = []
+
+    def encoder() -> StateEncoder:
+        if not encoders:
+            encoders.append(StateEncoder(args.buckets, args.previous, source.e_max))
+        return encoders[0]
+    with reading(source, args.logs):
+        t = encoded(source, config, encoder)
+    episodes = sum(s.episodes for s in source.logs)
+    meta = {"retrained_from": [str(s.path) for s in source.logs], "sweeps": args.sweeps,
+            "transitions": len(t), "episodes_in_logs": episodes,
+            "hil_version": __version__, "encoder": encoder().describe()}
     line = ProgressLine(quiet=args.json)
-    meta = {"retrained_from": [str(p) for p in args.logs], "sweeps": args.sweeps,
-            "transitions": len(t), "episodes_in_logs": len(t.episode_source),
-            "hil_version": __version__, "encoder": encoder.describe()}
-    agent = retrained_agent(t, config, encoder, args.sweeps, meta,
+    agent = retrained_agent(t, config, encoder(), args.sweeps, meta,
                             lambda k, n: line.show(f"  sweeps {bar(k, n)} {k}/{n}"))
     line.done()
     save_agent(agent, out)
-    problems = log_problems(logs)
+    problems = source.problems()
     summary = {"out": str(out), "controller": config.name, "transitions": len(t),
-               "episodes": len(t.episode_source), "sweeps": args.sweeps,
-               "log_problems": problems}
+               "episodes": episodes, "sweeps": args.sweeps, "log_problems": problems,
+               "logs": logs_json(source)}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print(f"retrained {config.name} from {len(t)} transitions ({len(t.episode_source)}"
-              f" episodes in {len(logs)} logs), {args.sweeps} sweeps: {out}")
-        print_problems(problems)
+        print(f"retrained {config.name} from {len(t)} transitions ({episodes} episodes in"
+              f" {len(source.logs)} logs), {args.sweeps} sweeps: {out}")
+        print_logs(source)
     return 0
 
 
+EXPORT_FORMATS = ("npz", "minari", *can_log_formats())
+
+
+def export_format(args) -> str:
+    """--format, or the one --out's suffix names."""
+    if args.format is not None:
+        return args.format
+    suffix = Path(args.out).suffix
+    by_suffix = {".npz": "npz", **{ext: fmt for fmt, ext in can_log_formats().items()}}
+    if suffix not in by_suffix:
+        raise UsageError(f"--out {args.out}: no format for '{suffix or 'no suffix'}'; give"
+                         f" --format ({', '.join(EXPORT_FORMATS)}) or end --out in"
+                         f" {', '.join(by_suffix)}")
+    return by_suffix[suffix]
+
+
 def export_command(args) -> int:
+    fmt = export_format(args)
+    if fmt in can_log_formats():
+        return export_can(args, fmt)
+    if fmt == "minari":
+        return export_minari(args)
     out = Path(args.out)
     if out.suffix != ".npz":
         raise UsageError(f"--out {out}: the dataset is written as .npz")
     check_writable(out, args.force)
-    t, logs = load_transitions(args.logs)
-    lengths = np.bincount(t.episode, minlength=len(t.episode_source)).astype(np.int32)
-    with atomic_write(out) as f:
-        np.savez_compressed(
-            f, observations=t.observations, next_observations=t.next_observations,
-            actions=t.actions, rewards=t.rewards, terminations=t.terminations,
-            truncations=t.truncations, episode=t.episode, episode_lengths=lengths,
-            episode_source=np.array(t.episode_source), episode_end=np.array(t.episode_end),
-            observation_names=np.array([f"sensor{i}" for i in range(t.observations.shape[1] - 4)]
-                                       + ["marker_left", "marker_right", "error", "seen"]),
-            format=np.array("hil-transitions"), version=np.array(1))
-    problems = log_problems(logs)
+    source = logs_of(args.logs, args.json)
+    columns = NpzColumns()
+    sources, ends, lengths = [], [], []
+    try:
+        with reading(source, args.logs):
+            for k, t in enumerate(source):
+                for name in ("observations", "next_observations", "actions", "rewards",
+                             "terminations", "truncations"):
+                    columns.append(name, getattr(t, name))
+                columns.append("episode", np.full(len(t), k, np.int32))
+                sources.append(t.source)
+                ends.append(t.end)
+                lengths.append(len(t))
+        names = [f"sensor{i}" for i in range(source.count)] + [
+            "marker_left", "marker_right", "error", "seen"]
+        with atomic_write(out) as f:
+            columns.write(f, {"episode_lengths": np.array(lengths, np.int32),
+                              "episode_source": np.array(sources), "episode_end": np.array(ends),
+                              "observation_names": np.array(names),
+                              "format": np.array("hil-transitions"), "version": np.array(1)})
+    finally:
+        columns.close()
+    return export_report(args, source, out, sum(lengths), len(lengths))
+
+
+def export_report(args, source: LogEpisodes, out, transitions: int, episodes: int) -> int:
     if args.json:
-        print(json.dumps({"out": str(out), "transitions": len(t), "episodes": len(lengths),
-                          "log_problems": problems}))
+        print(json.dumps({"out": str(out), "transitions": transitions, "episodes": episodes,
+                          "log_problems": source.problems(), "logs": logs_json(source)}))
     else:
-        print(f"exported {len(t)} transitions in {len(lengths)} episodes from {len(logs)} logs: {out}")
-        print_problems(problems)
+        print(f"exported {transitions} transitions in {episodes} episodes from"
+              f" {len(source.logs)} logs: {out}")
+        print_logs(source)
+    return 0
+
+
+def export_minari(args) -> int:
+    from hil.gym.minari_dataset import EpisodeError, episode_from_frames, write_dataset
+
+    source = logs_of(args.logs, args.json, telemetry=True)
+    counted = {"episodes": 0, "transitions": 0}
+
+    def episodes():
+        for t in source:
+            ep, n = t.episode, len(t)
+            counted["episodes"] += 1
+            counted["transitions"] += n
+            try:
+                yield episode_from_frames(
+                    ep.arrays.sensors[:n + 1], ep.arrays.markers[:n + 1], t.actions, t.rewards,
+                    t.end, t.action_index, options={"reverse": bool(ep.start.get("reverse"))},
+                    metadata={"source": t.source, "score": ep.verdict().score})
+            except EpisodeError as exc:
+                raise UsageError(f"{t.source}: {exc}") from None
+    try:
+        with reading(source, args.logs):
+            stream = episodes()
+            first = next(stream)          # the robot (sensors, Ts) is known from here on
+            if source.ts_s is None:
+                raise LogError(f"{source.paths[0]}: no robot metadata, so no period Ts for the"
+                               f" dataset: not a log of a bench run")
+            path = write_dataset(args.out, itertools.chain([first], stream),
+                                 sensor_count=source.count, ts_s=source.ts_s,
+                                 datasets_path=args.datasets_path,
+                                 metadata={"source_logs": [str(p) for p in source.paths],
+                                           "robot": source.robot, "track": source.track})
+    except (FileExistsError, ValueError) as exc:
+        if isinstance(exc, LogError):
+            raise
+        raise UsageError(f"--out {args.out}: {exc}") from None
+    return export_report(args, source, path, counted["transitions"], counted["episodes"])
+
+
+def wire_records(paths: list[Path]):
+    """The CAN frames of the logs' /wire channels, in order: (t_ns, direction,
+    can_id, data)."""
+    found = False
+    for path in paths:
+        stream = LogStream(path)
+        for chunk in stream.chunks({"/wire"}):
+            times, wire = stream.decode_timed("/wire", chunk["/wire"])
+            for t, w in zip(times, wire):
+                if w["can_id"] is None:
+                    raise LogError(f"{path}: its /wire traffic is serial bytes, not CAN frames;"
+                                   f" CAN log formats hold the traffic of a can: device")
+                found = True
+                yield t, w["direction"], w["can_id"], base64.b64decode(w["data_b64"])
+    if not found:
+        raise LogError(f"{', '.join(map(str, paths))}: no raw traffic (/wire) in these logs;"
+                       f" a run on the in-process simulator has no wire")
+
+
+def export_can(args, fmt: str) -> int:
+    """A CAN run's traffic (/wire) in a format python-can and can-utils read."""
+    out = Path(args.out)
+    paths = logs_of(args.logs, args.json).paths
+    check_writable(out, args.force)
+    try:
+        frames = write_can_log(wire_records(paths), out, fmt, overwrite=args.force)
+    except LogError as exc:
+        raise UsageError(str(exc)) from None
+    except MALFORMED as exc:
+        raise UsageError(malformed(", ".join(args.logs), exc)) from None
+    if args.json:
+        print(json.dumps({"out": str(out), "format": fmt, "frames": frames,
+                          "logs": [str(p) for p in paths]}))
+    else:
+        print(f"exported {frames} CAN frames from {len(paths)} logs as {fmt}: {out}")
     return 0
 
 
@@ -111,8 +243,9 @@ def register(sub) -> None:
                        description="Rebuild state, action, reward and next state from the frames"
                        " and commands of one or more logs, and sweep eq (22) over them K times."
                        " Logged duties map to the learner's nearest action.")
-    p.add_argument("logs", nargs="+", metavar="LOG.mcap",
-                   help="logs whose transitions the agent learns from, in order")
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap|FOLDER",
+                   help="logs whose transitions the agent learns from, in order, or folders of"
+                        " them (their .mcap files, in name order)")
     p.add_argument("--controller", required=True, choices=tuple(LEARNERS),
                    help="the learner whose action set and update are used")
     p.add_argument("--sweeps", type=count(MAX_SWEEPS), default=50,
@@ -126,15 +259,30 @@ def register(sub) -> None:
     p.epilog = "example:\n  hil retrain runs/a.mcap runs/b.mcap --controller sa-mimo --out offline.npz"
     p.set_defaults(run=retrain_command)
 
-    p = sub.add_parser("export", help="MCAP logs as an offline-RL dataset (.npz)",
-                       description="Write the transitions of the logs as flat arrays:"
-                       " observations, actions, rewards, terminations, truncations,"
-                       " next_observations, with an episode index (docs/logs.md).")
-    p.add_argument("logs", nargs="+", metavar="LOG.mcap", help="logs to turn into a dataset")
-    p.add_argument("--out", required=True, metavar="FILE.npz",
-                   help="the dataset to write (docs/logs.md lists its arrays)")
-    p.add_argument("--force", action="store_true", help="overwrite --out")
+    p = sub.add_parser("export", help="MCAP logs as an offline-RL dataset (.npz, Minari) or a"
+                       " CAN log (ASC, BLF, candump)",
+                       description="Write the transitions of the logs as flat arrays in an .npz"
+                       " (observations, actions, rewards, terminations, truncations,"
+                       " next_observations, with an episode index) or as a Minari dataset; or"
+                       " the CAN frames of a can: run's logs in a format python-can's can.player"
+                       " and can-utils read. Logs are read one by one, episode by episode"
+                       " (docs/logs.md).")
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap|FOLDER",
+                   help="logs to turn into a dataset, or folders of them (their .mcap files,"
+                        " in name order)")
+    p.add_argument("--out", required=True, metavar="FILE|DATASET_ID",
+                   help="the file to write (.npz; .asc, .blf or .log for CAN), or with"
+                        " --format minari the dataset's id, e.g. hil/pd-eval-v0")
+    p.add_argument("--format", choices=EXPORT_FORMATS, default=None,
+                   help="npz: hil's arrays (docs/logs.md); minari: a Minari dataset"
+                        " (docs/gym.md); asc, blf, candump: CAN frames (default: by --out's"
+                        " suffix)")
+    p.add_argument("--datasets-path", metavar="FOLDER", default=None,
+                   help="with --format minari: where the dataset goes (default: Minari's,"
+                        " $MINARI_DATASETS_PATH or ~/.minari/datasets)")
+    p.add_argument("--force", action="store_true", help="overwrite --out (not a Minari dataset)")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.epilog = "example:\n  hil export runs/a.mcap --out dataset.npz"
+    p.epilog = ("examples:\n  hil export runs/ --out dataset.npz\n"
+                "  hil export runs/a.mcap --format minari --out hil/pd-eval-v0\n"
+                "  hil export runs/can.mcap --out can.asc")
     p.set_defaults(run=export_command)
-

@@ -111,6 +111,7 @@ class ReplayedEpisode:
     judge: Judge
     damaged: bool = False     # frames or commands of it were lost with a damaged chunk
     telemetry: list[dict] | None = None    # its /telemetry, when the reader was asked for it
+    chunks: tuple[int, int] = (0, 0)       # file offsets of the first and last chunk of its frames
 
     def __len__(self) -> int:
         return len(self.judged.t)
@@ -176,6 +177,7 @@ class _Gathering:
     first_ns: int = 1 << 63
     last_ns: int = 0
     after_ns: int | None = None     # the next episode's first frame: its span's bound without an end
+    chunks: tuple[int, int] | None = None   # file offsets of the chunks its frames are in
     done: bool = False              # another episode's frames have begun since its own
 
     def saw(self, t_ns: int) -> None:
@@ -235,9 +237,11 @@ class EpisodeReader:
     WAITING = 100_000
 
     def __init__(self, source: LogStream | LogContents, keep_events: bool = False,
-                 telemetry: bool = False) -> None:
+                 telemetry: bool = False, side: tuple[str, ...] = ()) -> None:
         self.source = source
         self.topics = self.TOPICS | ({"/telemetry"} if telemetry else set())
+        self.side: dict[str, list[dict]] = {t: [] for t in side}   # other topics' messages, kept
+        self._offset = 0
         self.events_only = EventsOnly(keep_events)
         self.frames_read = 0
         self._rules: tuple[EpisodeRules, ArrayGeometry] | None = None
@@ -271,10 +275,16 @@ class EpisodeReader:
         """Each chunk's messages of TOPICS: their log times and payloads."""
         source = self.source
         if isinstance(source, LogContents):
+            for topic, kept in self.side.items():
+                kept.extend(source.topic(topic))
             yield {t: ([p[0] for p in pairs], [p[1] for p in pairs])
                    for t in self.topics if (pairs := source.messages.get(t))}
             return
-        for found in source.chunks(self.topics):
+        for found in source.chunks(self.topics | self.side.keys()):
+            self._offset = source.chunk_offset
+            for topic, kept in self.side.items():
+                if topic in found:
+                    kept.extend(source.decode(topic, found.pop(topic)))
             yield {t: source.decode_timed(t, m) for t, m in found.items()}
 
     def _gathering(self, key: tuple[int, int]) -> _Gathering:
@@ -293,6 +303,8 @@ class EpisodeReader:
                         before.done, before.after_ns = True, times[a]
                     self._current = key
                 g = self._gathering(key)
+                if topic == "/sensor":
+                    g.chunks = (g.chunks or (self._offset,))[:1] + (self._offset,)
                 gathered = {"/sensor": g.frames, "/command": g.commands, "/telemetry": g.telemetry}
                 gathered[topic].extend(payloads[a:b])
                 g.saw(min(times[a:b]))
@@ -348,16 +360,35 @@ class EpisodeReader:
             self._open.clear()
 
     def _replayed(self, key: tuple[int, int], g: _Gathering) -> ReplayedEpisode:
-        rules, geometry = self.rules()
-        start = g.start or {"run": key[0], "episode": key[1], "try": None, "direction": "?",
-                            "reverse": False}
-        arrays = frame_arrays(g.frames, g.commands, len(geometry.lateral_m))
-        judge = Judge(rules, geometry)
-        judged = judge.run_frames(arrays, bool(start.get("reverse", False)))
         last = g.last_ns if g.end is not None else (g.after_ns or 1 << 63)
-        return ReplayedEpisode(key, start, g.end, g.frames[:len(judged.t)], arrays, judged,
-                               judge, self.source.lost_between(g.first_ns, last),
-                               g.telemetry if "/telemetry" in self.topics else None)
+        return replayed(key, g.start, g.end, g.frames, g.commands, *self.rules(),
+                        damaged=self.source.lost_between(g.first_ns, last),
+                        telemetry=g.telemetry if "/telemetry" in self.topics else None,
+                        chunks=g.chunks or (0, 0))
+
+
+def replayed(key: tuple[int, int], start: dict | None, end: dict | None, frames: list[dict],
+             commands: list[dict], rules: EpisodeRules, geometry: ArrayGeometry,
+             **more) -> ReplayedEpisode:
+    """One episode's logged frames and commands, judged."""
+    start = start or {"run": key[0], "episode": key[1], "try": None, "direction": "?",
+                      "reverse": False}
+    arrays = frame_arrays(frames, commands, len(geometry.lateral_m))
+    judge = Judge(rules, geometry)
+    judged = judge.run_frames(arrays, bool(start.get("reverse", False)))
+    return ReplayedEpisode(key, start, end, frames[:len(judged.t)], arrays, judged, judge, **more)
+
+
+def frames_again(log: LogStream, ep: ReplayedEpisode) -> tuple[list[dict], list[dict]]:
+    """An episode's frames and commands read again from its chunks (after
+    the log was read through once)."""
+    frames, commands = [], []
+    for found in log.again(ep.chunks, {"/sensor", "/command"}):
+        for topic, kept in (("/sensor", frames), ("/command", commands)):
+            if topic in found:
+                kept.extend(p for p in log.decode(topic, found[topic])
+                            if (p["run"], p["episode"]) == ep.key)
+    return frames, commands
 
 
 def _runs(payloads: list[dict]) -> Iterator[tuple[tuple[int, int], int, int]]:

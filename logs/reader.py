@@ -10,6 +10,7 @@ raised. `read_log` gathers a whole (small) log into memory on top of it.
 """
 from __future__ import annotations
 
+import copy
 import io
 import os
 import struct
@@ -70,6 +71,7 @@ class LogStream:
                            f" magic bytes)")
         self.size = os.fstat(self._file.fileno()).st_size
         self.position = len(MAGIC)          # how far the reading has got, for progress
+        self.chunk_offset = 0               # where the chunk last handed over starts
         self.metadata: dict[str, dict] = {}
         self.attachment_names: list[str] = []
         self.library = ""
@@ -170,11 +172,14 @@ class LogStream:
             return times, payloads
 
     # -- reading ---------------------------------------------------------------------------
-    def chunks(self, topics: set[str] | None = None) -> Iterator[dict[str, Messages]]:
+    def chunks(self, topics: set[str] | None = None,
+               between: tuple[int, int] | None = None) -> Iterator[dict[str, Messages]]:
         """Each chunk's messages of `topics` (None: all), by topic, front to
-        back; once. Chunks that yield none of them are not handed over."""
+        back; once. Chunks that yield none of them are not handed over.
+        `between`: only the chunks that start at these file offsets or between
+        them (chunk_offset of earlier readings), to read one part again."""
         try:
-            source = self._indexed() if self._summary is not None else self._records()
+            source = self._indexed(between) if self._summary is not None else self._records(between)
             for table in source:
                 found = self._messages(table, topics)
                 if found:
@@ -182,11 +187,25 @@ class LogStream:
         finally:
             self._file.close()
 
-    def _indexed(self):
+    def again(self, between: tuple[int, int], topics: set[str]) -> Iterator[dict[str, Messages]]:
+        """Chunks of an earlier reading read again (the chunks starting at
+        offsets `between`, as chunk_offset gave them), with the channels that
+        reading met; what it finds is not added to this stream's counts."""
+        other = copy.copy(self)
+        other._file = open(self.path, "rb")
+        other.counts, other.lost, other._skipped, other._problems = {}, [], [], []
+        other._channels = dict(self._channels)
+        return other.chunks(topics, between)
+
+    def _indexed(self, between: tuple[int, int] | None):
         """A complete file's chunks, through its index: a damaged chunk is
         skipped and reading goes on with the next, so one bad sector costs
         one chunk, not the rest of the log."""
+        first, last = between or (0, self.size)
         for index in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            if not first <= index.chunk_start_offset <= last:
+                continue
+            self.chunk_offset = index.chunk_start_offset
             self._file.seek(index.chunk_start_offset)
             record = self._file.read(index.chunk_length)
             self.position = index.chunk_start_offset + index.chunk_length
@@ -196,13 +215,15 @@ class LogStream:
             else:
                 yield table
 
-    def _records(self):
+    def _records(self, between: tuple[int, int] | None):
         """Record by record, for a file with no summary (cut short by a crash):
         a damaged chunk is skipped as in _indexed; a record that runs past the
         end of the file ends the reading there."""
         f = self._file
-        f.seek(len(MAGIC))
-        while True:
+        first, last = between or (len(MAGIC), self.size)
+        f.seek(first)
+        while f.tell() <= last:
+            self.chunk_offset = f.tell()
             head = f.read(_RECORD.size)
             if len(head) < _RECORD.size:
                 break

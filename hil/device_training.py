@@ -35,7 +35,7 @@ from hil.learning.learners import LearnerConfig
 from hil.learning.trainer import (Learner, agent_of, choose_step, curve_of, draw_direction,
                                   episode_seeds, learn_step, make_agents, start_learning)
 from hil.rules import ArrayGeometry, Direct, EpisodeRules, judge_state
-from hil.run_log import link_summary
+from hil.run_log import link_summary, log_clock
 
 ABORTED = "aborted"          # a person stopped the try: not learned from, driven again
 
@@ -221,7 +221,7 @@ def begin_training(device: Device, device_spec: str, profile, track, config: Lea
     if run_log is not None:
         run_log.begin(profile, track, rules, geometry,
                       {"controller": config.name, "actions": config.actions, "training": True,
-                       "seed": seed}, device_spec, seed)
+                       "seed": seed}, device_spec, seed, clock=log_clock(device))
     return training
 
 

@@ -15,7 +15,7 @@ from hil.controllers.base import Controller
 from hil.episode import run_episode, try_seeds
 from hil.judge import EpisodeResult, operator_verdict
 from hil.rules import ArrayGeometry, EpisodeRules
-from hil.run_log import RunLog, link_summary
+from hil.run_log import RunLog, link_summary, log_clock
 
 # play(reverse, seed, direction, on_frame) -> the try's result
 Play = Callable[[bool, int, str, Callable | None], EpisodeResult]
@@ -121,7 +121,7 @@ def evaluate_on_device(device: Device, controller: Controller, profile, track, t
     geometry = ArrayGeometry.of(profile)
     if run_log is not None:
         run_log.begin(profile, track, rules, geometry, controller.config(), device_spec, seed,
-                      agent_file)
+                      agent_file, log_clock(device))
     results = evaluate(on_device(device, controller, rules, geometry), track, rules, tries, seed,
                        run_log, on_try, on_frame, getattr(controller, "telemetry", None), device,
                        referee)

@@ -1,8 +1,13 @@
 """What a bench run records: the glue between the episode loop and the MCAP
-recorder (channels in docs/logs.md)."""
+recorder (channels in docs/logs.md).
+
+Every message's log time comes from the recorder's clock (logs.log_clock),
+read under the recorder's lock as the message is put aside, and everything
+put aside is handed over in the order it was recorded: so a file's messages
+are in log-time order. A run on a simulated or lockstep robot is logged on
+the robot's clock (log_clock), one window per episode."""
 from __future__ import annotations
 
-import time
 from dataclasses import asdict
 from datetime import datetime
 from pathlib import Path
@@ -13,8 +18,9 @@ from orjson import dumps
 from hil import __version__
 from hil.rules import END_NAMES
 from logs import frame_json as fj
-from logs.recorder import Recorder, log_line, track_scene
+from logs.recorder import Recorder, log_line
 from logs.recorder_process import OP_EPISODES, OP_FRAMES, OP_TRAINING
+from logs.scene import robot_scene, track_scene
 
 # Run output goes to runs/ in the working folder, created on first use: beside
 # the agents and reports the commands write there, and never inside the
@@ -35,10 +41,20 @@ def default_log_path(command: str, what: str, suffix: str = ".mcap",
     return path
 
 
+def log_clock(device) -> str:
+    """The clock a run on `device` is logged on: "simulated" where the robot's
+    time advances only as the bench steps it (the in-process simulator, a
+    robot whose hello says it is lockstep: the emulator, the mock), so that a
+    lap plays at its own pace; "wall" for a robot on its own clock (a real
+    robot, a real-time emulator or mock), whose clock is the wall clock."""
+    return "simulated" if device.info.kind == "sim" or getattr(device, "lockstep", False) else "wall"
+
+
 def record_setting(rec: Recorder, profile, track, rules=None, geometry=None,
                    scene: bool = True) -> None:
     """The metadata every log carries (robot, track; the rules and the array
-    geometry when episodes are judged), and the track as a Foxglove scene."""
+    geometry when episodes are judged), and the track and the robot's body as
+    Foxglove scenes."""
     rec.metadata("robot", {k: v for k, v in asdict(profile).items()})
     rec.metadata("track", {"name": track.name, "segments": len(track.segments),
                            "length_m": track.length_m, "closed": track.closed,
@@ -48,8 +64,11 @@ def record_setting(rec: Recorder, profile, track, rules=None, geometry=None,
                                "ahead_m": geometry.ahead_m})
     if scene:
         pts = [tuple(p) for p in track.centreline(False).xy[::4].tolist()]
-        rec.write("/track", track_scene(time.time_ns(), track.name, pts, track.line_width_m,
-                                        track.closed))
+        with rec.lock:
+            now = rec.clock.now()
+            rec.write("/track", track_scene(now, track.name, pts, track.line_width_m,
+                                            track.closed), now)
+            rec.write("/robot", robot_scene(now, profile), now)
 
 
 class RunLog:
@@ -58,15 +77,22 @@ class RunLog:
     def __init__(self, recorder: Recorder, run: int = 1) -> None:
         self.rec = recorder
         self.channels = recorder.channels
+        self.clock = recorder.clock
         self.run = run
         self.episode = 0
         self.pending: list[tuple] = []       # frames not yet written (see frame)
+        self.pending_wire: list[list] = []   # wire bytes among them (frame_json.wire_entry)
         recorder.before_flush.append(self._write_pending)
 
     def begin(self, profile, track, rules, geometry, controller: dict, device: str,
-              seed: int, agent_file: Path | None = None) -> None:
+              seed: int, agent_file: Path | None = None, clock: str = "wall") -> None:
+        """`clock`: what log_clock(the device) says; the wire traffic before
+        (the hello) is on the wall clock."""
+        with self.rec.lock:
+            self.clock.use(clock)
         self.rec.metadata("run", {"run": self.run, "hil_version": __version__, "device": device,
-                                  "seed": seed, "started": datetime.now().isoformat()})
+                                  "seed": seed, "started": datetime.now().isoformat(),
+                                  "log_clock": clock})
         record_setting(self.rec, profile, track, rules, geometry)
         self.rec.metadata("controller", controller)
         if agent_file is not None:
@@ -74,12 +100,16 @@ class RunLog:
 
     def episode_start(self, try_no: int | None, reverse: bool, seed: int, direction: str) -> None:
         self.episode += 1
-        self.rec.write("/episode", {"run": self.run, "episode": self.episode, "try": try_no,
-                                    "event": "start", "direction": direction, "reverse": reverse,
-                                    "seed": seed, "segments": None, "time_s": None, "score": None,
-                                    "end": None, "steps": None, "total_reward": None, "detail": ""})
-        self.rec.write("/log", log_line(time.time_ns(), f"episode {self.episode} (try {try_no})"
-                                                        f" starts, {direction}"))
+        with self.rec.lock:
+            self._write_pending()
+            now = self.clock.window()
+            self.rec.write("/episode", {"run": self.run, "episode": self.episode, "try": try_no,
+                                        "event": "start", "direction": direction,
+                                        "reverse": reverse, "seed": seed, "segments": None,
+                                        "time_s": None, "score": None, "end": None,
+                                        "steps": None, "total_reward": None, "detail": ""}, now)
+            self.rec.write("/log", log_line(now, f"episode {self.episode} (try {try_no})"
+                                                 f" starts, {direction}"), now)
 
     def frame(self, frame, command, state, reward: float, first: bool = False,
               telemetry=None) -> None:
@@ -89,16 +119,17 @@ class RunLog:
         to the recorder process in blocks, at most FLUSH_EVERY_S apart and at
         every episode end; that process builds the messages."""
         t = frame.truth
-        head = (time.time_ns(), self.episode, frame.seq, frame.t_s, frame.sensors, frame.markers)
         truth = fj.NO_TRUTH if t is None else (t.x, t.y, t.heading, t.progress_m, t.off_track_m)
         if command is None or first:
-            self.pending.append(head + truth + fj.FIRST)
+            tail = fj.FIRST
         else:
             j = state.judge        # its arrays directly: EpisodeState.__getattr__ is slow
-            self.pending.append(head + truth + (
-                command.seq, command.left, command.right, reward, float(j.error[0]),
-                bool(j.seen[0]), int(j.segments[0]), float(j.t[0]),
-                None if telemetry is None else telemetry()))
+            tail = (command.seq, command.left, command.right, reward, float(j.error[0]),
+                    bool(j.seen[0]), int(j.segments[0]), float(j.t[0]),
+                    None if telemetry is None else telemetry())
+        with self.rec.lock:        # the time and the row together: a hand-over takes both or neither
+            self.pending.append((self.clock.robot(frame.t_s), self.episode, frame.seq, frame.t_s,
+                                 frame.sensors, frame.markers) + truth + tail)
         self.rec.maybe_flush()
 
     def frame_hook(self, telemetry=None):
@@ -107,37 +138,54 @@ class RunLog:
         return lambda f, c, s, r: frame(f, c, s, r, c is None, telemetry)
 
     def _write_pending(self) -> None:
+        """The frames put aside, and the wire bytes among them, as one block (the
+        recorder's lock is held)."""
         if self.pending:
-            pending, self.pending = self.pending, []
+            pending, wire = self.pending, self.pending_wire
+            self.pending, self.pending_wire = [], []
             # /sensor, and /tf with ground truth, /command and /telemetry after the first
             x, command = fj.ROW_AT.x, fj.ROW_AT.command_seq
             messages = sum([(r[x] is not None) + (r[command] is not None) * 2 for r in pending])
-            self.rec.op(OP_FRAMES, dumps({"run": self.run, "rows": pending}),
-                        len(pending) + messages)
+            self.rec.op(OP_FRAMES, dumps({"run": self.run, "rows": pending, "wire": wire}),
+                        len(pending) + messages + len(wire))
 
     def episode_end(self, try_no: int | None, result, reverse: bool, seed: int,
                     link: dict | None = None) -> None:
-        self.rec.write("/episode", {"run": self.run, "episode": self.episode, "try": try_no,
-                                    "event": "end", "direction": result.direction,
-                                    "reverse": reverse, "seed": seed,
-                                    "segments": result.segments, "time_s": result.time_s,
-                                    "score": result.score, "end": result.end,
-                                    "steps": result.steps, "total_reward": result.total_reward,
-                                    "detail": result.detail, "judge": result.judge,
-                                    "marker_segments": result.marker_segments,
-                                    "truth_segments": result.truth_segments,
-                                    "disagreement": result.disagreement})
-        level = 2 if result.end == "complete" and not result.disagreement else 3
-        counts = f" (the counts disagree: {result.disagreement})" if result.disagreement else ""
-        self.rec.write("/log", log_line(time.time_ns(), f"episode {self.episode}: {result.end},"
-                                        f" {result.segments} segments, {result.time_s:.2f} s,"
-                                        f" score {result.score:.2f}{counts}", level))
-        if link is not None:
-            self.rec.write("/link", {"run": self.run, **link})
+        with self.rec.lock:
+            self._write_pending()
+            now = self.clock.now()
+            self.rec.write("/episode", {"run": self.run, "episode": self.episode, "try": try_no,
+                                        "event": "end", "direction": result.direction,
+                                        "reverse": reverse, "seed": seed,
+                                        "segments": result.segments, "time_s": result.time_s,
+                                        "score": result.score, "end": result.end,
+                                        "steps": result.steps,
+                                        "total_reward": result.total_reward,
+                                        "detail": result.detail, "judge": result.judge,
+                                        "marker_segments": result.marker_segments,
+                                        "truth_segments": result.truth_segments,
+                                        "disagreement": result.disagreement}, now)
+            level = 2 if result.end == "complete" and not result.disagreement else 3
+            counts = f" (the counts disagree: {result.disagreement})" if result.disagreement else ""
+            self.rec.write("/log", log_line(now, f"episode {self.episode}: {result.end},"
+                                            f" {result.segments} segments, {result.time_s:.2f} s,"
+                                            f" score {result.score:.2f}{counts}", level), now)
+            if link is not None:
+                self.rec.write("/link", {"run": self.run, **link}, now)
         self.rec.hand_over()       # a crash of the bench from here on loses none of it
 
     def wire(self, direction: str, data: bytes, can_id: int | None = None) -> None:
-        self.rec.wire(direction, data, can_id)
+        """Raw bytes of the link (a device's tap), at the clock's now: among the
+        frames put aside, if there are any, so that they keep their place."""
+        with self.rec.lock:
+            now = self.clock.now()
+            if self.pending:
+                self.pending_wire.append(fj.wire_entry(len(self.pending), now, direction, data,
+                                                       can_id))
+            else:
+                self.rec.wire(direction, data, can_id, now)
+        if self.pending:
+            self.rec.maybe_flush()
 
 
 def link_summary(device) -> dict | None:
@@ -174,16 +222,26 @@ def describe_link(s: dict) -> str:
 class TrainingLog:
     """What `hil train` records: every episode of every agent as an event with
     its statistics, streamed as training goes, and the frames of a sample of
-    episodes (hil.learning.trainer.Capture rows)."""
+    episodes (hil.learning.trainer.Capture rows).
+
+    On the simulated clock: each episode whose frames are logged gets a window
+    of its own, after the previous one's, and its frames follow its simulated
+    time; the end events of a block of episodes carry the clock's time when
+    the block is recorded, so an episode logged as an event only takes no log
+    time."""
 
     def __init__(self, recorder: Recorder) -> None:
         self.rec = recorder
+        self.clock = recorder.clock
 
     def begin(self, profile, track, rules, geometry, configs: list[dict], seeds: list[int],
               episodes: int) -> None:
+        with self.rec.lock:
+            self.clock.use("simulated")
         self.rec.metadata("run", {"run": 1, "hil_version": __version__, "command": "train",
                                   "seeds": seeds, "episodes": episodes,
-                                  "started": datetime.now().isoformat()})
+                                  "started": datetime.now().isoformat(),
+                                  "log_clock": "simulated"})
         record_setting(self.rec, profile, track, rules, geometry)
         self.rec.metadata("controller", {"agents": configs})
 
@@ -191,12 +249,14 @@ class TrainingLog:
         """Episodes first..last-1 of one agent (an EpisodeLog), as one block:
         the recorder process makes the events."""
         part = slice(first, last)
-        self.rec.op(OP_EPISODES, dumps({
-            "t_ns": time.time_ns(), "run": agent + 1, "seed": seed, "first": first + 1,
-            "labels": list(labels), "end_names": {str(k): v for k, v in END_NAMES.items()},
-            **{name: getattr(log, name)[part].tolist() for name in (
-                "reverse", "segments", "time_s", "score", "end", "steps", "reward", "explored",
-                "exploration")}}), last - first)
+        columns = {name: getattr(log, name)[part].tolist() for name in (
+            "reverse", "segments", "time_s", "score", "end", "steps", "reward", "explored",
+            "exploration")}
+        with self.rec.lock:
+            self.rec.op(OP_EPISODES, dumps({
+                "t_ns": self.clock.now(), "run": agent + 1, "seed": seed, "first": first + 1,
+                "labels": list(labels), "end_names": {str(k): v for k, v in END_NAMES.items()},
+                **columns}), last - first)
         self.rec.maybe_flush()
 
     def frames(self, agent: int, seed: int, episode: int, rows: np.ndarray, reverse: bool,
@@ -204,15 +264,17 @@ class TrainingLog:
         """One captured training episode, frame by frame, in the shapes of an
         evaluation run's channels (so `hil replay` re-checks it); the recorder
         process renders the rows (logs.frame_json.write_training)."""
-        base = time.time_ns()
-        self.rec.write("/episode", {"run": agent + 1, "episode": episode, "try": None,
-                                    "event": "start", "direction": direction, "reverse": reverse,
-                                    "seed": seed, "segments": None, "time_s": None, "score": None,
-                                    "end": None, "steps": None, "total_reward": None,
-                                    "detail": why}, base)
-        head = dumps({"run": agent + 1, "episode": episode, "t_ns": base})
         columns = np.ascontiguousarray(rows, np.float64)
-        self.rec.op(OP_TRAINING, len(head).to_bytes(4, "little") + head + columns.tobytes(),
-                    4 * len(rows) - 2)
+        with self.rec.lock:
+            base = self.clock.window()
+            self.rec.write("/episode", {"run": agent + 1, "episode": episode, "try": None,
+                                        "event": "start", "direction": direction,
+                                        "reverse": reverse, "seed": seed, "segments": None,
+                                        "time_s": None, "score": None, "end": None,
+                                        "steps": None, "total_reward": None, "detail": why},
+                           base)
+            self.clock.robot_span(columns[:, fj.TRAINING_AT.t_s])    # the window, to its last frame
+            head = dumps({"run": agent + 1, "episode": episode, "t_ns": base})
+            self.rec.op(OP_TRAINING, len(head).to_bytes(4, "little") + head + columns.tobytes(),
+                        4 * len(rows) - 2)
         self.rec.maybe_flush()
-

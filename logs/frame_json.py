@@ -1,5 +1,5 @@
-"""The per-frame messages (/tf, /sensor, /command, /telemetry) as JSON, many
-frames at a time.
+"""The per-frame messages (/tf, /sensor, /command, /telemetry, and the /wire
+bytes between frames) as JSON, many frames at a time.
 
 Building a dict per message and serialising it costs about a microsecond;
 here the values of all frames go through orjson in one call, are cut into
@@ -10,12 +10,15 @@ None: a string's comma would cut it in two.
 """
 from __future__ import annotations
 
+import base64
 import math
 from collections import namedtuple
 from operator import itemgetter
 
 import numpy as np
 import orjson
+
+from logs.log_clock import episode_times
 
 NS = 1_000_000_000
 HALF_PI = math.pi / 2
@@ -33,6 +36,21 @@ TELEMETRY = (b'{"run":%b,"episode":%b,"error":%b,"seen":%b,"reward":%b,"segments
 TELEMETRY_TRAINING = (b'{"run":%b,"episode":%b,"error":%b,"seen":null,"reward":%b,"segments":null,'
                       b'"t_s":%b,"state":%b,"action":[%b,%b],"explored":%b,"exploration":null,'
                       b'"q_value":null}')
+
+
+_WIRE_HEAD = {d: b'{"direction":"%s","data_b64":"' % d.encode() for d in ("rx", "tx")}
+
+
+def wire_json(direction: str, data_b64: bytes, can_id: int | None) -> bytes:
+    """hil.Wire, put together without a dict (it is per read)."""
+    tail = b'","can_id":null}' if can_id is None else b'","can_id":%d}' % can_id
+    return _WIRE_HEAD[direction] + data_b64 + tail
+
+
+def wire_entry(before: int, t_ns: int, direction: str, data: bytes, can_id: int | None) -> list:
+    """Wire bytes recorded between frames, as a block carries them (write_frames):
+    written before frame row `before` of the block."""
+    return [before, t_ns, direction, base64.b64encode(data).decode(), can_id]
 
 
 def positions(kind: str, names: tuple[str, ...]):
@@ -77,8 +95,13 @@ _command = _fields("command_seq", "left", "right", "error", "seen", "reward", "s
 def write_frames(add, channels: dict[str, int], block: dict) -> None:
     """A block of evaluation frames (block["rows"], laid out as ROW) as /tf,
     /sensor, /command and /telemetry messages; `extra` (a Q-agent's choice, a
-    dict or None) is merged into /telemetry."""
+    dict or None) is merged into /telemetry. The wire bytes recorded among
+    them (block["wire"], wire_entry lists) go in between, where they were
+    recorded, so the messages stay in the order of their log times."""
     run, frames = block["run"], block["rows"]
+    wire = block.get("wire") or ()
+    next_wire = wire[0][0] if wire else len(frames) + 1
+    w, wire_channel = 0, channels["/wire"]
     at = ROW_AT
     t_ns, x, y, heading, command, extra = at.t_ns, at.x, at.y, at.heading, at.command_seq, at.extra
     head, truth, commanded = _head, _truth, _command
@@ -91,7 +114,12 @@ def write_frames(add, channels: dict[str, int], block: dict) -> None:
             row += commanded(f)
         rows.append(row)
     tf, sensor, cmd, tel = channels["/tf"], channels["/sensor"], channels["/command"], channels["/telemetry"]
-    for f, v in zip(frames, rendered(rows)):
+    for i, (f, v) in enumerate(zip(frames, rendered(rows))):
+        while next_wire <= i:
+            _, when, direction, data, can_id = wire[w]
+            add(wire_channel, wire_json(direction, data.encode(), can_id), when)
+            w += 1
+            next_wire = wire[w][0] if w < len(wire) else len(frames) + 1
         now = f[t_ns]
         if f[x] is not None:
             add(tf, TF % tuple(v[11:17]), now)
@@ -111,6 +139,8 @@ def write_frames(add, channels: dict[str, int], block: dict) -> None:
                                    "segments": f[at.segments], "t_s": f[at.time_s],
                                    "state": None, "action": None, "explored": False,
                                    "exploration": None, "q_value": None, **f[extra]}), now)
+    for _, when, direction, data, can_id in wire[w:]:      # after the block's last frame
+        add(wire_channel, wire_json(direction, data.encode(), can_id), when)
 
 
 # A captured training episode: float64 rows of these columns (frame 0 has no
@@ -122,12 +152,13 @@ TRAINING_AT = positions("TrainingAt", TRAINING)
 
 def write_training(add, channels: dict[str, int], head: dict, data) -> None:
     """One training episode's frames: log times follow the simulated clock from
-    head["t_ns"], so the lap plays at its pace in Foxglove."""
+    head["t_ns"] (logs.log_clock.episode_times), so the lap plays at its pace
+    in Foxglove."""
     rows = np.frombuffer(data, np.float64).reshape(-1, len(TRAINING)).copy()
     col = lambda name: rows[:, getattr(TRAINING_AT, name)]
     ints = lambda name: col(name).astype(np.int64).tolist()
     floats = lambda name: col(name).tolist()
-    t_ns = head["t_ns"] + np.round(col("t_s") * 1e9).astype(np.int64)
+    t_ns = episode_times(head["t_ns"], col("t_s"))
     half_yaw = (col("heading") + HALF_PI) / 2
     columns = (
         (t_ns // NS).tolist(), (t_ns % NS).tolist(), floats("x"), floats("y"), floats("heading"),

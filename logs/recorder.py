@@ -6,8 +6,10 @@ The file is written by a recorder process (logs.recorder_process), which
 does all the JSON and MCAP work; here a call only appends to a buffer, which
 goes down a pipe to that process at least every FLUSH_EVERY_S (and at every
 flush). The recorder is written to, never read from, by the bench: every
-call is one message, with its log time in nanoseconds of the host's wall
-clock.
+call is one message, with its log time in nanoseconds: by default that of
+the recorder's clock (logs.log_clock: the wall clock unless its owner sets
+it to the robot's), read under the recorder's lock with the message put
+aside, so the file's messages are in log-time order.
 """
 from __future__ import annotations
 
@@ -24,9 +26,11 @@ from typing import Self
 import orjson
 
 from logs import recorder_process as rp
+from logs.frame_json import wire_json
+from logs.log_clock import LogClock
+from logs.scene import stamp
 
 FLUSH_EVERY_S = 0.5           # at most this long between hand-overs (the promise is 1 s)
-_WIRE_HEAD = {d: b'{"direction":"%s","data_b64":"' % d.encode() for d in ("rx", "tx")}
 try:                                   # Linux: a bigger pipe to the recorder process
     import fcntl
     F_SETPIPE_SZ = getattr(fcntl, "F_SETPIPE_SZ", 1031)
@@ -82,6 +86,7 @@ class Recorder:
         self.before_flush: list = []
         self.last_flush = time.monotonic()
         self.messages = 0             # recorded so far
+        self.clock = LogClock()       # log times; read and moved under `lock`
         self.closed = False
         # a bench blocked in a device read (an operator's start, an idle
         # emulator) still hands over what it recorded: this thread does it
@@ -106,15 +111,18 @@ class Recorder:
             self.out += rp.HEAD.pack(op, len(body)) + body
 
     def write(self, topic: str, payload: dict, t_ns: int | None = None) -> None:
-        self.add(self.channels[topic], orjson.dumps(payload),
-                 time.time_ns() if t_ns is None else t_ns)
+        """One message at `t_ns`, by default the clock's now."""
+        with self.lock:
+            self.add(self.channels[topic], orjson.dumps(payload),
+                     self.clock.now() if t_ns is None else t_ns)
         self.maybe_flush()
 
-    def wire(self, direction: str, data: bytes, can_id: int | None = None) -> None:
-        """Raw bytes as hil.Wire, its JSON put together without a dict (it is per read)."""
-        tail = b'","can_id":null}' if can_id is None else b'","can_id":%d}' % can_id
-        self.add(self.channels["/wire"], _WIRE_HEAD[direction] + base64.b64encode(data) + tail,
-                 time.time_ns())
+    def wire(self, direction: str, data: bytes, can_id: int | None = None,
+             t_ns: int | None = None) -> None:
+        """Raw bytes as hil.Wire, at `t_ns`, by default the clock's now."""
+        payload = wire_json(direction, base64.b64encode(data), can_id)
+        with self.lock:
+            self.add(self.channels["/wire"], payload, self.clock.now() if t_ns is None else t_ns)
         self.maybe_flush()
 
     def metadata(self, name: str, values: dict) -> None:
@@ -122,8 +130,9 @@ class Recorder:
             k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}}))
 
     def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
-        head = orjson.dumps({"t_ns": time.time_ns(), "name": name, "media_type": media_type})
-        self.op(rp.OP_ATTACHMENT, len(head).to_bytes(4, "little") + head + data)
+        with self.lock:
+            head = orjson.dumps({"t_ns": self.clock.now(), "name": name, "media_type": media_type})
+            self.op(rp.OP_ATTACHMENT, len(head).to_bytes(4, "little") + head + data)
 
     def maybe_flush(self) -> None:
         if time.monotonic() - self.last_flush >= FLUSH_EVERY_S:
@@ -228,26 +237,6 @@ class Recorder:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def stamp(t_ns: int) -> dict:
-    return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
-
-
-def track_scene(t_ns: int, name: str, points: list[tuple[float, float]], width_m: float,
-                closed: bool) -> dict:
-    """The track's centreline as one foxglove.SceneUpdate line primitive."""
-    return {"deletions": [], "entities": [{
-        "timestamp": stamp(t_ns), "frame_id": "track", "id": f"track/{name}",
-        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, "metadata": [],
-        "lines": [{"type": 1 if closed else 0,
-                   "pose": {"position": {"x": 0, "y": 0, "z": 0},
-                            "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
-                   "thickness": width_m, "scale_invariant": False,
-                   "points": [{"x": x, "y": y, "z": 0.0} for x, y in points],
-                   "color": {"r": 0.1, "g": 0.1, "b": 0.1, "a": 1.0}, "colors": [], "indices": []}],
-        "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "triangles": [], "texts": [],
-        "models": []}]}
 
 
 def log_line(t_ns: int, message: str, level: int = 2) -> dict:

@@ -34,7 +34,9 @@ MESSAGE = struct.Struct("<BIHQ")   # op, body length, then channel id, log time
  OP_CLOSE) = range(1, 9)
 CHUNK_BYTES = 1024 * 1024          # a chunk closes at this size, or at a flush
 ZSTD_LEVEL = 3                     # zstd's default: as fast as level 1 on these messages, 1.5x smaller
-PROFILE = "hil"
+# the header's profile: none ("" in the MCAP spec; "ros1" and "ros2" are the
+# registered ones, and ours is neither); readers know our files by the library
+PROFILE = ""
 
 
 class Session:
@@ -43,10 +45,12 @@ class Session:
     def __init__(self, file: BinaryIO, library: str) -> None:
         self.file = file
         self.writer = McapWriter(self.file, CHUNK_BYTES, ZSTD_LEVEL, PROFILE, library)
-        self.channels = {}
+        self.channels, schemas = {}, {}
         for topic, schema in TOPICS.items():
-            sid = self.writer.register_schema(schema, "jsonschema", schema_bytes(schema))
-            self.channels[topic] = self.writer.register_channel(topic, "json", sid)
+            if schema not in schemas:      # one record per schema, shared by its channels
+                schemas[schema] = self.writer.register_schema(schema, "jsonschema",
+                                                              schema_bytes(schema))
+            self.channels[topic] = self.writer.register_channel(topic, "json", schemas[schema])
         self.writer.flush()
         self.closed = False
 

@@ -9,6 +9,10 @@ _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"
 _VEC3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
 _QUAT = {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}
 _COLOR = {"type": "object", "properties": {k: {"type": "number"} for k in "rgba"}}
+_POSE = {"type": "object", "properties": {"position": _VEC3, "orientation": _QUAT}}
+# foxglove.CubePrimitive and foxglove.SpherePrimitive: a centre's pose, a size, a colour
+_SOLID = {"type": "object", "properties": {"pose": _POSE, "size": _VEC3, "color": _COLOR},
+          "required": ["pose", "size", "color"]}
 
 
 def _obj(title: str, description: str, props: dict, required: list[str] | None = None) -> dict:
@@ -62,12 +66,16 @@ SCHEMAS = {
             "type": "object", "properties": {
                 "timestamp": _TIME, "frame_id": _str, "id": _str, "lifetime": _TIME,
                 "frame_locked": _bool, "metadata": {"type": "array"},
+                "arrows": {"type": "array"}, "cubes": {"type": "array", "items": _SOLID},
+                "spheres": {"type": "array", "items": _SOLID}, "cylinders": {"type": "array"},
                 "lines": {"type": "array", "items": {"type": "object", "properties": {
-                    "type": _int, "pose": {"type": "object", "properties": {
-                        "position": _VEC3, "orientation": _QUAT}},
+                    "type": _int, "pose": _POSE,
                     "thickness": _num, "scale_invariant": _bool,
                     "points": {"type": "array", "items": _VEC3}, "color": _COLOR,
-                    "colors": {"type": "array"}, "indices": {"type": "array"}}}}}}}}),
+                    "colors": {"type": "array"}, "indices": {"type": "array"}}}},
+                "triangles": {"type": "array"}, "texts": {"type": "array"},
+                "models": {"type": "array"}},
+            "required": ["timestamp", "frame_id", "id", "lifetime", "frame_locked"]}}}),
     "foxglove.Log": _obj("foxglove.Log", "Foxglove: a log line", {
         "timestamp": _TIME, "level": _int, "message": _str, "name": _str, "file": _str,
         "line": _int}),
@@ -84,6 +92,7 @@ TOPICS = {
     "/tf": "foxglove.FrameTransform",
     "/track": "foxglove.SceneUpdate",
     "/log": "foxglove.Log",
+    "/robot": "foxglove.SceneUpdate",
 }
 
 

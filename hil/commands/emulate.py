@@ -49,7 +49,8 @@ def emulate_command(args) -> int:
     if recorder is not None:
         # the robot's side of the link: rx is what the bench sent, tx what the robot sent
         recorder.metadata("run", {"command": "emulate", "device": device, "mode": args.mode,
-                                  "perspective": "robot", "hil_version": __version__})
+                                  "perspective": "robot", "hil_version": __version__,
+                                  "log_clock": "wall"})
         record_setting(recorder, profile, track, scene=False)
         emulator.tap = recorder.wire        # serial: byte chunks; CAN: frames with their id
     print(device, flush=True)

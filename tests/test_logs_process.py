@@ -19,6 +19,7 @@ from logs.reader import read_log
 from logs.recorder import Recorder
 
 from conftest import eventually
+from log_times import in_file_order, steps_back
 
 
 def _state(error: float, seen: bool, segments: int, t: float) -> SimpleNamespace:
@@ -65,6 +66,61 @@ def test_frame_blocks_become_the_messages_of_each_frame(tmp_path):
          "t_s": 0.01, **plain},
         {"run": 3, "episode": 2, "error": -1.0, "seen": True, "reward": -2.0, "segments": 2,
          "t_s": 0.02, **plain, "state": 7, "action": [1, 2], "q_value": 0.5}]
+
+
+def test_wire_bytes_among_frames_put_aside_keep_their_place(tmp_path):
+    """The wire bytes recorded while frames wait to be handed over go in the
+    frames' block, where they were recorded, as Recorder.wire writes them."""
+    path = tmp_path / "w.mcap"
+    truth = GroundTruth(0.1, 0.2, 0.3, 0.4, 0.0)
+    with Recorder(path) as rec:
+        log = RunLog(rec)
+        log.episode = 1
+        log.wire("tx", b"hello")                         # nothing waiting: written at once
+        log.frame(SensorFrame(0, 0.0, 1, 0, truth), None, _state(0, True, 0, 0), 0.0)
+        log.wire("rx", b"\x00\xff", can_id=0x120)
+        log.wire("tx", b"cmd")
+        log.frame(SensorFrame(1, 0.01, 2, 0, None), MotorCommand(1, 0.5, 0.5),
+                  _state(0.1, True, 0, 0.01), 1.0)
+        log.wire("rx", b"last")                           # after the block's last frame
+        rec.flush()
+        recorded = rec.messages
+    messages = in_file_order(path)
+    assert [topic for topic, _, _ in messages] == [
+        "/wire", "/tf", "/sensor", "/wire", "/wire", "/sensor", "/command", "/telemetry", "/wire"]
+    assert recorded == len(messages) == 9
+    wire = [p for topic, _, p in messages if topic == "/wire"]
+    assert wire == [{"direction": "tx", "data_b64": "aGVsbG8=", "can_id": None},
+                    {"direction": "rx", "data_b64": "AP8=", "can_id": 0x120},
+                    {"direction": "tx", "data_b64": "Y21k", "can_id": None},
+                    {"direction": "rx", "data_b64": "bGFzdA==", "can_id": None}]
+    assert not steps_back(messages)
+
+
+def test_two_threads_recording_at_once_stay_in_log_time_order(tmp_path):
+    """A link's tap on one thread, the loop's frames on another, hand-overs
+    from the recorder's timer on a third: the file is still in log-time order."""
+    import threading
+    path = tmp_path / "t.mcap"
+    truth = GroundTruth(0.1, 0.2, 0.3, 0.4, 0.0)
+    with Recorder(path) as rec:
+        log = RunLog(rec)
+        log.episode = 1
+
+        def tap():
+            for k in range(3000):
+                log.wire("rx", b"%d" % k)
+                if k % 500 == 0:
+                    rec.hand_over()
+        other = threading.Thread(target=tap)
+        other.start()
+        for k in range(3000):
+            log.frame(SensorFrame(k, k * 0.01, 1, 0, truth), None, _state(0, True, 0, 0), 0.0,
+                      first=True)
+        other.join()
+    messages = in_file_order(path)
+    assert len(messages) == 3000 + 2 * 3000
+    assert not steps_back(messages)
 
 
 def test_training_event_blocks_hold_every_episode(tmp_path):

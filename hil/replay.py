@@ -379,15 +379,16 @@ def replayed(key: tuple[int, int], start: dict | None, end: dict | None, frames:
     return ReplayedEpisode(key, start, end, frames[:len(judged.t)], arrays, judged, judge, **more)
 
 
-def frames_again(log: LogStream, ep: ReplayedEpisode) -> tuple[list[dict], list[dict]]:
-    """An episode's frames and commands read again from its chunks (after
-    the log was read through once)."""
+def frames_again(log: LogStream, key: tuple[int, int], chunks: tuple[int, int]
+                 ) -> tuple[list[dict], list[dict]]:
+    """An episode's frames and commands read again from its chunks (the
+    `chunks` of its ReplayedEpisode, after the log was read through once)."""
     frames, commands = [], []
-    for found in log.again(ep.chunks, {"/sensor", "/command"}):
+    for found in log.again(chunks, {"/sensor", "/command"}):
         for topic, kept in (("/sensor", frames), ("/command", commands)):
             if topic in found:
                 kept.extend(p for p in log.decode(topic, found[topic])
-                            if (p["run"], p["episode"]) == ep.key)
+                            if (p["run"], p["episode"]) == key)
     return frames, commands
 
 

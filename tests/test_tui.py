@@ -89,13 +89,12 @@ def test_train_then_evaluate_the_trained_agent(profile):
 
 def test_replay_a_log_with_pause_step_seek_and_speed(profile, tmp_path, capsys):
     from hil.cli import main
-    from logs.reader import read_log
     from tui.app import ReplayApp
+    from tui.playback import Timeline
     path = tmp_path / "run.mcap"
     assert main(["eval", "--track", "paper-train", "--tries", "2", "--log", str(path), "--json"]) == 0
     capsys.readouterr()
-    log = read_log(path)
-    app = ReplayApp(profile, resolve_track("paper-train"), log)
+    app = ReplayApp(profile, resolve_track("paper-train"), Timeline(path))
 
     async def session():
         async with app.run_test(size=(100, 30)) as pilot:

@@ -14,6 +14,7 @@ from hil.replay import check_episodes
 from logs.reader import read_log
 from logs.recorder import Recorder
 from tui.app import BenchApp, ReplayApp
+from tui.playback import Timeline
 
 
 def _text(app, selector) -> str:
@@ -75,7 +76,7 @@ def test_a_whole_session_connect_train_evaluate_replay(profile, tmp_path):
     ends = [e for e in log.topic("/episode") if e["event"] == "end"]
     assert [e["score"] for e in ends] == [r.score for r in app.results]
     assert log.metadata["controller"]["controller"] == "sa-miso-trained"
-    replay = ReplayApp(profile, resolve_track("paper-train"), log)
+    replay = ReplayApp(profile, resolve_track("paper-train"), Timeline(app.recorder.path))
 
     async def watch():
         async with replay.run_test(size=(80, 24)) as pilot:

@@ -38,12 +38,12 @@ def test_main_screen_after_five_tries(snap_compare):
 
 def test_replay_screen(snap_compare, tmp_path, capsys):
     from hil.cli import main
-    from logs.reader import read_log
     from tui.app import ReplayApp
+    from tui.playback import Timeline
     path = tmp_path / "run.mcap"
     assert main(["eval", "--track", "paper-train", "--tries", "2", "--log", str(path), "--json"]) == 0
     capsys.readouterr()
-    app = ReplayApp(default_profile(), resolve_track("paper-train"), read_log(path))
+    app = ReplayApp(default_profile(), resolve_track("paper-train"), Timeline(path))
 
     async def hold_at_frame_250(pilot):
         app.player.paused = True

@@ -49,7 +49,7 @@ from tui.controller_choice import ControllerChoice
 from tui.controller_panel import ControllerPanel
 from tui.device_panel import DevicePanel
 from tui.drawing import TrackCanvas, duty_bar, sensor_row
-from tui.playback import Player, timeline
+from tui.playback import Player, Timeline
 from tui.referee_dialog import SegmentsDialog
 from tui.readouts import RateMeter, connection_line, escape, link_lines, recording_line
 from tui.start_dialog import StartDialog
@@ -700,12 +700,13 @@ class ReplayApp(ViewsApp):
                 Binding("plus", "speed(2)", "Faster"), Binding("minus", "speed(0.5)", "Slower"),
                 Binding("q", "quit", "Quit")]
 
-    def __init__(self, profile, track, log) -> None:
+    def __init__(self, profile, track, timeline: Timeline) -> None:
         super().__init__(profile, track, tries=0)
-        self.replay_log = log
-        self.player = Player(timeline(log), profile.ts_s)
-        self.links = list(log.topic("/link"))        # one per evaluated episode, as logged
-        ends = [e for e in log.topic("/episode") if e["event"] == "end"]
+        self.replay_log = timeline
+        self.player = Player(timeline, profile.ts_s)
+        self.links = timeline.links                  # one per evaluated episode, as logged
+        # the played episodes' recorded ends (training's episodes without frames are not played)
+        ends = [e.end for e in timeline.episodes if e.end is not None]
         self.tries = len(ends)
         self.ends = ends
         self.state = "replay"

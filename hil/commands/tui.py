@@ -8,7 +8,8 @@ from hil import setup
 from hil.errors import UsageError
 from hil.logging_options import open_log
 from hil.replay import MALFORMED, malformed
-from logs.reader import LogError, read_log
+from hil.progress import ProgressLine, bar
+from logs.reader import LogError
 from hil.arguments import (MAX_EPISODES, MAX_TRIES, add_gain_options, add_judge_option,
                            add_robot_options, controller_name, count, device_help, device_spec)
 from hil.learning.learners import LEARNERS
@@ -34,6 +35,7 @@ def numbered_logs(args):
 
 def tui_command(args) -> int:
     from tui.app import BenchApp, ReplayApp  # textual is loaded only for this command
+    from tui.playback import Timeline
     from tui.connection import split_spec
 
     if args.json:
@@ -44,20 +46,19 @@ def tui_command(args) -> int:
     profile = setup.robot(args.robot, args.model)
     track = setup.track(args.track)
     if args.replay:
+        line = ProgressLine()
         try:
-            log = read_log(args.replay)
-        except LogError as exc:
+            timeline = Timeline(args.replay, lambda at, size: line.show(
+                f"  indexing {args.replay} {bar(at, size)} {100 * at / max(size, 1):3.0f}%"))
+        except LogError as exc:          # not a log, or one the judge cannot replay (no rules)
             raise UsageError(str(exc)) from None
-        logged = log.metadata.get("track", {}).get("name")
-        if logged and logged != track.name and args.track == "paper-complex":
-            track = setup.track(logged)          # draw the log's own track when it is a built-in
-        try:
-            app = ReplayApp(profile, track, log)     # builds the timeline from every message
         except MALFORMED as exc:
             raise UsageError(malformed(args.replay, exc)) from None
-        except LogError as exc:          # a log the judge cannot replay (no rules)
-            raise UsageError(str(exc)) from None
-        app.run()
+        line.done()
+        logged = timeline.metadata.get("track", {}).get("name")
+        if logged and logged != track.name and args.track == "paper-complex":
+            track = setup.track(logged)          # draw the log's own track when it is a built-in
+        ReplayApp(profile, track, timeline).run()
         return 0
     gains = {k: v for k in ("base", "kp", "kd") if (v := getattr(args, k)) is not None}
     setup.controller(args.controller, profile, **gains)   # bad input fails here, not in the UI

@@ -121,7 +121,8 @@ def chart(rep: Reproduction, start: int = 0, end: int | None = None, width: int 
     return "\n".join(lines)
 
 
-def markdown(rep: Reproduction, summary: dict) -> str:
+def markdown(rep: Reproduction, summary: dict, figures: bool = False) -> str:
+    """The report; `figures`: link fig6.png and table2.png (written beside it)."""
     s = rep.settings
     f6, t2 = summary["fig6"], summary["table2"]
     k = len(rep.seeds)
@@ -146,7 +147,10 @@ def markdown(rep: Reproduction, summary: dict) -> str:
     out += ["", "## Fig. 6: score per episode", "",
             f"Mean over seeds, in bins of {max(1, rep.episodes // 72)} episodes (P and PD: one"
             " run each, in random directions). The per-episode data, with the spread over seeds,"
-            " is in `fig6.csv`.", "", "```", chart(rep), "```", "",
+            " is in `fig6.csv`.", "",
+            *(["![Fig. 6: median over seeds with the interquartile band](fig6.png)", ""]
+              if figures else []),
+            "```", chart(rep), "```", "",
             "Fig. 6(b), the last 100 episodes:", "", "```",
             chart(rep, max(0, rep.episodes - 100)), "```", "",
             "The MISO learners with the five modes of the paper's text (f = eps-miso-5,"
@@ -164,6 +168,7 @@ def markdown(rep: Reproduction, summary: dict) -> str:
                    f" {100 * r['last100_complete']:.0f}% | {100 * r['last100_explored']:.1f}% |"
                    f" {first} |")
     out += ["", "## Table II: best score of five tries on the complex path", "",
+            *(["![Table II: ours beside the paper's](table2.png)", ""] if figures else []),
             "| controller | paper | ours: mean over seeds | sd | min | max | tries completed |",
             "| --- | --- | --- | --- | --- | --- | --- |"]
     for n in ("p",) + LEARNER_ORDER + ("pd",):

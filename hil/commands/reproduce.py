@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from hil import setup
+from hil import figures, setup
 from hil.errors import UsageError
 from hil.files import atomic_write
 from hil.learning.agent_file import save_agent
@@ -57,15 +57,20 @@ def reproduce_command(args) -> int:
         f.write(fig6_csv(rep))
     with atomic_write(out / "results.json", "w") as f:
         f.write(as_json(summary))
-    text = markdown(rep, summary)
+    drawn = []
+    if args.figure:
+        drawn += figures.save(figures.fig6(rep), out / "fig6")
+        drawn += figures.save(figures.table2(summary), out / "table2")
+    text = markdown(rep, summary, figures=args.figure)
     with atomic_write(report, "w") as f:
         f.write(text)
     if args.json:
-        print(json.dumps({**summary, "report": str(report)}, indent=2))
+        print(json.dumps({**summary, "report": str(report), "figures": [str(p) for p in drawn]},
+                         indent=2))
     else:
         print(text)
         print(f"written: {report}, {out / 'fig6.csv'}, {out / 'results.json'},"
-              f" {out / 'agents'}/ ({sum(r.agent is not None for r in rep.runs)} agents with their curves)")
+              + "".join(f" {p}," for p in drawn) + f" {out / 'agents'}/ ({sum(r.agent is not None for r in rep.runs)} agents with their curves)")
     return 0
 
 
@@ -75,7 +80,8 @@ def register(sub) -> None:
                        description="Train the three learners for 2000 episodes on paper-train"
                        " with K seeds each (one batch), drive P and PD as baselines, evaluate"
                        " every controller with the five-try protocol on paper-complex, and write"
-                       " a report (Markdown with terminal charts, CSV, JSON) and the agents.")
+                       " a report (Markdown with terminal charts, CSV, JSON), Fig. 6 and Table II"
+                       " as PNG and SVG figures, and the agents.")
     p.add_argument("--seeds", type=count(MAX_SEEDS), default=10,
                    help=f"seeds per learner (default: 10, at most {MAX_SEEDS})")
     p.add_argument("--seed", type=seed_int, default=0,
@@ -93,8 +99,11 @@ def register(sub) -> None:
                         f" paper-real is the physical robot)")
     p.add_argument("--model", choices=KINEMATIC_MODELS, help="kinematic model override")
     p.add_argument("--out", default="reproduction", metavar="DIR",
-                   help="folder for report.md, fig6.csv, results.json and agents/"
-                        " (default: reproduction)")
+                   help="folder for report.md, fig6.csv, results.json, the figures"
+                        " (fig6.png/.svg, table2.png/.svg) and agents/ (default: reproduction)")
+    p.add_argument("--no-figure", dest="figure", action="store_false",
+                   help="do not draw fig6 and table2 (PNG, SVG); the report keeps its terminal"
+                        " charts")
     p.add_argument("--force", action="store_true", help="overwrite an existing report")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.epilog = "example:\n  hil reproduce --seeds 10 --out runs/reproduce"

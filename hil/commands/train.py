@@ -5,7 +5,7 @@ import json
 import sys
 from pathlib import Path
 
-from hil import setup, training_run
+from hil import figures, setup, training_run
 from hil.errors import UsageError
 from hil.files import check_writable
 from hil.learning.agent_file import save_agent
@@ -56,6 +56,8 @@ def train_command(args) -> int:
     for p in paths:
         check_writable(p, args.force)
         check_writable(p.with_suffix(".csv"), args.force)
+        if args.figure:
+            figures.check_figure_paths(p, args.force)
     trainer = training_run.make_trainer(profile, track, [config] * len(seeds), seeds,
                                         args.episodes, encoder,
                                         None if args.no_log else args.log_frames)
@@ -81,7 +83,12 @@ def train_command(args) -> int:
         log = trainer.curve(i)
         csv_path = path.with_suffix(".csv")
         write_curve(log, csv_path, (track.direction_label(False), track.direction_label(True)))
-        rows.append({"file": str(path), "curve": str(csv_path), "seed": seeds[i], **log.summary()})
+        row = {"file": str(path), "curve": str(csv_path), "seed": seeds[i], **log.summary()}
+        if args.figure and len(log):
+            title = f"{config.name} on {track.name}, seed {seeds[i]}"
+            row["figures"] = [str(f) for f in figures.save(figures.learning_curve(log, title),
+                                                           path)]
+        rows.append(row)
     if recorder is not None:
         for path in paths:
             recorder.attach(path.name, path.read_bytes())
@@ -101,7 +108,8 @@ def train_command(args) -> int:
         for r in rows:
             print(f"  {r['file']}: seed {r['seed']}, {r['episodes']} episodes, last 100:"
                   f" mean {r['last100_mean']:.2f} sd {r['last100_std']:.2f},"
-                  f" {100 * r['last100_complete']:.0f}% complete; curve in {r['curve']}")
+                  f" {100 * r['last100_complete']:.0f}% complete; curve in {r['curve']}"
+                  + (f" and {', '.join(r['figures'])}" if r.get("figures") else ""))
     if interrupted:
         print("hil train: interrupted; the agents trained so far were saved", flush=True)
         return 130
@@ -112,9 +120,9 @@ def register(sub) -> None:
     """The `hil train` subcommand: options, help and run function."""
     p = sub.add_parser("train", help="train a Q-learning controller on the simulator",
                        description="Tabular Q-learning (Algorithm 1, eq 22) on the batched"
-                       " simulator: writes the agent (.npz) and its learning curve (.csv, one row"
-                       " per episode) beside it. --seeds K trains K independent agents in one"
-                       " batch (seeds N, N+1, ...).")
+                       " simulator: writes the agent (.npz) and its learning curve beside it (.csv,"
+                       " one row per episode, and drawn as .png and .svg). --seeds K trains K"
+                       " independent agents in one batch (seeds N, N+1, ...).")
     p.add_argument("--controller", required=True, choices=tuple(LEARNERS),
                    help="eps-miso: epsilon-greedy, one table over (y_l, y_r) pairs; sa-miso:"
                         " simulated annealing, same actions; sa-mimo: simulated annealing,"
@@ -127,7 +135,11 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="FILE.npz",
                    help="agent file (default: CONTROLLER-sSEED.npz here); with --seeds K,"
                         " FILE-sSEED.npz for each")
-    p.add_argument("--force", action="store_true", help="overwrite existing agent and curve files")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite existing agent, curve and figure files")
+    p.add_argument("--no-figure", dest="figure", action="store_false",
+                   help="do not draw the learning curve as FILE.png and FILE.svg beside the"
+                        " agent (score per episode and its mean over the last 100)")
     p.add_argument("--actions", choices=("miso9", "miso5"),
                    help="MISO action set: the 9 pairs of eq (26) (default) or the text's five modes")
     p.add_argument("--epsilon", type=number, help="epsilon-greedy rate, in [0, 1] (default: 0.1)")

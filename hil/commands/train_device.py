@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from hil import setup, training_run
+from hil import figures, setup, training_run
 from hil.device_training import ABORTED, Attempt, begin_training, checkpointer, train_on_device
 from hil.errors import UsageError
 from hil.evaluation import JudgeError
@@ -53,6 +53,8 @@ def train_device_command(args, profile, track, config) -> int:
     if not args.resume or Path(args.resume) != out:
         check_writable(out, args.force)
         check_writable(out.with_suffix(".csv"), args.force)
+        if args.figure:
+            figures.check_figure_paths(out, args.force)
     seed = start.seed if args.resume else args.seed
     device = setup.device(args.device, profile, track)
     device.operator_wait_s = args.operator_wait
@@ -80,11 +82,15 @@ def train_device_command(args, profile, track, config) -> int:
     finally:
         close_log(recorder, discard=run_log is not None and run_log.episode == 0)
     curve = training.curve()
+    drawn = (figures.save(figures.learning_curve(curve, f"{config.name} on {args.device},"
+                                                 f" {track.name}"), out)
+             if args.figure and len(curve) else [])
     lost = [a for a in outcome.attempts if not a.learned and a.result.end != ABORTED]
     done = training.done
     summary = {"controller": config.name, "device": args.device, "track": track.name,
                "episodes_done": done, "episodes": args.episodes, "agent": str(out),
-               "curve": str(out.with_suffix(".csv")), "interrupted": outcome.interrupted,
+               "curve": str(out.with_suffix(".csv")), "figures": [str(p) for p in drawn],
+               "interrupted": outcome.interrupted,
                "attempts": len(outcome.attempts), "not_learned": [
                    {"episode": a.episode, "end": a.result.end, "detail": a.result.detail}
                    for a in outcome.attempts if not a.learned],
@@ -93,7 +99,7 @@ def train_device_command(args, profile, track, config) -> int:
         print(json.dumps(summary, indent=2))
     else:
         print(f"{done}/{args.episodes} episodes trained; agent {out}, curve"
-              f" {out.with_suffix('.csv')}")
+              f" {out.with_suffix('.csv')}" + "".join(f", {p}" for p in drawn))
         if summary["link"] is not None:
             print(describe_link(summary["link"]))
     if outcome.interrupted:

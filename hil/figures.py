@@ -1,0 +1,170 @@
+"""Figures with matplotlib: Fig. 6 and Table II of `hil reproduce`, and the
+learning curve of `hil train`.
+
+Each figure is built by a function that returns a matplotlib Figure (tested
+on its line data before anything is saved) and written by `save` as PNG and
+SVG. matplotlib is imported inside the functions, so a command that draws
+nothing does not pay for it (about 0.3 s), and always through the Agg canvas:
+no display, no pyplot state shared between figures.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hil.files import atomic_write, check_writable
+
+if TYPE_CHECKING:                      # for the annotations only; not imported at run time
+    from matplotlib.figure import Figure
+
+    from hil.learning.curves import EpisodeLog
+    from hil.reproduce import Reproduction
+
+FORMATS = ("png", "svg")
+# Fig. 6's controllers (the paper's four and our PD) and Table II's rows, in order
+FIG6_CURVES = ("eps-miso", "sa-miso", "sa-mimo", "p", "pd")
+TABLE2_ROWS = ("p", "eps-miso", "sa-miso", "sa-mimo", "eps-miso-5", "sa-miso-5", "pd")
+BAND = (25, 75)                        # the spread over seeds: the interquartile range
+DPI = 100
+
+
+def _figure(width_in: float, height_in: float) -> Figure:
+    """A Figure on the non-interactive Agg canvas (nothing opens a window)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def paths(stem: Path) -> list[Path]:
+    """The files `save` writes for `stem`: STEM.png and STEM.svg."""
+    return [Path(stem).with_suffix(f".{fmt}") for fmt in FORMATS]
+
+
+def check_figure_paths(stem: Path, overwrite: bool) -> None:
+    """Refuse before any work, as for the agent files, if a figure would be overwritten."""
+    for path in paths(stem):
+        check_writable(path, overwrite)
+
+
+def save(fig: Figure, stem: Path) -> list[Path]:
+    """Write `fig` as STEM.png and STEM.svg, each atomically; the SVG without
+    its date and with fixed element ids, so the same data gives the same bytes."""
+    from matplotlib import rc_context
+    written = []
+    for path, fmt in zip(paths(stem), FORMATS):
+        metadata = {"Date": None} if fmt == "svg" else {"Software": None}
+        with rc_context({"svg.hashsalt": "hil"}), atomic_write(path, "wb") as f:
+            fig.savefig(f, format=fmt, metadata=metadata)
+        written.append(path)
+    return written
+
+
+def moving_average(values: Sequence[float], window: int) -> np.ndarray:
+    """Trailing mean over the last `window` values, each included; the first
+    window - 1 points average what there is so far (no padding)."""
+    x = np.asarray(values, dtype=float)
+    if window < 1:
+        raise ValueError(f"window must be at least 1, got {window}")
+    sums = np.cumsum(np.concatenate(([0.0], x)))
+    k = np.arange(1, len(x) + 1)
+    start = np.maximum(k - window, 0)
+    return (sums[k] - sums[start]) / (k - start)
+
+
+def learning_curve(log: EpisodeLog, title: str, window: int = 100) -> Figure:
+    """Score per episode (a thin line) with its trailing mean over `window` episodes."""
+    fig = _figure(8, 4)
+    ax = fig.add_subplot()
+    episodes = np.arange(1, len(log) + 1)
+    # one thin path, not a marker per episode: the SVG stays tens of kB at 2000 episodes
+    ax.plot(episodes, log.score, lw=0.6, alpha=0.45, color="C0", label="score per episode",
+            gid="score")
+    ax.plot(episodes, moving_average(log.score, window), color="C1", lw=1.8,
+            label=f"mean of the last {window}", gid="mean")
+    ax.set(xlabel="episode", ylabel="score (eq 28)", title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    return fig
+
+
+def _spread(rep: Reproduction, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Median and interquartile band over the seeds of one controller, per episode."""
+    curves = np.array([r.curve for r in rep.of(name)], dtype=float)
+    low, high = np.percentile(curves, BAND, axis=0)
+    return np.median(curves, axis=0), low, high
+
+
+def fig6(rep: Reproduction, last: int = 100) -> Figure:
+    """Fig. 6: score per episode of each controller, the median over seeds with
+    the interquartile band, (a) over the whole training and (b) its last `last`
+    episodes. P and PD are one run each (no band)."""
+    fig = _figure(10, 4.2)
+    whole, tail = fig.subplots(1, 2, gridspec_kw={"width_ratios": (3, 2)})
+    episodes = np.arange(1, rep.episodes + 1)
+    cut = max(0, rep.episodes - last)
+    for k, name in enumerate(FIG6_CURVES):
+        median, low, high = _spread(rep, name)
+        runs = len(rep.of(name))
+        label = f"{name} ({runs} seeds)" if runs > 1 else name
+        for ax, part in ((whole, slice(None)), (tail, slice(cut, None))):
+            ax.plot(episodes[part], median[part], color=f"C{k}", lw=1.0, label=label,
+                    gid=f"median-{name}")
+            if runs > 1:
+                ax.fill_between(episodes[part], low[part], high[part], color=f"C{k}",
+                                alpha=0.2, lw=0, gid=f"band-{name}")
+    whole.set(xlabel="episode", ylabel="score (eq 28)",
+              title=f"(a) {rep.episodes} episodes on {rep.settings['train_track']}")
+    tail.set(xlabel="episode", title=f"(b) the last {rep.episodes - cut}")
+    for ax in (whole, tail):
+        ax.grid(alpha=0.3)
+    whole.legend(loc="lower right", fontsize="small")
+    fig.suptitle(f"Fig. 6: median over seeds, band {BAND[0]}th-{BAND[1]}th percentile"
+                 f" (robot {rep.settings['robot']})", fontsize="medium")
+    return fig
+
+
+def _value_label(ax, value: float, y: float, top: float, text: str) -> None:
+    """A bar's number: inside it, at its root, when the bar is long enough to
+    hold it; else just past its end (a failing learner's bar is short)."""
+    inside = value > 0.4 * top
+    ax.annotate(text, (0 if inside else value, y), xytext=(4, 0), textcoords="offset points",
+                va="center", fontsize="small", color="white" if inside else "black")
+
+
+def table2(summary: dict) -> Figure:
+    """Table II as bars: the best of five tries on the complex path, ours (mean
+    over seeds, whiskers from min to max) beside the paper's where it has one."""
+    rows = [n for n in TABLE2_ROWS if n in summary["table2"]]
+    t2 = summary["table2"]
+    fig = _figure(9, 0.55 * len(rows) + 1.6)
+    ax = fig.add_subplot()
+    y = np.arange(len(rows))
+    ours = np.array([t2[n]["best_of_five_mean"] for n in rows])
+    whiskers = np.array([[t2[n]["best_of_five_mean"] - t2[n]["best_of_five_min"] for n in rows],
+                         [t2[n]["best_of_five_max"] - t2[n]["best_of_five_mean"] for n in rows]])
+    paper_rows = [i for i, n in enumerate(rows) if t2[n]["paper"] is not None]
+    height = 0.38
+    ax.barh(y - height / 2, ours, height, xerr=whiskers, color="C0", capsize=3,
+            label="ours: mean over seeds (min-max)", gid="ours")
+    ax.barh(y[paper_rows] + height / 2, [t2[rows[i]]["paper"] for i in paper_rows], height,
+            color="C7", label="paper, Table II", gid="paper")
+    top = max([*ours, *(t2[rows[i]]["paper"] for i in paper_rows)])
+    for i, n in enumerate(rows):
+        _value_label(ax, ours[i], y[i] - height / 2, top,
+                     f"{ours[i]:.2f}  ({t2[n]['tries_complete']}/{t2[n]['tries']} complete)")
+        if t2[n]["paper"] is not None:
+            _value_label(ax, t2[n]["paper"], y[i] + height / 2, top, f"{t2[n]['paper']:.2f}")
+    ax.set_yticks(y, [t2[n]["label"] for n in rows], fontsize="small")
+    ax.invert_yaxis()                                   # the table's order, top to bottom
+    settings = summary["settings"]
+    ax.set(xlabel=f"best score of {settings['tries']} tries (eq 28)",
+           title=f"Table II: {settings['eval_track']}, robot {settings['robot']}")
+    ax.grid(axis="x", alpha=0.3)
+    ax.legend(loc="lower left", bbox_to_anchor=(0, 1.06), ncols=2, fontsize="small",
+              frameon=False)
+    return fig

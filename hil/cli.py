@@ -12,7 +12,7 @@ import threading
 
 from devices.device import DeviceError
 from devices.world.config import ConfigError
-from hil import __version__
+from hil import __version__, config
 from hil.commands import (check_robot, emulate, evaluate, firmware, offline, ports, replay,
                           reproduce, tracks, train, tui, tune)
 from hil.errors import UsageError
@@ -51,6 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for command in COMMANDS:
         command.register(sub)
+    # the lab's defaults (hil/config.py): a bad file is bad input for every command
+    loaded = config.load()
+    config.apply(sub.choices, loaded)
+    if loaded.path is not None:
+        parser.epilog = f"defaults from {config.shown(loaded.path)} (docs/config.md)"
     return parser
 
 
@@ -65,7 +70,12 @@ BAD_INPUT = (ConfigError, UsageError, OutputError, LogFramesError)
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        parser = build_parser()
+    except ConfigError as exc:            # the config file, before any command is chosen
+        print(f"hil: error: {exc}", file=sys.stderr)
+        return 2
+    args = parser.parse_args(argv)
     # tests call main in-process: the handler installed here is the previous one again on return
     installed = threading.current_thread() is threading.main_thread()
     if installed:

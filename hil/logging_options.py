@@ -1,4 +1,4 @@
-"""`--log PATH` / `--no-log`, shared by the commands that record."""
+"""`--log PATH` / `--no-log` / `--log-dir DIR`, shared by the commands that record."""
 from __future__ import annotations
 
 import sys
@@ -6,21 +6,31 @@ from pathlib import Path
 
 from hil.arguments import nonempty
 from hil.errors import UsageError
-from hil.run_log import default_log_path
+from hil.run_log import DEFAULT_FOLDER, default_log_path
 from logs.recorder import Recorder
 
 
 def add_log_options(parser) -> None:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--log", metavar="PATH.mcap", type=nonempty("a log file path"),
-                       help="where to record the run (default: runs/DATE-TIME-COMMAND-WHAT.mcap)")
+                       help="where to record the run (default: LOG-DIR/DATE-TIME-COMMAND-WHAT.mcap)")
     group.add_argument("--no-log", action="store_true", help="do not record the run")
+    parser.add_argument("--log-dir", metavar="DIR", type=nonempty("a folder"),
+                        default=str(DEFAULT_FOLDER),
+                        help=f"the folder of the default log names (default: {DEFAULT_FOLDER};"
+                             " made if missing)")
 
 
 def open_log(args, command: str, what: str) -> Recorder | None:
     if getattr(args, "no_log", False):
         return None
-    path = Path(args.log) if getattr(args, "log", None) else default_log_path(command, what)
+    if getattr(args, "log", None):
+        path = Path(args.log)
+    else:
+        folder = Path(getattr(args, "log_dir", None) or DEFAULT_FOLDER)
+        if not folder.is_dir() and not folder.parent.is_dir():
+            raise UsageError(f"--log-dir {folder}: no folder {folder.parent}")
+        path = default_log_path(command, what, folder=folder)
     if path.is_dir():
         raise UsageError(f"--log {path}: is a folder; give a file name")
     if path.exists():

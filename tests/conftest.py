@@ -35,8 +35,12 @@ def write(tmp_path: Path):
 
 @pytest.fixture(autouse=True)
 def _run_in_a_scratch_folder(tmp_path, monkeypatch):
-    """Commands record logs into ./runs by default: keep them out of the repo."""
+    """Commands record logs into ./runs by default: keep them out of the repo.
+    And read no user's config file (hil/config.py): the defaults are the
+    built-in ones unless a test writes a config of its own."""
     monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("HIL_CONFIG", raising=False)
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "xdg-config"))
 
 
 def eventually(condition, timeout_s: float = 30.0, every_s: float = 0.02) -> bool:

@@ -48,7 +48,7 @@ def test_a_whole_session_connect_train_evaluate_replay(profile, tmp_path):
             await pilot.press("c")
             assert await wait_for(pilot, lambda: app.connection.connected)
             await pilot.pause(0.2)
-            assert "connected sim: simulator" in _text(app, "#connection")
+            assert "sim — connected: simulator" in _text(app, "#connection")
             await pilot.press("4")                                     # the controller tab
             app.query_one("#controller-kind", Select).value = "sa-miso"
             await _type(pilot, "#episodes", "150")

@@ -25,7 +25,9 @@ from textual.widgets import (
     DataTable,
     Footer,
     Header,
+    Input,
     ProgressBar,
+    Select,
     Sparkline,
     Static,
     TabbedContent,
@@ -48,6 +50,7 @@ from tui.connection import CONNECTING, Connection
 from tui.controller_choice import ControllerChoice
 from tui.controller_panel import ControllerPanel
 from tui.device_panel import DevicePanel
+from tui.device_status import device_status
 from tui.drawing import TrackCanvas, duty_bar, sensor_row
 from tui.playback import Player, timeline
 from tui.referee_dialog import SegmentsDialog
@@ -192,6 +195,7 @@ class BenchApp(ViewsApp):
         self.frames_seen = 0
         self.rate = RateMeter()
         self._curve_shown: list[float] | None = None
+        self._selection: tuple[str | None, str] | None = None    # the device panel's choice
         self._curve_at = 0.0
 
     def compose(self) -> ComposeResult:
@@ -634,6 +638,20 @@ class BenchApp(ViewsApp):
         except UsageError:
             return None
 
+    def _selected_device(self) -> tuple[str | None, str]:
+        """(the device string the panel makes, '') or (None, what it lacks)."""
+        try:
+            return self.device_panel.spec(), ""
+        except UsageError as exc:
+            return None, str(exc)
+
+    @on(Select.Changed)
+    @on(Input.Changed)
+    def _panel_changed(self) -> None:
+        # worked out again at the next draw, not ten times a second: making the
+        # device string reads the table of transports (ms, the training's GIL)
+        self._selection = None
+
     def training_line(self, p) -> str:
         """What trains where, and how far it is."""
         on_device = self.device_run is not None
@@ -661,7 +679,10 @@ class BenchApp(ViewsApp):
         link = link_lines(conn.link_summary(), rate)
         self.show("#link", link)
         identity = conn.info.identity if conn.info else None
-        self.show("#connection", connection_line(conn.state, conn.spec, identity, conn.message))
+        if self._selection is None:             # the device panel's choice changed
+            self._selection = self._selected_device()
+        self.show("#connection", device_status(*self._selection, conn.state, conn.spec,
+                                               conn.where, identity, conn.message))
         self.show("#connection-detail", connection_line(conn.state, conn.where, identity,
                                                         conn.message))
         self.show("#link-detail", link)

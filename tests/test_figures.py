@@ -2,6 +2,8 @@
 each Figure plots, checked on hand-made curves before saving, and the files
 read back as PNG (matplotlib's reader) and SVG (an XML parser)."""
 import json
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -154,3 +156,20 @@ def test_hil_reproduce_writes_fig6_and_table2_beside_report_md(tmp_path, capsys)
     assert_png_and_svg(out / "table2", 900, int(100 * (0.55 * 7 + 1.6)))
     report = (out / "report.md").read_text()
     assert "](fig6.png)" in report and "](table2.png)" in report
+
+
+def test_hil_train_on_a_device_draws_its_curve_too(tmp_path, capsys):
+    out = tmp_path / "robot.npz"
+    assert main(["train", "--controller", "sa-miso", "--device", "sim", "--episodes", "3",
+                 "--no-log", "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["figures"] == [str(tmp_path / "robot.png"), str(tmp_path / "robot.svg")]
+    assert_png_and_svg(tmp_path / "robot", 800, 400)
+
+
+def test_a_command_that_draws_nothing_does_not_import_matplotlib():
+    code = ("import sys; from hil.cli import main; main(['tracks', '--json']);"
+            " print('matplotlib' in sys.modules, file=sys.stderr)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, timeout=300)
+    assert done.stderr.strip().splitlines()[-1] == "False"

@@ -2,6 +2,8 @@
 tui.device_status alone, then on the screen with Textual's pilot as a person
 chooses, connects, fails and loses a link."""
 import asyncio
+import os
+import pty
 
 from test_tui import wait_for  # tests/ is on sys.path under pytest
 from test_tui_session import _text, _type
@@ -63,12 +65,19 @@ def test_the_main_screen_follows_the_choice_and_the_connection(profile):
             assert await wait_for(pilot, lambda: app.connection.state == "failed")
             assert await wait_for(pilot, lambda: line().startswith(
                 "● serial:/dev/ttyNOPE7 — failed: ") and "cannot open the port" in line())
-            # a robot that never answers its hello: connecting for the hello's window, then failed
+            # a port where nothing answers the hello: connecting for the hello's 1.5 s, then failed
+            quiet, port = pty.openpty()
+            try:
+                await _type(pilot, "#address", os.ttyname(port))
+                await pilot.press("c")
+                assert await wait_for(pilot, lambda: line() == f"● serial:{os.ttyname(port)} —"
+                                                               f" connecting…")
+                assert await wait_for(pilot, lambda: "no answer to hello" in line(), 30)
+                assert line().startswith(f"● serial:{os.ttyname(port)} — failed: ")
+            finally:
+                os.close(quiet)
+                os.close(port)
             app.query_one("#device-kind", Select).value = "mock"
-            await _type(pilot, "#address", "silent")
-            await pilot.press("c")
-            assert await wait_for(pilot, lambda: line() == "● mock:silent — connecting…")
-            assert await wait_for(pilot, lambda: "● mock:silent — failed: " in line(), 30)
             await _type(pilot, "#address", "noisy")
             await pilot.press("c")
             assert await wait_for(pilot, lambda: app.connection.connected, 30)

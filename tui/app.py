@@ -343,7 +343,7 @@ class BenchApp(ViewsApp):
         except UsageError as exc:
             self.fail(exc)
             return
-        self.connection.state = CONNECTING
+        self.connection.begin(spec)
         self.run_connect(spec)
 
     def action_disconnect(self) -> None:

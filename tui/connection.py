@@ -82,9 +82,14 @@ class Connection:
     def connected(self) -> bool:
         return self.state == CONNECTED
 
+    def begin(self, spec: str) -> None:
+        """Say `spec` is connecting, before the worker that connects starts
+        (so the screen never names the previous device as connecting)."""
+        self.spec, self.state, self.message = spec, CONNECTING, ""
+
     def connect(self, spec: str) -> bool:
         self.disconnect()
-        self.spec, self.state, self.message = spec, CONNECTING, ""
+        self.begin(spec)
         try:
             device = setup.device(spec, self.profile, self.track)
             self.wire = getattr(device, "wire", spec)     # a served robot's pty

@@ -53,3 +53,12 @@ def test_hil_require_firmware_turns_the_skip_into_a_failure(path_without_the_too
     assert "skipped" not in done.stdout
     assert "HIL_REQUIRE_FIRMWARE=1 and the firmware-in-the-loop test: needs the AVR toolchain" \
            in done.stdout
+
+
+def test_ci_runs_the_readmes_test_command_verbatim_requiring_the_firmware_tests():
+    readme = (REPO / "README.md").read_text()
+    command = ("python3 -m venv .venv && .venv/bin/pip install -q '.[test]' &&"
+               " .venv/bin/python -m pytest")
+    assert f"```sh\n{command}\n```" in readme
+    ci = (REPO / ".ci" / "run").read_text().splitlines()
+    assert ci.index(command) > ci.index("export HIL_REQUIRE_FIRMWARE=1")

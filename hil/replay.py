@@ -1,7 +1,6 @@
 """Re-computing every episode of a log from its frames and commands alone."""
 from __future__ import annotations
 
-import base64
 import json
 import tempfile
 from collections import OrderedDict, deque
@@ -11,10 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import orjson
 
-from devices.protocol import can_codec
 from devices.device import MARKER_LEFT, MARKER_RIGHT, SENSOR_BITS, GroundTruth, SensorFrame
-from devices.protocol import messages as m
-from devices.protocol.framing import Deframer
 from hil.judge import EpisodeResult, FrameArrays, Judge, JudgedFrames, operator_verdict
 from hil.rules import DEVICE_ENDS, ArrayGeometry, EpisodeRules, EpisodeState
 
@@ -426,98 +422,3 @@ def logged_frame(f: dict) -> SensorFrame:
     truth = f["truth"]
     return SensorFrame(f["seq"], f["t_s"], f["sensors"], f["markers"],
                        None if truth is None else GroundTruth(**truth))
-
-
-@dataclass
-class WireCheck:
-    rx_bytes: int
-    tx_bytes: int
-    rx_messages: int
-    tx_messages: int
-    sensor_frames_on_wire: int
-    sensor_frames_logged: int
-    commands_on_wire: int
-    commands_logged: int
-    damaged_frames: int
-    mismatches: list[str]
-
-    @property
-    def matches(self) -> bool:
-        return not self.mismatches
-
-    def as_dict(self) -> dict:
-        return {**self.__dict__, "matches": self.matches}
-
-
-SEQ_MODULO = 1 << 16
-
-
-def unwrap_seq(seqs: list[int], near: int | None = None) -> list[int]:
-    """16-bit sequence numbers as one count that does not wrap: each step is
-    taken as the nearest one modulo 65536 (a repeat is 0, a small step back is
-    negative), starting from the count nearest `near` (default: the first as is)."""
-    out: list[int] = []
-    last = near
-    for seq in seqs:
-        if last is None:
-            last = seq
-        else:
-            last += (seq - last + SEQ_MODULO // 2) % SEQ_MODULO - SEQ_MODULO // 2
-        out.append(last)
-    return out
-
-
-def check_wire(log: LogContents) -> WireCheck:
-    """Re-decode the raw bytes of /wire with today's decoder and compare them
-    with the decoded /sensor and /command channels."""
-    wire = log.topic("/wire")
-    if not wire:
-        raise LogError(f"{log.path}: no raw traffic in this log (a run on the in-process"
-                       f" simulator has no wire)")
-    on_can = any(w["can_id"] is not None for w in wire)
-    rx, tx = [], []
-    if on_can:
-        parts = {"rx": can_codec.Assembler(), "tx": can_codec.Assembler()}
-        for w in wire:
-            msg = parts[w["direction"]].feed(w["can_id"], base64.b64decode(w["data_b64"]))
-            if msg is not None:
-                (rx if w["direction"] == "rx" else tx).append(msg)
-        damaged = parts["rx"].malformed + parts["tx"].malformed
-        nbytes = {d: sum(len(base64.b64decode(w["data_b64"])) for w in wire if w["direction"] == d)
-                  for d in ("rx", "tx")}
-    else:
-        streams = {d: b"".join(base64.b64decode(w["data_b64"]) for w in wire if w["direction"] == d)
-                   for d in ("rx", "tx")}
-        decoders = {d: Deframer() for d in streams}
-        rx, tx = decoders["rx"].feed(streams["rx"]), decoders["tx"].feed(streams["tx"])
-        damaged = decoders["rx"].stats.errors + decoders["tx"].stats.errors
-        nbytes = {d: len(v) for d, v in streams.items()}
-    # frames by their sequence number, unwrapped (it wraps at 65535 -> 0): a
-    # duplicated frame repeats its seq; a sample the robot sent again after a
-    # resent command has a seq of its own and is on the wire but not logged
-    # (the bench had acted on the first one)
-    # the emulator's log sees the link from the robot's end: it sends the frames
-    robot_side = log.metadata.get("run", {}).get("perspective") == "robot"
-    from_robot, from_bench = (tx, rx) if robot_side else (rx, tx)
-    on_wire = [msg for msg in from_robot if isinstance(msg, m.Sensor)]
-    wire_seqs = unwrap_seq([s.seq for s in on_wire])
-    by_seq: dict = {}
-    for seq, msg in zip(wire_seqs, on_wire):
-        by_seq.setdefault(seq, msg)    # a reused seq is a duplicate: the bench kept the first
-    samples = list(by_seq.values())
-    logged = log.topic("/sensor")
-    logged_seqs = unwrap_seq([f["seq"] for f in logged], wire_seqs[0] if wire_seqs else 0)
-    mismatches = []
-    for f, seq in zip(logged, logged_seqs):
-        s = by_seq.get(seq)
-        if s is None:
-            mismatches.append(f"sensor frame seq {f['seq']} is logged but not on the wire")
-        elif (s.sensors, s.markers, s.time_us) != (f["sensors"], f["markers"], round(f["t_s"] * 1e6)):
-            mismatches.append(f"sensor frame seq {f['seq']} differs from its bytes")
-    commands = [x for x in from_bench if isinstance(x, m.Command)]
-    sent = {(m.duty_from_wire(c.left), m.duty_from_wire(c.right)) for c in commands}
-    for c in log.topic("/command"):
-        if (c["left"], c["right"]) not in sent:
-            mismatches.append(f"command {c['seq']} ({c['left']}, {c['right']}) is not on the wire")
-    return WireCheck(nbytes["rx"], nbytes["tx"], len(rx), len(tx), len(samples), len(logged),
-                     len(commands), len(log.topic("/command")), damaged, mismatches[:20])

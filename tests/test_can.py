@@ -127,7 +127,7 @@ def test_the_can_emulator_records_its_side_of_the_bus(tmp_path, capsys):
     import signal
     import threading
     import time
-    from hil.replay import check_wire
+    from hil.wire_check import check_wire
     from logs.reader import read_log
     path, bench_log = tmp_path / "emu.mcap", tmp_path / "bench.mcap"
     codes = []

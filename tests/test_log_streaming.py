@@ -208,3 +208,15 @@ def test_reading_progress_says_messages_episodes_and_time_left():
     assert "a.mcap" in stream.lines[0] and " 25%" in stream.lines[0]
     assert "12,345 messages, 7 episodes" in stream.lines[0] and "left" in stream.lines[0]
     assert " 75%" in stream.lines[1]
+
+
+def test_the_wire_check_is_the_same_in_small_chunks(tmp_path, capsys):
+    from hil.wire_check import check_wire
+    path = tmp_path / "wire.mcap"
+    assert main(["eval", "--device", "mock:ok", "--track", "paper-train", "--tries", "2",
+                 "--log", str(path), "--json"]) == 0
+    capsys.readouterr()
+    whole = read_log(path)
+    assert check_wire(whole).matches and check_wire(whole).sensor_frames_logged > 500
+    small = rewritten(whole, tmp_path / "small.mcap", list, chunk_size=512)
+    assert check_wire(LogStream(small)) == check_wire(whole) == check_wire(LogStream(path))

@@ -6,14 +6,15 @@ import json
 
 from hil.errors import UsageError
 from hil.progress import ProgressLine, ReadingProgress
-from hil.replay import MALFORMED, EpisodeReader, check_episode, check_wire, malformed
-from logs.reader import LogError, LogStream, read_log
+from hil.replay import MALFORMED, EpisodeReader, check_episode, malformed
+from hil.wire_check import check_wire
+from logs.reader import LogError, LogStream
 
 
 def replay_command(args) -> int:
     try:
         if args.wire:         # the raw bytes alone: also an emulator's log, which has no rules
-            return wire_report(read_log(args.log), args.json)
+            return wire_report(LogStream(args.log), args.json)
         return episodes_report(LogStream(args.log), args.json)
     except LogError as exc:
         raise UsageError(str(exc)) from None

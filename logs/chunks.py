@@ -6,6 +6,10 @@ each); a training log holds millions of messages, most of them on topics a
 replay does not read (/tf, /telemetry). Here a chunk is decompressed and
 checked (CRC) once, its record table is built by a numba kernel, and the
 messages of the wanted channels are cut out of the buffer as bytes.
+
+The kernel calls nothing from another file, so numba's own check of its cache
+(this file's time stamp) is enough: it goes where devices.numba_cache points
+numba when the bench imported `devices` first, beside this file otherwise.
 """
 from __future__ import annotations
 
@@ -13,7 +17,6 @@ import struct
 import zlib
 from dataclasses import dataclass
 
-import devices  # noqa: F401  (first: it points numba's cache, devices.numba_cache)
 import numpy as np
 import zstandard
 from numba import njit

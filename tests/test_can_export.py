@@ -108,3 +108,26 @@ def test_a_real_can_runs_wire_traffic_reads_back(tmp_path, can_run_log, fmt, cap
     path = tmp_path / f"run{can_log_formats()[fmt]}"
     assert write_can_log(wire_records(can_run_log), path) == len(records)
     assert_same_frames(records, path, fmt)
+
+
+@pytest.mark.parametrize("suffix", [".asc", ".blf", ".log"])
+def test_hil_export_writes_a_can_runs_frames_by_the_suffix(tmp_path, can_run_log, suffix, capsys):
+    records = list(wire_records(can_run_log))
+    out = tmp_path / f"frames{suffix}"
+    capsys.readouterr()
+    assert main(["export", str(can_run_log), "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["frames"] == len(records) and doc["format"] == can_format_for(out)
+    assert_same_frames(records, out, doc["format"])
+
+
+def test_hil_export_refuses_a_serial_log_as_can_and_an_unknown_suffix(tmp_path, capsys):
+    serial_log = tmp_path / "serial.mcap"
+    assert main(["eval", "--device", "mock:ok", "--track", "paper-train", "--tries", "1",
+                 "--log", str(serial_log), "--json"]) == 0
+    capsys.readouterr()
+    assert main(["export", str(serial_log), "--out", str(tmp_path / "x.asc")]) == 2
+    assert "serial bytes, not CAN frames" in capsys.readouterr().err
+    assert not (tmp_path / "x.asc").exists()
+    assert main(["export", str(serial_log), "--out", str(tmp_path / "x.csv")]) == 2
+    assert "no format for '.csv'" in capsys.readouterr().err

@@ -125,3 +125,36 @@ def test_bad_input_is_named():
     unlogged = episode_from_frames(f["sensors"], f["markers"], f["duties"], f["rewards"], None)
     assert unlogged.action_index.tolist() == [[-1, -1]] * 4
     assert unlogged.truncations[-1] and unlogged.metadata["end"] == "cut-short"
+
+
+def test_hil_export_writes_a_training_logs_episodes_with_the_learners_actions(datasets, tmp_path,
+                                                                               capsys):
+    from hil.cli import main
+    from hil.learning.learners import learner
+    from hil.transitions import LogEpisodes, log_paths
+    log = tmp_path / "train.mcap"
+    assert main(["train", "--controller", "sa-mimo", "--episodes", "12", "--track", "paper-train",
+                 "--log", str(log), "--log-frames", "every:4", "--out", str(tmp_path / "a.npz"),
+                 "--no-figure", "--json"]) == 0
+    capsys.readouterr()
+    assert main(["export", str(log), "--format", "minari", "--out", "hil/train-v0",
+                 "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    expected = list(LogEpisodes(log_paths([str(log)]), quiet=True, telemetry=True))
+    assert doc["episodes"] == len(expected) >= 3 and doc["logs"][0]["log"] == str(log)
+    dataset = minari.load_dataset("hil/train-v0")
+    meta = dataset.storage.metadata
+    assert meta["ts_s"] == 0.01 and meta["source_logs"] == [str(log)]
+    assert meta["robot"] == "paper-real" and meta["track"] == "paper-train"
+    actions = learner("sa-mimo").action_set
+    for got, t in zip(dataset.iterate_episodes(), expected):
+        n = len(t)
+        duties = np.stack([t.episode.arrays.left[:n], t.episode.arrays.right[:n]], axis=1)
+        assert np.array_equal(got.actions, duties) and np.array_equal(got.rewards, t.rewards)
+        # the trainer logged its MIMO action, one level per motor, for every command
+        index = got.infos["action_index"][1:]
+        assert np.array_equal(index, t.action_index) and (index >= 0).all()
+        assert np.array_equal(actions.left[index[:, 0]], duties[:, 0])
+        assert np.array_equal(actions.right[index[:, 1]], duties[:, 1])
+    assert main(["export", str(log), "--format", "minari", "--out", "hil/train-v0"]) == 2
+    assert "exists already" in capsys.readouterr().err

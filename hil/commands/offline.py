@@ -174,8 +174,9 @@ def export_minari(args) -> int:
             counted["episodes"] += 1
             counted["transitions"] += n
             try:
+                duties = np.stack([ep.arrays.left[:n], ep.arrays.right[:n]], axis=1)  # float64, as logged
                 yield episode_from_frames(
-                    ep.arrays.sensors[:n + 1], ep.arrays.markers[:n + 1], t.actions, t.rewards,
+                    ep.arrays.sensors[:n + 1], ep.arrays.markers[:n + 1], duties, t.rewards,
                     t.end, t.action_index, options={"reverse": bool(ep.start.get("reverse"))},
                     metadata={"source": t.source, "score": ep.verdict().score})
             except EpisodeError as exc:

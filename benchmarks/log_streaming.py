@@ -5,8 +5,8 @@ that reads logs, on a log of about --size-mb megabytes (issue 17).
 
 1. Writes the log with `hil train --controller sa-mimo --log-frames all` on
    paper-train (every frame of every episode: /tf, /sensor, /command and
-   /telemetry for each), enough episodes for the size (or reuses
-   DIR/night.mcap with --keep).
+   /telemetry for each), stopped as Ctrl-C stops it once the log has the
+   size (or reuses DIR/night.mcap with --keep).
 2. Runs, each in a process of its own so that its peak resident memory is
    its own (os.wait4): `hil replay --json`, `hil retrain --sweeps 1`,
    `hil export` to .npz and to Minari, the TUI's replay index
@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -31,7 +32,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 HIL = [sys.executable, "-m", "hil"]
-EPISODES_PER_MB = 2000 / 36        # paper-real on paper-train, SA-MIMO, every frame logged
 
 ITER_MESSAGES = """
 import sys
@@ -65,6 +65,24 @@ def run(argv: list[str], cwd: Path) -> tuple[float, int]:
     return wall, usage.ru_maxrss * 1024          # Linux: ru_maxrss is in kilobytes
 
 
+def write_log(log: Path, size: float, work: Path) -> None:
+    """Train until the log is `size` bytes, then stop it as Ctrl-C does: the
+    log is closed whole (its episodes grow longer as the agent learns, so
+    the episodes it takes are not known in advance)."""
+    print(f"writing {log}: SA-MIMO on paper-train, every frame, to {size / 1e6:,.0f} MB ...",
+          flush=True)
+    start = time.perf_counter()
+    proc = subprocess.Popen([*HIL, "train", "--controller", "sa-mimo", "--episodes", "1000000",
+                             "--track", "paper-train", "--log", str(log), "--log-frames", "all",
+                             "--out", str(work / "night-agent.npz"), "--no-figure", "--json"],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    while proc.poll() is None and (not log.exists() or log.stat().st_size < size):
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    proc.wait()
+    print(f"  written in {time.perf_counter() - start:.0f} s", flush=True)
+
+
 def message_count(path: Path) -> int:
     from mcap.reader import make_reader
     with open(path, "rb") as f:
@@ -84,12 +102,7 @@ def main() -> None:
     folder.mkdir(parents=True, exist_ok=True)
     log = folder / "night.mcap"
     if not log.exists():
-        episodes = int(args.size_mb * EPISODES_PER_MB)
-        print(f"writing {log}: {episodes:,} episodes of SA-MIMO, every frame ...", flush=True)
-        wall, _ = run([*HIL, "train", "--controller", "sa-mimo", "--episodes", str(episodes),
-                       "--track", "paper-train", "--log", str(log), "--log-frames", "all",
-                       "--out", str(work / "night-agent.npz"), "--no-figure", "--json"], ROOT)
-        print(f"  written in {wall:.0f} s", flush=True)
+        write_log(log, args.size_mb * 1e6, work)
     size, messages = log.stat().st_size, message_count(log)
     print(f"{log}: {size / 1e6:,.0f} MB, {messages:,} messages")
     commands = {

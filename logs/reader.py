@@ -118,7 +118,7 @@ class LogStream:
         if self._skipped:
             n = len(self._skipped)
             spans = ", ".join(f"{_clock(a)}-{_clock(b)}" for a, b in self._skipped[:5])
-            problems.append(f"{n} damaged chunk{'s' if n > 1 else ''} skipped (logged {spans}"
+            problems.append(f"{n} damaged chunk{'s' if n > 1 else ''} skipped (log time {spans}"
                             f"{', ...' if n > 5 else ''} UTC): their messages are lost, the"
                             f" rest was read")
         if self._not_json:
@@ -357,5 +357,6 @@ def read_log(path: str | Path) -> LogContents:
 
 
 def _clock(log_time_ns: int) -> str:
-    """A log time (wall clock, ns) as UTC time of day to the millisecond."""
+    """A log time (ns since the epoch: the wall clock, or a simulated run's
+    robot clock from its start, docs/logs.md) as UTC time of day to the ms."""
     return datetime.fromtimestamp(log_time_ns / 1e9, UTC).strftime("%H:%M:%S.%f")[:-3]

@@ -13,6 +13,7 @@ from devices.robots.deadline import Anticipation, wait_readable
 from devices.transports.clock import WALL_NOW, Now
 
 READ_SLICE_S = 0.002        # how long one read may block while waiting
+SOCKET_HANDLER = "serial.urlhandler.protocol_socket"
 READ_CHUNK = 4096
 
 
@@ -60,8 +61,13 @@ class SerialLink:
     def __init__(self, port, name: str, now: Now = WALL_NOW) -> None:
         self.port, self.name = port, name
         self.now = now            # the port's clock: the wall's, or the mock's virtual one
-        if self.port.timeout != READ_SLICE_S:     # rfc2217: a change is a round trip
-            self.port.timeout = READ_SLICE_S
+        # socket://'s in_waiting says only whether something is there (0 or
+        # 1), so read(in_waiting) would take a byte a call: it is read like a
+        # descriptor instead, a select on its socket then what is there
+        self.socket_fd = (port.fileno() if type(port).__module__ == SOCKET_HANDLER else None)
+        timeout = 0 if self.socket_fd is not None else READ_SLICE_S
+        if self.port.timeout != timeout:     # rfc2217: a change is a round trip
+            self.port.timeout = timeout
         self.fd = port_fd(port)
         self.stats = LinkStats()
         self.deframer = Deframer(self.stats)
@@ -132,6 +138,10 @@ class SerialLink:
         return data
 
     def _read_port(self, deadline: float) -> bytes:
+        if self.socket_fd is not None:
+            if not wait_readable(self.socket_fd, deadline, 0.0, None):
+                return b""
+            return self.port.read(READ_CHUNK)       # timeout 0: what has arrived
         waiting = self.port.in_waiting
         if waiting:
             return self.port.read(waiting)

@@ -50,11 +50,13 @@ class ReadingProgress:
     """How far the reading of one or more logs has got: messages, episodes
     and the time left, from the bytes read (a log is read front to back)."""
 
-    def __init__(self, line: ProgressLine, total_bytes: int, every_s: float = 0.2) -> None:
+    def __init__(self, line: ProgressLine, total_bytes: int, every_s: float = 0.2,
+                 after_s: float = 1.0) -> None:
         self.line, self.total = line, max(total_bytes, 1)
         self.before = 0                 # bytes of the logs already read
         self.started = time.monotonic()
-        self.every_s, self.last = every_s, 0.0
+        # nothing for a read shorter than after_s: a small log needs no progress
+        self.every_s, self.last = every_s, self.started + after_s - every_s
 
     def next_file(self, size: int) -> None:
         self.before += size

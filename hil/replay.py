@@ -221,7 +221,7 @@ class EpisodeReader:
     A bench records one episode's frames at a time (a robot drives one
     episode at a time; the trainer hands over a captured episode whole), so
     an episode's frames are complete once another episode's begin. Its end
-    event may come before its frames (logs of hil before 0.2 wrote events
+    event may come before its frames (older logs: the bench wrote events
     first) or after them (training writes the events of many episodes in a
     block, and the best episode's frames at the end of the run), so an
     episode is replayed when both are in. End events of episodes with no
@@ -239,7 +239,6 @@ class EpisodeReader:
         self.side: dict[str, list[dict]] = {t: [] for t in side}   # other topics' messages, kept
         self._offset = 0
         self.events_only = EventsOnly(keep_events)
-        self.frames_read = 0
         self._rules: tuple[EpisodeRules, ArrayGeometry] | None = None
         self._open: dict[tuple[int, int], _Gathering] = {}
         self._waiting: OrderedDict[tuple[int, int], dict] = OrderedDict()   # ends without frames yet
@@ -347,7 +346,6 @@ class EpisodeReader:
             if self._end_of(key, g) is None and not final:
                 continue
             del self._open[key]
-            self.frames_read += len(g.frames)
             yield self._replayed(key, g)
         if final:                  # starts (and ends) of episodes whose frames never came
             for key, g in self._open.items():

@@ -200,7 +200,8 @@ class Piped:
 
 def test_reading_progress_says_messages_episodes_and_time_left():
     stream = Piped()
-    progress = ReadingProgress(ProgressLine(stream=stream, every_s=0.0), 1000, every_s=0.0)
+    progress = ReadingProgress(ProgressLine(stream=stream, every_s=0.0), 1000, every_s=0.0,
+                               after_s=0.0)
     progress.show("a.mcap", 250, 12_345, 7)
     progress.next_file(500)
     progress.show("b.mcap", 250, 20_000, 9)
@@ -208,6 +209,9 @@ def test_reading_progress_says_messages_episodes_and_time_left():
     assert "a.mcap" in stream.lines[0] and " 25%" in stream.lines[0]
     assert "12,345 messages, 7 episodes" in stream.lines[0] and "left" in stream.lines[0]
     assert " 75%" in stream.lines[1]
+    quiet = Piped()
+    ReadingProgress(ProgressLine(stream=quiet, every_s=0.0), 1000).show("a.mcap", 999, 1, 1)
+    assert quiet.lines == []                # a read of less than a second says nothing
 
 
 def test_the_wire_check_is_the_same_in_small_chunks(tmp_path, capsys):

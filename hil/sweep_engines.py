@@ -1,0 +1,153 @@
+"""Where a sweep's batches run: `local` (this process, or a pool of worker
+processes) or `ray` (Ray tasks, on this machine or a cluster). Each engine
+calls `done(results)` in the driver as each batch finishes, in whatever order
+they finish; the table does not depend on it."""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+
+from hil.errors import UsageError
+from hil.learning.agent_file import save_agent
+from hil.sweep import (PointResult, Worlds, auto_batch_size, batches, read_point, run_batch, table,
+                       write_point, write_table)
+from hil.sweep_spec import Point, SweepSpec, points
+
+ENGINES = ("local", "ray")
+Done = Callable[[list[PointResult]], None]
+
+
+def cores() -> int:
+    return os.cpu_count() or 1
+
+
+def run_local(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], workers: int,
+              keep_agents: bool, done: Done) -> None:
+    """One worker: the batches in turn in this process, the trainer on every
+    core. More: a pool of processes, a batch each at a time, the cores shared
+    out among them (numba's threads), so N workers never run N x cores threads."""
+    if workers <= 1 or len(batches) <= 1:
+        for b in batches:
+            done(run_batch(spec, worlds, b, keep_agents))
+        return
+    threads = max(1, cores() // workers)
+    # spawn, not fork: the parent may already run numba's thread pool, which a fork would copy
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pending = {pool.submit(run_batch, spec, worlds, b, keep_agents, threads) for b in batches}
+        try:
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    done(f.result())
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError:
+        raise UsageError("--engine ray needs Ray, which is not installed: pip install 'hil[ray]'"
+                         " (or use --engine local)") from None
+    return ray
+
+
+def run_ray(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], workers: int,
+            keep_agents: bool, done: Done, address: str | None = None) -> None:
+    """Each batch a Ray task of one CPU (its trainer on one thread). With no
+    `address`, Ray starts on this machine with `workers` CPUs; with one, the
+    sweep joins that cluster and uses whatever CPUs it has."""
+    ray = _ray()
+    started = not ray.is_initialized()
+    if started:
+        try:
+            if address is None:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                         configure_logging=False)
+            else:
+                ray.init(address=address, log_to_driver=False, configure_logging=False)
+        except ConnectionError as exc:
+            raise UsageError(f"--address {address}: no Ray cluster there ({exc})") from None
+    try:
+        task = ray.remote(num_cpus=1)(run_batch)
+        shared = (ray.put(spec), ray.put(worlds))
+        pending = [task.remote(*shared, b, keep_agents, 1) for b in batches]
+        while pending:
+            finished, pending = ray.wait(pending, num_returns=1)
+            done(ray.get(finished[0]))
+    except BaseException:
+        for ref in pending if "pending" in locals() else []:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if started:
+            ray.shutdown()
+
+
+@dataclass
+class SweepRun:
+    spec: SweepSpec
+    points: list[Point]
+    rows: list[dict]
+    computed: int                 # points trained and evaluated by this run
+    reused: int                   # points --resume found in DIR
+    batches: int
+    elapsed_s: float
+    files: list[Path]
+
+
+def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | None = None,
+              address: str | None = None, batch_size: int = 0, resume: bool = False,
+              keep_agents: bool = False, progress: Callable[[int, int, float], None] | None = None
+              ) -> SweepRun:
+    """The sweep `spec` into folder `out`: each finished point to
+    out/points/<point>.json as it finishes, then the table (table.csv,
+    table.json) from all of them. `progress(done, total, elapsed_s)` after
+    each batch. With `resume`, points already in `out` are not run again."""
+    t0 = time.perf_counter()
+    if engine not in ENGINES:
+        raise UsageError(f"unknown engine '{engine}' (expected one of {', '.join(ENGINES)})")
+    workers = workers or cores()
+    pts = points(spec)
+    worlds = Worlds.of(spec)          # a bad track or robot name fails here, before any work
+    folder = out / "points"
+    if not resume and folder.is_dir() and any(folder.glob("*.json")):
+        raise UsageError(f"{out} already holds a sweep's points; pass --resume to continue it,"
+                         f" or choose another --out")
+    folder.mkdir(parents=True, exist_ok=True)
+    if keep_agents:
+        (out / "agents").mkdir(exist_ok=True)
+    records: dict[int, dict] = {}
+    if resume:
+        for p in pts:
+            found = read_point(out, spec, p)
+            if found is not None:
+                records[p.index] = found
+    reused = len(records)
+    todo = [p for p in pts if p.index not in records]
+    packed = batches(todo, batch_size or auto_batch_size(len(todo), workers))
+
+    def done(results: list[PointResult]) -> None:
+        for r in results:
+            if r.agent is not None:
+                save_agent(r.agent, out / "agents" / f"{r.record['point']}.npz")
+            write_point(out, spec, r)       # last: a point on disk has its agent too
+            records[r.point.index] = r.record
+        if progress is not None:
+            progress(len(records) - reused, len(todo), time.perf_counter() - t0)
+
+    if engine == "local":
+        run_local(spec, worlds, packed, workers, keep_agents, done)
+    else:
+        run_ray(spec, worlds, packed, workers, keep_agents, done, address)
+    rows = table(spec, pts, records)
+    files = write_table(out, rows)
+    return SweepRun(spec, pts, rows, len(todo), reused, len(packed), time.perf_counter() - t0,
+                    files)

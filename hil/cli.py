@@ -14,13 +14,13 @@ from devices.device import DeviceError
 from devices.world.config import ConfigError
 from hil import __version__, config
 from hil.commands import (check_robot, emulate, evaluate, firmware, offline, ports, replay,
-                          reproduce, tracks, train, tui, tune)
+                          reproduce, sweep, tracks, train, tui, tune)
 from hil.errors import UsageError
 from hil.files import OutputError
 from hil.training_run import LogFramesError
 from logs.recorder import RecorderError
 
-COMMANDS = (evaluate, train, reproduce, emulate, firmware, ports, replay, offline, tui, tracks, tune,
+COMMANDS = (evaluate, train, reproduce, sweep, emulate, firmware, ports, replay, offline, tui, tracks, tune,
             check_robot)
 
 

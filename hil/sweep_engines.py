@@ -114,6 +114,8 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
     t0 = time.perf_counter()
     if engine not in ENGINES:
         raise UsageError(f"unknown engine '{engine}' (expected one of {', '.join(ENGINES)})")
+    if engine == "ray":
+        _ray()                        # not installed: say so before any work
     workers = workers or cores()
     pts = points(spec)
     worlds = Worlds.of(spec)          # a bad track or robot name fails here, before any work

@@ -97,11 +97,11 @@ def evaluate_controllers(controllers: list, profile: RobotProfile, track: Track,
         device.close()
 
 
-def _curve_summary(score: np.ndarray, end: np.ndarray) -> dict:
+def _curve_summary(score: np.ndarray, end: np.ndarray, steps: np.ndarray) -> dict:
     last = slice(max(0, len(score) - CURVE_WINDOW), len(score))
     return {"curve_last100_mean": float(score[last].mean()),
             "curve_last100_complete": float((end[last] == 1).mean()),
-            "curve_best": float(score.max())}
+            "curve_best": float(score.max()), "steps": int(steps.sum())}   # steps: for throughput
 
 
 def _tries_summary(tries: list[EpisodeResult]) -> dict:
@@ -147,7 +147,7 @@ def run_batch(spec: SweepSpec, worlds: Worlds, batch: list[Point], keep_agents: 
         agents = [trainer.agent(i, meta) for i in range(len(batch))]
         for i in range(len(batch)):
             log = trainer.curve(i)
-            curves[i] = _curve_summary(log.score, log.end)
+            curves[i] = _curve_summary(log.score, log.end, log.steps)
         controllers = [QController(a) for a in agents]
     eval_seeds = [p.seed if spec.eval_seed is None else spec.eval_seed for p in batch]
     by_track = {t: evaluate_controllers(controllers, profile, worlds.tracks[t], spec.tries,

@@ -37,17 +37,22 @@ def run_local(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], worke
         return
     threads = max(1, cores() // workers)
     # spawn, not fork: the parent may already run numba's thread pool, which a fork would copy
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(min(workers, len(batches)), mp_context=multiprocessing.get_context("spawn"))
+    try:
         pending = {pool.submit(run_batch, spec, worlds, b, keep_agents, threads) for b in batches}
-        try:
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    done(f.result())
-        except BaseException:
-            for f in pending:
-                f.cancel()
-            raise
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in finished:
+                done(f.result())
+    except BaseException:
+        # Ctrl-C or SIGTERM: the batches in progress are lost anyway (--resume
+        # runs them again), so stop their processes rather than wait for them
+        workers_now = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in workers_now:
+            proc.terminate()
+        raise
+    pool.shutdown()
 
 
 def _ray():
@@ -96,6 +101,7 @@ class SweepRun:
     spec: SweepSpec
     points: list[Point]
     rows: list[dict]
+    records: dict[int, dict]      # each point's record (DIR/points/), by its index
     computed: int                 # points trained and evaluated by this run
     reused: int                   # points --resume found in DIR
     batches: int
@@ -151,5 +157,5 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
         run_ray(spec, worlds, packed, workers, keep_agents, done, address)
     rows = table(spec, pts, records)
     files = write_table(out, rows)
-    return SweepRun(spec, pts, rows, len(todo), reused, len(packed), time.perf_counter() - t0,
+    return SweepRun(spec, pts, rows, records, len(todo), reused, len(packed), time.perf_counter() - t0,
                     files)

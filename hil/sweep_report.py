@@ -129,13 +129,18 @@ def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
             mine = sorted((s for s in ss if s.label == lab and s.params[param] is not None),
                           key=lambda s: s.params[param])
             x = [s.params[param] for s in mine]
-            ax.errorbar(x, [s.mean for s in mine], yerr=[s.sd for s in mine], fmt="o",
-                        capsize=3, label=lab, alpha=0.85)
+            bars = ax.errorbar(x, [s.mean for s in mine], yerr=[s.sd for s in mine], fmt="o",
+                               capsize=3, label=lab, alpha=0.85)
+            # and each seed's own score, faint, so a bimodal spread shows as two clusters
+            ax.plot(np.repeat(x, [s.scores.size for s in mine]),
+                    np.concatenate([s.scores for s in mine]), ".", alpha=0.3,
+                    color=bars.lines[0].get_color())
         xs = [s.params[param] for s in ss if s.params[param] is not None]
         if xs and min(xs) > 0 and max(xs) / min(xs) >= 20:
             ax.set_xscale("log")
         ax.set_xlabel(param)
-        ax.set_ylabel("best score of the tries (mean ± sd over seeds)")
+        ax.set_ylabel("best score (mean ± sd over seeds)")
+        ax.ticklabel_format(useOffset=False, axis="y")
         ax.set_title(ctx, fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -144,7 +149,7 @@ def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
 
 def ranking_figure(by_context: dict[str, list[Setting]]) -> Figure:
     """The learners at their best settings: mean score and its interval over seeds."""
-    fig = figures._figure(4.2 * len(by_context), 0.6 + 0.45 * max(
+    fig = figures._figure(4.2 * len(by_context), 1.2 + 0.45 * max(
         len(best(ss)) for ss in by_context.values()))
     axes = fig.subplots(1, len(by_context), squeeze=False)[0]
     for ax, (ctx, ss) in zip(axes, by_context.items()):
@@ -155,7 +160,10 @@ def ranking_figure(by_context: dict[str, list[Setting]]) -> Figure:
                         [r["ci_high"] - r["mean"] for r in ranked]])
         ax.errorbar(means, y, xerr=err, fmt="o", capsize=4, color="C0")
         ax.set_yticks(y, [r["learner"] for r in ranked])
-        ax.set_xlabel(f"best score at the best setting ({CONFIDENCE:.0%} bootstrap CI over seeds)")
+        ax.set_xlabel(f"mean best score, {CONFIDENCE:.0%} bootstrap CI over seeds")
+        ax.ticklabel_format(useOffset=False, axis="x")
+        from matplotlib.ticker import MaxNLocator
+        ax.xaxis.set_major_locator(MaxNLocator(4))      # close scores: long labels, few of them
         ax.set_title(ctx, fontsize=9)
         ax.grid(alpha=0.3, axis="x")
     return fig

@@ -4,10 +4,11 @@ calls `done(results)` in the driver as each batch finishes, in whatever order
 they finish; the table does not depend on it."""
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,36 +65,45 @@ def _ray():
     return ray
 
 
-def run_ray(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], workers: int,
-            keep_agents: bool, done: Done, address: str | None = None) -> None:
-    """Each batch a Ray task of one CPU (its trainer on one thread). With no
-    `address`, Ray starts on this machine with `workers` CPUs; with one, the
-    sweep joins that cluster and uses whatever CPUs it has."""
+@contextlib.contextmanager
+def ray_session(workers: int | None, address: str | None) -> Iterator[int]:
+    """Ray for the sweep: with no `address` started on this machine with
+    `workers` CPUs (default: all), else the cluster there joined; yields the
+    CPUs it has, and stops on the way out the Ray it started."""
     ray = _ray()
     started = not ray.is_initialized()
     if started:
         try:
             if address is None:
-                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                         configure_logging=False)
+                ray.init(num_cpus=workers or cores(), include_dashboard=False,
+                         log_to_driver=False, configure_logging=False)
             else:
                 ray.init(address=address, log_to_driver=False, configure_logging=False)
         except ConnectionError as exc:
             raise UsageError(f"--address {address}: no Ray cluster there ({exc})") from None
     try:
-        task = ray.remote(num_cpus=1)(run_batch)
-        shared = (ray.put(spec), ray.put(worlds))
-        pending = [task.remote(*shared, b, keep_agents, 1) for b in batches]
+        yield int(ray.cluster_resources().get("CPU", 1))
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_ray(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], keep_agents: bool,
+            done: Done) -> None:
+    """Each batch a Ray task of one CPU (its trainer on one thread), in a
+    ray_session; as many run at once as the cluster has CPUs."""
+    ray = _ray()
+    task = ray.remote(num_cpus=1)(run_batch)
+    shared = (ray.put(spec), ray.put(worlds))
+    pending = [task.remote(*shared, b, keep_agents, 1) for b in batches]
+    try:
         while pending:
             finished, pending = ray.wait(pending, num_returns=1)
             done(ray.get(finished[0]))
     except BaseException:
-        for ref in pending if "pending" in locals() else []:
+        for ref in pending:
             ray.cancel(ref, force=True)
         raise
-    finally:
-        if started:
-            ray.shutdown()
 
 
 @dataclass
@@ -122,7 +132,6 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
         raise UsageError(f"unknown engine '{engine}' (expected one of {', '.join(ENGINES)})")
     if engine == "ray":
         _ray()                        # not installed: say so before any work
-    workers = workers or cores()
     pts = points(spec)
     worlds = Worlds.of(spec)          # a bad track or robot name fails here, before any work
     folder = out / "points"
@@ -140,7 +149,6 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
                 records[p.index] = found
     reused = len(records)
     todo = [p for p in pts if p.index not in records]
-    packed = batches(todo, batch_size or auto_batch_size(len(todo), workers))
 
     def done(results: list[PointResult]) -> None:
         for r in results:
@@ -151,10 +159,16 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
         if progress is not None:
             progress(len(records) - reused, len(todo), time.perf_counter() - t0)
 
-    if engine == "local":
-        run_local(spec, worlds, packed, workers, keep_agents, done)
-    else:
-        run_ray(spec, worlds, packed, workers, keep_agents, done, address)
+    with contextlib.ExitStack() as stack:
+        if engine == "ray" and todo:
+            cpus = stack.enter_context(ray_session(workers, address))
+            workers = workers or cpus     # a cluster's CPUs are known once joined
+        workers = workers or cores()
+        packed = batches(todo, batch_size or auto_batch_size(len(todo), workers))
+        if engine == "local":
+            run_local(spec, worlds, packed, workers, keep_agents, done)
+        elif packed:
+            run_ray(spec, worlds, packed, keep_agents, done)
     rows = table(spec, pts, records)
     files = write_table(out, rows)
     return SweepRun(spec, pts, rows, records, len(todo), reused, len(packed), time.perf_counter() - t0,

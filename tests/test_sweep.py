@@ -292,3 +292,20 @@ def test_the_best_setting_and_ranking(tmp_path):
     assert "| 1 | sa-miso | 200.00 | 100.00 – 300.00 | 2 | 100% |" in report.read_text()
     assert [p.name for p in drawn] == ["score-vs-epsilon.png", "score-vs-epsilon.svg",
                                        "ranking.png", "ranking.svg"]
+
+
+def test_track_and_robot_files_are_found_beside_the_spec(tmp_path, monkeypatch):
+    from devices.world.config import builtin_file
+    from hil.sweep import Worlds
+    folder = tmp_path / "lab"
+    folder.mkdir()
+    (folder / "mine.toml").write_text(builtin_file("world/tracks/builtin", "paper-train", "track")
+                                      .read_text().replace('name = "paper-train"', 'name = "mine"'))
+    (folder / "s.toml").write_text("seeds = 1\ntrain_tracks = ['mine.toml']\n"
+                                   "eval_tracks = ['paper-complex', 'mine.toml']\n"
+                                   "[[learner]]\nname = 'p'\n")
+    monkeypatch.chdir(tmp_path)                      # not the spec's folder
+    spec = load_spec("lab/s.toml")
+    worlds = Worlds.of(spec)
+    assert spec.train_tracks == (str(Path("lab") / "mine.toml"),)
+    assert worlds.tracks[spec.train_tracks[0]].segments == resolve_track("paper-train").segments

@@ -22,15 +22,17 @@ from hil.arguments import MAX_BUCKETS, MAX_EPISODES, MAX_SEEDS, MAX_TRIES
 from hil.controllers.pd import P_DEFAULTS, PD_DEFAULTS
 from hil.learning.encoding import DEFAULT_BUCKETS
 from hil.learning.learners import LEARNERS
+from hil.setup import BASELINES as SETUP_BASELINES
 from hil.setup import LEARNING_RANGES
 
-BASELINES = ("p", "pd")
+BASELINES = tuple(SETUP_BASELINES)
 LEARNER_NAMES = (*LEARNERS, *BASELINES)
-# what each kind of learner may vary: the trainer's parameters, the state's
-# buckets, and the baselines' gains
+# what each kind of learner may vary: its exploration constant, the trainer's
+# parameters and the state's buckets; a baseline, its gains
 LEARNING_PARAMS = ("alpha", "gamma", "q_init", "buckets")
-PARAMS = {"eps-miso": ("epsilon", *LEARNING_PARAMS), "sa-miso": ("beta", *LEARNING_PARAMS),
-          "sa-mimo": ("beta", *LEARNING_PARAMS), "p": ("base", "kp"), "pd": ("base", "kp", "kd")}
+PARAMS = {**{name: ("beta" if c.annealing else "epsilon", *LEARNING_PARAMS)
+             for name, c in LEARNERS.items()},
+          "p": ("base", "kp"), "pd": ("base", "kp", "kd")}
 # each parameter's bounds: (low, low included, high, high included); None: no bound
 RANGES = {**LEARNING_RANGES, "q_init": (-1e6, True, 1e6, True), "buckets": (1, True, MAX_BUCKETS, True),
           "base": (-1.0, True, 1.0, True), "kp": (0.0, True, 1e3, True), "kd": (0.0, True, 1e3, True)}
@@ -184,8 +186,8 @@ def _draw(name: str, value, rng: np.random.Generator):
 def _learner(sec: Section) -> LearnerSpec:
     name = sec.string("name", choices=LEARNER_NAMES)
     actions = None
-    if name == "eps-miso" or name == "sa-miso":
-        actions = sec.string("actions", "miso9", choices=("miso9", "miso5"))
+    if name in LEARNERS and not LEARNERS[name].action_set.mimo:   # MISO: 9 or 5 levels
+        actions = sec.string("actions", LEARNERS[name].actions, choices=("miso9", "miso5"))
     search = sec.string("search", "grid", choices=("grid", "random"))
     values: dict[str, Any] = {}
     for param in PARAMS[name]:
@@ -230,7 +232,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     robots = _string_list(doc, "robots", ["paper"])
     episodes = doc.integer("episodes", 2000, low=1, high=MAX_EPISODES)
     tries = doc.integer("tries", 5, low=1, high=MAX_TRIES)
-    eval_seed = doc.integer("eval_seed", -1, low=0) if doc.has("eval_seed") else None
+    eval_seed = doc.integer("eval_seed", low=0) if doc.has("eval_seed") else None
     doc.finish()
     base = path.parent
     # a file named in the spec is found beside the spec, as a track's include would be

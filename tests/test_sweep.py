@@ -194,9 +194,10 @@ def test_resume_runs_only_the_missing_points_and_gives_the_same_table(tiny, tmp_
     run_sweep(tiny, out, workers=1)
     before = _table(out)
     files = sorted((out / "points").glob("*.json"))
-    lost = {files[1].stem, files[6].stem}           # as a sweep killed with these in progress
+    lost = {files[1].stem, files[6].stem, files[3].stem}   # as a sweep killed with these in progress
     for f in (files[1], files[6]):
         f.unlink()
+    files[3].write_text('{"point": "cut off by a full disk')      # not a point: computed again
     ran = []
     real = sweep_engines.run_batch
 
@@ -206,7 +207,7 @@ def test_resume_runs_only_the_missing_points_and_gives_the_same_table(tiny, tmp_
 
     monkeypatch.setattr(sweep_engines, "run_batch", spy)
     again = run_sweep(tiny, out, workers=1, resume=True)
-    assert set(ran) == lost and (again.computed, again.reused) == (2, 6)
+    assert set(ran) == lost and (again.computed, again.reused) == (3, 5)
     assert _table(out) == before
     with pytest.raises(UsageError, match="already holds a sweep's points; pass --resume"):
         run_sweep(tiny, out, workers=1)
@@ -309,3 +310,12 @@ def test_track_and_robot_files_are_found_beside_the_spec(tmp_path, monkeypatch):
     worlds = Worlds.of(spec)
     assert spec.train_tracks == (str(Path("lab") / "mine.toml"),)
     assert worlds.tracks[spec.train_tracks[0]].segments == resolve_track("paper-train").segments
+
+
+def test_eval_seed_gives_every_point_the_same_tries(write):
+    own = load_spec(write("a.toml", "seeds = 2\n[[learner]]\nname = 'p'\n"))
+    fixed = load_spec(write("b.toml", "seeds = 2\neval_seed = 9\n[[learner]]\nname = 'p'\n"))
+    assert [p.key(own)["eval_seed"] for p in points(own)] == [0, 1]
+    assert [p.key(fixed)["eval_seed"] for p in points(fixed)] == [9, 9]
+    assert "field 'eval_seed': expected an integer >= 0, got -1" in _error(
+        write, "seeds = 2\neval_seed = -1\n[[learner]]\nname = 'p'\n")

@@ -61,7 +61,7 @@ def register(sub) -> None:
     p.add_argument("--address", metavar="ADDR",
                    help="join this Ray cluster (e.g. 10.0.0.5:6379, or auto) instead of starting"
                         " Ray here; needs --engine ray")
-    p.add_argument("--workers", type=count(MAX_WORKERS),
+    p.add_argument("--workers", type=count(MAX_WORKERS), metavar="N",
                    help=f"batches run at once (default: the CPU count, {cores()} here; with"
                         f" --address, the cluster's CPUs)")
     p.add_argument("--batch-size", type=positive_int, default=0, metavar="N",

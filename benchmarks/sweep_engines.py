@@ -1,7 +1,7 @@
 """hil sweep's engines on this machine: wall time of a small sweep on local
 (1 and N workers) and on a local Ray, and the engines' training rates.
 
-    .venv/bin/python benchmarks/sweep_engines.py [--spec examples/sweep-small.toml] [--repeats 3]
+    .venv/bin/python benchmarks/sweep_engines.py [--spec docs/examples/sweep-small.toml] [--repeats 3]
     .venv/bin/python benchmarks/sweep_engines.py --rate [--episodes 300]
 
 The first form prints the median wall time of --repeats runs of each engine
@@ -56,7 +56,7 @@ def wall(spec, engine: str, workers: int, batch_size: int = 0) -> tuple[float, o
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--spec", default="examples/sweep-small.toml")
+    ap.add_argument("--spec", default="docs/examples/sweep-small.toml")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--rate", action="store_true", help="the local engine's training rate")
     ap.add_argument("--episodes", type=int, default=300)

@@ -133,7 +133,7 @@ def test_a_point_names_its_file_by_its_settings_alone(write):
 
 
 def test_the_example_spec_is_valid():
-    spec = load_spec(Path(__file__).parent.parent / "examples" / "sweep-small.toml")
+    spec = load_spec(Path(__file__).parent.parent / "docs" / "examples" / "sweep-small.toml")
     assert [ls.name for ls in spec.learners] == ["eps-miso", "sa-mimo", "p"]
     assert len(points(spec)) == 10
 

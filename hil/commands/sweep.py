@@ -53,7 +53,7 @@ def register(sub) -> None:
                        " five-try protocol, and write one table (CSV, JSON), a report and"
                        " figures. The same spec gives the same table on either engine, for any"
                        " number of workers.")
-    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec (examples/sweep-small.toml)")
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec (docs/examples/sweep-small.toml)")
     p.add_argument("--engine", choices=ENGINES, default="local",
                    help="local: worker processes on this machine; ray: Ray tasks, on this"
                         " machine or the cluster at --address (pip install 'hil[ray]')"
@@ -77,7 +77,7 @@ def register(sub) -> None:
     p.add_argument("--no-figure", dest="figure", action="store_false",
                    help="write the report without its figures (PNG, SVG)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.epilog = ("examples:\n  hil sweep examples/sweep-small.toml --out runs/small\n"
+    p.epilog = ("examples:\n  hil sweep docs/examples/sweep-small.toml --out runs/small\n"
                 "  hil sweep big.toml --engine ray --address auto --out runs/big --resume")
     p.set_defaults(run=sweep_command, check=check_sweep)
 

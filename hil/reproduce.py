@@ -2,7 +2,8 @@
 
 Three learners x K seeds are trained for 2000 episodes on `paper-train` in one
 batch; P and PD drive the same number of episodes for the baseline curves;
-then every controller runs the five-try protocol on `paper-complex`.
+then every controller runs the five-try protocol on `paper-complex`, all of
+them in one batch on the batched simulator (hil.batch_eval).
 """
 from __future__ import annotations
 
@@ -13,19 +14,17 @@ import numpy as np
 
 from devices.world.profiles import RobotProfile
 from devices.world.sim.batch import BatchSim
-from devices.world.sim_device import SimDevice
 from devices.world.tracks import Track
+from hil.batch_eval import evaluate_batch
 from hil.batch_runner import run_batch
 from hil.controllers.pd import make_p, make_pd
-from hil.controllers.q_agent import QController
-from hil.evaluation import evaluate, on_device
 from hil.judge import EpisodeResult
 from hil.learning.agent_file import Agent
 from hil.learning.curves import EpisodeLog
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LEARNERS, learner
 from hil.learning.trainer import BatchTrainer
-from hil.rules import ArrayGeometry, EpisodeRules
+from hil.rules import EpisodeRules
 
 # (label, learner, action set): the paper's three learners, and the two MISO
 # learners again with the "five modes" of its text
@@ -82,8 +81,7 @@ def baseline_curve(profile: RobotProfile, track: Track, make, episodes: int, see
 
 def reproduce(profile: RobotProfile, train_track: Track, eval_track: Track, seeds: list[int],
               episodes: int = 2000, tries: int = 5, eval_seed: int = 0,
-              encoder: StateEncoder | None = None, progress=None, on_stage=None,
-              progress_eval=None) -> Reproduction:
+              encoder: StateEncoder | None = None, progress=None, on_stage=None) -> Reproduction:
     encoder = encoder or StateEncoder.for_profile(profile)
     stage = on_stage or (lambda text: None)
     timings = {}
@@ -109,21 +107,14 @@ def reproduce(profile: RobotProfile, train_track: Track, eval_track: Track, seed
         runs.append(ControllerRun(name, None, curve, complete, np.zeros(episodes)))
     timings["baselines_s"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    rules = EpisodeRules.for_run(eval_track, profile)
-    geometry = ArrayGeometry.of(profile)
-    device = SimDevice(profile, eval_track)
-    device.open()
     stage(f"five-try evaluation of {len(runs)} controllers on {eval_track.name}")
-    for k, run in enumerate(runs, start=1):
-        if progress_eval is not None:
-            progress_eval(k, len(runs))
-        if run.agent is not None:
-            controller = QController(run.agent)
-        else:
-            controller = (make_p if run.name == "p" else make_pd)(profile.ts_s)
-        run.tries = evaluate(on_device(device, controller, rules, geometry), eval_track, rules,
-                             tries, eval_seed)
-    device.close()
+    # every controller's tries in one batch: the scores of `hil eval --device sim`
+    controllers = [run.agent if run.agent is not None
+                   else (make_p if run.name == "p" else make_pd)(profile.ts_s) for run in runs]
+    rules = EpisodeRules.for_run(eval_track, profile)
+    for run, tried in zip(runs, evaluate_batch(controllers, profile, eval_track, rules, tries,
+                                               eval_seed)):
+        run.tries = tried
     timings["evaluate_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
     settings = {"robot": profile.name, "kinematics": profile.motion,

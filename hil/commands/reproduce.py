@@ -39,12 +39,9 @@ def reproduce_command(args) -> int:
         line.done()
         line.show(text, force=True)
 
-    def evaluating(k: int, total: int) -> None:
-        line.show(f"  evaluating {bar(k, total)} {k}/{total}")
-
     seeds = [args.seed + k for k in range(args.seeds)]
     rep = reproduce(profile, train_track, eval_track, seeds, args.episodes, args.tries,
-                    args.seed, progress=progress, on_stage=stage, progress_eval=evaluating)
+                    args.seed, progress=progress, on_stage=stage)
     line.done()
     summary = summarise(rep)
     names = (train_track.direction_label(False), train_track.direction_label(True))

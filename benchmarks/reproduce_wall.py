@@ -7,11 +7,14 @@ Runs the command in a fresh process --repeats times after one warm-up run
 and prints the median and the stage times the command reports. As a
 same-process baseline it also times `hil eval --tries 5` (PD on paper-complex)
 so the figure can be read as a multiple of the quickstart's main job.
+The machine's load average (1 min) before and after is printed with it: on a
+shared machine, a figure taken under load says little without it.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -30,6 +33,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seeds", type=int, default=10)
     args = ap.parse_args()
+    load_before = os.getloadavg()[0]
     hil = [sys.executable, "-m", "hil"]
     with tempfile.TemporaryDirectory() as tmp:
         cmd = hil + ["reproduce", "--seeds", str(args.seeds), "--json", "--force", "--out", tmp]
@@ -47,6 +51,8 @@ def main() -> None:
         print(f"  {key:<12} median {statistics.median(s[key] for s in stages):.1f} s")
     base = statistics.median(evals)
     print(f"hil eval --tries 5: median {base:.2f} s; reproduce = {med / base:.0f}x that")
+    print(f"load average (1 min): {load_before:.2f} before, {os.getloadavg()[0]:.2f} after"
+          f" on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":

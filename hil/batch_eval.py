@@ -20,7 +20,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, parallel_chunksize, prange
 
 from devices.device import DUTY_STEPS
 from devices.world.profiles import RobotProfile
@@ -192,8 +192,11 @@ def evaluate_batch(controllers: list[Evaluable], profile: RobotProfile, track: T
     judged = EpisodeState(rules, ArrayGeometry.of(profile), n)
     sensors, markers = np.zeros((n, profile.sensor_count), bool), np.zeros((n, 2), bool)
     steps, reward = np.zeros(n, np.int64), np.zeros(n)
-    _drive_all(sim.params, sim.state, sensors, markers, *judged.judging, pol, policy, reverse,
-               streams, profile.ts_s, steps, reward)
+    # handed out a few robots at a time: a lap takes ten times as many steps as a
+    # try that loses the line at once, so equal shares up front leave cores idle
+    with parallel_chunksize(4):
+        _drive_all(sim.params, sim.state, sensors, markers, *judged.judging, pol, policy,
+                   reverse, streams, profile.ts_s, steps, reward)
     labels = [track.direction_label(bool(rev)) for rev, _ in plan]
     return [[verdict(judged, k * tries + t, True, int(steps[k * tries + t]),
                      float(reward[k * tries + t]), labels[t]) for t in range(tries)]

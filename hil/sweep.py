@@ -19,18 +19,16 @@ from pathlib import Path
 import numpy as np
 
 from devices.world.profiles import RobotProfile, resolve_profile
-from devices.world.sim_device import SimDevice
 from devices.world.tracks import Track, resolve_track
 from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
-from hil.evaluation import evaluate, on_device
+from hil.batch_eval import evaluate_batch
 from hil.files import atomic_write
 from hil.judge import EpisodeResult
 from hil.learning.agent_file import Agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner as learner_preset
 from hil.learning.trainer import BatchTrainer
-from hil.rules import ArrayGeometry, EpisodeRules
 from hil.sweep_spec import Point, SweepSpec, defaults
 
 CURVE_WINDOW = 100          # the learning-curve summary: the last 100 training episodes
@@ -83,18 +81,17 @@ def auto_batch_size(todo: int, workers: int, cap: int = 32) -> int:
 def evaluate_controllers(controllers: list, profile: RobotProfile, track: Track, tries: int,
                          seeds: list[int]) -> list[list[EpisodeResult]]:
     """Each controller's tries (directions and device seeds from its seed),
-    one try at a time through the one-robot loop on the simulator, as `hil
-    eval --device sim` and `hil reproduce` run them. The one place a sweep
-    evaluates: a batched evaluator with the same results can replace it."""
-    rules = EpisodeRules.for_run(track, profile)
-    geometry = ArrayGeometry.of(profile)
-    device = SimDevice(profile, track)
-    device.open()
-    try:
-        return [evaluate(on_device(device, c, rules, geometry), track, rules, tries, s)
-                for c, s in zip(controllers, seeds)]
-    finally:
-        device.close()
+    the five-try protocol of `hil eval --device sim`, all controllers of one
+    seed in one batch on the batched simulator (hil.batch_eval: equal try for
+    try to the one-robot loop, tested there)."""
+    out: list[list[EpisodeResult] | None] = [None] * len(controllers)
+    for seed in sorted(set(seeds)):
+        which = [i for i, s in enumerate(seeds) if s == seed]
+        results = evaluate_batch([controllers[i] for i in which], profile, track, tries=tries,
+                                 seed=seed)
+        for i, r in zip(which, results):
+            out[i] = r
+    return out
 
 
 def _curve_summary(score: np.ndarray, end: np.ndarray, steps: np.ndarray) -> dict:

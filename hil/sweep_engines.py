@@ -163,7 +163,10 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
         if engine == "ray" and todo:
             cpus = stack.enter_context(ray_session(workers, address))
             workers = workers or cpus     # a cluster's CPUs are known once joined
-        workers = workers or cores()
+        # local: one process by default, the trainer's threads on every core:
+        # faster here than a pool, which pays its start and shares the cores
+        # (docs/sweep.md, benchmarks/sweep_engines.py --rate)
+        workers = workers or 1
         packed = batches(todo, batch_size or auto_batch_size(len(todo), workers))
         if engine == "local":
             run_local(spec, worlds, packed, workers, keep_agents, done)

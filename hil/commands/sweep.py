@@ -62,8 +62,9 @@ def register(sub) -> None:
                    help="join this Ray cluster (e.g. 10.0.0.5:6379, or auto) instead of starting"
                         " Ray here; needs --engine ray")
     p.add_argument("--workers", type=count(MAX_WORKERS), metavar="N",
-                   help=f"batches run at once (default: the CPU count, {cores()} here; with"
-                        f" --address, the cluster's CPUs)")
+                   help=f"batches run at once (local default: 1, this process, the trainer"
+                        f" on all {cores()} cores; ray default: the CPU count, or with --address"
+                        f" the cluster's CPUs)")
     p.add_argument("--batch-size", type=positive_int, default=0, metavar="N",
                    help="agents per training batch (default: enough batches for every worker,"
                         " at most 32 agents each); the table does not depend on it")

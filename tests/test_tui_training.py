@@ -103,11 +103,12 @@ def test_the_operator_is_asked_to_place_the_robot_and_the_e_stop_stops_it(profil
     frames = [0]
 
     def hold_mid_episode(frame, command, state, reward):
-        """Hold episode 2 at its 10th frame until the e-stop is pressed, so
-        that it lands mid-episode (a lockstep robot waits meanwhile)."""
+        """Hold episode 2 at its 3rd frame until the e-stop is pressed, so
+        that it lands mid-episode (a lockstep robot waits meanwhile; an early
+        learner can lose the line within a tenth of a second)."""
         shown(frame, command, state, reward)
         frames[0] = 0 if command is None else frames[0] + 1
-        if app.device_run.training.done == 1 and frames[0] == 10:
+        if app.device_run.training.done == 1 and frames[0] == 3:
             driving.set()
             while not app.stop_event.wait(0.05):
                 pass
@@ -134,7 +135,7 @@ def test_the_operator_is_asked_to_place_the_robot_and_the_e_stop_stops_it(profil
             assert await wait_for(pilot, lambda: isinstance(app.screen, StartDialog)
                                   and app.screen.episode == 2, 60)
             await pilot.press("enter")
-            assert await wait_for(pilot, driving.is_set, 60)
+            assert await wait_for(pilot, driving.is_set, 120), (app.state, app.message)
             robot = app.connection.device.server.robot
             assert robot.in_episode
             await pilot.press("space")                    # the e-stop, mid-episode

@@ -145,7 +145,7 @@ class ReplayedEpisode:
         return result
 
 
-def frame_arrays(frames: list[dict], commands: list[dict], count: int) -> FrameArrays:
+def episode_arrays(frames: list[dict], commands: list[dict], count: int) -> FrameArrays:
     """/sensor and /command messages of one episode as the judge's arrays."""
     bits = np.array([f["sensors"] for f in frames], np.uint64)
     marks = np.array([f["markers"] for f in frames], np.int64)
@@ -367,7 +367,7 @@ def replayed(key: tuple[int, int], start: dict | None, end: dict | None, frames:
     """One episode's logged frames and commands, judged."""
     start = start or {"run": key[0], "episode": key[1], "try": None, "direction": "?",
                       "reverse": False}
-    arrays = frame_arrays(frames, commands, len(geometry.lateral_m))
+    arrays = episode_arrays(frames, commands, len(geometry.lateral_m))
     judge = Judge(rules, geometry)
     judged = judge.run_frames(arrays, bool(start.get("reverse", False)))
     return ReplayedEpisode(key, start, end, frames[:len(judged.t)], arrays, judged, judge, **more)

@@ -144,18 +144,7 @@ class LogStream:
     def decode(self, topic: str, messages: Messages) -> list[dict]:
         """A chunk's messages of one topic as dicts; one that is not JSON is
         dropped and said in `problem`."""
-        if not messages.data:
-            return []
-        try:
-            return orjson.loads(b"[" + b",".join(messages.data) + b"]")
-        except orjson.JSONDecodeError:
-            out = []
-            for data in messages.data:
-                try:
-                    out.append(orjson.loads(data))
-                except orjson.JSONDecodeError:
-                    self._not_json = self._not_json or f"a message on {topic} is not JSON"
-            return out
+        return self.decode_timed(topic, messages)[1]
 
     def decode_timed(self, topic: str, messages: Messages) -> tuple[list[int], list[dict]]:
         """As `decode`, with the log times of the messages kept."""

@@ -4,6 +4,8 @@ from __future__ import annotations
 import base64
 import itertools
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -26,26 +28,21 @@ from hil.learning.learners import LEARNERS
 
 
 def logs_of(given: list[str], quiet: bool, telemetry: bool = False) -> LogEpisodes:
+    return LogEpisodes(log_paths(given), quiet, telemetry)
+
+
+@contextmanager
+def reading(given: list[str]) -> Iterator[None]:
+    """The log errors of the reading inside as the user's: a log that cannot
+    be read, or whose messages are not hil's (a UsageError passes as it is)."""
     try:
-        return LogEpisodes(log_paths(given), quiet, telemetry)
+        yield
+    except UsageError:
+        raise
     except LogError as exc:
         raise UsageError(str(exc)) from None
-
-
-def reading(source: LogEpisodes, given: list[str]):
-    """Run `source`'s consumer with the log errors as the user's: a log that
-    cannot be read, or whose messages are not hil's."""
-    class Guard:
-        def __enter__(self):
-            return source
-
-        def __exit__(self, kind, exc, tb):
-            if isinstance(exc, LogError):
-                raise UsageError(str(exc)) from None
-            if isinstance(exc, MALFORMED):
-                raise UsageError(malformed(", ".join(given), exc)) from None
-            return False
-    return Guard()
+    except MALFORMED as exc:
+        raise UsageError(malformed(", ".join(given), exc)) from None
 
 
 def print_logs(source: LogEpisodes) -> None:
@@ -76,7 +73,7 @@ def retrain_command(args) -> int:
         if not encoders:
             encoders.append(StateEncoder(args.buckets, args.previous, source.e_max))
         return encoders[0]
-    with reading(source, args.logs):
+    with reading(args.logs):
         t = encoded(source, config, encoder)
     episodes = sum(s.episodes for s in source.logs)
     meta = {"retrained_from": [str(s.path) for s in source.logs], "sweeps": args.sweeps,
@@ -130,7 +127,7 @@ def export_command(args) -> int:
     columns = NpzColumns()
     sources, ends, lengths = [], [], []
     try:
-        with reading(source, args.logs):
+        with reading(args.logs):
             for k, t in enumerate(source):
                 for name in ("observations", "next_observations", "actions", "rewards",
                              "terminations", "truncations"):
@@ -169,33 +166,34 @@ def export_minari(args) -> int:
     counted = {"episodes": 0, "transitions": 0}
 
     def episodes():
-        for t in source:
-            ep, n = t.episode, len(t)
-            counted["episodes"] += 1
-            counted["transitions"] += n
-            try:
-                duties = np.stack([ep.arrays.left[:n], ep.arrays.right[:n]], axis=1)  # float64, as logged
-                yield episode_from_frames(
-                    ep.arrays.sensors[:n + 1], ep.arrays.markers[:n + 1], duties, t.rewards,
-                    t.end, t.action_index, options={"reverse": bool(ep.start.get("reverse"))},
-                    metadata={"source": t.source, "score": ep.verdict().score})
-            except EpisodeError as exc:
-                raise UsageError(f"{t.source}: {exc}") from None
+        with reading(args.logs):
+            for t in source:
+                ep, n = t.episode, len(t)
+                counted["episodes"] += 1
+                counted["transitions"] += n
+                try:
+                    duties = np.stack([ep.arrays.left[:n], ep.arrays.right[:n]], axis=1)  # as logged
+                    yield episode_from_frames(
+                        ep.arrays.sensors[:n + 1], ep.arrays.markers[:n + 1], duties, t.rewards,
+                        t.end, t.action_index, options={"reverse": bool(ep.start.get("reverse"))},
+                        metadata={"source": t.source, "score": ep.verdict().score})
+                except EpisodeError as exc:
+                    raise UsageError(f"{t.source}: {exc}") from None
+    stream = episodes()
+    with reading(args.logs):
+        first = next(stream)          # the robot (sensors, Ts) is known from here on
+        if source.ts_s is None:
+            raise LogError(f"{source.paths[0]}: no robot metadata, so no period Ts for the"
+                           f" dataset: not a log of a bench run")
     try:
-        with reading(source, args.logs):
-            stream = episodes()
-            first = next(stream)          # the robot (sensors, Ts) is known from here on
-            if source.ts_s is None:
-                raise LogError(f"{source.paths[0]}: no robot metadata, so no period Ts for the"
-                               f" dataset: not a log of a bench run")
-            path = write_dataset(args.out, itertools.chain([first], stream),
-                                 sensor_count=source.count, ts_s=source.ts_s,
-                                 datasets_path=args.datasets_path,
-                                 metadata={"source_logs": [str(p) for p in source.paths],
-                                           "robot": source.robot, "track": source.track})
+        path = write_dataset(args.out, itertools.chain([first], stream),
+                             sensor_count=source.count, ts_s=source.ts_s,
+                             datasets_path=args.datasets_path,
+                             metadata={"source_logs": [str(p) for p in source.paths],
+                                       "robot": source.robot, "track": source.track})
+    except UsageError:
+        raise                         # a log's, said by reading()
     except (FileExistsError, ValueError) as exc:
-        if isinstance(exc, LogError):
-            raise
         raise UsageError(f"--out {args.out}: {exc}") from None
     return export_report(args, source, path, counted["transitions"], counted["episodes"])
 

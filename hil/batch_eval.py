@@ -26,6 +26,7 @@ from devices.device import DUTY_STEPS
 from devices.world.profiles import RobotProfile
 from devices.world.sim import physics
 from devices.world.sim.batch import BatchSim
+from devices.world.sim.per_step import per_step
 from devices.world.sim.rng import seed_states
 from devices.world.tracks import Track
 from hil.controllers.pd import PDController
@@ -113,7 +114,7 @@ def _wire_duty(d: float) -> float:
     return np.rint(min(max(d, -1.0), 1.0) * DUTY_STEPS) / DUTY_STEPS
 
 
-@njit(cache=True)
+@per_step
 def _drive(sp, ss, sensors, markers, rules, geometry, js, pol, p, i, reverse, stream, ts):
     """Robot i's whole try with policy p, as run_episode drives a SimDevice:
     (steps, summed reward). The order of the work, and of each sum, is the

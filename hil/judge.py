@@ -13,10 +13,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
-from numba import njit
 
 from devices.device import (MARKER_LEFT, MARKER_RIGHT, DeviceError, DeviceFault, GroundTruth,
                             ProtocolViolation, SensorFrame)
+from devices.world.sim.per_step import per_step
 from hil.controllers.base import Observation
 from hil.rules import (DEVICE_FAULT, END_NAMES, LINK_LOST, PROTOCOL_ERROR, RUNNING, ArrayGeometry,
                        Direct, EpisodeRules, EpisodeState, begin_robot, score_value, update_all,
@@ -228,7 +228,7 @@ class JudgedFrames:
                                               self.reward)))
 
 
-@njit(cache=True)
+@per_step
 def _judge_frames(r, g, j, sensors, markers, t_s, left, right, progress, off_track, has_truth,
                   reverse, segments, t, error, seen, reward):
     """Judge.begin then Judge.update over an episode's arrays; the frames

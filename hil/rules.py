@@ -14,6 +14,8 @@ import numpy as np
 import numba
 from numba import njit
 
+from devices.world.sim.per_step import per_step
+
 # End reasons, as small integers in arrays and as names in results.
 (RUNNING, COMPLETE, LINE_LOST, WRONG_WAY, TIMEOUT, LINK_LOST, OFF_COURSE, STALLED, DEVICE_FAULT,
  PROTOCOL_ERROR) = range(10)
@@ -100,7 +102,7 @@ def score_value(segments: float, t_rec: float) -> float:
     return 10.0 * segments - t_rec / max(segments, 1.0)
 
 
-@njit(cache=True)
+@per_step
 def _errors(sensors, lateral, ahead, e, seen):
     for i in range(sensors.shape[0]):
         e[i], seen[i] = error_of_row(sensors, i, lateral, ahead)
@@ -274,7 +276,7 @@ class Judging(NamedTuple):
     state: JudgeState
 
 
-@njit(cache=True)
+@per_step
 def begin_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, sensors: np.ndarray,
                 markers: np.ndarray, t_s: float, progress: float, reverse: bool) -> None:
     """Start robot i's episode from its first frame."""
@@ -297,7 +299,7 @@ def begin_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, sensor
     j.end[i] = RUNNING
 
 
-@njit(cache=True)
+@per_step
 def update_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, sensors: np.ndarray, markers: np.ndarray,
                  t_s: float, duty_left: float, duty_right: float, progress: float,
                  off_track: float, has_progress: bool) -> float:
@@ -373,7 +375,7 @@ def update_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, senso
     return rew
 
 
-@njit(cache=True)
+@per_step
 def _begin_all(jd, which, sensors, markers, t_s, progress, reverse):
     r, g, j = jd
     for i in range(which.size):
@@ -381,7 +383,7 @@ def _begin_all(jd, which, sensors, markers, t_s, progress, reverse):
             begin_robot(r, g, j, i, sensors, markers, t_s[i], progress[i], reverse[i])
 
 
-@njit(cache=True)
+@per_step
 def update_all(jd, sensors, markers, t_s, duty_left, duty_right, progress, off_track,
                 has_progress, out):
     r, g, j = jd

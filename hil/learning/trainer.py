@@ -19,6 +19,7 @@ from numba import njit, prange
 from devices.world.profiles import RobotProfile
 from devices.world.sim import physics
 from devices.world.sim.batch import BatchSim
+from devices.world.sim.per_step import per_step
 from devices.world.sim.rng import seed_states, uniform
 from devices.world.tracks import Track
 from hil.learning.agent_file import Agent
@@ -104,7 +105,7 @@ class Capture(NamedTuple):
     best_score: np.ndarray
 
 
-@njit(cache=True)
+@per_step
 def _capture_row(cap, w, js, i, left, right, reward, st, a0, a1, explored):
     j = cap.cur_len[i]
     if j >= cap.cur.shape[1]:
@@ -127,26 +128,37 @@ def _capture_row(cap, w, js, i, left, right, reward, st, a0, a1, explored):
     cap.cur_len[i] = j + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _copy_row(dst, src, i, first=-1):
+    """dst[i, :first] = src[i, :first] (all of row i by default), element by
+    element: numba's slice assignment may allocate, which a per_step function
+    cannot."""
+    a, b = dst[i].reshape(-1), src[i].reshape(-1)
+    stop = a.size if first < 0 else first * (a.size // dst.shape[1])
+    for k in range(stop):
+        a[k] = b[k]
+
+
+@per_step
 def _remember_start(cap, ag, ss, i):
     """Before episode ag.episode[i] + 1 draws anything: what it starts from."""
     cap.on[i] = cap.every > 0 and (ag.episode[i] + 1) % cap.every == 0
     if cap.best_on:
-        cap.start_q[i] = ag.q[i]
+        _copy_row(cap.start_q, ag.q, i)
         cap.start_rng[i, 0] = ag.rng[i]
         cap.start_rng[i, 1] = ss.rng[i]
 
 
-@njit(cache=True)
+@per_step
 def _keep(cap, i, episode, score):
     n = cap.cur_len[i]
     if cap.on[i]:
-        cap.sample[i, :n] = cap.cur[i, :n]
+        _copy_row(cap.sample, cap.cur, i, n)
         cap.sample_len[i] = n
         cap.sample_ep[i] = episode
     if cap.best_on and score > cap.best_score[i]:
-        cap.best_q[i] = cap.start_q[i]
-        cap.best_rng[i] = cap.start_rng[i]
+        _copy_row(cap.best_q, cap.start_q, i)
+        _copy_row(cap.best_rng, cap.start_rng, i)
         cap.best_ep[i] = episode
         cap.best_score[i] = score
 
@@ -162,13 +174,13 @@ def make_capture(n: int, every: int, best: bool, max_steps: int, q_shape: tuple)
                    z(q), z((n, 2), np.uint64), z(n, np.int64), np.full(n, -np.inf))
 
 
-@njit(cache=True)
+@per_step
 def draw_direction(ag, i) -> int:
     """The next episode's direction (1: reverse), from agent i's stream."""
     return 1 if uniform(ag.rng, i) < 0.5 else 0
 
 
-@njit(cache=True)
+@per_step
 def start_learning(ag, enc, js, i):
     """Agent i's episode begins, once the judge has begun it (js)."""
     ag.prev_symbol[i] = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
@@ -180,13 +192,12 @@ def start_learning(ag, enc, js, i):
 
 # The learning of one frame, in the pieces the batched kernel (_step) and the
 # device loop (choose_step, learn_step) both call. Each takes arrays and
-# numbers, not the Agents tuple: _step runs every step, and every array of a
-# tuple passed to a function is reference-counted (an atomic add) on the way
-# in and out; numba removes that only within one function. Passing Agents
-# down two more calls per step cost a third of the training speed (measured).
-# So the pieces, and _step that calls them, are inlined (numba's
-# inline="always") into _train_agent: one function per agent and chunk of
-# episodes, where the per-step calls left are the physics' and the rules'.
+# numbers, not the Agents tuple, and they and _step are inlined (numba's
+# inline="always") into _train_agent: a call that takes a context's tuples
+# passes every field of every array in them (hundreds of words a step), and
+# under numba's reference counting each array was counted on the way in and
+# out. The per-step functions are compiled without those counts (per_step);
+# the calls left each step are the physics' and the rules'.
 @njit(cache=True, inline="always")
 def _choose(q, rng, i, prev, n, mimo, annealing, eps, temp, error, seen, buckets, e_max,
             previous):
@@ -223,7 +234,7 @@ def _tally(prev_symbol, ep_steps, ep_explored, ep_reward, i, cur, explored, r):
     ep_reward[i] += r
 
 
-@njit(cache=True)
+@per_step
 def finish_episode(ag, js, i) -> None:
     """Agent i's ended episode into its results; its episode count goes on."""
     k = ag.episode[i]
@@ -239,7 +250,7 @@ def finish_episode(ag, js, i) -> None:
     ag.episode[i] = k + 1
 
 
-@njit(cache=True)
+@per_step
 def choose_step(ag, enc, js, i):
     """Agent i's action for the frame the judge saw last: (the frame's symbol,
     the learner state, the action of each table, explored?)."""
@@ -248,7 +259,7 @@ def choose_step(ag, enc, js, i):
                    enc.buckets, enc.e_max, enc.previous)
 
 
-@njit(cache=True)
+@per_step
 def learn_step(ag, enc, js, i, cur, s, a0, a1, explored, r) -> bool:
     """Eq (22) for the transition the judge just closed (reward r); at the
     episode's end, its results. True when the episode ended."""
@@ -261,7 +272,7 @@ def learn_step(ag, enc, js, i, cur, s, a0, a1, explored, r) -> bool:
     return True
 
 
-@njit(cache=True)
+@per_step
 def _start(w, jd, le, cap, i):
     ag, enc, ss, js = le.agents, le.encoder, w.state, jd.state
     _remember_start(cap, ag, ss, i)
@@ -290,9 +301,9 @@ def _step(sp, ss, streams, sensors, markers, rules, geometry, js, ag, enc, cap, 
     physics.step_robot(sp, ss, i, dl, dr)
     physics.read_robot(sp, ss, i, sensors, markers)
     # judged at the wire's precision, as a device's frame carries it (SimDevice)
-    r = update_robot(rules, geometry, js, i, sensors, markers, np.rint(ss.t[i] * 1e6) / 1e6, dl,
-                     dr, float(np.float32(ss.progress[i])), float(np.float32(ss.off_track[i])),
-                     True)
+    r = update_robot(rules, geometry, js, i, sensors, markers, np.rint(ss.t[i] * 1e6) / 1e6,
+                            dl, dr, float(np.float32(ss.progress[i])),
+                            float(np.float32(ss.off_track[i])), True)
     _learn(ag.q[i], cur, s, a0, a1, r, ag.n_actions[i], ag.mimo[i], ag.alpha[i], ag.gamma[i],
            js.error[i], js.seen[i], js.end[i], enc.buckets, enc.e_max, enc.previous)
     _tally(ag.prev_symbol, ag.ep_steps, ag.ep_explored, ag.ep_reward, i, cur, explored, r)
@@ -308,13 +319,13 @@ def _step(sp, ss, streams, sensors, markers, rules, geometry, js, ag, enc, cap, 
     return True
 
 
-@njit(cache=True)
+@per_step
 def _start_all(w, jd, le, cap):
     for i in range(w.state.x.size):
         _start(w, jd, le, cap, i)
 
 
-@njit(cache=True)
+@per_step
 def _run_one_episode(w, jd, le, cap):
     """Agent 0's next episode from start to end (re-running a kept one)."""
     _start(w, jd, le, cap, 0)
@@ -323,12 +334,11 @@ def _run_one_episode(w, jd, le, cap):
         pass
 
 
-@njit(cache=True)
+@per_step
 def _train_agent(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge, agents,
                  encoder, cap, i, target):
     """Agent i's steps until it has trained `target` episodes; how many it took.
-    _step is inlined here, so the contexts' arrays cross a call once per chunk
-    of episodes rather than once per step (see _choose)."""
+    _step is inlined here (see _choose)."""
     steps = 0
     while agents.episode[i] < target:
         steps += 1

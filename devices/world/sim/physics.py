@@ -15,6 +15,7 @@ from numba import njit
 
 from devices.world.sim.dynamics import body_step
 from devices.world.sim.kinematics import motion
+from devices.world.sim.per_step import per_step
 from devices.world.sim.rng import normal, uniform
 
 
@@ -88,7 +89,7 @@ class SimState(NamedTuple):
     omega: np.ndarray         # yaw rate (dynamics only)
 
 
-@njit(cache=True)
+@per_step
 def place_robot(p: SimParams, s: SimState, i: int, reverse: int) -> None:
     """Put robot i at rest on the start line, driving forward (0) or reversed (1)."""
     if reverse:
@@ -105,7 +106,7 @@ def place_robot(p: SimParams, s: SimState, i: int, reverse: int) -> None:
     track_progress(p, s, i)
 
 
-@njit(cache=True)
+@per_step
 def _drive(p: SimParams, duty: float, gain: float) -> float:
     """What reaches a motor: clipped, nothing inside the dead band, times its gain."""
     d = min(max(duty, -1.0), 1.0)
@@ -114,7 +115,7 @@ def _drive(p: SimParams, duty: float, gain: float) -> float:
     return d * gain
 
 
-@njit(cache=True)
+@per_step
 def step_robot(p: SimParams, s: SimState, i: int, duty_left: float, duty_right: float) -> None:
     """Advance robot i by one sampling period."""
     dl = _drive(p, duty_left, p.gain_left)
@@ -208,7 +209,7 @@ def track_progress(p: SimParams, s: SimState, i: int) -> None:
     s.off_track[i] = math.sqrt(best_d2)
 
 
-@njit(cache=True)
+@per_step
 def read_robot(p: SimParams, s: SimState, i: int, sensors: np.ndarray, markers: np.ndarray) -> None:
     """Fill row i of sensors (N, count) and markers (N, 2) from the raster."""
     hx, hy = -math.sin(s.heading[i]), math.cos(s.heading[i])
@@ -231,7 +232,7 @@ def read_robot(p: SimParams, s: SimState, i: int, sensors: np.ndarray, markers: 
             markers[i, j - p.count] = inside and (p.marker_bits[row, col >> 3] >> (col & 7)) & 1 != 0
 
 
-@njit(cache=True)
+@per_step
 def step_all(p: SimParams, s: SimState, duty_left: np.ndarray, duty_right: np.ndarray,
              sensors: np.ndarray, markers: np.ndarray) -> None:
     for i in range(s.x.size):
@@ -239,7 +240,7 @@ def step_all(p: SimParams, s: SimState, duty_left: np.ndarray, duty_right: np.nd
         read_robot(p, s, i, sensors, markers)
 
 
-@njit(cache=True)
+@per_step
 def read_all(p: SimParams, s: SimState, sensors: np.ndarray, markers: np.ndarray) -> None:
     for i in range(s.x.size):
         read_robot(p, s, i, sensors, markers)

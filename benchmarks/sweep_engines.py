@@ -9,8 +9,9 @@ The first form prints the median wall time of --repeats runs of each engine
 local figure. --rate runs the 50 agents of benchmarks/train_throughput.py's
 last case (the five learner variants x 10 seeds) as a sweep with one try
 each, on local (1 and N workers) and Ray (N workers), and prints agent-steps
-of training per second of the whole sweep's wall
-time (training, evaluation, files), to set against that benchmark's figure.
+of training per second of the whole sweep's wall time (training, evaluation,
+files), and that rate as a share of the bare trainer's on the same agents,
+each sweep run paired with a trainer run in this process.
 """
 from __future__ import annotations
 
@@ -22,8 +23,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from devices.world.profiles import resolve_profile
+from devices.world.tracks import resolve_track
+from hil.learning.learners import learner
+from hil.reproduce import VARIANTS
 from hil.sweep_engines import run_sweep
 from hil.sweep_spec import load_spec
+from train_throughput import rate          # the same measure, from the script beside this one
 
 RATE_SPEC = """seeds = 10
 episodes = {episodes}
@@ -54,6 +60,14 @@ def wall(spec, engine: str, workers: int, batch_size: int = 0) -> tuple[float, o
         shutil.rmtree(out)
 
 
+def trainer_rate(episodes: int) -> float:
+    """benchmarks/train_throughput.py's 50-agent case: the trainer alone on
+    the same agents, agent-steps per second."""
+    configs = [learner(n, actions=a) for _, n, a in VARIANTS for _ in range(10)]
+    return rate(configs, list(range(10)) * len(VARIANTS), episodes, resolve_profile("paper"),
+                resolve_track("paper-train"))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spec", default="docs/examples/sweep-small.toml")
@@ -69,12 +83,19 @@ def main() -> None:
         wall(spec, "local", 1)                                   # compile and warm up
         for engine, workers in (("local", 1), ("local", os.cpu_count() or 1),
                                 ("ray", os.cpu_count() or 1)):
-            runs = [wall(spec, engine, workers) for _ in range(args.repeats)]
-            steps = sum(r["curve"]["steps"] for r in runs[0][1].records.values())
+            # each sweep run paired with a run of the bare trainer on the same
+            # agents: the ratio of the two is steady where the machine is not
+            runs, ratios = [], []
+            for _ in range(args.repeats):
+                runs.append(wall(spec, engine, workers))
+                steps = sum(r["curve"]["steps"] for r in runs[-1][1].records.values())
+                ratios.append(steps / runs[-1][0] / trainer_rate(args.episodes))
             median = statistics.median(t for t, _ in runs)
             print(f"{engine:>5}, {workers} worker(s): 50 agents x {args.episodes} episodes + 1 try"
                   f" each: {median:.1f} s median of {', '.join(f'{t:.1f}' for t, _ in runs)},"
-                  f" {steps / median:,.0f} agent-steps/s of training")
+                  f" {steps / median:,.0f} agent-steps/s of training;"
+                  f" {statistics.median(ratios):.0%} of the trainer's own rate"
+                  f" (median of {', '.join(f'{r:.0%}' for r in ratios)})")
         os.unlink(f.name)
     else:
         spec = load_spec(args.spec)

@@ -72,7 +72,7 @@ def batches(points: list[Point], batch_size: int) -> list[list[Point]]:
     return [g[k:k + batch_size] for g in groups.values() for k in range(0, len(g), batch_size)]
 
 
-def auto_batch_size(todo: int, workers: int, cap: int = 32) -> int:
+def auto_batch_size(todo: int, workers: int, cap: int = 64) -> int:
     """Enough batches to keep every worker busy, none so big that a killed
     sweep loses much: at most `cap` agents each."""
     return max(1, min(cap, math.ceil(todo / max(1, workers))))

@@ -67,7 +67,7 @@ def register(sub) -> None:
                         f" the cluster's CPUs)")
     p.add_argument("--batch-size", type=positive_int, default=0, metavar="N",
                    help="agents per training batch (default: enough batches for every worker,"
-                        " at most 32 agents each); the table does not depend on it")
+                        " at most 64 agents each); the table does not depend on it")
     p.add_argument("--out", metavar="DIR",
                    help="folder for points/, table.csv, table.json, report.md and the figures"
                         " (default: sweeps/SPEC-NAME)")

@@ -445,7 +445,10 @@ class BatchTrainer:
         n = len(learners)
         self.rules = rules or EpisodeRules.for_run(track, profile)
         sim = BatchSim(profile, track, n=n)
-        streams = np.array([episode_streams(episode_seeds(s, episodes)) for s in seeds])
+        # one stream per episode, which depends on the seed alone: seeds shared by
+        # several agents (learners x seeds) are worked out once
+        by_seed = {s: episode_streams(episode_seeds(s, episodes)) for s in set(seeds)}
+        streams = np.array([by_seed[s] for s in seeds])
         self.world = World(sim.params, sim.state, streams,
                            np.zeros((n, profile.sensor_count), bool), np.zeros((n, 2), bool))
         self.judging = Judging(self.rules, ArrayGeometry.of(profile), judge_state(n))

@@ -15,8 +15,9 @@ calls it holds every array it is given for as long as the call lasts.
 option, the one numba's own tests use), so they count nothing. The rules for
 a `per_step` function:
 
-- it allocates nothing: numba refuses to compile an allocation there
-  ("NRT required but not enabled"), so this one cannot slip through;
+- it allocates nothing: numba refuses to compile an allocation there (a
+  typing error, or "NRT required but not enabled" for a slice assignment,
+  which may copy), so this one cannot slip through;
 - it returns no array and stores none where it outlives the call;
 - what it calls either is `per_step` too or is inlined (inline="always");
   a plain njit function it calls first is compiled the same way, since numba

@@ -6,8 +6,9 @@ down as it ends, each count an atomic add behind a call, and numba's pruning
 pass removes few of them in functions of this size. A training step hands the
 simulator's, the judge's and the agents' tuples (some 80 arrays) to the
 physics, the rules and its own inlined pieces: about 120 counts a step, which
-were more than half of its time (`benchmarks/train_throughput.py`: 2.2x the
-agent-steps per second without them).
+were more than half of its time. Without them the trainer runs 2.1x the
+agent-steps per second (`benchmarks/train_throughput.py`, 50 agents), with
+the same results bit for bit.
 
 A function that allocates no array and returns none needs no counts: whoever
 calls it holds every array it is given for as long as the call lasts.

@@ -3,8 +3,10 @@ frames and checked against what was recorded."""
 from __future__ import annotations
 
 import json
+import sys
 
 from hil.errors import UsageError
+from hil.json_stream import Streamed, write_document
 from hil.progress import ProgressLine, ReadingProgress
 from hil.replay import MALFORMED, EpisodeReader, check_episode, malformed
 from hil.wire_check import check_wire
@@ -39,12 +41,13 @@ def episodes_report(log: LogStream, as_json: bool) -> int:
     counts = dict(sorted(log.counts.items()))
     mismatched = [c for c in checks if c.matches is False]
     if as_json:
-        print(json.dumps({"log": str(log.path), "complete": log.complete, "problem": log.problem,
-                          "messages": counts, "metadata": log.metadata,
-                          "attachments": sorted(log.attachment_names),
-                          "episodes": [c.as_dict() for c in checks],
-                          "episodes_without_frames": list(events_only.all()),
-                          "all_match": not mismatched}, indent=2))
+        write_document([("log", str(log.path)), ("complete", log.complete),
+                        ("problem", log.problem), ("messages", counts),
+                        ("metadata", log.metadata),
+                        ("attachments", sorted(log.attachment_names)),
+                        ("episodes", Streamed(c.as_dict() for c in checks)),
+                        ("episodes_without_frames", Streamed(events_only.all())),
+                        ("all_match", not mismatched)], sys.stdout)
         return 1 if mismatched else 0
     damage = ("" if not log.problem else f"; DAMAGED: {log.problem}" if log.complete
               else f"; INCOMPLETE: {log.problem}")

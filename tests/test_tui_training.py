@@ -72,13 +72,23 @@ def test_training_on_the_emulator_is_the_batched_training_and_is_recorded(profil
 def test_pause_and_resume_from_the_checkpoint_gives_the_uninterrupted_agent(profile, tmp_path):
     app = BenchApp(profile, TRACK, "pd", "emulator", learner="eps-miso", episodes=40,
                    checkpoints=tmp_path)
+    holding = threading.Event()
+    shown = app._on_frame_trained
+
+    def hold_in_episode_3(frame, command, state, reward):
+        """Hold the first frame of episode 3 until the pause is asked for, so
+        that it lands mid-run however fast the other 38 episodes would go."""
+        shown(frame, command, state, reward)
+        run = app.device_run
+        if run.training.done == 2 and command is None and not holding.is_set():
+            holding.set()
+            run.pause.wait(60)
+    app._on_frame_trained = hold_in_episode_3
 
     async def session():
         async with app.run_test(size=(100, 34)) as pilot:
             await pilot.press("t")
-            assert await wait_for(pilot, lambda: app.device_run is not None
-                                  and app.device_run.training is not None
-                                  and app.device_run.training.done >= 2, 120)
+            assert await wait_for(pilot, holding.is_set, 120), app.message
             await pilot.press("p")
             assert await wait_for(pilot, lambda: app.state != "training", 60)
             assert app.state == "paused", app.message

@@ -3,7 +3,9 @@ frames and checked against what was recorded."""
 from __future__ import annotations
 
 import json
+import shutil
 import sys
+import tempfile
 
 from hil.errors import UsageError
 from hil.json_stream import Streamed, write_document
@@ -41,13 +43,17 @@ def episodes_report(log: LogStream, as_json: bool) -> int:
     counts = dict(sorted(log.counts.items()))
     mismatched = [c for c in checks if c.matches is False]
     if as_json:
-        write_document([("log", str(log.path)), ("complete", log.complete),
-                        ("problem", log.problem), ("messages", counts),
-                        ("metadata", log.metadata),
-                        ("attachments", sorted(log.attachment_names)),
-                        ("episodes", Streamed(c.as_dict() for c in checks)),
-                        ("episodes_without_frames", Streamed(events_only.all())),
-                        ("all_match", not mismatched)], sys.stdout)
+        # written whole to a spool first: stdout gets the whole document or nothing
+        with tempfile.TemporaryFile("w+", encoding="utf-8") as spool:
+            write_document([("log", str(log.path)), ("complete", log.complete),
+                            ("problem", log.problem), ("messages", counts),
+                            ("metadata", log.metadata),
+                            ("attachments", sorted(log.attachment_names)),
+                            ("episodes", Streamed(c.as_dict() for c in checks)),
+                            ("episodes_without_frames", Streamed(events_only.all())),
+                            ("all_match", not mismatched)], spool)
+            spool.seek(0)
+            shutil.copyfileobj(spool, sys.stdout)
         return 1 if mismatched else 0
     damage = ("" if not log.problem else f"; DAMAGED: {log.problem}" if log.complete
               else f"; INCOMPLETE: {log.problem}")

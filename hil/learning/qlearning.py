@@ -78,7 +78,7 @@ def q_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, n: int, alpha
     q[s, a] += alpha * (target - q[s, a])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def temperature(beta: float, episode: int) -> float:
     """Eq (24): T = 1 / (beta t), t the episode number counted from 1."""
     return 1.0 / (beta * episode)

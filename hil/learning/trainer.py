@@ -301,9 +301,9 @@ def _step(sp, ss, streams, sensors, markers, rules, geometry, js, ag, enc, cap, 
     physics.step_robot(sp, ss, i, dl, dr)
     physics.read_robot(sp, ss, i, sensors, markers)
     # judged at the wire's precision, as a device's frame carries it (SimDevice)
-    r = update_robot(rules, geometry, js, i, sensors, markers, np.rint(ss.t[i] * 1e6) / 1e6,
-                            dl, dr, float(np.float32(ss.progress[i])),
-                            float(np.float32(ss.off_track[i])), True)
+    r = update_robot(rules, geometry, js, i, sensors, markers, np.rint(ss.t[i] * 1e6) / 1e6, dl,
+                     dr, float(np.float32(ss.progress[i])), float(np.float32(ss.off_track[i])),
+                     True)
     _learn(ag.q[i], cur, s, a0, a1, r, ag.n_actions[i], ag.mimo[i], ag.alpha[i], ag.gamma[i],
            js.error[i], js.seen[i], js.end[i], enc.buckets, enc.e_max, enc.previous)
     _tally(ag.prev_symbol, ag.ep_steps, ag.ep_explored, ag.ep_reward, i, cur, explored, r)

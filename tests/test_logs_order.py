@@ -96,7 +96,7 @@ def test_the_tuis_evaluation_and_training_logs_are_in_log_time_order(device, key
     async def session():
         async with app.run_test(size=(100, 34)) as pilot:
             await pilot.press(key)
-            assert await wait_for(pilot, lambda: app.state == state, 120)
+            assert await wait_for(pilot, lambda: app.state == state, 120), (app.state, app.message)
             await pilot.pause(0.2)
 
     asyncio.run(session())

@@ -18,7 +18,7 @@ from hil import sweep_engines
 from hil.cli import main
 from hil.errors import UsageError
 from hil.learning.encoding import StateEncoder
-from hil.learning.learners import learner
+from hil.learning.learners import LEARNERS, learner
 from hil.learning.trainer import BatchTrainer
 from hil.sweep_engines import run_sweep
 from hil.sweep_report import bootstrap_ci, write_report
@@ -186,7 +186,8 @@ def test_the_table_is_the_same_for_any_workers_and_batch_size(tiny, tmp_path):
     assert table[0]["best_score"] == max(tries["scores"]) == float(rows[0]["best_score"])
     complete = [e == "complete" for e in tries["ends"]]
     assert table[0]["completion_rate"] == sum(complete) / 2
-    assert table[0]["episodes"] == 15 and table[0]["eval_seed"] == 0 and table[0]["q_init"] == 50.0
+    assert table[0]["episodes"] == 15 and table[0]["eval_seed"] == 0
+    assert table[0]["q_init"] == LEARNERS["eps-miso"].q_init      # not swept: the learner's default
 
 
 def test_resume_runs_only_the_missing_points_and_gives_the_same_table(tiny, tmp_path, monkeypatch):

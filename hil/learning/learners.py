@@ -41,11 +41,13 @@ PAPER_LEARNERS = {
     "sa-mimo": LearnerConfig("sa-mimo", "mimo21", annealing=True),
 }
 # The settings chosen on paper-train by the selection of docs/reproduction.md
-# (seeds 0-9, never the evaluation courses): every learner's default.
+# (seeds 0-9, never the evaluation courses; docs/selection/select-gamma.toml):
+# every learner's default. The initial Q is half the largest discounted
+# return, 0.5 / (1 - gamma), the rule that gives Table I's gamma its 50.
 CHOSEN = {
-    "eps-miso": {"alpha": 0.1, "epsilon": 0.05},
-    "sa-miso": {"alpha": 0.2, "beta": 0.01},
-    "sa-mimo": {"alpha": 0.2, "beta": 0.05, "mimo_update": "shared"},
+    "eps-miso": {"alpha": 0.1, "epsilon": 0.05, "gamma": 0.998, "q_init": 250.0},
+    "sa-miso": {"alpha": 0.1, "beta": 0.01, "gamma": 0.995, "q_init": 100.0},
+    "sa-mimo": {"alpha": 0.1, "beta": 0.01, "gamma": 0.995, "q_init": 100.0, "mimo_update": "shared"},
 }
 LEARNERS = {name: replace(c, **CHOSEN[name]) for name, c in PAPER_LEARNERS.items()}
 

@@ -21,13 +21,10 @@ from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
 from hil.errors import UsageError
 from hil.learning.agent_file import AgentFileError, load_agent
-from hil.learning.learners import LearnerConfig
+from hil.learning.learners import LEARNING_RANGES, LearnerConfig, range_text, within
 from hil.learning.learners import learner as learner_preset
 
 BASELINES = {"p": make_p, "pd": make_pd}
-# learning parameters: (low, low included, high, high included); None is no bound
-LEARNING_RANGES = {"epsilon": (0.0, True, 1.0, True), "alpha": (0.0, False, 1.0, True),
-                   "gamma": (0.0, True, 1.0, True), "beta": (0.0, False, None, False)}
 
 
 def robot(path: str | None, model: str | None) -> RobotProfile:
@@ -48,25 +45,13 @@ def track(spec: str) -> Track:
     return resolve_track(spec)
 
 
-def _bounds(low, low_in: bool, high, high_in: bool) -> str:
-    if high is None:
-        return f"{'at least' if low_in else 'more than'} {low:g}"
-    if low_in and high_in:
-        return f"between {low:g} and {high:g}"
-    return (f"{'at least' if low_in else 'more than'} {low:g} and"
-            f" {'at most' if high_in else 'less than'} {high:g}")
-
-
 def check_learning(name: str, value: float | None, prefix: str = "--") -> None:
     """A learning parameter (epsilon, alpha, gamma, beta) in its range, or a
     UsageError naming it as `prefix + name` (--epsilon on the command line)."""
     if value is None:
         return
-    low, low_in, high, high_in = LEARNING_RANGES[name]
-    inside = ((value >= low if low_in else value > low)
-              and (high is None or (value <= high if high_in else value < high)))
-    if not (math.isfinite(value) and inside):
-        raise UsageError(f"{prefix}{name} {value:g}: expected {_bounds(low, low_in, high, high_in)}")
+    if not within(value, LEARNING_RANGES[name]):
+        raise UsageError(f"{prefix}{name} {value:g}: expected {range_text(LEARNING_RANGES[name])}")
 
 
 def learner(name: str, prefix: str = "--", paper: bool = False, **params) -> LearnerConfig:

@@ -22,7 +22,7 @@ from hil.arguments import MAX_BUCKETS, MAX_EPISODES, MAX_SEEDS, MAX_TRIES
 from hil.controllers.pd import P_DEFAULTS, PD_DEFAULTS
 from hil.learning.encoding import DEFAULT_BUCKETS
 from hil.learning.actions import MIMO_SETS, MISO_SETS
-from hil.learning.learners import CHOSEN, LEARNERS, MAX_HOLD, MIMO_UPDATES, PAPER_LEARNERS
+from hil.learning.learners import CHOSEN, LEARNERS, MAX_HOLD, MIMO_UPDATES, PAPER_LEARNERS, within
 from hil.setup import BASELINES as SETUP_BASELINES
 from hil.setup import LEARNING_RANGES
 
@@ -150,9 +150,7 @@ def _check_value(sec: Section, name: str, value: Any) -> float | int:
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, int if integer else (int, float)):
         raise sec.fail(name, f"{kind}, a list of them, or a range table", value)
-    inside = ((value >= low if low_in else value > low)
-              and (high is None or (value <= high if high_in else value < high)))
-    if not (math.isfinite(value) and inside):
+    if not within(value, RANGES[name]):
         bound = (f"{'>=' if low_in else '>'} {low:g}"
                  + ("" if high is None else f" and {'<=' if high_in else '<'} {high:g}"))
         raise sec.fail(name, f"{kind} {bound}", value)

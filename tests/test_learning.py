@@ -181,7 +181,7 @@ def test_bad_agent_files_get_clear_errors(tmp_path):
         (_corrupt(tmp_path, "nan.npz", q=np.full((1, 13, 9), np.nan)), "NaN"),
         (_corrupt(tmp_path, "lack.npz", seed=None), "lacks 'seed'"),
         (_corrupt(tmp_path, "who.npz", controller=np.array("dqn")), "unknown learner 'dqn'"),
-        (_corrupt(tmp_path, "obj.npz", q=np.array([{"a": 1}], dtype=object)), "not an agent file"),
+        (_corrupt(tmp_path, "obj.npz", q=np.array([{"a": 1}], dtype=object)), "holds Python objects"),
     ]
     for path, message in cases:
         with pytest.raises(AgentFileError, match=message):

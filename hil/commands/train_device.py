@@ -34,6 +34,11 @@ def start_agent(args, config, encoder):
     if args.resume and agent.training is None:
         raise UsageError(f"--resume {path}: the file holds no training state (it was not"
                          f" written by hil train --device); use --init to fine-tune it")
+    if args.resume and agent.training.episodes > args.episodes:
+        # --episodes is the total the run goes to, counting the checkpoint's
+        raise UsageError(f"--resume {path}: the agent has trained {agent.training.episodes}"
+                         f" episodes, more than --episodes {args.episodes} (the total to reach);"
+                         f" give at least {agent.training.episodes}")
     if args.init:
         agent.training = None                 # its tables only; this run has its own curve
     return agent

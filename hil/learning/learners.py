@@ -1,12 +1,34 @@
 """The paper's three learners, and their defaults."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from hil.learning.actions import ACTION_SETS, MIMO_SETS, MISO_SETS
 
 MIMO_UPDATES = ("independent", "shared")
 MAX_HOLD = 100                # samples: a second at the paper's Ts
+# learning parameters: (low, low included, high, high included); None is no
+# bound (the command line, sweep specs and agent files check against these)
+LEARNING_RANGES = {"epsilon": (0.0, True, 1.0, True), "alpha": (0.0, False, 1.0, True),
+                   "gamma": (0.0, True, 1.0, True), "beta": (0.0, False, None, False)}
+
+
+def within(value: float, bounds: tuple) -> bool:
+    """`value` finite and inside `bounds` (low, low included, high, high included)."""
+    low, low_in, high, high_in = bounds
+    return (math.isfinite(value) and (value >= low if low_in else value > low)
+            and (high is None or (value <= high if high_in else value < high)))
+
+
+def range_text(bounds: tuple) -> str:
+    low, low_in, high, high_in = bounds
+    if high is None:
+        return f"{'at least' if low_in else 'more than'} {low:g}"
+    if low_in and high_in:
+        return f"between {low:g} and {high:g}"
+    return (f"{'at least' if low_in else 'more than'} {low:g} and"
+            f" {'at most' if high_in else 'less than'} {high:g}")
 
 
 @dataclass(frozen=True)

@@ -28,9 +28,15 @@ def open_log(args, command: str, what: str) -> Recorder | None:
         path = Path(args.log)
     else:
         folder = Path(getattr(args, "log_dir", None) or DEFAULT_FOLDER)
+        if folder.exists() and not folder.is_dir():
+            raise UsageError(f"--log-dir {folder}: is a file, not a folder")
         if not folder.is_dir() and not folder.parent.is_dir():
             raise UsageError(f"--log-dir {folder}: no folder {folder.parent}")
-        path = default_log_path(command, what, folder=folder)
+        try:
+            path = default_log_path(command, what, folder=folder)
+        except OSError as exc:           # made if missing: a read-only file system says no
+            raise UsageError(f"--log-dir {folder}: cannot make the folder:"
+                             f" {exc.strerror or exc}") from None
     if path.is_dir():
         raise UsageError(f"--log {path}: is a folder; give a file name")
     if path.exists():
@@ -39,8 +45,8 @@ def open_log(args, command: str, what: str) -> Recorder | None:
         raise UsageError(f"--log {path}: no folder {path.parent}")
     try:
         return Recorder(path)
-    except OSError as exc:
-        raise UsageError(f"--log {path}: cannot write: {exc}") from None
+    except OSError as exc:               # EROFS, EACCES, ENOSPC, ENAMETOOLONG, from the OS
+        raise UsageError(f"{path}: cannot write the log: {exc.strerror or exc}") from None
 
 
 def close_log(recorder: Recorder | None, discard: bool = False) -> None:

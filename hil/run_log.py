@@ -28,11 +28,26 @@ from logs.scene import robot_scene, track_scene
 DEFAULT_FOLDER = Path("runs")
 
 
+# the most characters of WHAT in a default log name: a name from input data (a
+# track's, a robot's) can be of any length, and a file name is at most 255 bytes
+NAME_PART_CHARS = 80
+
+
+def name_part(text: str, limit: int = NAME_PART_CHARS) -> str:
+    """`text` as a part of a file name: every character but an ASCII letter,
+    digit, '.', '_', '+' or '-' becomes '_' (a NUL, a '/', a newline), cut
+    to `limit` characters. The name itself is kept whole in the log's
+    metadata (record_setting)."""
+    safe = "".join(c if c.isascii() and (c.isalnum() or c in "._+-") else "_" for c in text)
+    return safe[:limit] or "_"
+
+
 def default_log_path(command: str, what: str, suffix: str = ".mcap",
                      folder: Path = DEFAULT_FOLDER) -> Path:
-    """runs/YYYYMMDD-HHMMSS-COMMAND-WHAT.mcap (or `suffix`), never an existing file."""
+    """runs/YYYYMMDD-HHMMSS-COMMAND-WHAT.mcap (or `suffix`), never an existing
+    file; WHAT as name_part makes it."""
     folder.mkdir(exist_ok=True)
-    stem = f"{datetime.now():%Y%m%d-%H%M%S}-{command}-{what}".replace("/", "_").replace(":", "_")
+    stem = f"{datetime.now():%Y%m%d-%H%M%S}-{name_part(command)}-{name_part(what)}"
     path = folder / f"{stem}{suffix}"
     k = 1
     while path.exists():

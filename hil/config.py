@@ -23,7 +23,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from devices.world.config import ConfigError, read_toml
+from devices.world.config import ConfigError, quoted, read_toml
 from devices.world.profiles import builtin_profile_names
 from devices.world.tracks import builtin_names
 
@@ -101,7 +101,7 @@ def _value(config: Config, table: str | None, key: str, value) -> str:
                           f" {', '.join(KEYS)}")
     if not isinstance(value, str) or not value:
         raise ConfigError(f"{config.where(table, key)}: expected a non-empty string, got"
-                          f" {value!r}")
+                          f" {quoted(value)}")
     if key not in _PATHS:
         return value
     what, builtins = _PATHS[key]

@@ -45,6 +45,7 @@ INTEGER_PARAMS = ("buckets", "hold")
 CHOSEN_TAG = hashlib.sha256(json.dumps(CHOSEN, sort_keys=True).encode()).hexdigest()[:12]
 MAX_SAMPLES = 100_000
 MAX_VALUES = 10_000
+MAX_POINTS = 1_000_000      # each point is a training run: more is a mistake
 
 
 @dataclass(frozen=True)
@@ -223,11 +224,15 @@ def _learner(sec: Section) -> LearnerSpec:
             values[param] = [_check_value(sec, param, raw)]
     if search == "grid":
         axes = [(p, _grid_values(p, v) if isinstance(v, dict) else v) for p, v in values.items()]
+        # counted from the axes' lengths before any setting is made: three axes
+        # of 10,000 values would be 10^12 settings
+        count = math.prod(len(vals) for _, vals in axes)
+        if count > MAX_SAMPLES:
+            raise sec.fail("search", f"a grid of at most {MAX_SAMPLES:,} settings (this one has"
+                           f" {' x '.join(str(len(v)) for _, v in axes)} = {count:,});"
+                           f" use search = \"random\"")
         settings = tuple(dict(zip([p for p, _ in axes], combo))
                          for combo in itertools.product(*(vals for _, vals in axes)))
-        if len(settings) > MAX_SAMPLES:
-            raise sec.fail("search", f"a grid of at most {MAX_SAMPLES:,} settings (this one has"
-                           f" {len(settings):,}); use search = \"random\"")
     else:
         samples = sec.integer("samples", low=1, high=MAX_SAMPLES)
         rng = np.random.default_rng(sec.integer("seed", 0, low=0))
@@ -240,11 +245,22 @@ def load_spec(path: str | Path) -> SweepSpec:
     """The sweep spec at `path`, validated (ConfigError naming file, field, expectation)."""
     path = Path(path)
     doc = Section(str(path), read_toml(path, "sweep spec"))
-    learners = tuple(_learner(s) for s in doc.tables("learner"))
     seeds = _seeds(doc)
     train = _string_list(doc, "train_tracks", ["paper-train"])
     evals = _string_list(doc, "eval_tracks", ["paper-complex"])
     robots = _string_list(doc, "robots", ["paper"])
+    # each setting is trained on every robot, track and seed: the points are
+    # counted as the learners' settings are made, and refused past MAX_POINTS
+    per_setting = len(seeds) * len(train) * len(robots)
+    learners, count = [], 0
+    for sec in doc.tables("learner"):
+        learners.append(_learner(sec))
+        count += len(learners[-1].settings) * per_setting
+        if count > MAX_POINTS:
+            raise doc.fail("learner", f"a sweep of at most {MAX_POINTS:,} points (settings x"
+                           f" robots x train_tracks x seeds); this one has {count:,} by"
+                           f" {sec.where}")
+    learners = tuple(learners)
     episodes = doc.integer("episodes", 2000, low=1, high=MAX_EPISODES)
     tries = doc.integer("tries", 5, low=1, high=MAX_TRIES)
     eval_seed = doc.integer("eval_seed", low=0) if doc.has("eval_seed") else None

@@ -17,6 +17,10 @@ class ConfigError(ValueError):
     """A configuration file (robot profile, track) is missing or malformed."""
 
 
+# the largest TOML file read: the biggest track we know is a few KiB
+MAX_TOML_BYTES = 16 << 20
+
+
 def builtin_file(folder: str, spec: str, what: str) -> Path:
     """`spec` as a built-in name from devices/FOLDER/*.toml, or as a path."""
     names = builtin_names(folder)
@@ -38,7 +42,9 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
     """Parse a TOML file, turning every failure into a ConfigError naming it."""
     try:
         with open(path, "rb") as f:
-            data = f.read()
+            data = f.read(MAX_TOML_BYTES + 1)    # /dev/zero, a 5 GB file: never whole
+        if len(data) > MAX_TOML_BYTES:
+            raise ConfigError(f"{path}: larger than {MAX_TOML_BYTES >> 20} MiB; no {what} is")
         # editors on Windows save UTF-8 with a byte-order mark, which TOML forbids
         return tomllib.loads(data.removeprefix(b"\xef\xbb\xbf").decode("utf-8"))
     except FileNotFoundError:
@@ -49,6 +55,23 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text file, expected a {what} in TOML") from None
+    except RecursionError:               # tomllib recurses once per array or inline table
+        raise ConfigError(f"{path}: arrays or tables nested too deeply to read"
+                          f" (no {what} needs more than a few levels)") from None
+    except OSError as exc:               # EACCES, EIO, a FIFO that fails, ...
+        raise ConfigError(f"{path}: cannot read the {what} file: {exc.strerror or exc}") from None
+
+
+SHOWN_CHARS = 120    # of a bad value in a message: a field may hold megabytes
+
+
+def quoted(value: Any) -> str:
+    """`value` as an error message quotes it: repr (one line, escaped), cut short."""
+    try:
+        text = repr(value)
+    except RecursionError:               # a list nested deeper than repr goes
+        text = f"a {type(value).__name__} nested too deeply to show"
+    return text if len(text) <= SHOWN_CHARS else text[:SHOWN_CHARS - 3] + "..."
 
 
 class Section:
@@ -70,7 +93,7 @@ class Section:
         return f"{self.where}.{key}" if self.where else key
 
     def fail(self, key: str, expected: str, got: Any = None) -> ConfigError:
-        tail = "" if got is None else f", got {got!r}"
+        tail = "" if got is None else f", got {quoted(got)}"
         return ConfigError(f"{self.source}: field '{self._name(key)}': expected {expected}{tail}")
 
     def _typo_hint(self, key: str) -> str:

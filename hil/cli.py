@@ -14,7 +14,7 @@ from hil import __version__, config, first_run, interrupts
 from hil.commands import (check_robot, emulate, evaluate, firmware, flash, offline, ports, replay,
                           reproduce, sweep, tracks, train, tui, tune)
 from hil.errors import UsageError
-from hil.files import OutputError
+from hil.files import OutputError, StorageError
 from hil.training_run import LogFramesError
 from logs.recorder import RecorderError
 
@@ -89,6 +89,9 @@ def _run(args: argparse.Namespace) -> int:
         if getattr(args, "check", None) is not None:     # checks across options (hil train's batch)
             args.check(args)
         return args.run(args) or 0
+    except StorageError as exc:          # an OutputError, but the run's failure, not the input's
+        print(f"hil {args.command}: write error: {exc}", file=sys.stderr)
+        return 1
     except BAD_INPUT as exc:
         print(f"hil {args.command}: error: {exc}", file=sys.stderr)
         return 2

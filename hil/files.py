@@ -2,6 +2,7 @@
 file unless asked to."""
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from contextlib import contextmanager
@@ -14,6 +15,23 @@ class OutputError(OSError):
     or its folder is missing or refuses new files. An OSError, as the
     failures it reports are; the command line reports it in one line with
     exit status 2, the TUI in its status line."""
+
+
+class StorageError(OutputError):
+    """The storage refused data it had room for when the run began: the disk
+    or the quota filled, an I/O error. The run failed (exit status 1), the
+    input was not bad; what was written before stays."""
+
+
+# the errors of a write that mean the storage, not the path, failed
+STORAGE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG})
+
+
+def output_error(what: str, exc: OSError) -> OutputError:
+    """`exc` as the error of writing `what`: a StorageError if the storage
+    failed, else an OutputError (the path cannot be written)."""
+    kind = StorageError if exc.errno in STORAGE_ERRNOS else OutputError
+    return kind(f"{what}: {exc.strerror or exc}")
 
 
 # where Linux shows the umask without changing it
@@ -65,7 +83,7 @@ def atomic_write(path: Path, mode: str = "wb") -> Iterator[IO]:
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise output_error(f"cannot write {path}", exc) from None
     try:
         with os.fdopen(fd, mode) as f:
             if hasattr(os, "fchmod"):       # POSIX: mkstemp makes 0600 whatever the umask
@@ -76,7 +94,7 @@ def atomic_write(path: Path, mode: str = "wb") -> Iterator[IO]:
         os.replace(tmp, path)
     except OSError as exc:
         Path(tmp).unlink(missing_ok=True)
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise output_error(f"cannot write {path}", exc) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -7,7 +7,7 @@ from pathlib import Path
 from hil.arguments import nonempty
 from hil.errors import UsageError
 from hil.run_log import DEFAULT_FOLDER, default_log_path
-from logs.recorder import Recorder
+from logs.recorder import Recorder, RecorderError
 
 
 def add_log_options(parser) -> None:
@@ -45,6 +45,8 @@ def open_log(args, command: str, what: str) -> Recorder | None:
         raise UsageError(f"--log {path}: no folder {path.parent}")
     try:
         return Recorder(path)
+    except RecorderError as exc:         # its process could not write the file's start
+        raise UsageError(str(exc)) from None
     except OSError as exc:               # EROFS, EACCES, ENOSPC, ENAMETOOLONG, from the OS
         raise UsageError(f"{path}: cannot write the log: {exc.strerror or exc}") from None
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.errors import UsageError
+from hil.files import output_error
 from hil.learning.agent_file import save_agent
 from hil.sweep import (PointResult, Worlds, auto_batch_size, batches, read_point, run_batch, table,
                        write_point, write_table)
@@ -138,9 +139,12 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
     if not resume and folder.is_dir() and any(folder.glob("*.json")):
         raise UsageError(f"{out} already holds a sweep's points; pass --resume to continue it,"
                          f" or choose another --out")
-    folder.mkdir(parents=True, exist_ok=True)
-    if keep_agents:
-        (out / "agents").mkdir(exist_ok=True)
+    try:                              # a read-only or full file system says so here
+        folder.mkdir(parents=True, exist_ok=True)
+        if keep_agents:
+            (out / "agents").mkdir(exist_ok=True)
+    except OSError as exc:
+        raise output_error(f"--out {out}: cannot make {exc.filename or folder}", exc) from None
     records: dict[int, dict] = {}
     if resume:
         for p in pts:

@@ -69,6 +69,7 @@ class Recorder:
             self.path.unlink(missing_ok=True)
             raise
         self._pipe = self.process.stdin
+        self._cause: str | None = None       # why the recorder process stopped, once known
         if fcntl is not None:
             try:                      # a big pipe: the bench writes a block without a wait
                 fcntl.fcntl(self._pipe.fileno(), F_SETPIPE_SZ, PIPE_BYTES)
@@ -216,8 +217,7 @@ class Recorder:
                 while sent < len(data):
                     sent += os.write(self._pipe.fileno(), data[sent:])
             except (BrokenPipeError, ValueError, OSError) as exc:
-                raise RecorderError(f"{self.path}: the recorder process stopped"
-                                    f" (exit status {self.process.poll()}): {exc}") from exc
+                raise RecorderError(self._stopped(exc)) from exc
             finally:
                 del self.out[:sent]
 
@@ -226,7 +226,27 @@ class Recorder:
         if not line:
             raise RecorderError(f"{self.path}: the recorder process stopped"
                                 f" (exit status {self.process.wait()})")
-        return orjson.loads(line)
+        answer = orjson.loads(line)
+        if "error" in answer:                # it could not write: its own words
+            raise RecorderError(f"{self.path}: {answer['error']}")
+        return answer
+
+    def _stopped(self, exc: BaseException) -> str:
+        """Why the pipe to the recorder process broke: the cause it wrote on
+        its way out (a full disk), else its exit status and the pipe's error."""
+        if self._cause is None:              # found once (the timer's thread may find it)
+            self._cause = f"{self.path}: the recorder process stopped (exit status"
+            try:
+                self.process.wait(timeout=5)
+                for line in self.process.stdout.read().splitlines():
+                    answer = orjson.loads(line)
+                    if "error" in answer:
+                        self._cause = f"{self.path}: {answer['error']}"
+            except (subprocess.TimeoutExpired, OSError, ValueError):
+                pass
+            if self._cause.endswith("(exit status"):
+                self._cause += f" {self.process.poll()}): {exc}"
+        return self._cause
 
     @property
     def size(self) -> int:

@@ -149,10 +149,22 @@ def main() -> None:
             signal.signal(getattr(signal, name), signal.SIG_IGN)
     path, library = sys.argv[1], sys.argv[2]
     stdin, stdout = sys.stdin.fileno(), sys.stdout.buffer
-    session = Session(open(path, "r+b"), library)    # created, empty, by the parent
-    stdout.write(orjson.dumps({"channels": session.channels}) + b"\n")
-    stdout.flush()
-    serve(session, stdin, stdout)
+    try:
+        session = Session(open(path, "r+b"), library)    # created, empty, by the parent
+        stdout.write(orjson.dumps({"channels": session.channels}) + b"\n")
+        stdout.flush()
+        serve(session, stdin, stdout)
+    except OSError as exc:
+        # the disk filled, the file system went read-only, an I/O error: the
+        # cause goes to the bench on the answer channel (logs.recorder raises
+        # it in one line), and what the OS took stays in the file
+        try:
+            stdout.write(orjson.dumps({"error": f"cannot write the log:"
+                                                f" {exc.strerror or exc}"}) + b"\n")
+            stdout.flush()
+        except OSError:                   # the bench is gone too: no one to tell
+            pass
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -21,6 +22,7 @@ from hil.sweep import (PointResult, Worlds, auto_batch_size, batches, read_point
 from hil.sweep_spec import Point, SweepSpec, points
 
 ENGINES = ("local", "ray")
+PARENT_POLL_S = 0.25                  # how often a pool worker checks that the sweep lives
 Done = Callable[[list[PointResult]], None]
 
 
@@ -39,7 +41,8 @@ def run_local(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], worke
         return
     threads = max(1, cores() // workers)
     # spawn, not fork: the parent may already run numba's thread pool, which a fork would copy
-    pool = ProcessPoolExecutor(min(workers, len(batches)), mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(min(workers, len(batches)), mp_context=multiprocessing.get_context("spawn"),
+                               initializer=watch_parent, initargs=(os.getpid(),))
     try:
         pending = {pool.submit(run_batch, spec, worlds, b, keep_agents, threads) for b in batches}
         while pending:
@@ -55,6 +58,20 @@ def run_local(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], worke
             proc.terminate()
         raise
     pool.shutdown()
+
+
+def watch_parent(parent: int) -> None:
+    """A pool worker's start: end this worker when the sweep's process dies.
+    A SIGKILL gives the pool no chance to stop its workers, which then wait
+    on its queue for ever; an orphan's parent becomes another process, which
+    a thread here sees within PARENT_POLL_S (the trainer's kernels release
+    the GIL). Windows keeps an orphan's parent id: there the watch never fires."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)                   # no clean-up to run: the batch is lost either way
+
+    threading.Thread(target=watch, name="hil-parent-watch", daemon=True).start()
 
 
 def _ray():

@@ -213,7 +213,7 @@ def begin_training(device: Device, device_spec: str, profile, track, config: Lea
     cannot have), its log begun: how `hil train --device` and the TUI's
     Train both start."""
     check_fits_profile(device.info, profile, track)
-    rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info))
+    rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info, track))
     geometry = ArrayGeometry.of(profile)
     labels = (track.direction_label(False), track.direction_label(True))
     training = DeviceTraining(device, config, encoder, seed, episodes, rules, geometry, labels,

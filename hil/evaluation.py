@@ -14,6 +14,7 @@ from devices.device import Device, DeviceInfo, ProtocolViolation
 from devices.transports.identity import named
 from devices.world.profiles import builtin_profile_names
 from devices.world.tracks import builtin_names
+from devices.world.tracks.sight import first_place
 from hil.controllers.base import Controller
 from hil.episode import run_episode, try_seeds
 from hil.judge import EpisodeResult, operator_verdict
@@ -65,14 +66,20 @@ def _pass(option: str, name: str, builtins: list[str]) -> str:
     return f"pass {option} the file that the robot's {name} was loaded from"
 
 
-def choose_judge(choice: str | None, info: DeviceInfo) -> str:
+def choose_judge(choice: str | None, info: DeviceInfo, track=None) -> str:
     """The judge for a device: `choice`, or truth where the device sends
-    ground truth and markers where it does not."""
+    ground truth and markers where it does not. The markers judge is refused
+    on a `track` where the marker sensors cannot tell markers apart."""
     if choice is None:
-        return "truth" if info.ground_truth else "markers"
+        choice = "truth" if info.ground_truth else "markers"
     if choice == "truth" and not info.ground_truth:
         raise JudgeError(f"the judge 'truth' needs ground truth, and this device ({info.kind})"
                          f" sends none: use markers or operator")
+    if choice == "markers" and track is not None and track.marker_warnings:
+        # a count of markers there is wrong, and every score after it (docs/tracks.md)
+        raise JudgeError(f"the marker judge cannot be trusted on track {track.name}: at"
+                         f" {first_place(track.marker_warnings)}; judge with truth"
+                         f"{'' if info.ground_truth else ' (on a device that sends it) or operator'}")
     return choice
 
 
@@ -139,7 +146,7 @@ def evaluate_on_device(device: Device, controller: Controller, profile, track, t
     Tapping the device's wire into the log is the caller's: from before the
     hello to after the closing STOP, which are outside the tries."""
     check_fits_profile(device.info, profile, track)
-    rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info))
+    rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info, track))
     geometry = ArrayGeometry.of(profile)
     if run_log is not None:
         run_log.begin(profile, track, rules, geometry, controller.config(), device_spec, seed,

@@ -73,7 +73,10 @@ def record_setting(rec: Recorder, profile, track, rules=None, geometry=None,
     rec.metadata("robot", {k: v for k, v in asdict(profile).items()})
     rec.metadata("track", {"name": track.name, "segments": len(track.segments),
                            "length_m": track.length_m, "closed": track.closed,
-                           "source": track.source})
+                           "source": track.source,
+                           # where the marker sensors cannot tell markers apart
+                           **({"marker_warnings": list(track.marker_warnings)}
+                              if track.marker_warnings else {})})
     if rules is not None:
         rec.metadata("rules", {**rules.as_dict(), "lateral_m": geometry.lateral_m.tolist(),
                                "ahead_m": geometry.ahead_m})

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,6 +18,7 @@ from devices.world.profiles import (
 )
 from devices.robots.endpoint import Faults, RobotEndpoint
 from devices.world.tracks import Track, resolve_track
+from devices.world.tracks.sight import first_place
 from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
 from hil.errors import UsageError
@@ -42,7 +44,19 @@ def robot(path: str | None, model: str | None) -> RobotProfile:
 
 
 def track(spec: str) -> Track:
-    return resolve_track(spec)
+    """The track `spec` names; a place where the marker sensors cannot tell
+    markers apart is said on stderr (the markers judge refuses the track)."""
+    loaded = resolve_track(spec)
+    if loaded.marker_warnings:
+        print(f"hil: warning: {marker_warning(loaded)}", file=sys.stderr, flush=True)
+    return loaded
+
+
+def marker_warning(track: Track) -> str:
+    """One line for a track's marker_warnings."""
+    return (f"{track.source}: the marker sensors cannot tell markers apart at"
+            f" {first_place(track.marker_warnings)}; judged by truth its scores hold, the"
+            f" markers judge refuses it")
 
 
 def check_learning(name: str, value: float | None, prefix: str = "--") -> None:

@@ -1,5 +1,6 @@
 """Held-out tracks (tests/tracks/) and the load-time course rules."""
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -124,7 +125,7 @@ def test_the_robot_profiles_put_their_marker_sensors_where_the_check_assumes():
 def test_builtins_pass_every_check(name):
     t = resolve_track(name)
     assert t.crossings == ()
-    check_marker_sight(t)
+    assert check_marker_sight(t) == () == t.marker_warnings
 
 
 BAD = {
@@ -194,16 +195,23 @@ def test_a_marker_next_to_a_crossing_is_seen_from_the_other_leg(tmp_path):
     text = text.replace("segments = [0, 2]", "segments = [1, 3]")
     path = tmp_path / "eight.toml"
     path.write_text(text)
-    with pytest.raises(ConfigError, match=r"marker sensor \(\d+ mm from the line\) passes over the corner"
-                                          r" marker between segment\[0\] and segment\[1\] while on segment\[3\]"):
-        load_track(path)
+    # the marker sensors cannot tell that marker from the crossing leg's: a
+    # warning for the marker judge, not a refusal (issue 28)
+    [warning] = load_track(path).marker_warnings
+    assert re.fullmatch(r"segment\[3\]: the (left|right) marker sensor \(\d+ mm from the line\) passes"
+                        r" over the corner marker between segment\[0\] and segment\[1\] while on"
+                        r" segment\[3\], away from that marker's boundary", warning)
 
 
 def test_the_issue_geometry_merges_markers_on_a_10cm_corner():
     """Today's markers (20-180 mm) read by sensors 100 mm out: inside a 10 cm
     corner the sensor sits on the corner's centre, where both markers are."""
     t = replace(load_track(TRACKS / "rectangle-10cm.toml"), markers=Markers(0.100, 0.160, 0.040))
-    with pytest.raises(ConfigError, match=r"would be seen as one marker by the left marker sensor"):
+    # which a sensor cannot tell apart (a warning), but markers that lie on
+    # one another are a course made wrong, whoever reads it: refused
+    with pytest.raises(ConfigError, match=r"field 'segment\[1\]': the corner marker between"
+                                          r" segment\[0\] and segment\[1\] and the corner marker"
+                                          r" between segment\[1\] and segment\[2\] overlap"):
         check_marker_sight(t, 0.100)
 
 
@@ -226,6 +234,7 @@ def test_a_short_tight_arc_merges_the_default_markers_but_a_longer_one_does_not(
         path = tmp_path / f"arc{angle}.toml"
         path.write_text(body)
         return path
-    load_track(track(75))
-    with pytest.raises(ConfigError, match=r"field 'segment\[1\]': .* would be seen as one marker"):
-        load_track(track(60))
+    assert load_track(track(75)).marker_warnings == ()
+    [warning] = load_track(track(60)).marker_warnings       # loads, with the place named
+    assert re.match(r"segment\[1\]: .* would be seen as one marker .*: \d mm apart along its path,"
+                    r" less than 10 mm$", warning)

@@ -37,7 +37,7 @@ def eval_command(args) -> int:
     agent = Path(args.controller) if args.controller.endswith(".npz") else None
     try:
         with device:
-            judge = choose_judge(args.judge, device.info)
+            judge = choose_judge(args.judge, device.info, track)
             if device.info.operator:
                 print(f"hil eval: the robot waits for its operator before each try: place it on"
                       f" the start line and press its start button (each try waits up to"

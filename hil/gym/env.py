@@ -32,7 +32,7 @@ def make_rules(profile, track, judge: str | None, info) -> EpisodeRules:
     if judge == "operator":
         raise ValueError("judge 'operator' needs a person to credit each episode's segments;"
                          " an environment takes truth or markers")
-    return EpisodeRules.for_run(track, profile, choose_judge(judge, info))
+    return EpisodeRules.for_run(track, profile, choose_judge(judge, info, track))
 
 
 class EpisodePlan:

@@ -128,6 +128,9 @@ class Track:
     markers: Markers = field(default_factory=Markers)
     source: str = "<built-in>"
     crossings: tuple[Crossing, ...] = ()
+    # places where the marker sensors cannot tell markers apart (tracks/sight.py):
+    # the marker judge refuses the track, the truth judge does not need them
+    marker_warnings: tuple[str, ...] = ()
 
     @property
     def length_m(self) -> float:

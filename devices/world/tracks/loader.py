@@ -86,8 +86,7 @@ def load_track(path: str | Path) -> Track:
     crossings = tuple(locate_crossing(track, k, a, b) for k, (a, b) in enumerate(declared))
     track = replace(track, crossings=crossings)
     check_proximity(track)
-    check_marker_sight(track)
-    return track
+    return replace(track, marker_warnings=check_marker_sight(track))
 
 
 def _crossing_pair(c: Section) -> tuple[int, int]:

@@ -28,16 +28,22 @@ MIN_LINE_CLEARANCE_M = 0.005  # from a marker to the edge of any part of the lin
 STEP_M = 0.001
 
 
-def check_marker_sight(track: Track, sensor_offset_m: float = MARKER_SENSOR_OFFSET_M) -> None:
+def check_marker_sight(track: Track, sensor_offset_m: float = MARKER_SENSOR_OFFSET_M
+                       ) -> tuple[str, ...]:
     """Refuse a track on which a marker sensor at `sensor_offset_m` from the
-    line could see a marker together with another, away from its own
-    boundary, or not at all; or where a marker comes near the line."""
+    line misses a marker, or where a marker comes near the line or another.
+    Return, as warnings (field first, then what is wrong), the places where
+    a sensor could see a marker together with another or away from its own
+    boundary: there the marker sensors cannot tell markers apart, which a
+    course that obeys the Robotrace rules may do (inside a 10 cm arc), and
+    only the marker judge needs them to."""
     line = dense_line(track, STEP_M)
     places = track.marker_places()
+    found: dict[tuple, str] = {}          # one warning a place, at the first offset that finds it
     for d in (sensor_offset_m - SENSOR_WANDER_M, sensor_offset_m, sensor_offset_m + SENSOR_WANDER_M):
         own = set()
         for side in (1.0, -1.0):
-            own |= _check_path(track, line, places, side, d)
+            own |= _check_path(track, line, places, side, d, found)
         for m, place in enumerate(places):
             if m not in own:
                 mk = track.markers
@@ -50,6 +56,13 @@ def check_marker_sight(track: Track, sensor_offset_m: float = MARKER_SENSOR_OFFS
                              f" ({sensor_offset_m * 1000:g} +- {SENSOR_WANDER_M * 1000:g} mm)")
     _check_overlap(track, places)
     _check_clearance(track, line, places)
+    return tuple(found.values())
+
+
+def first_place(warnings: tuple[str, ...]) -> str:
+    """The first of check_marker_sight's warnings, and how many more there are."""
+    more = f" (and {len(warnings) - 1} more)" if len(warnings) > 1 else ""
+    return f"{warnings[0]}{more}"
 
 
 def _check_overlap(track: Track, places: list[MarkerPlace]) -> None:
@@ -93,9 +106,11 @@ def _inside(track, centre, along, across, pts, i, j) -> np.ndarray:
     return (a <= track.markers.length_m / 2) & (c <= track.markers.width_m / 2)
 
 
-def _check_path(track: Track, line: DenseLine, places: list[MarkerPlace], side: float, d: float) -> set[int]:
+def _check_path(track: Track, line: DenseLine, places: list[MarkerPlace], side: float, d: float,
+                found: dict[tuple, str]) -> set[int]:
     """Check the markers seen along one sensor's path; return those it sees
-    at their own boundary."""
+    at their own boundary, or cannot tell from another (each such place
+    put in `found`, keyed by side and markers)."""
     n = len(track.segments)
     lateral = np.stack([-np.cos(line.heading), -np.sin(line.heading)], 1)
     path = line.xy + side * d * lateral
@@ -105,15 +120,21 @@ def _check_path(track: Track, line: DenseLine, places: list[MarkerPlace], side: 
     hit = _inside(track, centre, along, across, path, i, j)
     i, j = i[hit], j[hit]
     owner = np.full(path.shape[0], -1)
+    confused: set[int] = set()
     twice = np.bincount(i, minlength=path.shape[0]) > 1
-    if twice.any():
-        k = int(np.argmax(twice))
-        both = sorted(set(j[i == k].tolist()))[:2]
-        raise _merge(track, line, places, side, d, both, int(line.segment[k]), 0.0)
+    under: dict[int, set[int]] = {}       # sample -> the markers under the sensor there
+    for k, m in zip(i[twice[i]].tolist(), j[twice[i]].tolist()):
+        under.setdefault(k, set()).add(m)
+    for k, markers in under.items():      # two markers under the sensor at once
+        both = tuple(sorted(markers)[:2])
+        if (side, both) not in found:
+            found[side, both] = _merge(track, line, places, side, d, both,
+                                       int(line.segment[k]), 0.0)
+        confused.update(markers)
     owner[i] = j
     runs = _runs(owner, line.closed)
     if not runs:
-        return set()
+        return confused
     step = np.hypot(*np.diff(path, axis=0).T)
     walked = np.concatenate([[0.0], np.cumsum(step)])
     total = walked[-1] + (float(np.hypot(*(path[0] - path[-1]))) if line.closed else 0.0)
@@ -124,13 +145,14 @@ def _check_path(track: Track, line: DenseLine, places: list[MarkerPlace], side: 
         b = boundary_s[place.boundary]
         if place.side == side and _run_covers(line, lo, hi, b):
             seen.add(m)
-        else:
+        elif m not in confused:
             mid = lo if hi < lo else (lo + hi) // 2
             k = int(line.segment[mid])
-            raise refuse(track.source, f"segment[{min(max(k, 0), n - 1)}]",
-                         f"the {_side_name(side)} marker sensor ({d * 1000:.0f} mm from the line)"
-                         f" passes over {place.describe(n)} while on {line.name(k)}; expected each"
-                         f" marker to be seen only at its own boundary, by the sensor on its side")
+            confused.add(m)
+            found.setdefault((side, (m,)), (
+                f"segment[{min(max(k, 0), n - 1)}]: the {_side_name(side)} marker sensor"
+                f" ({d * 1000:.0f} mm from the line) passes over {place.describe(n)} while on"
+                f" {line.name(k)}, away from that marker's boundary"))
     for r in range(len(runs) if line.closed else len(runs) - 1):
         lo, hi, m = runs[r]
         lo2, hi2, m2 = runs[(r + 1) % len(runs)]
@@ -141,19 +163,22 @@ def _check_path(track: Track, line: DenseLine, places: list[MarkerPlace], side: 
             gap += total
         if gap < MIN_MARKER_GAP_M:
             mid = hi if lo2 < hi else (hi + lo2) // 2
-            raise _merge(track, line, places, side, d, [m, m2], int(line.segment[mid]), gap)
-    return seen
+            pair = tuple(sorted((m, m2)))
+            if (side, pair) not in found:
+                found[side, pair] = _merge(track, line, places, side, d, pair,
+                                           int(line.segment[mid]), gap)
+            confused.update(pair)
+    return seen | confused
 
 
-def _merge(track, line, places, side, d, pair, k, gap) -> Exception:
+def _merge(track, line, places, side, d, pair, k, gap) -> str:
     n = len(track.segments)
     a, b = (places[m].describe(n) for m in pair)
     apart = "overlapping" if gap <= 0 else f"{gap * 1000:.0f} mm apart"
-    return refuse(track.source, f"segment[{min(max(k, 0), n - 1)}]",
-                  f"{a} and {b} would be seen as one marker by the {_side_name(side)} marker sensor"
-                  f" ({d * 1000:.0f} mm from the line) on {line.name(k)}: {apart} along its"
-                  f" path; expected at least {MIN_MARKER_GAP_M * 1000:g} mm between markers"
-                  f" (make the segment longer or the markers smaller)")
+    return (f"segment[{min(max(k, 0), n - 1)}]: {a} and {b} would be seen as one marker by the"
+            f" {_side_name(side)} marker sensor ({d * 1000:.0f} mm from the line) on"
+            f" {line.name(k)}: {apart} along its path, less than"
+            f" {MIN_MARKER_GAP_M * 1000:g} mm")
 
 
 def _side_name(side: float) -> str:

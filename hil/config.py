@@ -23,7 +23,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from devices.world.config import ConfigError, quoted, read_toml
+from devices.world.config import ConfigError, printable, quoted, read_toml
 from devices.world.profiles import builtin_profile_names
 from devices.world.tracks import builtin_names
 
@@ -74,7 +74,8 @@ class Config:
     tables: dict[str, dict[str, str]] = field(default_factory=dict)
 
     def where(self, table: str | None, key: str) -> str:
-        return f"{self.path}: " + (f"[{table}] {key}" if table else key)
+        key = printable(key)
+        return f"{self.path}: " + (f"[{printable(table)}] {key}" if table else key)
 
 
 def load(env: dict[str, str] | None = None) -> Config:
@@ -109,10 +110,15 @@ def _value(config: Config, table: str | None, key: str, value) -> str:
         return value
     path = Path(value).expanduser()
     path = path if path.is_absolute() else config.path.parent / path
-    if key != "log-dir" and not path.is_file():
+    try:
+        found = key == "log-dir" or path.is_file()
+    except OSError as exc:                # a name too long for the OS, a loop of links
+        raise ConfigError(f"{config.where(table, key)}: {printable(value)}:"
+                          f" {exc.strerror or exc}") from None
+    if not found:
         raise ConfigError(f"{config.where(table, key)}: expected a built-in {what}"
-                          f" ({', '.join(builtins())}) or a {what} file, got '{value}'"
-                          f" (no file {path})")
+                          f" ({', '.join(builtins())}) or a {what} file, got"
+                          f" '{printable(value)}' (no file {printable(str(path), 400)})")
     return str(path)
 
 
@@ -147,11 +153,11 @@ def _set(action: argparse.Action, config: Config, table: str | None, key: str,
                           f" command line, a config file cannot set it")
     try:
         checked = action.type(value) if action.type is not None else value
-    except argparse.ArgumentTypeError as exc:
-        raise ConfigError(f"{config.where(table, key)}: {exc}") from None
+    except argparse.ArgumentTypeError as exc:   # its words quote the value: kept short
+        raise ConfigError(f"{config.where(table, key)}: {printable(str(exc), 400)}") from None
     if action.choices is not None and checked not in action.choices:
         raise ConfigError(f"{config.where(table, key)}: expected one of"
-                          f" {', '.join(map(str, action.choices))}, got '{value}'")
+                          f" {', '.join(map(str, action.choices))}, got '{printable(value)}'")
     action.default = checked
     note = f"{value}, from {shown(config.path)}".replace("%", "%%")
     help_text = action.help or ""

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
+from cli_output import error_lines
 from hil.cli import main
 from hil.run_log import NAME_PART_CHARS, name_part
 
@@ -48,3 +49,14 @@ def test_a_hostile_track_name_gives_a_safe_log_name_and_stays_in_the_metadata(tm
     assert meta["track"]["name"] == name
     assert "Traceback" not in err and f"log: {log}" in err
 
+
+
+@pytest.mark.parametrize("spec, cause", [
+    ("a\0b.toml", "not a file name (it holds a NUL character)"),
+    ("t" * 5000 + ".toml", "cannot read the track file: File name too long"),
+    ("a\nb", "unknown track 'a\\nb': expected a built-in name"),
+], ids=["nul", "5000-chars", "newline"])
+def test_a_hostile_track_argument_is_one_line(capsys, spec, cause):
+    assert main(["eval", "--track", spec, "--no-log"]) == 2
+    [line] = error_lines(capsys.readouterr().err)
+    assert line.startswith("hil eval: error: ") and cause in line and len(line) < 600

@@ -27,9 +27,13 @@ def builtin_file(folder: str, spec: str, what: str) -> Path:
     if spec in names:
         return Path(str(resources.files("devices") / folder / f"{spec}.toml"))
     path = Path(spec)
-    if path.suffix == ".toml" or path.exists() or "/" in spec:
+    try:
+        exists = path.exists()
+    except OSError:                       # a name too long for the OS: read_toml says so
+        exists = True
+    if path.suffix == ".toml" or exists or "/" in spec:
         return path
-    raise ConfigError(f"unknown {what} '{spec}': expected a built-in name"
+    raise ConfigError(f"unknown {what} '{printable(spec)}': expected a built-in name"
                       f" ({', '.join(names)}) or a path to a .toml {what} file")
 
 
@@ -40,29 +44,42 @@ def builtin_names(folder: str) -> list[str]:
 
 def read_toml(path: Path, what: str) -> dict[str, Any]:
     """Parse a TOML file, turning every failure into a ConfigError naming it."""
+    shown = printable(str(path), 400)     # as the messages name it (a name from input data)
     try:
         with open(path, "rb") as f:
             data = f.read(MAX_TOML_BYTES + 1)    # /dev/zero, a 5 GB file: never whole
         if len(data) > MAX_TOML_BYTES:
-            raise ConfigError(f"{path}: larger than {MAX_TOML_BYTES >> 20} MiB; no {what} is")
+            raise ConfigError(f"{shown}: larger than {MAX_TOML_BYTES >> 20} MiB; no {what} is")
         # editors on Windows save UTF-8 with a byte-order mark, which TOML forbids
         return tomllib.loads(data.removeprefix(b"\xef\xbb\xbf").decode("utf-8"))
+    except ConfigError:                  # the size's, above (a ValueError too)
+        raise
     except FileNotFoundError:
-        raise ConfigError(f"{path}: no such {what} file") from None
+        raise ConfigError(f"{shown}: no such {what} file") from None
     except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, expected a {what} file") from None
+        raise ConfigError(f"{shown}: is a directory, expected a {what} file") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+        raise ConfigError(f"{shown}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a text file, expected a {what} in TOML") from None
+        raise ConfigError(f"{shown}: not a text file, expected a {what} in TOML") from None
     except RecursionError:               # tomllib recurses once per array or inline table
-        raise ConfigError(f"{path}: arrays or tables nested too deeply to read"
+        raise ConfigError(f"{shown}: arrays or tables nested too deeply to read"
                           f" (no {what} needs more than a few levels)") from None
-    except OSError as exc:               # EACCES, EIO, a FIFO that fails, ...
-        raise ConfigError(f"{path}: cannot read the {what} file: {exc.strerror or exc}") from None
+    except OSError as exc:               # EACCES, EIO, ENAMETOOLONG, a FIFO that fails, ...
+        raise ConfigError(f"{shown}: cannot read the {what} file: {exc.strerror or exc}") from None
+    except ValueError:                   # open()'s, for a NUL in the name (TOML's are above)
+        raise ConfigError(f"{shown}: not a file name (it holds a NUL character)") from None
 
 
 SHOWN_CHARS = 120    # of a bad value in a message: a field may hold megabytes
+
+
+def printable(text: str, limit: int = SHOWN_CHARS) -> str:
+    """A name from input data (a key, a track's name) as a message shows it:
+    on one line, with a newline or a NUL escaped, cut to `limit` characters."""
+    if not text.isprintable():
+        text = text.encode("unicode_escape").decode("ascii")
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def quoted(value: Any) -> str:
@@ -90,6 +107,7 @@ class Section:
         self._seen: set[str] = set()
 
     def _name(self, key: str) -> str:
+        key = printable(key)              # a key from the file: any string TOML can quote
         return f"{self.where}.{key}" if self.where else key
 
     def fail(self, key: str, expected: str, got: Any = None) -> ConfigError:
@@ -100,7 +118,7 @@ class Section:
         """A missing field is often a misspelt one: name the look-alike if any."""
         stray = [k for k in self.table if k not in self._seen]
         close = difflib.get_close_matches(key, stray, n=1)
-        return f"; found '{close[0]}' instead" if close else ""
+        return f"; found '{printable(close[0])}' instead" if close else ""
 
     def has(self, key: str) -> bool:
         return key in self.table

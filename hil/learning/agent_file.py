@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import numpy.lib.format as npy
 
+from devices.world.config import printable
 from hil.files import atomic_write
 from hil.limits import MAX_BUCKETS, MAX_EPISODES, MAX_Q_VALUES
 from hil.learning.actions import ACTION_SETS
@@ -29,9 +30,10 @@ FORMAT = "hil-agent"
 VERSION = 1
 ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")   # what np.load checks for (.npz, empty .npz)
 # the file's members (each NAME.npy), as save_agent writes them
-SMALL_MEMBERS = ("format", "version", "controller", "actions", "annealing", "alpha", "gamma", "epsilon",
-           "beta", "q_init", "hold", "mimo_update", "buckets", "previous", "e_max", "act_left",
-           "act_right", "seed", "meta_json", "train_episodes", "train_rng", "train_schedule_from")
+SMALL_MEMBERS = ("format", "version", "controller", "actions", "annealing", "alpha", "gamma",
+                 "epsilon", "beta", "q_init", "hold", "mimo_update", "buckets", "previous", "e_max",
+                 "act_left", "act_right", "seed", "meta_json", "train_episodes", "train_rng",
+                 "train_schedule_from")
 # members whose size the small ones fix (the Q-table, the training curve's columns)
 SIZED = ("q", *(f"curve_{name}" for name in EpisodeLog.__dataclass_fields__))
 MEMBERS = frozenset((*SMALL_MEMBERS, *SIZED))
@@ -185,7 +187,7 @@ def _sized_limits(path: Path, data: dict) -> dict[str, int]:
     fields that fix their shapes (8 bytes a value, and a .npy header)."""
     actions = _field(path, data, "actions", "str")
     if actions not in ACTION_SETS:
-        raise AgentFileError(f"{path}: unknown action set '{actions}'")
+        raise AgentFileError(f"{path}: unknown action set '{printable(actions)}'")
     aset = ACTION_SETS[actions]
     states = StateEncoder(_buckets(path, data), _field(path, data, "previous", "bool")).states
     # the trainer holds two tables as wide as the action set for every agent
@@ -253,10 +255,8 @@ def _validate(path: Path, data: dict) -> Agent:
     _kind(path, data)
     name = _field(path, data, "controller", "str")
     if name not in LEARNERS:
-        raise AgentFileError(f"{path}: unknown learner '{name}' (expected one of {', '.join(LEARNERS)})")
-    actions = _field(path, data, "actions", "str")
-    if actions not in ACTION_SETS:
-        raise AgentFileError(f"{path}: unknown action set '{actions}'")
+        raise AgentFileError(f"{path}: unknown learner '{printable(name)}' (expected one of {', '.join(LEARNERS)})")
+    actions = _field(path, data, "actions", "str")       # a known set: _sized_limits checked
     config = LearnerConfig(name, actions, _field(path, data, "annealing", "bool"),
                            **{key: _number(path, data, key, bounds)
                               for key, bounds in LEARNING_RANGES.items()},
@@ -306,7 +306,7 @@ def _decision(path: Path, data: dict) -> dict:
     if "mimo_update" in data:
         update = _field(path, data, "mimo_update", "str")
         if update not in MIMO_UPDATES:
-            raise AgentFileError(f"{path}: unknown 'mimo_update' '{update}' (expected one of"
+            raise AgentFileError(f"{path}: unknown 'mimo_update' '{printable(update)}' (expected one of"
                                  f" {', '.join(MIMO_UPDATES)})")
         out["mimo_update"] = update
     return out

@@ -34,6 +34,17 @@ def output_error(what: str, exc: OSError) -> OutputError:
     return kind(f"{what}: {exc.strerror or exc}")
 
 
+def make_folders(option: str, out: Path, *folders: Path) -> None:
+    """Make `folders` (and their parents) for the output folder `out` that
+    `option` names: a read-only or full file system, or a file in the way,
+    is one error naming the folder and the cause."""
+    try:
+        for folder in folders:
+            Path(folder).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise output_error(f"{option} {out}: cannot make {exc.filename or out}", exc) from None
+
+
 # where Linux shows the umask without changing it
 _STATUS = Path("/proc/self/status")
 

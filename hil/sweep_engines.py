@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.errors import UsageError
-from hil.files import output_error
+from hil.files import make_folders
 from hil.learning.agent_file import save_agent
 from hil.sweep import (PointResult, Worlds, auto_batch_size, batches, read_point, run_batch, table,
                        write_point, write_table)
@@ -156,12 +156,7 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
     if not resume and folder.is_dir() and any(folder.glob("*.json")):
         raise UsageError(f"{out} already holds a sweep's points; pass --resume to continue it,"
                          f" or choose another --out")
-    try:                              # a read-only or full file system says so here
-        folder.mkdir(parents=True, exist_ok=True)
-        if keep_agents:
-            (out / "agents").mkdir(exist_ok=True)
-    except OSError as exc:
-        raise output_error(f"--out {out}: cannot make {exc.filename or folder}", exc) from None
+    make_folders("--out", out, folder, *([out / "agents"] if keep_agents else []))
     records: dict[int, dict] = {}
     if resume:
         for p in pts:

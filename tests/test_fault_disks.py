@@ -149,3 +149,23 @@ def test_the_recorder_process_reports_a_full_device_in_one_answer(tmp_path):
                           env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
     assert (done.returncode, done.stderr) == (1, b"")
     assert json.loads(done.stdout) == {"error": "cannot write the log: No space left on device"}
+
+
+@needs_mounts
+def test_reproduce_out_on_a_read_only_file_system_is_one_line(tmp_path):
+    out = tmp_path / "mnt" / "repro"
+    done = hil_on_tmpfs(tmp_path, 'mount -t tmpfs -o ro,size=64k none "$M"', "reproduce", "--out",
+                        str(out))
+    assert done.returncode == 2
+    assert _one_line(done) == (f"hil reproduce: error: --out {out}: cannot make {out}: Read-only"
+                               f" file system")
+
+
+def test_sweep_out_naming_a_file_is_one_line(tmp_path, capsys):
+    (tmp_path / "spec.toml").write_text(SPEC)
+    existing = tmp_path / "results"
+    existing.write_text("mine")
+    assert main(["sweep", str(tmp_path / "spec.toml"), "--out", str(existing)]) == 2
+    assert error_lines(capsys.readouterr().err) == [
+        f"hil sweep: error: --out {existing}: cannot make {existing}/points: Not a directory"]
+    assert existing.read_text() == "mine"

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from hil import figures, setup
 from hil.errors import UsageError
-from hil.files import atomic_write
+from hil.files import atomic_write, make_folders
 from hil.learning.agent_file import save_agent
 from hil.learning.curves import write_curve
 from hil.progress import ProgressLine, bar, duration
@@ -26,8 +26,7 @@ def reproduce_command(args) -> int:
     report = out / "report.md"
     if report.exists() and not args.force:
         raise UsageError(f"{report} exists; pass --force to overwrite, or choose --out")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "agents").mkdir(exist_ok=True)
+    make_folders("--out", out, out / "agents")
     line = ProgressLine(quiet=args.json)
 
     def progress(p) -> None:

@@ -77,7 +77,7 @@ def choose_judge(choice: str | None, info: DeviceInfo, track=None) -> str:
                          f" sends none: use markers or operator")
     if choice == "markers" and track is not None and track.marker_warnings:
         # a count of markers there is wrong, and every score after it (docs/tracks.md)
-        raise JudgeError(f"the marker judge cannot be trusted on track {track.name}: at"
+        raise JudgeError(f"the markers judge cannot be trusted on track {track.name}: at"
                          f" {first_place(track.marker_warnings)}; judge with truth"
                          f"{'' if info.ground_truth else ' (on a device that sends it) or operator'}")
     return choice

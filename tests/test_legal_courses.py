@@ -53,7 +53,7 @@ def test_the_markers_judge_refuses_it_naming_the_segment(capsys):
                  "markers"]) == 2
     lines = error_lines(capsys.readouterr().err)
     assert lines[0].startswith("hil: warning: ")
-    assert lines[1].startswith("hil eval: error: --judge markers: the marker judge cannot be"
+    assert lines[1].startswith("hil eval: error: --judge markers: the markers judge cannot be"
                                " trusted on track robotrace-s-bends: at segment[1]: the corner marker")
     assert lines[1].endswith("(and 2 more); judge with truth") and len(lines) == 2
 

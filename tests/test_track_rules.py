@@ -196,7 +196,7 @@ def test_a_marker_next_to_a_crossing_is_seen_from_the_other_leg(tmp_path):
     path = tmp_path / "eight.toml"
     path.write_text(text)
     # the marker sensors cannot tell that marker from the crossing leg's: a
-    # warning for the marker judge, not a refusal (issue 28)
+    # warning for the markers judge, not a refusal (issue 28)
     [warning] = load_track(path).marker_warnings
     assert re.fullmatch(r"segment\[3\]: the (left|right) marker sensor \(\d+ mm from the line\) passes"
                         r" over the corner marker between segment\[0\] and segment\[1\] while on"

@@ -129,7 +129,7 @@ class Track:
     source: str = "<built-in>"
     crossings: tuple[Crossing, ...] = ()
     # places where the marker sensors cannot tell markers apart (tracks/sight.py):
-    # the marker judge refuses the track, the truth judge does not need them
+    # the markers judge refuses the track, the truth judge does not need them
     marker_warnings: tuple[str, ...] = ()
 
     @property

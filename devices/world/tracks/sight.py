@@ -36,7 +36,7 @@ def check_marker_sight(track: Track, sensor_offset_m: float = MARKER_SENSOR_OFFS
     a sensor could see a marker together with another or away from its own
     boundary: there the marker sensors cannot tell markers apart, which a
     course that obeys the Robotrace rules may do (inside a 10 cm arc), and
-    only the marker judge needs them to."""
+    only the markers judge needs them to."""
     line = dense_line(track, STEP_M)
     places = track.marker_places()
     found: dict[tuple, str] = {}          # one warning a place, at the first offset that finds it

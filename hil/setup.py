@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,17 +18,15 @@ from devices.world.profiles import (
 )
 from devices.robots.endpoint import Faults, RobotEndpoint
 from devices.world.tracks import Track, resolve_track
+from devices.world.tracks.sight import first_place
 from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
 from hil.errors import UsageError
 from hil.learning.agent_file import AgentFileError, load_agent
-from hil.learning.learners import LearnerConfig
+from hil.learning.learners import LEARNING_RANGES, LearnerConfig, range_text, within
 from hil.learning.learners import learner as learner_preset
 
 BASELINES = {"p": make_p, "pd": make_pd}
-# learning parameters: (low, low included, high, high included); None is no bound
-LEARNING_RANGES = {"epsilon": (0.0, True, 1.0, True), "alpha": (0.0, False, 1.0, True),
-                   "gamma": (0.0, True, 1.0, True), "beta": (0.0, False, None, False)}
 
 
 def robot(path: str | None, model: str | None) -> RobotProfile:
@@ -45,16 +44,19 @@ def robot(path: str | None, model: str | None) -> RobotProfile:
 
 
 def track(spec: str) -> Track:
-    return resolve_track(spec)
+    """The track `spec` names; a place where the marker sensors cannot tell
+    markers apart is said on stderr (the markers judge refuses the track)."""
+    loaded = resolve_track(spec)
+    if loaded.marker_warnings:
+        print(f"hil: warning: {marker_warning(loaded)}", file=sys.stderr, flush=True)
+    return loaded
 
 
-def _bounds(low, low_in: bool, high, high_in: bool) -> str:
-    if high is None:
-        return f"{'at least' if low_in else 'more than'} {low:g}"
-    if low_in and high_in:
-        return f"between {low:g} and {high:g}"
-    return (f"{'at least' if low_in else 'more than'} {low:g} and"
-            f" {'at most' if high_in else 'less than'} {high:g}")
+def marker_warning(track: Track) -> str:
+    """One line for a track's marker_warnings."""
+    return (f"{track.source}: the marker sensors cannot tell markers apart at"
+            f" {first_place(track.marker_warnings)}; judged by truth its scores hold, the"
+            f" markers judge refuses it")
 
 
 def check_learning(name: str, value: float | None, prefix: str = "--") -> None:
@@ -62,11 +64,8 @@ def check_learning(name: str, value: float | None, prefix: str = "--") -> None:
     UsageError naming it as `prefix + name` (--epsilon on the command line)."""
     if value is None:
         return
-    low, low_in, high, high_in = LEARNING_RANGES[name]
-    inside = ((value >= low if low_in else value > low)
-              and (high is None or (value <= high if high_in else value < high)))
-    if not (math.isfinite(value) and inside):
-        raise UsageError(f"{prefix}{name} {value:g}: expected {_bounds(low, low_in, high, high_in)}")
+    if not within(value, LEARNING_RANGES[name]):
+        raise UsageError(f"{prefix}{name} {value:g}: expected {range_text(LEARNING_RANGES[name])}")
 
 
 def learner(name: str, prefix: str = "--", paper: bool = False, **params) -> LearnerConfig:

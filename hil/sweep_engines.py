@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -14,12 +15,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.errors import UsageError
+from hil.files import make_folders
 from hil.learning.agent_file import save_agent
 from hil.sweep import (PointResult, Worlds, auto_batch_size, batches, read_point, run_batch, table,
                        write_point, write_table)
 from hil.sweep_spec import Point, SweepSpec, points
 
 ENGINES = ("local", "ray")
+PARENT_POLL_S = 0.25                  # how often a pool worker checks that the sweep lives
 Done = Callable[[list[PointResult]], None]
 
 
@@ -38,7 +41,8 @@ def run_local(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], worke
         return
     threads = max(1, cores() // workers)
     # spawn, not fork: the parent may already run numba's thread pool, which a fork would copy
-    pool = ProcessPoolExecutor(min(workers, len(batches)), mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(min(workers, len(batches)), mp_context=multiprocessing.get_context("spawn"),
+                               initializer=watch_parent, initargs=(os.getpid(),))
     try:
         pending = {pool.submit(run_batch, spec, worlds, b, keep_agents, threads) for b in batches}
         while pending:
@@ -54,6 +58,20 @@ def run_local(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], worke
             proc.terminate()
         raise
     pool.shutdown()
+
+
+def watch_parent(parent: int) -> None:
+    """A pool worker's start: end this worker when the sweep's process dies.
+    A SIGKILL gives the pool no chance to stop its workers, which then wait
+    on its queue for ever; an orphan's parent becomes another process, which
+    a thread here sees within PARENT_POLL_S (the trainer's kernels release
+    the GIL). Windows keeps an orphan's parent id: there the watch never fires."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)                   # no clean-up to run: the batch is lost either way
+
+    threading.Thread(target=watch, name="hil-parent-watch", daemon=True).start()
 
 
 def _ray():
@@ -138,9 +156,7 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
     if not resume and folder.is_dir() and any(folder.glob("*.json")):
         raise UsageError(f"{out} already holds a sweep's points; pass --resume to continue it,"
                          f" or choose another --out")
-    folder.mkdir(parents=True, exist_ok=True)
-    if keep_agents:
-        (out / "agents").mkdir(exist_ok=True)
+    make_folders("--out", out, folder, *([out / "agents"] if keep_agents else []))
     records: dict[int, dict] = {}
     if resume:
         for p in pts:

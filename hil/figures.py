@@ -119,7 +119,8 @@ def fig6(rep: Reproduction, last: int = 100) -> Figure:
                                 alpha=0.2, lw=0, gid=f"band-{name}")
     whole.set(xlabel="episode", ylabel="score (eq 28)",
               title=f"(a) {rep.episodes} episodes on {rep.settings['train_track']}")
-    tail.set(xlabel="episode", title=f"(b) the last {rep.episodes - cut}")
+    tail.set(xlabel="episode", ylabel="score (eq 28), its own scale",
+             title=f"(b) the last {rep.episodes - cut}")
     for ax in (whole, tail):
         ax.grid(alpha=0.3)
     whole.legend(loc="lower right", fontsize="small")
@@ -138,22 +139,25 @@ def _value_label(ax, value: float, y: float, top: float, text: str) -> None:
 
 def table2(summary: dict) -> Figure:
     """Table II as bars: the best of five tries on the complex path, ours (mean
-    over seeds, whiskers from min to max) beside the paper's where it has one."""
+    over seeds, whiskers from min to max) beside the paper's where it has one;
+    (b) the same numbers on an axis that starts near the top, where the
+    scores of complete laps differ by tenths and (a)'s bars look equal."""
     rows = [n for n in TABLE2_ROWS if n in summary["table2"]]
     t2 = summary["table2"]
-    fig = _figure(9, 0.55 * len(rows) + 1.6)
-    ax = fig.add_subplot()
+    fig = _figure(12, 0.55 * len(rows) + 1.8)
+    ax, near = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": (3, 2)})
     y = np.arange(len(rows))
     ours = np.array([t2[n]["best_of_five_mean"] for n in rows])
     whiskers = np.array([[t2[n]["best_of_five_mean"] - t2[n]["best_of_five_min"] for n in rows],
                          [t2[n]["best_of_five_max"] - t2[n]["best_of_five_mean"] for n in rows]])
     paper_rows = [i for i, n in enumerate(rows) if t2[n]["paper"] is not None]
+    paper = np.array([t2[rows[i]]["paper"] for i in paper_rows])
     height = 0.38
     ax.barh(y - height / 2, ours, height, xerr=whiskers, color="C0", capsize=3,
             label="ours: mean over seeds (min-max)", gid="ours")
-    ax.barh(y[paper_rows] + height / 2, [t2[rows[i]]["paper"] for i in paper_rows], height,
+    ax.barh(y[paper_rows] + height / 2, paper, height,
             color="C7", label="paper, Table II", gid="paper")
-    top = max([*ours, *(t2[rows[i]]["paper"] for i in paper_rows)])
+    top = max([*ours, *paper])
     for i, n in enumerate(rows):
         _value_label(ax, ours[i], y[i] - height / 2, top,
                      f"{ours[i]:.2f}  ({t2[n]['tries_complete']}/{t2[n]['tries']} complete)")
@@ -162,9 +166,30 @@ def table2(summary: dict) -> Figure:
     ax.set_yticks(y, [t2[n]["label"] for n in rows], fontsize="small")
     ax.invert_yaxis()                                   # the table's order, top to bottom
     settings = summary["settings"]
-    ax.set(xlabel=f"best score of {settings['tries']} tries (eq 28)",
-           title=f"Table II: {settings['eval_track']}, robot {settings['robot']}")
+    ax.set(xlabel=f"best score of {settings['tries']} tries (eq 28), from 0",
+           title=f"(a) Table II: {settings['eval_track']}, robot {settings['robot']}")
     ax.grid(axis="x", alpha=0.3)
-    ax.legend(loc="lower left", bbox_to_anchor=(0, 1.06), ncols=2, fontsize="small",
+    ax.legend(loc="lower left", bbox_to_anchor=(0, 1.08), ncols=2, fontsize="small",
               frameon=False)
+    _near_the_top(near, y, height, ours, y[paper_rows], paper, top)
     return fig
+
+
+def _near_the_top(ax, y, height, ours, paper_y, paper, top, span: float = 10.0) -> None:
+    """Table II's numbers as points on an axis from `span` below the best to
+    just above it; a number below the axis is an arrow at its left edge,
+    labelled, so that no point is silently off the picture."""
+    low, high = top - span, top + 0.1 * span
+    for ys, values, colour, gid in ((y - height / 2, ours, "C0", "ours-near"),
+                                    (paper_y + height / 2, paper, "C7", "paper-near")):
+        inside = values >= low
+        ax.plot(values[inside], ys[inside], "o", color=colour, gid=gid)
+        ax.plot(np.full((~inside).sum(), low), ys[~inside], "<", color=colour)
+        for v, yy in zip(values[~inside], ys[~inside]):
+            ax.annotate(f"{v:.2f}", (low, yy), xytext=(8, 0), textcoords="offset points",
+                        va="center", fontsize="small")
+    ax.set_xlim(low, high)
+    ax.ticklabel_format(useOffset=False, axis="x")
+    ax.set(xlabel=f"the same, axis from {low:.2f} to {high:.2f} (arrows: below it)",
+           title="(b) near the top")
+    ax.grid(axis="x", alpha=0.3)

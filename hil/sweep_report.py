@@ -126,8 +126,10 @@ def varied(rows: list[dict]) -> list[str]:
 # ---- figures ---------------------------------------------------------------------------------
 
 def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
-    """Each setting's mean best-of-tries score against `param`, its bar one
-    standard deviation over seeds either side, one panel per context."""
+    """Each setting's mean best-of-tries score against `param`, its bar the
+    bootstrap interval of that mean (inside the scores' own range, where a
+    standard deviation's bar would pass the largest score), one panel per
+    context."""
     fig = figures._figure(4.2 * len(by_context), 3.4)
     axes = fig.subplots(1, len(by_context), squeeze=False)[0]
     for ax, (ctx, ss) in zip(axes, by_context.items()):
@@ -137,7 +139,9 @@ def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
             mine = sorted((s for s in ss if s.label == lab and s.params[param] is not None),
                           key=lambda s: s.params[param])
             x = [s.params[param] for s in mine]
-            bars = ax.errorbar(x, [s.mean for s in mine], yerr=[s.sd for s in mine], fmt="o",
+            means = np.array([s.mean for s in mine])
+            cis = np.array([bootstrap_ci(s.scores) for s in mine]).reshape(-1, 2)
+            bars = ax.errorbar(x, means, yerr=[means - cis[:, 0], cis[:, 1] - means], fmt="o",
                                capsize=3, label=lab, alpha=0.85)
             # and each seed's own score, faint, so a bimodal spread shows as two clusters
             ax.plot(np.repeat(x, [s.scores.size for s in mine]),
@@ -147,7 +151,7 @@ def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
         if xs and min(xs) > 0 and max(xs) / min(xs) >= 20:
             ax.set_xscale("log")
         ax.set_xlabel(param)
-        ax.set_ylabel("best score (mean ± sd over seeds)")
+        ax.set_ylabel(f"best score (mean, {CONFIDENCE:.0%} CI over seeds)")
         ax.ticklabel_format(useOffset=False, axis="y")
         ax.set_title(ctx, fontsize=9)
         ax.grid(alpha=0.3)
@@ -168,10 +172,12 @@ def ranking_figure(by_context: dict[str, list[Setting]]) -> Figure:
                         [r["ci_high"] - r["mean"] for r in ranked]])
         ax.errorbar(means, y, xerr=err, fmt="o", capsize=4, color="C0")
         ax.set_yticks(y, [r["learner"] for r in ranked])
-        ax.set_xlabel(f"mean best score, {CONFIDENCE:.0%} bootstrap CI over seeds")
         ax.ticklabel_format(useOffset=False, axis="x")
         from matplotlib.ticker import MaxNLocator
         ax.xaxis.set_major_locator(MaxNLocator(4))      # close scores: long labels, few of them
+        low, high = ax.get_xlim()                       # close scores: the span is said
+        ax.set_xlabel(f"mean best score, {CONFIDENCE:.0%} bootstrap CI over seeds\n"
+                      f"(the axis spans {high - low:.3g} points)")
         ax.set_title(ctx, fontsize=9)
         ax.grid(alpha=0.3, axis="x")
     return fig

@@ -99,7 +99,7 @@ def test_fig6_plots_the_median_and_the_interquartile_band_and_the_last_episodes(
     # P and PD: one run each, a line and no band
     assert _line(fig, "median-pd").get_ydata().tolist() == [60] * 4
     assert not [c for c in whole.collections if c.get_gid() == "band-p"]
-    assert "(b) the last 2" in tail.get_title()
+    assert "(b) the last 2" in tail.get_title() and tail.get_ylabel()
 
 
 def _summary() -> dict:
@@ -124,7 +124,21 @@ def test_table2_puts_ours_beside_the_papers_numbers(tmp_path):
     texts = [t.get_text() for t in ax.texts]
     assert "290.00  (5/5 complete)" in texts and "318.26" in texts
     figures.save(fig, tmp_path / "table2")
-    assert_png_and_svg(tmp_path / "table2", 900, int(100 * (0.55 * 3 + 1.6)))
+    assert_png_and_svg(tmp_path / "table2", 1200, int(100 * (0.55 * 3 + 1.8)))
+
+
+def test_table2_near_the_top_shows_the_differences_and_names_what_is_below_its_axis():
+    near = figures.table2(_summary()).axes[1]
+    # the best number is 319.6; the axis runs from 10 below it to 1 above
+    assert near.get_xlim() == pytest.approx((309.6, 320.6))
+    assert "309.60 to 320.60" in near.get_xlabel()
+    ours = [line for line in near.lines if line.get_gid() == "ours-near"][0]
+    assert ours.get_xdata().tolist() == [319.6]          # 290 and 12 are below the axis...
+    arrows = [line for line in near.lines if line.get_marker() == "<" and line.get_xdata().size]
+    assert [a.get_xdata().tolist() for a in arrows] == [[309.6, 309.6]]
+    assert {"290.00", "12.00"} <= {t.get_text() for t in near.texts}   # ...and said
+    paper = [line for line in near.lines if line.get_gid() == "paper-near"][0]
+    assert paper.get_xdata().tolist() == [317.72, 318.26]
 
 
 def test_hil_train_draws_its_curve_beside_the_csv_and_no_figure_skips_it(tmp_path, capsys):
@@ -153,7 +167,7 @@ def test_hil_reproduce_writes_fig6_and_table2_beside_report_md(tmp_path, capsys)
     assert doc["figures"] == [str(out / f) for f in ("fig6.png", "fig6.svg", "table2.png",
                                                      "table2.svg")]
     assert_png_and_svg(out / "fig6", 1000, 420)
-    assert_png_and_svg(out / "table2", 900, int(100 * (0.55 * 7 + 1.6)))
+    assert_png_and_svg(out / "table2", 1200, int(100 * (0.55 * 7 + 1.8)))
     report = (out / "report.md").read_text()
     assert "](fig6.png)" in report and "](table2.png)" in report
 

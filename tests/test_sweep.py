@@ -320,3 +320,32 @@ def test_eval_seed_gives_every_point_the_same_tries(write):
     assert [p.key(fixed)["eval_seed"] for p in points(fixed)] == [9, 9]
     assert "field 'eval_seed': expected an integer >= 0, got -1" in _error(
         write, "seeds = 2\neval_seed = -1\n[[learner]]\nname = 'p'\n")
+
+
+def _bimodal_settings() -> dict:
+    """Two settings of one learner whose seeds either lap (about 319) or fail
+    (about 20): a standard deviation's bar would pass the largest score."""
+    from hil.sweep_report import Setting, TUNABLE
+    params = [{k: None for k in TUNABLE} | {"beta": b} for b in (0.01, 0.05)]
+    scores = [np.array([319.6, 319.5, 20.0, 319.7]), np.array([319.6, 319.6, 319.7, 319.65])]
+    return {"paper-real: paper-train -> paper-complex":
+            [Setting("sa-mimo", p, s, 0.75, i) for i, (p, s) in enumerate(zip(params, scores))]}
+
+
+def test_score_figures_bars_are_intervals_of_the_mean_inside_the_scores_range():
+    from hil.sweep_report import score_vs
+    by_context = _bimodal_settings()
+    ax = score_vs("beta", by_context).axes[0]
+    caps = [line for line in ax.lines if line.get_marker() == "_"]
+    tops = max(float(np.max(c.get_ydata())) for c in caps)
+    bottoms = min(float(np.min(c.get_ydata())) for c in caps)
+    scores = np.concatenate([s.scores for s in by_context[next(iter(by_context))]])
+    assert scores.min() <= bottoms and tops <= scores.max()     # mean +- sd would reach 468
+    assert "CI" in ax.get_ylabel()
+
+
+def test_the_ranking_figure_says_how_many_points_its_axis_spans():
+    from hil.sweep_report import ranking_figure
+    ax = ranking_figure(_bimodal_settings()).axes[0]
+    low, high = ax.get_xlim()
+    assert f"the axis spans {high - low:.3g} points" in ax.get_xlabel()

@@ -79,7 +79,7 @@ def train_command(args) -> int:
     meta = training_run.agent_meta(profile, track, encoder, args.episodes, outcome.interrupted,
                                    "hil train")
     saved = save_training(trainer, outcome, recorder, paths, meta,
-                          lambda i: f"{config.name} on {track.name}, seed {seeds[i]}",
+                          lambda i: f"{config.name} on {track.name}, robot {profile.name}, seed {seeds[i]}",
                           args.figure, lambda text: print(f"hil train: {text}", file=sys.stderr,
                                                           flush=True))
     for warning in outcome.warnings:

@@ -88,7 +88,7 @@ def train_device_command(args, profile, track, config) -> int:
         close_log(recorder, discard=run_log is not None and run_log.episode == 0)
     curve = training.curve()
     drawn = (figures.save(figures.learning_curve(curve, f"{config.name} on {args.device},"
-                                                 f" {track.name}"), out)
+                                                 f" {track.name}, robot {profile.name}"), out)
              if args.figure and len(curve) else [])
     lost = [a for a in outcome.attempts if not a.learned and a.result.end != ABORTED]
     done = training.done

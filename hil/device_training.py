@@ -34,10 +34,9 @@ from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LearnerConfig
 from hil.learning.trainer import (Learner, agent_of, choose_step, curve_of, draw_direction,
                                   episode_seeds, learn_step, make_agents, start_learning)
-from hil.rules import ArrayGeometry, Direct, EpisodeRules, judge_state
+# ABORTED: a person stopped the try: not learned from, driven again
+from hil.rules import ABORTED, ArrayGeometry, Direct, EpisodeRules, judge_state
 from hil.run_log import link_summary, log_clock
-
-ABORTED = "aborted"          # a person stopped the try: not learned from, driven again
 
 # ask_start(episode, direction) -> True to drive it, False to stop training
 AskStart = Callable[[int, str], bool]

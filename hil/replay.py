@@ -12,10 +12,12 @@ import orjson
 
 from devices.device import MARKER_LEFT, MARKER_RIGHT, SENSOR_BITS, GroundTruth, SensorFrame
 from hil.judge import EpisodeResult, FrameArrays, Judge, JudgedFrames, operator_verdict
-from hil.rules import DEVICE_ENDS, ArrayGeometry, EpisodeRules, EpisodeState
+from hil.lost_episodes import (END_OF_TIME, LostEpisode, SeenEpisodes, describe, lost_episodes,
+                               unexplained_text)
+from hil.rules import ABORTED, DEVICE_ENDS, ArrayGeometry, EpisodeRules, EpisodeState
 
 # ends that the rules do not make, which a replay takes from the record
-OUTSIDE_ENDS = DEVICE_ENDS
+OUTSIDE_ENDS = (*DEVICE_ENDS, ABORTED)
 TEXT_RULES = ("judge",)        # the rules' fields that are text
 from logs.reader import LogContents, LogError, LogStream
 
@@ -34,10 +36,14 @@ class EpisodeCheck:
     total_reward: float
     end: str
     damaged: bool = False         # some of its messages were in a chunk the reader skipped
+    # A person stopped it (recorded as aborted, or cut without an end in a log
+    # closed whole): its record is of the frames up to the stop, and the frame
+    # in flight then may be judged and not logged, so it is listed, not compared.
+    aborted: bool = False
 
     @property
     def matches(self) -> bool | None:
-        if self.recorded is None or self.damaged:
+        if self.recorded is None or self.damaged or self.aborted:
             return None
         r = self.recorded
         return bool(r["segments"] == self.segments and r["end"] == self.end
@@ -49,7 +55,7 @@ class EpisodeCheck:
                 "direction": self.direction, "frames": self.frames, "segments": self.segments,
                 "time_s": self.time_s, "score": self.score, "total_reward": self.total_reward,
                 "end": self.end, "recorded": self.recorded, "damaged": self.damaged,
-                "matches": self.matches}
+                "aborted": self.aborted, "matches": self.matches}
 
 
 # what a message of the wrong shape raises somewhere in the replay
@@ -108,6 +114,7 @@ class ReplayedEpisode:
     damaged: bool = False     # frames or commands of it were lost with a damaged chunk
     telemetry: list[dict] | None = None    # its /telemetry, when the reader was asked for it
     chunks: tuple[int, int] = (0, 0)       # file offsets of the first and last chunk of its frames
+    stopped: bool = False     # no end recorded, in a log closed whole: the run was stopped in it
 
     def __len__(self) -> int:
         return len(self.judged.t)
@@ -131,10 +138,14 @@ class ReplayedEpisode:
         return self.judge.total_reward
 
     @property
+    def aborted(self) -> bool:
+        return self.stopped or (self.recorded is not None and self.recorded["end"] == ABORTED)
+
+    @property
     def end(self) -> str:
         if self.recorded is not None and self.recorded["end"] in OUTSIDE_ENDS:
             return self.recorded["end"]   # the link or a person, not the rules, ended it
-        return self.judge.end
+        return ABORTED if self.stopped else self.judge.end
 
     def verdict(self) -> EpisodeResult:
         """The episode's result recomputed; under the operator judge the
@@ -175,6 +186,8 @@ class _Gathering:
     after_ns: int | None = None     # the next episode's first frame: its span's bound without an end
     chunks: tuple[int, int] | None = None   # file offsets of the chunks its frames are in
     done: bool = False              # another episode's frames have begun since its own
+    prior_ns: int = 0               # the last log time read before it began: without its start
+                                    # event read, its span reaches back to there
 
     def saw(self, t_ns: int) -> None:
         self.first_ns, self.last_ns = min(self.first_ns, t_ns), max(self.last_ns, t_ns)
@@ -242,8 +255,14 @@ class EpisodeReader:
         self._rules: tuple[EpisodeRules, ArrayGeometry] | None = None
         self._open: dict[tuple[int, int], _Gathering] = {}
         self._waiting: OrderedDict[tuple[int, int], dict] = OrderedDict()   # ends without frames yet
+        self._waiting_at: dict[tuple[int, int], tuple[int, int]] = {}  # their (prior, own) log times
         self._held: dict[int, dict] = {}     # per run, the best-scoring end let go of (see _let_go)
         self._current: tuple[int, int] | None = None
+        self._latest_ns = 0                  # the newest log time of the episodes' messages read
+        self.seen = SeenEpisodes()
+        self._partly: list[tuple[tuple[int, int], str, int, int]] = []
+        self.lost: list[LostEpisode] = []    # final after iterating: what damaged chunks took
+        self.unexplained: list = []          # damaged chunks that took no episode (LostChunk)
         if isinstance(source, LogStream) and source.metadata:
             self.rules()                     # a complete file: refuse a log without rules now
 
@@ -259,12 +278,30 @@ class EpisodeReader:
         yield from self._ready(final=True)
         if self._rules is None:
             self.rules()                     # no episode needed them: a log without rules says so
-        for event in self._waiting.values():
-            self.events_only.add(event)
+        for key, event in self._waiting.items():
+            prior, t = self._waiting_at.pop(key)
+            # an end event alone, in a run whose episodes log their frames
+            # (and start events): where a damaged chunk lies before it, back
+            # to the message read before it, its start and frames were there
+            if key[0] in self.seen.starts and self.source.lost_between(prior, t):
+                self._partly.append((key, "its frames lost", prior, t))
+            else:
+                self.events_only.add(event)
         for event in self._held.values():
             self.events_only.add(event)
         self._waiting.clear()
         self._held.clear()
+        batch_training = self.source.metadata.get("run", {}).get("command") == "train"
+        self.lost, self.unexplained = lost_episodes(self.seen, _lost_chunks(self.source),
+                                                    self._partly, not batch_training)
+
+    def damage(self) -> list[str]:
+        """After iterating: each episode the damaged chunks took, and each
+        damaged chunk that took none, one line each."""
+        span = self.source.span
+        several_runs = len({e.run for e in self.lost} | set(self.seen.ranges)) > 1
+        return ([describe(e, span, several_runs) for e in self.lost]
+                + [unexplained_text(c, span) for c in self.unexplained])
 
     def _chunks(self) -> Iterator[dict[str, tuple[list[int], list[dict]]]]:
         """Each chunk's messages of TOPICS: their log times and payloads."""
@@ -285,7 +322,7 @@ class EpisodeReader:
     def _gathering(self, key: tuple[int, int]) -> _Gathering:
         g = self._open.get(key)
         if g is None:
-            g = self._open[key] = _Gathering()
+            g = self._open[key] = _Gathering(prior_ns=self._latest_ns)
         return g
 
     def _take(self, found: dict[str, tuple[list[int], list[dict]]]) -> None:
@@ -304,10 +341,15 @@ class EpisodeReader:
                 gathered[topic].extend(payloads[a:b])
                 g.saw(min(times[a:b]))
                 g.saw(max(times[a:b]))
+                self.seen.saw(*key, g.first_ns, g.last_ns)
+                self._latest_ns = max(self._latest_ns, g.last_ns)
         times, events = found.get("/episode", ((), ()))
         for t, e in zip(times, events):
             key = (e["run"], e["episode"])
+            self.seen.saw(*key, t, t)
+            prior, self._latest_ns = self._latest_ns, max(self._latest_ns, t)
             if e["event"] == "start":
+                self.seen.starts.add(key[0])
                 g = self._gathering(key)
                 g.start = e
                 g.saw(t)
@@ -318,8 +360,11 @@ class EpisodeReader:
                     g.saw(t)
                 else:
                     self._waiting[key] = e
+                    self._waiting_at[key] = (prior, t)
                     if len(self._waiting) > self.WAITING:
-                        self._let_go(*self._waiting.popitem(last=False))
+                        gone, event = self._waiting.popitem(last=False)
+                        del self._waiting_at[gone]
+                        self._let_go(gone, event)
 
     def _let_go(self, key: tuple[int, int], event: dict) -> None:
         """An end that waited too long for frames goes to events_only, but for
@@ -336,6 +381,7 @@ class EpisodeReader:
     def _end_of(self, key: tuple[int, int], g: _Gathering) -> dict | None:
         if g.end is None:
             g.end = self._waiting.pop(key, None)
+            self._waiting_at.pop(key, None)
         if g.end is None and self._held.get(key[0], {}).get("episode") == key[1]:
             g.end = self._held.pop(key[0])
         return g.end
@@ -349,16 +395,32 @@ class EpisodeReader:
             yield self._replayed(key, g)
         if final:                  # starts (and ends) of episodes whose frames never came
             for key, g in self._open.items():
-                if g.end is not None:
+                last = g.last_ns if g.end is not None else END_OF_TIME
+                if g.start is not None and self.source.lost_between(g.first_ns, last):
+                    self._partly.append((key, "its frames lost", g.first_ns, last))
+                elif g.end is not None:
                     self.events_only.add(g.end)
             self._open.clear()
 
     def _replayed(self, key: tuple[int, int], g: _Gathering) -> ReplayedEpisode:
-        last = g.last_ns if g.end is not None else (g.after_ns or 1 << 63)
+        last = g.last_ns if g.end is not None else (g.after_ns or END_OF_TIME)
+        first = g.first_ns if g.start is not None else min(g.prior_ns, g.first_ns)
+        damaged = self.source.lost_between(first, last)
+        if damaged:
+            self._partly.append((key, "some of its frames lost", first, last))
         return replayed(key, g.start, g.end, g.frames, g.commands, *self.rules(),
-                        damaged=self.source.lost_between(g.first_ns, last),
+                        damaged=damaged,
+                        stopped=g.end is None and self.source.complete and not damaged,
                         telemetry=g.telemetry if "/telemetry" in self.topics else None,
                         chunks=g.chunks or (0, 0))
+
+
+def _lost_chunks(source: LogStream | LogContents) -> list:
+    """The damaged chunks; a LogContents edited by hand may give spans alone."""
+    if source.lost_chunks or not source.lost:
+        return source.lost_chunks
+    from logs.reader import LostChunk
+    return [LostChunk(a, b) for a, b in source.lost]
 
 
 def replayed(key: tuple[int, int], start: dict | None, end: dict | None, frames: list[dict],
@@ -408,7 +470,7 @@ def check_episode(ep: ReplayedEpisode) -> EpisodeCheck:
     r = ep.verdict()
     return EpisodeCheck(ep.key[0], ep.key[1], ep.start["try"], ep.start["direction"],
                         ep.recorded, len(ep), r.segments, r.time_s, r.score, r.total_reward,
-                        r.end, ep.damaged)
+                        r.end, ep.damaged, ep.aborted)
 
 
 def check_episodes(log: LogStream | LogContents) -> list[EpisodeCheck]:

@@ -25,6 +25,9 @@ END_NAMES = {COMPLETE: "complete", LINE_LOST: "line-lost", WRONG_WAY: "wrong-way
 # The ends a device makes, outside the rules: the link went quiet, the robot
 # reported a fault of its own (an ERROR), or it broke the protocol.
 DEVICE_ENDS = tuple(END_NAMES[code] for code in (LINK_LOST, DEVICE_FAULT, PROTOCOL_ERROR))
+# A person stopped the try (Ctrl-C, SIGTERM, the TUI's stop or e-stop): no rule
+# ended it, and the frame in flight when it stopped may be judged and not logged.
+ABORTED = "aborted"
 # The ends that are the robot's own doing, where its state has no future (a
 # learning transition into them does not bootstrap); the others only cut the
 # episode short: the time limit, a stall, the link.

@@ -16,7 +16,7 @@ import numpy as np
 
 from hil.errors import UsageError
 from hil.progress import ProgressLine, ReadingProgress
-from hil.replay import EpisodeReader, ReplayedEpisode
+from hil.replay import MALFORMED, EpisodeReader, ReplayedEpisode, malformed
 from hil.rules import TERMINAL_ENDS
 from logs.reader import LogContents, LogError, LogStream
 
@@ -108,16 +108,27 @@ class LogSummary:
     episodes: int = 0              # episodes with transitions
     transitions: int = 0
     problem: str = ""
+    lost: list[str] = field(default_factory=list)   # the episodes damage took, one line each
+    bad: str = ""                  # why the log could not be used (whole, or from some point)
+
+
+def _used_before(summary: LogSummary) -> str:
+    return (f"; its {summary.episodes} episodes before that point were used"
+            if summary.episodes else "")
 
 
 @dataclass
 class LogEpisodes:
     """The transitions of several logs, episode by episode, log after log,
-    with progress on stderr; `logs` says what each gave."""
+    with progress on stderr; `logs` says what each gave. A log that cannot be
+    read (not MCAP, another program's, no rules, messages not in hil's
+    shape, another sensor array) is named in its summary's `bad` and the next
+    one read; with `strict` its error is raised instead."""
 
     paths: list[Path]
     quiet: bool = False
     telemetry: bool = False        # read the learners' actions too (/telemetry)
+    strict: bool = False
     logs: list[LogSummary] = field(default_factory=list)
     e_max: float | None = None     # the error with the line under an end sensor
     count: int | None = None       # sensors
@@ -129,24 +140,42 @@ class LogEpisodes:
         progress = ReadingProgress(ProgressLine(quiet=self.quiet),
                                    sum(p.stat().st_size for p in self.paths if p.is_file()))
         for path in self.paths:
-            stream = LogStream(path)
             summary = LogSummary(path)
             self.logs.append(summary)
-            reader = EpisodeReader(stream, telemetry=self.telemetry)
-            for ep in reader:
-                self._same_array(path, reader.rules()[1], stream.metadata)
-                t = of_episode(ep, f"{path.name}#{ep.key[0]}/{ep.key[1]}", ep.telemetry)
-                if t is not None:
-                    summary.episodes += 1
-                    summary.transitions += len(t)
-                    yield t
-                progress.show(path.name, stream.position, sum(stream.counts.values()),
-                              sum(s.episodes for s in self.logs))
-            summary.problem = stream.problem
-            progress.next_file(stream.size)
+            try:
+                yield from self._log(path, summary, progress)
+            except LogError as exc:
+                if self.strict:
+                    raise
+                summary.bad = str(exc) + _used_before(summary)
+            except MALFORMED as exc:
+                if self.strict:
+                    raise
+                summary.bad = malformed(path, exc) + _used_before(summary)
+            progress.next_file(path.stat().st_size if path.is_file() else 0)
         progress.line.done()
         if not any(s.transitions for s in self.logs):
-            raise LogError("no transitions: the logs hold no episode with two frames or more")
+            bad = "".join(f"; {s.bad}" for s in self.bad())
+            raise LogError(f"no transitions: the logs hold no episode with two frames or more{bad}")
+
+    def _log(self, path: Path, summary: LogSummary, progress: ReadingProgress
+             ) -> Iterator[EpisodeTransitions]:
+        stream = LogStream(path)
+        reader = EpisodeReader(stream, telemetry=self.telemetry)
+        for ep in reader:
+            self._same_array(path, reader.rules()[1], stream.metadata)
+            t = of_episode(ep, f"{path.name}#{ep.key[0]}/{ep.key[1]}", ep.telemetry)
+            if t is not None:
+                summary.episodes += 1
+                summary.transitions += len(t)
+                yield t
+            progress.show(path.name, stream.position, sum(stream.counts.values()),
+                          sum(s.episodes for s in self.logs))
+        summary.problem, summary.lost = stream.problem, reader.damage()
+
+    def bad(self) -> list[LogSummary]:
+        """The logs that could not be used (whole, or from some point on)."""
+        return [s for s in self.logs if s.bad]
 
     def _same_array(self, path: Path, geometry, metadata: dict) -> None:
         count = len(geometry.lateral_m)

@@ -7,6 +7,13 @@ A frame is on the wire before it is logged decoded (the bytes are recorded
 as they arrive; the bench then acts on the frame and logs it), within a
 hand-over of the recorder (half a second: tens of frames); a log frame is
 compared once the wire has reached its sample number, or at the end.
+
+A damaged chunk (logs.reader skips it) takes the wire's bytes and the logged
+frames and commands of its span. The frames and commands logged around it
+(still waiting when it comes, and in the chunk that follows it, whose bytes
+may have been in it) are not held against the wire when the wire lacks
+them: they are counted as left out, and the spans are said, instead of a
+false mismatch. The decoders drop the part of a frame cut by the gap.
 """
 from __future__ import annotations
 
@@ -39,6 +46,8 @@ class WireCheck:
     commands_logged: int
     damaged_frames: int
     mismatches: list[str]
+    left_out: list[str]            # damaged spans, and what was not compared around them
+
 
     @property
     def matches(self) -> bool:
@@ -79,6 +88,7 @@ class _Decoders:
         self.parts = {d: can_codec.Assembler() if on_can else Deframer() for d in ("rx", "tx")}
         self.nbytes = {"rx": 0, "tx": 0}
         self.count = {"rx": 0, "tx": 0}
+        self.after_gap: dict[str, Deframer] = {}   # serial: the bytes up to the first delimiter after a gap
 
     def feed(self, w: dict) -> list[m.Message]:
         data = base64.b64decode(w["data_b64"])
@@ -87,10 +97,30 @@ class _Decoders:
         if self.on_can:
             msg = self.parts[d].feed(w["can_id"], data)
             out = [] if msg is None else [msg]
+        elif d in self.after_gap:
+            # the bytes before the first delimiter may be the tail of a frame
+            # whose head was lost: a whole frame there counts, a broken one not
+            cut = data.find(0)
+            head, data = (data, b"") if cut < 0 else (data[:cut + 1], data[cut + 1:])
+            out = self.after_gap[d].feed(head)
+            if cut >= 0:
+                del self.after_gap[d]
+            out += self.parts[d].feed(data)
         else:
             out = self.parts[d].feed(data)
         self.count[d] += len(out)
         return out
+
+    def gap(self) -> None:
+        """Bytes are missing here: a frame cut by the gap is dropped, not
+        counted as damaged (serial: skip to the next delimiter)."""
+        for d, part in self.parts.items():
+            if self.on_can:
+                part.parts.clear()
+            else:
+                part.buffer.clear()            # the head of a frame whose tail was lost
+                part.skipping = False
+                self.after_gap[d] = Deframer()
 
     @property
     def damaged(self) -> int:
@@ -119,6 +149,8 @@ class _Comparison:
         self.frames_logged = self.commands_logged = 0
         self.mismatches: list[str] = []
         self.more_mismatches = 0
+        self.near_gap = False                   # the next chunk's messages follow a damaged one
+        self.frames_left_out = self.commands_left_out = 0
 
     def wire(self, direction: str, msg: m.Message) -> None:
         if direction == self.from_robot and isinstance(msg, m.Sensor):
@@ -147,8 +179,17 @@ class _Comparison:
     def logged(self, frames: list[dict], commands: list[dict]) -> None:
         self.frames_logged += len(frames)
         self.commands_logged += len(commands)
-        self.frames_waiting.extend((0, f) for f in frames)
-        self.commands_waiting.extend((self.commands_on_wire, c) for c in commands)
+        near = self.near_gap
+        self.near_gap = False
+        self.frames_waiting.extend((near, f) for f in frames)
+        self.commands_waiting.extend((self.commands_on_wire, near, c) for c in commands)
+
+    def gap(self) -> None:
+        """A damaged chunk was skipped here: what waits, and what the next
+        chunk logs, may lack its bytes through no fault of the link."""
+        self.frames_waiting = deque((True, f) for _, f in self.frames_waiting)
+        self.commands_waiting = deque((since, True, c) for since, _, c in self.commands_waiting)
+        self.near_gap = True
 
     def settle(self, final: bool = False) -> None:
         """Compare what the wire has caught up with (everything, at the end)."""
@@ -163,21 +204,27 @@ class _Comparison:
             if not final and (self.top is None or peek > self.top):
                 break
             seq = self.logged_seq.next(f["seq"])
-            self.frames_waiting.popleft()
+            near, _ = self.frames_waiting.popleft()
             s = self.by_seq.get(seq)
-            if s is None:
+            if s is None and near:
+                self.frames_left_out += 1
+            elif s is None:
                 self._say(f"sensor frame seq {f['seq']} is logged but not on the wire")
             elif (s.sensors, s.markers, s.time_us) != (f["sensors"], f["markers"],
                                                         round(f["t_s"] * 1e6)):
                 self._say(f"sensor frame seq {f['seq']} differs from its bytes")
         waiting = deque()
-        for since, c in self.commands_waiting:
+        for since, near, c in self.commands_waiting:
             if (c["left"], c["right"]) in self.sent:
                 continue
             if final or self.commands_on_wire - since > WINDOW // 2:
-                self._say(f"command {c['seq']} ({c['left']}, {c['right']}) is not on the wire")
+                if near:
+                    self.commands_left_out += 1
+                else:
+                    self._say(f"command {c['seq']} ({c['left']}, {c['right']}) is not on the"
+                              f" wire")
             else:
-                waiting.append((since, c))
+                waiting.append((since, near, c))
         self.commands_waiting = waiting
 
     def _say(self, text: str) -> None:
@@ -192,9 +239,15 @@ def check_wire(log: LogStream | LogContents) -> WireCheck:
     with the decoded /sensor and /command channels."""
     decoders: _Decoders | None = None
     compare: _Comparison | None = None
+    gaps = 0
     for found in _chunks(log):
         if compare is None:
             compare = _Comparison(log.metadata.get("run", {}).get("perspective") == "robot")
+        if len(log.lost) > gaps:              # damaged chunks were skipped before this one
+            gaps = len(log.lost)
+            compare.gap()
+            if decoders is not None:
+                decoders.gap()
         for w in found.get("/wire", ()):
             if decoders is None:
                 decoders = _Decoders(w["can_id"] is not None)
@@ -205,6 +258,8 @@ def check_wire(log: LogStream | LogContents) -> WireCheck:
     if decoders is None:
         raise LogError(f"{log.path}: no raw traffic in this log (a run on the in-process"
                        f" simulator has no wire)")
+    if len(log.lost) > gaps:                  # the last chunks were damaged
+        compare.gap()
     compare.settle(final=True)
     mismatches = compare.mismatches
     if compare.more_mismatches:
@@ -212,7 +267,18 @@ def check_wire(log: LogStream | LogContents) -> WireCheck:
     return WireCheck(decoders.nbytes["rx"], decoders.nbytes["tx"], decoders.count["rx"],
                      decoders.count["tx"], compare.samples, compare.frames_logged,
                      compare.commands_on_wire, compare.commands_logged, decoders.damaged,
-                     mismatches)
+                     mismatches, left_out(log, compare))
+
+
+def left_out(log: LogStream | LogContents, compare: _Comparison) -> list[str]:
+    """The damaged spans the check left out, and what it did not compare around them."""
+    if not log.lost:
+        return []
+    spans = ", ".join(log.span(a, b) for a, b in log.lost)
+    return [f"{len(log.lost)} damaged chunk{'s' if len(log.lost) > 1 else ''} left out (at"
+            f" {spans} of the log): their traffic and messages are lost; {compare.frames_left_out}"
+            f" sensor frames and {compare.commands_left_out} commands logged beside them whose"
+            f" bytes were in them were not compared"]
 
 
 def _chunks(log: LogStream | LogContents):

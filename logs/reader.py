@@ -16,9 +16,9 @@ import os
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 
+import numpy as np
 import orjson
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -30,12 +30,24 @@ from logs.chunks import (MESSAGE_HEAD, OP_CHANNEL, OP_CHUNK, OP_MESSAGE, ChunkEr
                          chunk_records, channel_topic, record_table)
 
 MAGIC = b"\x89MCAP0\r\n"
-_OP_HEADER, _OP_FOOTER, _OP_ATTACHMENT, _OP_METADATA = 0x01, 0x02, 0x09, 0x0C
+_OP_HEADER, _OP_FOOTER, _OP_MESSAGE_INDEX, _OP_ATTACHMENT, _OP_METADATA = 0x01, 0x02, 0x07, 0x09, 0x0C
 _RECORD = struct.Struct("<BQ")
 
 
 class LogError(ValueError):
     """A file that is not a log we can read."""
+
+
+@dataclass(frozen=True)
+class LostChunk:
+    """A damaged chunk that was skipped: its log-time span, and the log times
+    of the messages it held by topic, from the file's message index (which
+    lies outside the chunk's compressed data); None where the file has no
+    index (it was cut short) or the index is damaged too."""
+
+    start_ns: int
+    end_ns: int
+    held: dict[str, list[int]] | None = None
 
 
 # what a damaged file can raise from inside the mcap library while it is read
@@ -78,6 +90,8 @@ class LogStream:
         self.complete = True
         self.counts: dict[str, int] = {}    # messages read, by topic (all topics)
         self.lost: list[tuple[int, int]] = []   # log-time spans of skipped chunks
+        self.lost_chunks: list[LostChunk] = []  # the same chunks, with what they held
+        self.origin_ns: int | None = None   # the log's first log time: spans are said from it
         self._skipped: list[tuple[int, int]] = []
         self._problems: list[str] = []
         self._not_json = ""
@@ -86,12 +100,16 @@ class LogStream:
         self._summary = None
         self._reader = None
         try:
+            self._file.seek(0)            # the library checks the magic bytes itself
             self._reader = make_reader(self._file)
             summary = self._reader.get_summary()
         except _BROKEN:
             summary = None
         if summary is not None and summary.chunk_indexes:
             self._summary = summary
+            stats = summary.statistics
+            self.origin_ns = (stats.message_start_time if stats is not None and stats.message_count
+                              else min(c.message_start_time for c in summary.chunk_indexes))
             self._channels = {cid: c.topic for cid, c in summary.channels.items()}
             try:
                 self.library = self._reader.get_header().library
@@ -117,10 +135,10 @@ class LogStream:
         problems = list(self._problems)
         if self._skipped:
             n = len(self._skipped)
-            spans = ", ".join(f"{_clock(a)}-{_clock(b)}" for a, b in self._skipped[:5])
-            problems.append(f"{n} damaged chunk{'s' if n > 1 else ''} skipped (log time {spans}"
-                            f"{', ...' if n > 5 else ''} UTC): their messages are lost, the"
-                            f" rest was read")
+            spans = ", ".join(self.span(a, b) for a, b in self._skipped[:5])
+            problems.append(f"{n} damaged chunk{'s' if n > 1 else ''} skipped (at {spans}"
+                            f"{', ...' if n > 5 else ''} of the log): their messages are lost,"
+                            f" the rest was read")
         if self._not_json:
             problems.append(self._not_json)
         return "; ".join(problems)
@@ -128,6 +146,10 @@ class LogStream:
     def lost_between(self, first_ns: int, last_ns: int) -> bool:
         """Whether a damaged chunk held messages logged in [first_ns, last_ns]."""
         return any(a <= last_ns and b >= first_ns for a, b in self.lost)
+
+    def span(self, start_ns: int, end_ns: int) -> str:
+        """A log-time span in seconds from the log's first message."""
+        return log_span(start_ns, end_ns, self.origin_ns)
 
     def attachments(self) -> dict[str, bytes]:
         """The attachments, read now (they are only indexed on opening)."""
@@ -200,7 +222,7 @@ class LogStream:
             self.position = index.chunk_start_offset + index.chunk_length
             table = self._table(record[9:]) if record[:1] == bytes([OP_CHUNK]) else None
             if table is None:
-                self._skip(index.message_start_time, index.message_end_time)
+                self._skip(index.message_start_time, index.message_end_time, self._held(index))
             else:
                 yield table
 
@@ -230,6 +252,9 @@ class LogStream:
                     except ChunkError:
                         self._skip(0, 0)
                 else:
+                    if self.origin_ns is None and len(table.log_time):
+                        self.origin_ns = int(table.log_time[table.op == OP_MESSAGE].min(
+                            initial=table.log_time.max()))
                     yield table
             elif op in (OP_CHANNEL, OP_MESSAGE, _OP_HEADER, _OP_METADATA, _OP_ATTACHMENT):
                 try:
@@ -283,9 +308,34 @@ class LogStream:
         except ChunkError:
             return None
 
-    def _skip(self, start_ns: int, end_ns: int) -> None:
+    def _skip(self, start_ns: int, end_ns: int, held: dict[str, list[int]] | None = None) -> None:
+        if start_ns > end_ns:           # a damaged chunk header (a file without an index)
+            start_ns = end_ns = 0
+        if start_ns and (self.origin_ns is None or start_ns < self.origin_ns):
+            self.origin_ns = start_ns
         self._skipped.append((start_ns, end_ns))
         self.lost.append((start_ns, end_ns))
+        self.lost_chunks.append(LostChunk(start_ns, end_ns, held))
+
+    def _held(self, index) -> dict[str, list[int]] | None:
+        """The log times of a chunk's messages by topic, from its MessageIndex
+        records (written after the chunk, outside its compressed data)."""
+        held: dict[str, list[int]] = {}
+        try:
+            for cid, offset in index.message_index_offsets.items():
+                self._file.seek(offset)
+                head = self._file.read(_RECORD.size + 6)
+                op, length = _RECORD.unpack(head[:_RECORD.size])
+                channel, size = struct.unpack("<HI", head[_RECORD.size:])
+                if op != _OP_MESSAGE_INDEX or channel != cid or size % 16 or size > length:
+                    return None
+                pairs = np.frombuffer(self._file.read(size), "<u8")
+                if len(pairs) * 8 != size:
+                    return None
+                held[self._channels.get(cid, f"channel {cid}")] = pairs[0::2].astype(int).tolist()
+        except (struct.error, ValueError, OSError):
+            return None
+        return held
 
     def _messages(self, table, topics: set[str] | None) -> dict[str, Messages]:
         for i in (table.op == OP_CHANNEL).nonzero()[0]:      # channels defined in the chunk
@@ -323,10 +373,15 @@ class LogContents:
     complete: bool = True
     problem: str = ""          # why reading stopped early, if it did
     lost: list[tuple[int, int]] = field(default_factory=list)    # log-time spans of skipped chunks
+    lost_chunks: list[LostChunk] = field(default_factory=list)
+    origin_ns: int | None = None
 
     def lost_between(self, first_ns: int, last_ns: int) -> bool:
         """Whether a damaged chunk held messages logged in [first_ns, last_ns]."""
         return any(a <= last_ns and b >= first_ns for a, b in self.lost)
+
+    def span(self, start_ns: int, end_ns: int) -> str:
+        return log_span(start_ns, end_ns, self.origin_ns)
 
     def topic(self, name: str) -> list[dict]:
         return [p for _, p in self.messages.get(name, [])]
@@ -342,10 +397,16 @@ def read_log(path: str | Path) -> LogContents:
     out.attachments = stream.attachments()
     out.metadata, out.library, out.complete = stream.metadata, stream.library, stream.complete
     out.problem, out.lost = stream.problem, stream.lost
+    out.lost_chunks, out.origin_ns = stream.lost_chunks, stream.origin_ns
     return out
 
 
-def _clock(log_time_ns: int) -> str:
-    """A log time (ns since the epoch: the wall clock, or a simulated run's
-    robot clock from its start, docs/logs.md) as UTC time of day to the ms."""
-    return datetime.fromtimestamp(log_time_ns / 1e9, UTC).strftime("%H:%M:%S.%f")[:-3]
+def log_span(start_ns: int, end_ns: int, origin_ns: int | None) -> str:
+    """A log-time span as seconds from the log's first message ("12.10-14.00
+    s"): log times are the wall clock or a simulated run's robot clock
+    (docs/logs.md), so a time of day would mislead; a span whose times are
+    not known (a chunk whose own header is damaged) says so."""
+    if start_ns == end_ns == 0:
+        return "an unknown time"
+    origin = start_ns if origin_ns is None else origin_ns
+    return f"{(start_ns - origin) / 1e9:.2f}-{(end_ns - origin) / 1e9:.2f} s"

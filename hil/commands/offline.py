@@ -27,8 +27,14 @@ from hil.arguments import MAX_BUCKETS, MAX_SWEEPS, count
 from hil.learning.learners import LEARNERS
 
 
-def logs_of(given: list[str], quiet: bool, telemetry: bool = False) -> LogEpisodes:
-    return LogEpisodes(log_paths(given), quiet, telemetry)
+def logs_of(given: list[str], quiet: bool, telemetry: bool = False,
+            strict: bool = False) -> LogEpisodes:
+    return LogEpisodes(log_paths(given), quiet, telemetry, strict)
+
+
+def exit_status(source: LogEpisodes) -> int:
+    """1 when a log could not be used (named in the report), else 0."""
+    return 1 if source.bad() else 0
 
 
 @contextmanager
@@ -46,15 +52,26 @@ def reading(given: list[str]) -> Iterator[None]:
 
 
 def print_logs(source: LogEpisodes) -> None:
-    """Which episodes came from which log, and what each lost."""
+    """Which episodes came from which log, what each lost, and which could
+    not be used."""
     for s in source.logs:
+        if s.bad and not s.episodes:
+            print(f"  NOT USED: {s.bad}")
+            continue
         print(f"  {s.path}: {s.episodes} episodes, {s.transitions} transitions"
-              + (f"; note: {s.problem}; what could be read was used" if s.problem else ""))
+              + (f"; note: {s.problem}; what could be read was used" if s.problem else "")
+              + (f"; BROKE OFF: {s.bad}" if s.bad else ""))
+        for line in s.lost:
+            print(f"    {line}; left out")
+    bad = source.bad()
+    if bad:
+        print(f"{len(bad)} of {len(source.logs)} logs could not be used whole (named above);"
+              f" --strict refuses them instead")
 
 
 def logs_json(source: LogEpisodes) -> list[dict]:
     return [{"log": str(s.path), "episodes": s.episodes, "transitions": s.transitions,
-             "problem": s.problem} for s in source.logs]
+             "problem": s.problem, "lost": s.lost, "bad": s.bad} for s in source.logs]
 
 
 def retrain_command(args) -> int:
@@ -66,7 +83,7 @@ def retrain_command(args) -> int:
         config = learner(args.controller)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    source = logs_of(args.logs, args.json)
+    source = logs_of(args.logs, args.json, strict=args.strict)
     encoders: list[StateEncoder] = []
 
     def encoder() -> StateEncoder:
@@ -94,7 +111,7 @@ def retrain_command(args) -> int:
         print(f"retrained {config.name} from {len(t)} transitions ({episodes} episodes in"
               f" {len(source.logs)} logs), {args.sweeps} sweeps: {out}")
         print_logs(source)
-    return 0
+    return exit_status(source)
 
 
 EXPORT_FORMATS = ("npz", "minari", *can_log_formats())
@@ -123,7 +140,7 @@ def export_command(args) -> int:
     if out.suffix != ".npz":
         raise UsageError(f"--out {out}: the dataset is written as .npz")
     check_writable(out, args.force)
-    source = logs_of(args.logs, args.json)
+    source = logs_of(args.logs, args.json, strict=args.strict)
     columns = NpzColumns()
     sources, ends, lengths = [], [], []
     try:
@@ -156,13 +173,13 @@ def export_report(args, source: LogEpisodes, out, transitions: int, episodes: in
         print(f"exported {transitions} transitions in {episodes} episodes from"
               f" {len(source.logs)} logs: {out}")
         print_logs(source)
-    return 0
+    return exit_status(source)
 
 
 def export_minari(args) -> int:
     from hil.gym.minari_dataset import EpisodeError, episode_from_frames, write_dataset
 
-    source = logs_of(args.logs, args.json, telemetry=True)
+    source = logs_of(args.logs, args.json, telemetry=True, strict=args.strict)
     counted = {"episodes": 0, "transitions": 0}
 
     def episodes():
@@ -198,21 +215,33 @@ def export_minari(args) -> int:
     return export_report(args, source, path, counted["transitions"], counted["episodes"])
 
 
-def wire_records(paths: list[Path]):
+def wire_records(paths: list[Path], strict: bool = True, bad: dict[str, str] | None = None,
+                 problems: dict[str, str] | None = None):
     """The CAN frames of the logs' /wire channels, in order: (t_ns, direction,
-    can_id, data)."""
+    can_id, data). Unless `strict`, a log that cannot be read is named in
+    `bad` and the next one read; what a damaged log lost goes in `problems`."""
     found = False
     for path in paths:
-        stream = LogStream(path)
-        for chunk in stream.chunks({"/wire"}):
-            times, wire = stream.decode_timed("/wire", chunk["/wire"])
-            for t, w in zip(times, wire):
-                if w["can_id"] is None:
-                    raise LogError(f"{path}: its /wire traffic is serial bytes, not CAN frames;"
-                                   f" CAN log formats hold the traffic of a can: device")
-                found = True
-                yield t, w["direction"], w["can_id"], base64.b64decode(w["data_b64"])
+        try:
+            stream = LogStream(path)
+            for chunk in stream.chunks({"/wire"}):
+                times, wire = stream.decode_timed("/wire", chunk["/wire"])
+                for t, w in zip(times, wire):
+                    if w["can_id"] is None:
+                        raise LogError(f"{path}: its /wire traffic is serial bytes, not CAN"
+                                       f" frames; CAN log formats hold the traffic of a can:"
+                                       f" device")
+                    found = True
+                    yield t, w["direction"], w["can_id"], base64.b64decode(w["data_b64"])
+            if stream.problem and problems is not None:
+                problems[str(path)] = stream.problem
+        except (LogError, *MALFORMED) as exc:
+            if strict or bad is None:
+                raise
+            bad[str(path)] = str(exc) if isinstance(exc, LogError) else malformed(path, exc)
     if not found:
+        if bad:
+            raise LogError("no CAN frames: " + "; ".join(bad.values()))
         raise LogError(f"{', '.join(map(str, paths))}: no raw traffic (/wire) in these logs;"
                        f" a run on the in-process simulator has no wire")
 
@@ -222,18 +251,32 @@ def export_can(args, fmt: str) -> int:
     out = Path(args.out)
     paths = logs_of(args.logs, args.json).paths
     check_writable(out, args.force)
+    bad: dict[str, str] = {}
+    problems: dict[str, str] = {}
     try:
-        frames = write_can_log(wire_records(paths), out, fmt, overwrite=args.force)
+        frames = write_can_log(wire_records(paths, args.strict, bad, problems), out, fmt,
+                               overwrite=args.force)
     except LogError as exc:
         raise UsageError(str(exc)) from None
     except MALFORMED as exc:
         raise UsageError(malformed(", ".join(args.logs), exc)) from None
     if args.json:
         print(json.dumps({"out": str(out), "format": fmt, "frames": frames,
-                          "logs": [str(p) for p in paths]}))
+                          "logs": [str(p) for p in paths], "log_problems": problems,
+                          "bad_logs": bad}))
     else:
-        print(f"exported {frames} CAN frames from {len(paths)} logs as {fmt}: {out}")
-    return 0
+        print(f"exported {frames} CAN frames from {len(paths) - len(bad)} logs as {fmt}: {out}")
+        for path, problem in problems.items():
+            print(f"  {path}: note: {problem}; what could be read was used")
+        for path, why in bad.items():
+            print(f"  NOT USED: {why}")
+    return 1 if bad else 0
+
+
+def strict_option(p) -> None:
+    p.add_argument("--strict", action="store_true",
+                   help="refuse (exit status 2) a log that cannot be read, instead of naming it,"
+                        " using the others and exiting with status 1")
 
 
 def register(sub) -> None:
@@ -255,6 +298,7 @@ def register(sub) -> None:
                    help=f"error buckets (default: 11, at most {MAX_BUCKETS})")
     p.add_argument("--previous", action="store_true", help="add the previous frame's bucket")
     p.add_argument("--json", action="store_true", help="print JSON")
+    strict_option(p)
     p.epilog = "example:\n  hil retrain runs/a.mcap runs/b.mcap --controller sa-mimo --out offline.npz"
     p.set_defaults(run=retrain_command)
 
@@ -281,6 +325,7 @@ def register(sub) -> None:
                         " $MINARI_DATASETS_PATH or ~/.minari/datasets)")
     p.add_argument("--force", action="store_true", help="overwrite --out (not a Minari dataset)")
     p.add_argument("--json", action="store_true", help="print JSON")
+    strict_option(p)
     p.epilog = ("examples:\n  hil export runs/ --out dataset.npz\n"
                 "  hil export runs/a.mcap --format minari --out hil/pd-eval-v0\n"
                 "  hil export runs/can.mcap --out can.asc")

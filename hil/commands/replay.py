@@ -35,11 +35,19 @@ def read_checks(log: LogStream, quiet: bool, keep_events: bool):
         checks.append(check_episode(episode))
         progress.show(log.path.name, log.position, sum(log.counts.values()), len(checks))
     progress.line.done()
-    return checks, reader.events_only
+    return checks, reader
+
+
+def lost_json(log: LogStream, reader: EpisodeReader) -> list[dict]:
+    return [{"run": e.run, "episode": e.episode, "what": e.what,
+             "chunks": [{"start_ns": c.start_ns, "end_ns": c.end_ns,
+                         "at": log.span(c.start_ns, c.end_ns)} for c in e.chunks]}
+            for e in reader.lost]
 
 
 def episodes_report(log: LogStream, as_json: bool) -> int:
-    checks, events_only = read_checks(log, as_json, keep_events=as_json)
+    checks, reader = read_checks(log, as_json, keep_events=as_json)
+    events_only = reader.events_only
     counts = dict(sorted(log.counts.items()))
     mismatched = [c for c in checks if c.matches is False]
     if as_json:
@@ -51,6 +59,8 @@ def episodes_report(log: LogStream, as_json: bool) -> int:
                             ("attachments", sorted(log.attachment_names)),
                             ("episodes", Streamed(c.as_dict() for c in checks)),
                             ("episodes_without_frames", Streamed(events_only.all())),
+                            ("lost_episodes", lost_json(log, reader)),
+                            ("damage", reader.damage()),
                             ("all_match", not mismatched)], spool)
             spool.seek(0)
             shutil.copyfileobj(spool, sys.stdout)
@@ -65,7 +75,11 @@ def episodes_report(log: LogStream, as_json: bool) -> int:
           f" {'time [s]':>8} {'score':>8}  {'end':<10} recorded")
     for c in checks:
         verdict = ("frames lost in a damaged chunk" if c.damaged
+                   else "aborted (no end recorded: the run was stopped in it): not compared"
+                   if c.aborted and c.recorded is None
                    else "log breaks off first" if c.recorded is None
+                   else f"aborted ({c.recorded.get('detail') or 'stopped'}): not compared"
+                   if c.aborted
                    else "matches" if c.matches else
                    f"DIFFERS: recorded {c.recorded['score']:.4f} {c.recorded['end']}")
         print(f"{c.run:>3} {c.episode:>3} {c.try_no if c.try_no is not None else '-':>3}"
@@ -79,6 +93,11 @@ def episodes_report(log: LogStream, as_json: bool) -> int:
         if events_only.count > len(events_only.shown()):
             print(f"  ... {events_only.count - len(events_only.shown())} more in the log"
                   f" (--json lists all)")
+    damage = reader.damage()
+    if damage:
+        print("lost to damage:")
+        for line in damage:
+            print(f"  {line}")
     if mismatched:
         print(f"hil replay: {len(mismatched)} episodes differ from their recorded result")
         return 1
@@ -97,7 +116,10 @@ def wire_report(log, as_json: bool) -> int:
               f" {w.rx_messages} and {w.tx_messages} messages ({w.damaged_frames} damaged frames)")
         print(f"  sensor frames: {w.sensor_frames_on_wire} on the wire, {w.sensor_frames_logged}"
               f" logged; commands: {w.commands_on_wire} on the wire, {w.commands_logged} logged")
-        print("  the raw bytes agree with the decoded channels" if w.matches else
+        for line in w.left_out:
+            print(f"  DAMAGED: {line}")
+        where = " outside the damaged chunks" if w.left_out else ""
+        print(f"  the raw bytes agree with the decoded channels{where}" if w.matches else
               "  MISMATCH:\n    " + "\n    ".join(w.mismatches))
     return 0 if w.matches else 1
 

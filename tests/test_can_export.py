@@ -131,3 +131,21 @@ def test_hil_export_refuses_a_serial_log_as_can_and_an_unknown_suffix(tmp_path, 
     assert not (tmp_path / "x.asc").exists()
     assert main(["export", str(serial_log), "--out", str(tmp_path / "x.csv")]) == 2
     assert "no format for '.csv'" in capsys.readouterr().err
+
+
+def test_hil_export_of_a_folder_with_a_bad_log_writes_the_good_ones_frames(tmp_path, can_run_log,
+                                                                           capsys):
+    records = list(wire_records(can_run_log))
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    (runs / "a.mcap").write_bytes(can_run_log.read_bytes())
+    (runs / "b.mcap").write_text("not a log")
+    out = tmp_path / "frames.asc"
+    capsys.readouterr()
+    assert main(["export", str(runs), "--out", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert f"exported {len(records)} CAN frames from 1 logs" in text
+    assert "NOT USED: " in text and "b.mcap: not an MCAP file" in text
+    assert_same_frames(records, out, "asc")
+    assert main(["export", str(runs), "--out", str(out), "--force", "--strict"]) == 2
+    assert "b.mcap: not an MCAP file" in capsys.readouterr().err

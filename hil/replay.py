@@ -283,7 +283,7 @@ class EpisodeReader:
             # an end event alone, in a run whose episodes log their frames
             # (and start events): where a damaged chunk lies before it, back
             # to the message read before it, its start and frames were there
-            if key[0] in self.seen.starts and self.source.lost_between(prior, t):
+            if key[0] in self.seen.starts and self.source.lost_between(prior, t, self.topics):
                 self._partly.append((key, "its frames lost", prior, t))
             else:
                 self.events_only.add(event)
@@ -396,7 +396,7 @@ class EpisodeReader:
         if final:                  # starts (and ends) of episodes whose frames never came
             for key, g in self._open.items():
                 last = g.last_ns if g.end is not None else END_OF_TIME
-                if g.start is not None and self.source.lost_between(g.first_ns, last):
+                if g.start is not None and self.source.lost_between(g.first_ns, last, self.topics):
                     self._partly.append((key, "its frames lost", g.first_ns, last))
                 elif g.end is not None:
                     self.events_only.add(g.end)
@@ -405,7 +405,7 @@ class EpisodeReader:
     def _replayed(self, key: tuple[int, int], g: _Gathering) -> ReplayedEpisode:
         last = g.last_ns if g.end is not None else (g.after_ns or END_OF_TIME)
         first = g.first_ns if g.start is not None else min(g.prior_ns, g.first_ns)
-        damaged = self.source.lost_between(first, last)
+        damaged = self.source.lost_between(first, last, self.topics)
         if damaged:
             self._partly.append((key, "some of its frames lost", first, last))
         return replayed(key, g.start, g.end, g.frames, g.commands, *self.rules(),

@@ -112,8 +112,10 @@ class _Decoders:
         return out
 
     def gap(self) -> None:
-        """Bytes are missing here: a frame cut by the gap is dropped, not
-        counted as damaged (serial: skip to the next delimiter)."""
+        """Bytes are missing here: the head of a frame before the gap is
+        dropped, and the bytes after it up to the first delimiter are read
+        on their own (a whole frame counts, the tail of a lost one is not
+        counted as damaged); CAN: frames being reassembled are dropped."""
         for d, part in self.parts.items():
             if self.on_can:
                 part.parts.clear()

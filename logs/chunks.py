@@ -25,6 +25,10 @@ OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x03, 0x04, 0x05, 0x06
 MESSAGE_HEAD = 2 + 4 + 8 + 8          # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start time, end time, uncompressed size, CRC
 _U32, _U64, _U16 = struct.Struct("<I"), struct.Struct("<Q"), struct.Struct("<H")
+# The recorder closes a chunk at 1 MiB (logs/recorder_process.py): one that
+# declares far more is damaged, and is refused before anything is allocated
+# for it (zstd would allocate what the frame declares).
+MAX_CHUNK_BYTES = 256 << 20
 
 
 class ChunkError(ValueError):
@@ -66,6 +70,9 @@ _zstd = zstandard.ZstdDecompressor()
 
 def chunk_records(head: ChunkHead) -> bytes:
     """The chunk's records, decompressed and checked against its CRC."""
+    if head.uncompressed_size > MAX_CHUNK_BYTES:
+        raise ChunkError(f"it declares {head.uncompressed_size} bytes uncompressed, more than"
+                         f" {MAX_CHUNK_BYTES >> 20} MiB: its header is damaged")
     try:
         if head.compression == "zstd":
             data = _zstd.decompress(head.records, max_output_size=head.uncompressed_size)

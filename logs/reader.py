@@ -143,9 +143,10 @@ class LogStream:
             problems.append(self._not_json)
         return "; ".join(problems)
 
-    def lost_between(self, first_ns: int, last_ns: int) -> bool:
-        """Whether a damaged chunk held messages logged in [first_ns, last_ns]."""
-        return any(a <= last_ns and b >= first_ns for a, b in self.lost)
+    def lost_between(self, first_ns: int, last_ns: int, topics: set[str] | None = None) -> bool:
+        """Whether a damaged chunk held messages logged in [first_ns, last_ns]
+        (of `topics`, where the file's index says what the chunk held)."""
+        return lost_between(self.lost_chunks, self.lost, first_ns, last_ns, topics)
 
     def span(self, start_ns: int, end_ns: int) -> str:
         """A log-time span in seconds from the log's first message."""
@@ -252,9 +253,9 @@ class LogStream:
                     except ChunkError:
                         self._skip(0, 0)
                 else:
-                    if self.origin_ns is None and len(table.log_time):
-                        self.origin_ns = int(table.log_time[table.op == OP_MESSAGE].min(
-                            initial=table.log_time.max()))
+                    times = table.log_time[table.op == OP_MESSAGE]
+                    if self.origin_ns is None and len(times):
+                        self.origin_ns = int(times.min())
                     yield table
             elif op in (OP_CHANNEL, OP_MESSAGE, _OP_HEADER, _OP_METADATA, _OP_ATTACHMENT):
                 try:
@@ -376,9 +377,8 @@ class LogContents:
     lost_chunks: list[LostChunk] = field(default_factory=list)
     origin_ns: int | None = None
 
-    def lost_between(self, first_ns: int, last_ns: int) -> bool:
-        """Whether a damaged chunk held messages logged in [first_ns, last_ns]."""
-        return any(a <= last_ns and b >= first_ns for a, b in self.lost)
+    def lost_between(self, first_ns: int, last_ns: int, topics: set[str] | None = None) -> bool:
+        return lost_between(self.lost_chunks, self.lost, first_ns, last_ns, topics)
 
     def span(self, start_ns: int, end_ns: int) -> str:
         return log_span(start_ns, end_ns, self.origin_ns)
@@ -399,6 +399,23 @@ def read_log(path: str | Path) -> LogContents:
     out.problem, out.lost = stream.problem, stream.lost
     out.lost_chunks, out.origin_ns = stream.lost_chunks, stream.origin_ns
     return out
+
+
+def lost_between(chunks: list[LostChunk], spans: list[tuple[int, int]], first_ns: int,
+                 last_ns: int, topics: set[str] | None) -> bool:
+    """Whether a damaged chunk held messages logged in [first_ns, last_ns]: of
+    `topics` by the times its index gives, or by its span where the index
+    says nothing (or `spans` alone, given by hand)."""
+    if not chunks:
+        return any(a <= last_ns and b >= first_ns for a, b in spans)
+    for c in chunks:
+        if not (c.start_ns <= last_ns and c.end_ns >= first_ns):
+            continue
+        if c.held is None or topics is None:
+            return True
+        if any(first_ns <= t <= last_ns for topic in topics for t in c.held.get(topic, ())):
+            return True
+    return False
 
 
 def log_span(start_ns: int, end_ns: int, origin_ns: int | None) -> str:

@@ -68,7 +68,9 @@ def test_every_chunk_damaged_in_turn_costs_exactly_its_episodes(p_facts, tmp_pat
             assert [(c.start_ns, c.end_ns) for c in lost[key].chunks] == [
                 (chunk.start_ns, chunk.end_ns)]
             assert checks.get(key) is None or checks[key].matches is None
-        assert not reader.unexplained
+        # a chunk with none of an episode's events, frames or commands (its /tf, say)
+        assert [(c.start_ns, c.end_ns) for c in reader.unexplained] == (
+            [] if chunk.episodes else [(chunk.start_ns, chunk.end_ns)])
 
 
 def test_a_damaged_log_cut_short_names_the_lost_episode_without_an_index(p_facts, tmp_path):
@@ -100,6 +102,33 @@ def test_an_episode_whose_frames_alone_were_lost_is_named(p_facts, tmp_path):
     checks, lost, reader = replayed(flip_in_chunk(small, some, tmp_path / "d2.mcap"))
     assert checks[key].damaged and checks[key].matches is None
     assert lost[key].what == "some of its frames lost" and len(lost[key].chunks) == len(some)
+
+
+def test_a_chunk_that_declares_gigabytes_is_skipped_before_anything_is_allocated(
+        p_facts, tmp_path, monkeypatch):
+    """A damaged chunk header and zstd frame that both declare 4 GB: refused
+    by the declared size, zstd is never asked to decompress it."""
+    import struct
+
+    import logs.chunks
+    i, key = p_facts.whole()
+    data = bytearray(p_facts.path.read_bytes())
+    at = p_facts.chunks[i].start_offset + 9         # past the chunk record's opcode and length
+    struct.pack_into("<Q", data, at + 16, 4 << 30)  # after its start and end times
+    zstd = at + 8 + 8 + 8 + 4 + 4 + len("zstd") + 8
+    assert data[zstd:zstd + 4] == bytes.fromhex("28b52ffd")       # the zstd frame's magic
+    struct.pack_into("<I", data, zstd + 5, (4 << 30) - 1)         # its content size
+    damaged = tmp_path / "big.mcap"
+    damaged.write_bytes(data)
+    real = logs.chunks._zstd
+
+    class Watched:
+        def decompress(self, records, max_output_size):
+            assert max_output_size <= logs.chunks.MAX_CHUNK_BYTES, "asked to allocate 4 GB"
+            return real.decompress(records, max_output_size=max_output_size)
+    monkeypatch.setattr(logs.chunks, "_zstd", Watched())
+    checks, lost, reader = replayed(damaged)
+    assert list(lost) == [key] and all(c.matches for c in checks.values())
 
 
 def _another_programs_log(path: Path) -> Path:
@@ -149,6 +178,29 @@ def test_a_folder_with_bad_logs_uses_the_good_ones_and_names_each_bad_one(folder
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].endswith("d-notes.mcap: not an MCAP file (it does not start with the MCAP"
                             " magic bytes)")
+
+
+def test_replay_of_a_folder_replays_each_log_and_names_each_bad_one(folder, p_facts, capsys):
+    lost = p_facts.whole()[1][1]
+    assert main(["replay", str(folder)]) == 1
+    out = capsys.readouterr().out
+    assert out.count("matches") == 6 + 6 + 5 and "DIFFERS" not in out
+    assert f"  episode {lost}: lost (chunk at" in out
+    assert "NOT USED: " + str(folder / "d-notes.mcap") + ": not an MCAP file" in out
+    assert "NOT USED: " + str(folder / "e-other.mcap") + ": an MCAP file written by" in out
+    assert out.rstrip().endswith("hil replay: 5 logs: 3 replayed, 2 could not be read (named"
+                                 " above; --strict refuses them)")
+    assert main(["replay", str(folder), "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert [Path(d["log"]).name for d in doc["logs"]] == ["a-good.mcap", "b-good.mcap",
+                                                         "c-damaged.mcap"]
+    assert all(d["all_match"] for d in doc["logs"]) and len(doc["logs"][2]["lost_episodes"]) == 1
+    assert sorted(Path(p).name for p in doc["bad_logs"]) == ["d-notes.mcap", "e-other.mcap"]
+    assert main(["replay", str(folder), "--strict"]) == 2
+    assert "d-notes.mcap: not an MCAP file" in capsys.readouterr().err
+    good = [str(folder / "a-good.mcap"), str(folder / "b-good.mcap")]
+    assert main(["replay", *good]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("hil replay: 2 logs: 2 replayed")
 
 
 def test_a_folder_of_bad_logs_alone_is_refused_naming_each(folder, capsys):

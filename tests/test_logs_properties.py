@@ -145,5 +145,11 @@ def test_a_log_cut_anywhere_keeps_every_episode_before_the_cut(p_facts, cut, dam
             later = {k for k in kept if k[1] > max(e for _, e in touched)} if touched else set()
             if later:                               # the numbering names what it took
                 assert touched <= lost.keys()
+        # without an index a damaged chunk is judged by its time span, so an
+        # episode beside it (one whose /tf it held, say) may be set aside as
+        # damaged too: never a false difference, and those further off match
+        near = set().union(*(p_facts.chunks[k].episodes for k in (bad - 1, bad, bad + 1)
+                             if 0 <= k < n)) if bad is not None else set()
         for key in kept - touched:
-            assert checks[key].matches, key
+            assert checks[key].matches is not False, key
+            assert key in near or checks[key].matches, key

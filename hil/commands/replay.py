@@ -1,29 +1,79 @@
-"""`hil replay LOG`: the runs and episodes in a log, each recomputed from its
-frames and checked against what was recorded."""
+"""`hil replay LOG...`: the runs and episodes in a log, each recomputed from its
+frames and checked against what was recorded; several logs (or a folder of
+them) one after the other, a log that cannot be read named and the others
+replayed."""
 from __future__ import annotations
 
 import json
 import shutil
 import sys
 import tempfile
+from pathlib import Path
+from typing import IO
 
 from hil.errors import UsageError
 from hil.json_stream import Streamed, write_document
 from hil.progress import ProgressLine, ReadingProgress
 from hil.replay import MALFORMED, EpisodeReader, check_episode, malformed
+from hil.transitions import log_paths
 from hil.wire_check import check_wire
 from logs.reader import LogError, LogStream
 
 
 def replay_command(args) -> int:
+    paths = log_paths(args.logs)
+    if len(args.logs) == 1 and not Path(args.logs[0]).is_dir():
+        return replay_one(paths[0], args, sys.stdout)
+    return replay_several(paths, args)
+
+
+def replay_one(path: Path, args, out: IO[str]) -> int:
+    """One log's report on `out`; a log that cannot be read as a UsageError."""
     try:
         if args.wire:         # the raw bytes alone: also an emulator's log, which has no rules
-            return wire_report(LogStream(args.log), args.json)
-        return episodes_report(LogStream(args.log), args.json)
+            return wire_report(LogStream(path), args.json, out)
+        return episodes_report(LogStream(path), args.json, out)
     except LogError as exc:
         raise UsageError(str(exc)) from None
     except MALFORMED as exc:
-        raise UsageError(malformed(args.log, exc)) from None
+        raise UsageError(malformed(path, exc)) from None
+
+
+def replay_several(paths: list[Path], args) -> int:
+    """Each log's report in turn; one that cannot be read is named and the
+    next one replayed (exit status 1), or with --strict refused (2).
+    --json: {"logs": [each report], "bad_logs": {log: why}}, written whole."""
+    codes, bad = [], {}
+    with tempfile.TemporaryFile("w+", encoding="utf-8") as spool:
+        if args.json:
+            spool.write('{"logs": [')
+        for path in paths:
+            try:
+                with tempfile.TemporaryFile("w+", encoding="utf-8") as one:
+                    codes.append(replay_one(path, args, one if args.json else sys.stdout))
+                    if args.json:                  # a report is added whole or not at all
+                        spool.write(",\n" if len(codes) > 1 else "")
+                        one.seek(0)
+                        shutil.copyfileobj(one, spool)
+            except UsageError as exc:
+                if args.strict:
+                    raise
+                bad[str(path)] = str(exc)
+                if not args.json:
+                    print(f"NOT USED: {exc}")
+            if not args.json:
+                print()
+        if args.json:
+            spool.write(f"],\n\"bad_logs\": {json.dumps(bad, indent=2)}}}\n")
+            spool.seek(0)
+            shutil.copyfileobj(spool, sys.stdout)
+    differ = sum(code == 1 for code in codes)
+    if not args.json:
+        print(f"hil replay: {len(paths)} logs: {len(codes)} replayed"
+              + (f", {differ} with differences" if differ else "")
+              + (f", {len(bad)} could not be read (named above; --strict refuses them)"
+                 if bad else ""))
+    return 1 if differ or bad else 0
 
 
 def read_checks(log: LogStream, quiet: bool, keep_events: bool):
@@ -45,7 +95,7 @@ def lost_json(log: LogStream, reader: EpisodeReader) -> list[dict]:
             for e in reader.lost]
 
 
-def episodes_report(log: LogStream, as_json: bool) -> int:
+def episodes_report(log: LogStream, as_json: bool, out: IO[str]) -> int:
     checks, reader = read_checks(log, as_json, keep_events=as_json)
     events_only = reader.events_only
     counts = dict(sorted(log.counts.items()))
@@ -63,7 +113,7 @@ def episodes_report(log: LogStream, as_json: bool) -> int:
                             ("damage", reader.damage()),
                             ("all_match", not mismatched)], spool)
             spool.seek(0)
-            shutil.copyfileobj(spool, sys.stdout)
+            shutil.copyfileobj(spool, out)
         return 1 if mismatched else 0
     damage = ("" if not log.problem else f"; DAMAGED: {log.problem}" if log.complete
               else f"; INCOMPLETE: {log.problem}")
@@ -104,13 +154,13 @@ def episodes_report(log: LogStream, as_json: bool) -> int:
     return 0
 
 
-def wire_report(log, as_json: bool) -> int:
+def wire_report(log, as_json: bool, out: IO[str]) -> int:
     try:
         w = check_wire(log)
     except LogError as exc:
         raise UsageError(str(exc)) from None
     if as_json:
-        print(json.dumps({"log": str(log.path), **w.as_dict()}, indent=2))
+        print(json.dumps({"log": str(log.path), **w.as_dict()}, indent=2), file=out)
     else:
         print(f"{log.path}: {w.rx_bytes} bytes received, {w.tx_bytes} sent; re-decoded"
               f" {w.rx_messages} and {w.tx_messages} messages ({w.damaged_frames} damaged frames)")
@@ -131,11 +181,16 @@ def register(sub) -> None:
                        " crash: everything that was flushed), recompute every episode's reward"
                        " and score from the logged frames and commands alone, and check them"
                        " against what was recorded. Exit 1 if any differ.")
-    p.add_argument("log", metavar="LOG.mcap", help="a log written by hil eval, train, emulate or tui")
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap|FOLDER",
+                   help="a log written by hil eval, train, emulate or tui; or several, or folders"
+                        " of them (their .mcap files, in name order), replayed one after the other")
     p.add_argument("--wire", action="store_true",
                    help="re-decode the raw bytes on the wire and check them against the decoded"
                         " sensor and command channels")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.epilog = "example:\n  hil replay runs/eval.mcap --wire"
+    p.add_argument("--strict", action="store_true",
+                   help="with several logs: refuse (exit status 2) one that cannot be read,"
+                        " instead of naming it, replaying the others and exiting with status 1")
+    p.epilog = "examples:\n  hil replay runs/eval.mcap --wire\n  hil replay runs/"
     p.set_defaults(run=replay_command)
 

@@ -4,9 +4,10 @@ A damaged chunk (logs.reader skips it) can take a whole episode with it: its
 start event, its frames and its end event. Nothing of it is then read, so it
 cannot be listed by what was read; it is found by what was read around it:
 
-- episodes are numbered one after the other within a run, so a number
-  missing between two episodes that were read, where a damaged chunk lies in
-  between, is an episode that chunk took;
+- episodes are numbered one after the other within a run, from 1 (but in a
+  batch training's log), so a number missing between two episodes that were
+  read, or before the first one read, where a damaged chunk lies in between,
+  is an episode that chunk took;
 - the file's message index (outside the chunks' compressed data) gives the
   log time of every /episode message a damaged chunk held: events after the
   last episode read (or before the first) are episodes lost at the end (or
@@ -123,6 +124,19 @@ def lost_episodes(seen: SeenEpisodes, chunks: list[LostChunk],
             if taken:
                 explained.append((before.last_ns, after.first_ns))
                 for episode in range(before.last + 1, after.first):
+                    lose((run, episode), "lost", taken)
+    if starts_logged:              # the bench numbers a run's episodes from 1 (hil.run_log)
+        for run in sorted(seen.ranges):
+            first = seen.merged(run)[0]
+            if first.first == 1:
+                continue
+            since = max([r.last_ns for other, rs in seen.ranges.items() if other != run
+                         for r in rs if r.last_ns <= first.first_ns], default=0)
+            taken = [c for c in chunks if since <= c.start_ns and c.end_ns <= first.first_ns
+                     and (c.start_ns, c.end_ns) != (0, 0)]
+            if taken:
+                explained.append((taken[0].start_ns, first.first_ns))
+                for episode in range(1, first.first):
                     lose((run, episode), "lost", taken)
     events = [(t, chunk) for chunk in chunks if chunk.held is not None
               for t in chunk.held.get("/episode", ())

@@ -105,18 +105,20 @@ def flip_in_chunk(facts: LogFacts, i: int | list[int], out: Path, at: float = 0.
 
 
 def one_message_a_chunk(path: Path, out: Path) -> Path:
-    """The log written again by the mcap library's own Writer with every
-    message in a chunk of its own: an episode's events and each of its frames
-    can then be damaged apart."""
-    from mcap.writer import Writer
+    """The log written again by the bench's own writer (logs.mcap_writer, as
+    the recorder lays a log out: channels before the chunks) with every
+    message in a chunk of its own: an episode's events and each of its
+    frames can then be damaged apart."""
+    from logs.mcap_writer import McapWriter
     with open(path, "rb") as f:
         reader = make_reader(f)
         library = reader.get_header().library
         metadata = [(m.name, dict(m.metadata)) for m in reader.iter_metadata()]
         messages = list(reader.iter_messages())
     with open(out, "wb") as f:
-        w = Writer(f, chunk_size=1)
-        w.start(profile="", library=library)
+        w = McapWriter(f, chunk_size=1, library=library)
+        for name, values in metadata:
+            w.add_metadata(name, values)
         schemas: dict[int, int] = {}
         channels: dict[int, int] = {}
         for schema, channel, message in messages:
@@ -125,10 +127,7 @@ def one_message_a_chunk(path: Path, out: Path) -> Path:
                     schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
                 channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
                                                           schemas[schema.id])
-            w.add_message(channels[channel.id], message.log_time, message.data,
-                          message.publish_time)
-        for name, values in metadata:
-            w.add_metadata(name, values)
+            w.add_message(channels[channel.id], message.data, message.log_time)
         w.finish()
     return out
 

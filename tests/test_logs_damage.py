@@ -131,6 +131,20 @@ def test_a_chunk_that_declares_gigabytes_is_skipped_before_anything_is_allocated
     assert list(lost) == [key] and all(c.matches for c in checks.values())
 
 
+def test_the_first_episode_lost_whole_is_named_without_an_index(p_facts, tmp_path):
+    """A run's episodes are numbered from 1: with the first one's chunks all
+    damaged and the file cut short (no message index to count its events),
+    the number missing before the first episode read names it."""
+    small = log_facts(one_message_a_chunk(p_facts.path, tmp_path / "small.mcap"))
+    first = [i for i, c in enumerate(small.chunks) if (1, 1) in c.episodes]
+    damaged = flip_in_chunk(small, first, tmp_path / "d.mcap")
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(damaged.read_bytes()[:small.chunks[-1].start_offset])
+    checks, lost, reader = replayed(cut)
+    assert not reader.source.complete and list(lost) == [(1, 1)] and lost[(1, 1)].what == "lost"
+    assert all(checks[(1, n)].matches for n in (2, 3, 4, 5))
+
+
 def _another_programs_log(path: Path) -> Path:
     with open(path, "wb") as f:
         w = Writer(f)

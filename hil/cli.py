@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 
 from devices.device import DeviceError
 from devices.world.config import ConfigError
@@ -107,4 +108,11 @@ def _run(args: argparse.Namespace) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except Exception:                    # noqa: BLE001: every expected error is mapped above
+        # anything else is a bug of ours, not the user's input: its traceback,
+        # and a line that says so (docs/faults.md)
+        traceback.print_exc()
+        print(f"hil {args.command}: this is a bug in hil {__version__}, not a fault in your input"
+              " or your robot; please report it with the traceback above", file=sys.stderr)
+        return 1
 

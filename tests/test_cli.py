@@ -267,3 +267,17 @@ def test_the_tui_refuses_json(capsys):
     from hil.cli import main
     assert main(["tui", "--json"]) == 2
     assert "--json: the terminal UI is interactive and prints no JSON" in capsys.readouterr().err
+
+
+def test_an_unexpected_error_is_called_a_bug_with_its_traceback(capsys, monkeypatch):
+    """Every expected failure is mapped to one line; anything else is ours: the
+    traceback, then a line saying so, and exit status 1."""
+    from hil.commands import ports
+
+    def broken(args):
+        raise ZeroDivisionError("a bug planted by the test")
+    monkeypatch.setattr(ports, "ports_command", broken)
+    assert main(["ports"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback (most recent call last)" in err and "ZeroDivisionError" in err
+    assert err.rstrip().splitlines()[-1].startswith("hil ports: this is a bug in hil ")

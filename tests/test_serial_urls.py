@@ -13,7 +13,7 @@ from devices.protocol import messages as m
 from devices.protocol.framing import Deframer
 from devices.robots.emulator import Emulator
 from devices.robots.endpoint import RobotEndpoint
-from devices.transports.serial import WRITE_TIMEOUT_S, open_port, parse_serial
+from devices.transports.serial import WRITE_TIMEOUT_S, is_loop_back, open_port, parse_serial
 from devices.transports.serial_link import READ_SLICE_S, SerialLink, port_fd
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
@@ -129,9 +129,18 @@ def test_a_handlers_own_options_go_to_pyserial_and_ours_do_not():
         serial.serial_for_url("spy://x?boot=1", do_not_open=True)   # why ours are taken out
 
 
-def test_loop_is_no_robot_and_the_hello_says_what_it_waited_for(capsys):
-    assert main(["eval", "--device", "serial:loop://", "--no-log"]) == 1
+@pytest.mark.parametrize("url", ["loop://", "loop://@57600?logging=debug", "spy://loop://?file=x"])
+def test_loop_back_is_refused_as_a_loop_back_not_a_silent_robot(capsys, url):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["eval", "--device", f"serial:{url}", "--no-log"])
     err = capsys.readouterr().err
-    assert ("serial:loop://: no answer to hello after 3 tries (1.5 s); is the robot powered, on this"
-            " port, at this baud rate? A board that resets when its port opens (a bootloader takes"
-            " 1-2 s) needs a boot delay: serial:loop://?boot=2") in err
+    assert exit_info.value.code == 2 and len(err.strip().splitlines()) == 1
+    assert (f"argument --device: serial:{url} is pyserial's loop-back: every frame the bench sends"
+            f" comes back to it, and no robot is there to answer; name the robot's port (hil ports"
+            f" lists them) or an emulator's (hil emulate)") in err
+    assert "boot" not in err
+
+
+def test_a_port_whose_name_holds_loop_is_no_loop_back():
+    assert not is_loop_back("/dev/ttyloop0") and not is_loop_back("socket://loop:7")
+    assert is_loop_back("LOOP://") and is_loop_back("spy://loop://")

@@ -91,6 +91,23 @@ def parse_port(spec: str) -> tuple[str, int]:
     return parsed.url, parsed.baud
 
 
+def check_serial(spec: str) -> PortSpec:
+    """parse_serial, and a loop-back refused: pyserial's loop:// sends every
+    frame back, so the bench would wait for an INFO while reading its own
+    HELLO, and the unanswered hello's advice (a boot delay) would mislead."""
+    parsed = parse_serial(spec)
+    if is_loop_back(parsed.url):
+        raise DeviceSpecError(f"serial:{spec} is pyserial's loop-back: every frame the bench sends"
+                              f" comes back to it, and no robot is there to answer; name the"
+                              f" robot's port (hil ports lists them) or an emulator's (hil emulate)")
+    return parsed
+
+
+def is_loop_back(url: str) -> bool:
+    """Whether pyserial opens `url` as its loop-back (spy:// wraps another URL)."""
+    return re.match(r"(spy://)?loop://", url, re.I) is not None
+
+
 def _option(key: str, value: str, spec: str):
     if key in ("dtr", "rts"):
         if value not in ("0", "1"):
@@ -193,7 +210,7 @@ TRANSPORT = register(Transport(
     "serial", "serial:PORT[@BAUD]",
     "any pyserial URL: /dev/ttyUSB0, COM3, a pty, socket://host:port, rfc2217://host:port;"
     " ?dtr=0&rts=0&boot=2 set the modem lines and a boot delay",
-    lambda argument, profile, track: SerialDevice(argument), check=parse_serial,
+    lambda argument, profile, track: SerialDevice(argument), check=check_serial,
     menu=(("serial port", "serial"),),
     placeholder="or type a port: /dev/ttyUSB0[@BAUD][?boot=2], socket://host:port",
     missing="no serial port: pick one from the list or type one (/dev/ttyUSB0, COM3, socket://host:port)",

@@ -13,7 +13,8 @@ from devices.protocol import messages as m
 from devices.protocol.framing import Deframer
 from devices.robots.emulator import Emulator
 from devices.robots.endpoint import RobotEndpoint
-from devices.transports.serial import WRITE_TIMEOUT_S, is_loop_back, open_port, parse_serial
+from devices.transports.serial import (WRITE_TIMEOUT_S, SerialDevice, is_loop_back, open_port,
+                                       parse_serial)
 from devices.transports.serial_link import READ_SLICE_S, SerialLink, port_fd
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
@@ -89,6 +90,25 @@ def test_socket_url_goes_through_pyserial(robot_on, capsys, pty_scores):
     finally:
         port.close()
     assert evaluate(capsys, "serial:" + emu.wire)[0] == pty_scores
+
+
+def test_a_second_bench_on_a_tcp_emulator_is_told_it_is_busy(robot_on, capsys):
+    emu = robot_on("tcp:0")
+    first = SerialDevice(emu.wire)
+    first.open()                               # the first bench holds the robot
+    try:
+        assert main(["eval", "--device", "serial:" + emu.wire, "--no-log"]) == 1
+        err = capsys.readouterr().err
+        assert f"serial:{emu.wire}: busy: another bench is connected" in err
+        assert "no answer to hello" not in err
+        first.start_episode(False, 1)          # the first bench's session goes on
+    finally:
+        first.close()
+    second = SerialDevice(emu.wire)            # and once it has gone, the next is served
+    try:
+        assert second.open().identity.startswith("hil emulator")
+    finally:
+        second.close()
 
 
 def test_rfc2217_runs_without_the_write_timeout_it_lacks_and_says_so(robot_on, capsys, pty_scores):

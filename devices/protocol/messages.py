@@ -28,9 +28,11 @@ FLAG_TRUTH = 0x01           # this sensor frame carries ground truth
 
 # error codes a device may report
 ERR_BAD_FRAME, ERR_UNKNOWN_TYPE, ERR_BAD_STATE, ERR_WATCHDOG, ERR_VERSION, ERR_FAULT = range(1, 7)
+ERR_BUSY = 7                # a robot served over TCP, already talking to another bench
 ERROR_NAMES = {ERR_BAD_FRAME: "bad frame", ERR_UNKNOWN_TYPE: "unknown message type",
                ERR_BAD_STATE: "message not allowed now", ERR_WATCHDOG: "watchdog: commands stopped",
-               ERR_VERSION: "unsupported protocol version", ERR_FAULT: "device fault"}
+               ERR_VERSION: "unsupported protocol version", ERR_FAULT: "device fault",
+               ERR_BUSY: "busy"}
 
 
 class ProtocolError(ValueError):

@@ -14,12 +14,18 @@ import socket
 import time
 from collections import deque
 
+from devices.protocol import messages as m
+from devices.protocol import framing
 from devices.robots.serving import Served
 from devices.robots.deadline import Anticipation, wait_readable
 from devices.robots.pty_pair import close_quietly, open_raw_pty
 from devices.robots.endpoint import RobotEndpoint
 
 BITS_PER_BYTE = 10          # 8N1: start bit, 8 data bits, stop bit
+DOOR_CHECK_S = 0.1          # how often a connected emulator looks for a second bench
+REFUSED_LINGER_S = 2.0      # a refused bench's socket stays open this long: closing at once,
+                            # its unread hello would reset the line before it read the refusal
+BUSY = framing.frame(m.Error(1, m.ERR_BUSY, "another bench is connected"))
 
 
 def tcp_port(transport: str) -> int:
@@ -63,6 +69,8 @@ class Emulator(Served):
         self.sock: socket.socket | None = None
         self.server: socket.socket | None = None
         self._slave: int | None = None
+        self._refused: list[tuple[socket.socket, float]] = []   # (a second bench, when to close)
+        self._door_at = 0.0
 
     # -- setting up ------------------------------------------------------------
     def open(self) -> str:
@@ -78,16 +86,19 @@ class Emulator(Served):
 
     def release(self) -> None:
         close_quietly(self.fd, self._slave)
-        for s in (self.sock, self.server):
+        for s in (self.sock, self.server, *(sock for sock, _ in self._refused)):
             if s is not None:
                 s.close()
 
     # -- the loop --------------------------------------------------------------
     def serve(self) -> None:
         while not self.stop_event.is_set():
-            if self.server is not None and self.sock is None:
-                if not self._accept():
-                    continue
+            if self.server is not None:
+                if self.sock is None:
+                    if not self._accept():
+                        continue
+                else:
+                    self._refuse_others()
             now = time.monotonic()
             self._write_due(now)              # first: the line's timing is what is measured
             while self.inbound and self.inbound[0][0] <= now:
@@ -133,6 +144,26 @@ class Emulator(Served):
         self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.sock.setblocking(False)
         return True
+
+    def _refuse_others(self) -> None:
+        """Tell a second bench the robot is busy (ERROR 7), instead of leaving
+        its hello unanswered; looked for every DOOR_CHECK_S, one syscall, so
+        the first bench's loop is not slowed."""
+        now = time.monotonic()
+        if now < self._door_at:
+            return
+        self._door_at = now + DOOR_CHECK_S
+        for sock, until in [r for r in self._refused if r[1] <= now]:
+            sock.close()
+        self._refused = [r for r in self._refused if r[1] > now]
+        while select.select([self.server], [], [], 0)[0]:
+            sock, _ = self.server.accept()
+            try:
+                sock.sendall(BUSY)
+            except OSError:
+                sock.close()
+                continue
+            self._refused.append((sock, now + REFUSED_LINGER_S))
 
     def _read(self) -> None:
         try:

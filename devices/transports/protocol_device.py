@@ -133,6 +133,9 @@ class ProtocolDevice(Device):
         if msg.code == m.ERR_WATCHDOG:
             self.loop.watchdog_trips += 1
             return
+        if msg.code == m.ERR_BUSY:       # "busy: another bench is connected", said as sent
+            self.refused = True
+            raise SessionRefused(f"{self.name}: {msg.describe()}")
         if msg.code == m.ERR_VERSION:
             self.refused = True
             raise SessionRefused(f"{self.name}: the robot refused the protocol: {msg.describe()}")

@@ -42,7 +42,7 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(with_config: bool = True) -> argparse.ArgumentParser:
     parser = OneLineParser(prog="hil", description="Hardware-in-the-loop bench for Q-learning"
                            " line followers: train and evaluate controllers on the simulator, the"
                            " emulated robot, the firmware on simavr or a robot on a serial port or"
@@ -51,7 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for command in COMMANDS:
         command.register(sub)
-    # the lab's defaults (hil/config.py): a bad file is bad input for every command
+    if not with_config:
+        return parser
+    # the lab's defaults (hil/config.py): a bad file is bad input for every
+    # command, but not for a question about hil itself (main, ASKS_ABOUT_HIL)
     loaded = config.load()
     config.apply(sub.choices, loaded)
     if loaded.path is not None:
@@ -64,12 +67,28 @@ def build_parser() -> argparse.ArgumentParser:
 BAD_INPUT = (ConfigError, UsageError, OutputError, LogFramesError)
 
 
+# options that ask about hil rather than run it: a broken config file must not
+# keep a user from the help that says how to write one. Exact spellings only:
+# argparse's abbreviations (--he, --vers) would need the parser being built.
+ASKS_ABOUT_HIL = ("-h", "--help", "--version")
+
+
+def asks_about_hil(argv: list[str]) -> bool:
+    """Whether `argv` asks for help or the version (before any `--`)."""
+    words = argv[:argv.index("--")] if "--" in argv else argv
+    return any(word in ASKS_ABOUT_HIL for word in words)
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         parser = build_parser()
     except ConfigError as exc:            # the config file, before any command is chosen
-        print(f"hil: error: {exc}", file=sys.stderr)
-        return 2
+        if not asks_about_hil(sys.argv[1:] if argv is None else argv):
+            print(f"hil: error: {exc}", file=sys.stderr)
+            return 2
+        print(f"hil: warning: {exc}; the file is ignored for --help and --version, and"
+              f" other commands refuse it", file=sys.stderr)
+        parser = build_parser(with_config=False)
     args = parser.parse_args(argv)
     # Ctrl-C and SIGTERM both end a command as KeyboardInterrupt (every device
     # loop commands zero duty on the way out), but never halfway through a

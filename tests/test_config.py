@@ -4,6 +4,8 @@ test writes its own file under a temporary XDG_CONFIG_HOME or HOME (conftest
 points XDG_CONFIG_HOME at an empty folder for every other test)."""
 import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -156,3 +158,40 @@ def test_hil_config_points_elsewhere_and_must_exist(tmp_path, monkeypatch, capsy
     err = refused(capsys, "eval")
     assert f"{tmp_path / 'missing.toml'}: no such hil config file" in err
     assert os.environ["HIL_CONFIG"]                                  # (the env var was honoured)
+
+
+@pytest.mark.parametrize("text", ['device = sim\n', '[eval]\njudge = "nobody"\n'])
+@pytest.mark.parametrize("argv, shows", [
+    (["--version"], "hil "), (["--help"], "usage: hil"), (["-h"], "usage: hil"),
+    (["eval", "--help"], "usage: hil eval"), (["tracks", "-h"], "usage: hil tracks"),
+])
+def test_a_bad_file_does_not_stop_help_or_version_it_warns(lab, capsys, text, argv, shows):
+    path = lab(text)
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    out, err = capsys.readouterr()
+    assert exit_info.value.code == 0 and out.startswith(shows)
+    assert err.count("\n") == 1 and err.startswith(f"hil: warning: {path}: "), err
+    assert err.endswith("; the file is ignored for --help and --version, and other commands"
+                        " refuse it\n")
+    assert "defaults from" not in out          # the help does not claim the file's defaults
+    refused(capsys, "eval", "--tries", "1")    # a command that runs still refuses the file
+
+
+def test_the_installed_command_prints_its_version_past_a_broken_hil_config(tmp_path):
+    broken = tmp_path / "lab.toml"
+    broken.write_text("device = [\n")
+    env = {**os.environ, "HIL_CONFIG": str(broken)}
+    done = subprocess.run([sys.executable, "-m", "hil", "--version"], env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.startswith("hil "), done.stderr
+    assert done.stderr.startswith(f"hil: warning: {broken}: ") and "not valid TOML" in done.stderr
+    done = subprocess.run([sys.executable, "-m", "hil", "tracks"], env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stderr.startswith(f"hil: error: {broken}: ")
+
+
+def test_only_exact_help_and_version_words_before_a_double_dash_count():
+    from hil.cli import asks_about_hil
+    assert asks_about_hil(["eval", "--device", "sim", "-h"])
+    assert not asks_about_hil(["eval", "--", "--help"]) and not asks_about_hil(["eval", "--hel"])

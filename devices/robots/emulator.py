@@ -153,7 +153,7 @@ class Emulator(Served):
         if now < self._door_at:
             return
         self._door_at = now + DOOR_CHECK_S
-        for sock, until in [r for r in self._refused if r[1] <= now]:
+        for sock, _ in [r for r in self._refused if r[1] <= now]:
             sock.close()
         self._refused = [r for r in self._refused if r[1] > now]
         while select.select([self.server], [], [], 0)[0]:

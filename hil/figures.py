@@ -190,6 +190,6 @@ def _near_the_top(ax, y, height, ours, paper_y, paper, top, span: float = 10.0) 
                         va="center", fontsize="small")
     ax.set_xlim(low, high)
     ax.ticklabel_format(useOffset=False, axis="x")
-    ax.set(xlabel=f"the same, axis from {low:.2f} to {high:.2f} (arrows: below it)",
+    ax.set(xlabel=f"the same, axis from {low:.2f} to {high:.2f}\n(arrows: below the axis)",
            title="(b) near the top")
     ax.grid(axis="x", alpha=0.3)

@@ -2,6 +2,7 @@
 every few seconds otherwise (CI logs), nothing when quiet."""
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 
@@ -19,7 +20,11 @@ class ProgressLine:
         if self.quiet:
             return
         if self.tty:
-            self.stream.write("\r" + text[:200].ljust(100))
+            # one column short of the terminal's width, read each time (it may
+            # be resized): a line as wide as the terminal wraps, and a wrapped
+            # line no longer updates in place
+            width = max(shutil.get_terminal_size((80, 24)).columns - 1, 20)
+            self.stream.write("\r" + text[:width].ljust(width))
             self.stream.flush()
             self.shown = True
             return

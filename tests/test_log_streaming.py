@@ -232,3 +232,23 @@ def test_the_wire_check_is_the_same_in_small_chunks(tmp_path, capsys):
     assert check_wire(whole).matches and check_wire(whole).sensor_frames_logged > 500
     small = rewritten(whole, tmp_path / "small.mcap", list, chunk_size=512)
     assert check_wire(LogStream(small)) == check_wire(whole) == check_wire(LogStream(path))
+
+
+class Terminal(Piped):
+    def isatty(self):
+        return True
+
+
+def test_a_progress_line_fits_an_80_column_terminal_so_it_updates_in_place(monkeypatch):
+    import os
+    monkeypatch.setattr("shutil.get_terminal_size", lambda fallback=(80, 24): os.terminal_size((80, 24)))
+    stream = Terminal()
+    line = ProgressLine(stream=stream)
+    line.show("x" * 150)                    # longer than the terminal: cut, not wrapped
+    line.show("short")                      # padded over what the last one left
+    assert [len(w) for w in stream.lines] == [80, 80]        # "\r" and 79 columns
+    assert all(w.startswith("\r") for w in stream.lines)
+    assert stream.lines[1].rstrip() == "\rshort"
+    monkeypatch.setattr("shutil.get_terminal_size", lambda fallback=(80, 24): os.terminal_size((120, 24)))
+    line.show("y" * 150)                    # a resized terminal is read again
+    assert len(stream.lines[2]) == 120

@@ -102,9 +102,14 @@ def test_lockstep_over_a_virtual_can_bus_gives_the_simulators_scores(can_robot, 
     _, name = can_robot("hil-test-1")
     assert name == "can:virtual:hil-test-1"
     results = []
-    # the simulator first: on an empty numba cache its run compiles the kernels
-    # the emulator's thread shares, which would otherwise compile mid-try while
-    # holding the GIL, longer than the bench's 250 ms wait for a frame
+    # The emulator runs in this process (python-can's virtual bus is in-process
+    # only), so on an empty numba cache a kernel its thread first needs mid-try
+    # compiles while holding the GIL, longer than the bench's 250 ms wait for a
+    # frame. The same two tries, unmeasured, compile whatever they need; a robot
+    # in its own process (hil emulate) never stalls the bench this way.
+    main(["eval", "--tries", "2", "--track", "paper-train", "--no-log", "--device", name,
+          "--robot", "paper"])
+    capsys.readouterr()
     for device in ("sim", name):
         assert main(["eval", "--tries", "2", "--track", "paper-train", "--json", "--device", device,
                      "--robot", "paper"]) == 0          # the can_robot fixture's robot

@@ -111,9 +111,16 @@ def test_lockstep_over_a_virtual_can_bus_gives_the_simulators_scores(can_robot, 
           "--robot", "paper"])
     capsys.readouterr()
     for device in ("sim", name):
-        assert main(["eval", "--tries", "2", "--track", "paper-train", "--json", "--device", device,
-                     "--robot", "paper"]) == 0          # the can_robot fixture's robot
-        results.append(json.loads(capsys.readouterr().out)["tries"])
+        # a stall of this process past 250 ms (the emulator is a thread of it)
+        # ends a try link-lost: that, and only that, is driven again, twice at most
+        for _ in range(3):
+            status = main(["eval", "--tries", "2", "--track", "paper-train", "--json", "--device",
+                           device, "--robot", "paper"])      # the can_robot fixture's robot
+            tries = json.loads(capsys.readouterr().out)["tries"]
+            if not any(t["end"] == "link-lost" for t in tries):
+                break
+        assert status == 0
+        results.append(tries)
     assert results[0] == results[1]
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from cli_output import error_lines
+from npz_members import rewritten
 from devices.world.profiles import default_profile
 from hil.cli import main
 from hil.learning.agent_file import (Agent, AgentFileError, TrainingState, load_agent,
@@ -27,14 +28,7 @@ def _base(tmp_path, training: TrainingState | None = None):
 
 def _with(tmp_path, name, **changes):
     """The base agent with members changed, added (a new key) or removed (None)."""
-    with np.load(_base(tmp_path)) as z:
-        data = {k: z[k] for k in z.files}
-    data.update(changes)
-    for key in [k for k, v in changes.items() if v is None]:
-        del data[key]
-    path = tmp_path / name
-    np.savez(path, **data)
-    return path
+    return rewritten(_base(tmp_path), tmp_path / name, **changes)
 
 
 @pytest.mark.parametrize("changes, message", [

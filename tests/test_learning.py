@@ -3,6 +3,8 @@ import math
 import numpy as np
 import pytest
 
+from npz_members import rewritten
+
 from devices.world.sim.rng import seed_states
 from devices.world.tracks import resolve_track
 from hil.controllers.base import Observation
@@ -141,14 +143,7 @@ def _corrupt(tmp_path, name, **changes):
     if not base.exists():
         q = np.full((1, 13, 9), 50.0)
         save_agent(Agent(learner("eps-miso"), StateEncoder(11, False, 0.66), q, 1, {}), base)
-    with np.load(base) as z:
-        data = {k: z[k] for k in z.files}
-    data.update(changes)
-    for k in [k for k, v in changes.items() if v is None]:
-        del data[k]
-    path = tmp_path / name
-    np.savez(path, **data)
-    return path
+    return rewritten(base, tmp_path / name, **changes)
 
 
 def test_an_agent_file_as_version_1_wrote_it_loads_with_its_encoder(tmp_path):

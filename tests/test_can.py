@@ -1,4 +1,5 @@
 import json
+import time
 from pathlib import Path
 
 import cantools
@@ -104,23 +105,17 @@ def test_lockstep_over_a_virtual_can_bus_gives_the_simulators_scores(can_robot, 
     results = []
     # The emulator runs in this process (python-can's virtual bus is in-process
     # only), so on an empty numba cache a kernel its thread first needs mid-try
-    # compiles while holding the GIL, longer than the bench's 250 ms wait for a
-    # frame. The same two tries, unmeasured, compile whatever they need; a robot
-    # in its own process (hil emulate) never stalls the bench this way.
+    # compiles while holding the GIL, longer than the bench's 2 s wait for a
+    # frame on a virtual bus. The same two tries, unmeasured, compile whatever
+    # they need; a robot in its own process (hil emulate) never stalls the
+    # bench this way.
     main(["eval", "--tries", "2", "--track", "paper-train", "--no-log", "--device", name,
           "--robot", "paper"])
     capsys.readouterr()
     for device in ("sim", name):
-        # a stall of this process past 250 ms (the emulator is a thread of it)
-        # ends a try link-lost: that, and only that, is driven again, twice at most
-        for _ in range(3):
-            status = main(["eval", "--tries", "2", "--track", "paper-train", "--json", "--device",
-                           device, "--robot", "paper"])      # the can_robot fixture's robot
-            tries = json.loads(capsys.readouterr().out)["tries"]
-            if not any(t["end"] == "link-lost" for t in tries):
-                break
-        assert status == 0
-        results.append(tries)
+        assert main(["eval", "--tries", "2", "--track", "paper-train", "--json", "--device",
+                     device, "--robot", "paper"]) == 0        # the can_robot fixture's robot
+        results.append(json.loads(capsys.readouterr().out)["tries"])
     assert results[0] == results[1]
 
 
@@ -132,6 +127,22 @@ def test_lost_can_frames_are_resent(can_robot, profile):
                       ArrayGeometry.of(profile), False, 0, "")
     assert res.end == "complete" and dev.loop.resends > 0
     dev.close()
+
+
+def test_an_in_process_virtual_bus_is_lost_after_2_s_not_250_ms(can_robot, profile):
+    """Its robot is a thread of this process, so a 250 ms silence is this
+    process stalled; a robot that truly went silent still ends the try."""
+    _, name = can_robot("hil-test-silent", Faults(vanish_after_frames=50))
+    dev = CanDevice(name[len("can:"):])
+    assert dev.link_timeout_s == 2.0 and CanDevice("socketcan:can0").link_timeout_s == 0.25
+    dev.open()
+    started = time.monotonic()
+    res = run_episode(dev, make_pd(profile.ts_s), EpisodeRules.for_run(TRACK, profile),
+                      ArrayGeometry.of(profile), False, 0, "")
+    waited = time.monotonic() - started
+    dev.close()
+    assert res.end == "link-lost" and "no sensor frame for 2000 ms" in res.detail
+    assert res.steps == 49 and waited >= 2.0
 
 
 def test_the_can_emulator_records_its_side_of_the_bus(tmp_path, capsys):

@@ -13,6 +13,13 @@ from devices.device import LinkLost
 from devices.transports.protocol_device import ProtocolDevice
 from devices.transports.registry import DeviceSpecError, Transport, register
 
+# python-can's virtual bus reaches only this process, so its robot is a thread
+# of this process: a 250 ms silence there is this process descheduled or
+# stalled (a GC, a compile, a loaded machine), not a cable pulled. Its link is
+# called lost after 2 s instead, long enough for those, short enough to end a
+# try whose robot thread has died.
+IN_PROCESS_LINK_TIMEOUT_S = 2.0
+
 
 def parse_can(spec: str) -> tuple[str, str, int | None]:
     """'INTERFACE:CHANNEL[@BITRATE]'; a DeviceSpecError (a ValueError) without both."""
@@ -30,7 +37,8 @@ class CanDevice(ProtocolDevice):
     def __init__(self, spec: str) -> None:
         self.interface, self.channel, self.bitrate = parse_can(spec)
         self.spec = spec
-        super().__init__(None, "can")
+        super().__init__(None, "can", **({"link_timeout_s": IN_PROCESS_LINK_TIMEOUT_S}
+                                         if self.interface == "virtual" else {}))
 
     def open(self):
         kwargs = {"bitrate": self.bitrate} if self.bitrate else {}

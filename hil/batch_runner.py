@@ -26,17 +26,23 @@ class BatchResult:
 
 
 def run_batch(sim: BatchSim, controller: Controller, rules: EpisodeRules,
-              reverse: np.ndarray, progress=None) -> BatchResult:
+              reverse: np.ndarray, progress=None, watch=None, truth: bool = True) -> BatchResult:
     """Every robot of `sim` drives one episode; finished robots are held still.
 
-    `progress(steps, running)` is called every 100 steps if given."""
+    `progress(steps, running)` is called every 100 steps if given;
+    `watch(state)` after the first frame and after every step (the judge's
+    arrays, hil calibrate records them). `truth=False` judges the robots as
+    a real robot's frames are judged, without the simulator's ground truth."""
     n = sim.n
     every = np.ones(n, bool)
     geometry = ArrayGeometry.of(sim.profile)
     state = EpisodeState(rules, geometry, n)
     reading = sim.reset(every, np.asarray(reverse, bool))
-    state.begin(every, reading.sensors, reading.markers, reading.t_s, reading.progress_m, reverse)
+    state.begin(every, reading.sensors, reading.markers, reading.t_s,
+                reading.progress_m if truth else None, reverse)
     controller.reset(every)
+    if watch is not None:
+        watch(state)
     total = np.zeros(n)
     steps = 0
     while np.any(state.end == RUNNING):
@@ -50,5 +56,7 @@ def run_batch(sim: BatchSim, controller: Controller, rules: EpisodeRules,
         right = np.where(live, quantize_duty(right), 0.0)
         reading = sim.step(left, right)
         total += state.update(reading.sensors, reading.markers, reading.t_s, left, right,
-                              reading.progress_m, reading.off_track_m)
+                              *((reading.progress_m, reading.off_track_m) if truth else ()))
+        if watch is not None:
+            watch(state)
     return BatchResult(state.segments.copy(), state.t.copy(), state.scores(), state.end.copy(), total)

@@ -12,15 +12,15 @@ import traceback
 from devices.device import DeviceError
 from devices.world.config import ConfigError
 from hil import __version__, config, first_run, interrupts
-from hil.commands import (check_robot, emulate, evaluate, firmware, flash, offline, ports, replay,
-                          reproduce, sweep, tracks, train, tui, tune)
+from hil.commands import (calibrate, check_robot, emulate, evaluate, firmware, flash, offline,
+                          ports, replay, reproduce, sweep, tracks, train, tui, tune)
 from hil.errors import UsageError
 from hil.files import OutputError, StorageError
 from hil.training_run import LogFramesError
 from logs.recorder import RecorderError
 
 COMMANDS = (evaluate, train, reproduce, sweep, emulate, firmware, flash, ports, replay, offline, tui, tracks, tune,
-            check_robot)
+            calibrate, check_robot)
 
 
 class HelpFormatter(argparse.HelpFormatter):

@@ -221,7 +221,8 @@ def test_each_command_registers_its_own_parser_from_the_tables(monkeypatch):
     assert parser.parse_args(["tune", "--controller", "p2"]).controller == "p2"
     names = {action.dest: action for action in parser._subparsers._group_actions}["command"].choices
     assert list(names) == ["eval", "train", "reproduce", "sweep", "emulate", "fil", "export-policy", "flash",
-                           "ports", "replay", "retrain", "export", "tui", "tracks", "tune", "check-robot"]
+                           "ports", "replay", "retrain", "export", "tui", "tracks", "tune", "calibrate",
+                           "check-robot"]
     assert all(names[name].get_default("run").__module__.startswith("hil.commands.") for name in names)
 
 

@@ -14,7 +14,9 @@ CRC, sequence checks, timeouts) is what it exercises. Scenarios:
     disconnect:S        the link goes dead S seconds after the first byte
     realtime            the robot runs on its own clock at Ts
 
-Parameters after the name: `mock:vanish:50`, `mock:disconnect:0.5`.
+Parameters after the name: `mock:vanish:50`, `mock:disconnect:0.5`. After
+any scenario, `?robot=PROFILE` builds the mock's robot as PROFILE rather than
+as the bench's --robot: `mock:blind?robot=my-robot.toml`.
 """
 from __future__ import annotations
 
@@ -24,7 +26,8 @@ from devices.protocol import messages as m
 from devices.transports.clock import VirtualClock
 from devices.transports.protocol_device import ProtocolDevice
 from devices.transports.registry import DeviceSpecError, Transport, register
-from devices.world.profiles import RobotProfile
+from devices.world.config import ConfigError
+from devices.world.profiles import RobotProfile, resolve_profile
 from devices.robots.endpoint import Faults, RobotEndpoint
 from devices.transports.serial_link import SerialLink
 from devices.world.sim_device import SimDevice
@@ -153,10 +156,30 @@ class InMemoryPort:
         self.closed = True
 
 
+def mock_body(spec: str, profile: RobotProfile) -> tuple[str, RobotProfile]:
+    """The scenario and the mock robot's body: `SCENARIO?robot=PROFILE` drives
+    a robot built as PROFILE while the bench models it as its --robot, a
+    sim-to-real gap in memory (hil calibrate's tests hide a robot this way);
+    without it the body is the bench's profile."""
+    scenario, mark, query = spec.partition("?")
+    if not mark:
+        return spec, profile
+    key, eq, value = query.partition("=")
+    if key != "robot" or not eq or not value:
+        raise ScenarioError(f"mock:{spec}: unknown option '{query}' (expected ?robot=PROFILE,"
+                            f" a built-in robot name or a .toml file)")
+    try:
+        return scenario, resolve_profile(value)
+    except ConfigError as exc:
+        raise ScenarioError(f"mock:{spec}: {exc}") from None
+
+
 def mock_device(spec: str, profile: RobotProfile, track: Track) -> ProtocolDevice:
-    faults, lockstep = scenario_faults(spec)
-    robot = RobotEndpoint(SimDevice(profile, track), lockstep=lockstep, faults=faults,
-                          identity=f"mock robot ({spec})")
+    scenario, body = mock_body(spec, profile)
+    faults, lockstep = scenario_faults(scenario)
+    # the identity names the scenario only, as a real robot names no profile
+    robot = RobotEndpoint(SimDevice(body, track), lockstep=lockstep, faults=faults,
+                          identity=f"mock robot ({scenario})")
     clock = VirtualClock()
     return ProtocolDevice(SerialLink(InMemoryPort(robot, clock), f"mock:{spec}", clock.now), "mock",
                           now=clock.now)

@@ -117,7 +117,14 @@ class RobotProfile:
 def load_profile(path: str | Path) -> RobotProfile:
     """Load and validate a robot profile TOML file."""
     path = Path(path)
-    doc = Section(str(path), read_toml(path, "robot profile"))
+    return parse_profile(read_toml(path, "robot profile"), path)
+
+
+def parse_profile(data: dict, path: str | Path) -> RobotProfile:
+    """Validate a robot profile's parsed TOML; `path` names it in messages
+    (and gives the default name). hil calibrate builds candidates this way."""
+    path = Path(path)
+    doc = Section(str(path), data)
     name = doc.string("name", path.stem)
     doc.string("description", "")
     kinematics = doc.string("kinematics", "exact", choices=KINEMATIC_MODELS)

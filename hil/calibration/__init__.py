@@ -1,0 +1,1 @@
+"""`hil calibrate`: a robot profile's physical fields fitted to logs of a real robot."""

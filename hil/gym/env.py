@@ -19,11 +19,25 @@ from hil.arguments import DEFAULT_ROBOT
 from hil.episode import try_plan
 from hil.evaluation import check_fits_profile, choose_judge
 from hil.gym import spaces
+from hil.gym.render import TrackPicture
 from hil.judge import Judge, warm_up
 from hil.rules import TERMINAL_ENDS, ArrayGeometry, EpisodeRules
 
 DEFAULT_TRACK = "paper-complex"        # hil eval's
 OPTIONS = ("reverse", "device_seed")
+RENDER_MODES = ["rgb_array"]
+
+
+def check_render_mode(render_mode: str | None) -> str | None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode {render_mode!r}: the line follower draws 'rgb_array' frames"
+                         f" only (watch a run live in hil tui, or a log in Foxglove)")
+    return render_mode
+
+
+def render_metadata(cls_metadata: dict, ts_s: float) -> dict:
+    """An instance's metadata: a video plays the frames at the robot's own rate."""
+    return {**cls_metadata, "render_fps": 1.0 / ts_s}
 
 
 def make_rules(profile, track, judge: str | None, info) -> EpisodeRules:
@@ -60,17 +74,16 @@ class EpisodePlan:
 class LineFollowerEnv(gym.Env):
     """One robot on a track: `device` is any `hil eval --device` string."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": RENDER_MODES}
 
     def __init__(self, device: str = "sim", robot: str | None = DEFAULT_ROBOT,
                  track: str = DEFAULT_TRACK, judge: str | None = None, model: str | None = None,
                  observation: str = "bits", actions: str = "duties",
                  render_mode: str | None = None) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r}: the line follower renders nothing"
-                             f" (watch a run in hil tui or a log in Foxglove)")
+        self.render_mode = check_render_mode(render_mode)
         self.profile = setup.robot(robot, model)
         self.track = setup.track(track)
+        self.metadata = render_metadata(type(self).metadata, self.profile.ts_s)
         self.observation_kind = spaces.check_choice("observation", observation, spaces.OBSERVATIONS)
         self.action_kind = spaces.check_choice("actions", actions, spaces.ACTIONS)
         self.geometry = ArrayGeometry.of(self.profile)
@@ -90,6 +103,8 @@ class LineFollowerEnv(gym.Env):
             raise
         # the kernels load now, not at the first frame (a robot's watchdog would trip)
         warm_up(self.rules, self.geometry)
+        self.picture = TrackPicture(self.track, self.geometry) if render_mode else None
+        self.pose: tuple[float, float, float] | None = None     # the last frame's truth
         self.judge: Judge | None = None
         self.plan: EpisodePlan | None = None
         self.direction = ""
@@ -112,6 +127,7 @@ class LineFollowerEnv(gym.Env):
             self.judge = None
             raise
         self.judge.begin(frame, reverse)
+        self._see(frame)
         info = {"direction": self.direction, "reverse": reverse, "device_seed": device_seed,
                 **self._progress()}
         return self._observation(), info
@@ -127,6 +143,7 @@ class LineFollowerEnv(gym.Env):
         try:
             frame = self.device.exchange(command)
             reward = judge.update(frame, command.left, command.right)
+            self._see(frame)
         except DeviceError as exc:
             detail = judge.end_by(exc)
         info = self._progress()
@@ -138,6 +155,20 @@ class LineFollowerEnv(gym.Env):
             truncated = not terminated
             info.update(result.as_dict())
         return self._observation(), reward, terminated, truncated, info
+
+    def render(self):
+        """The track, and the robot where the last frame's ground truth puts it;
+        a device that sends none (a real robot) shows the track alone."""
+        if self.picture is None:
+            gym.logger.warn("render() without render_mode: make the environment with"
+                            " render_mode='rgb_array'")
+            return None
+        sensors = None if self.judge is None else self.judge.sensors[0]
+        return self.picture.frame(self.pose, sensors)
+
+    def _see(self, frame) -> None:
+        t = frame.truth
+        self.pose = None if t is None else (t.x, t.y, t.heading)
 
     def close(self) -> None:
         if self.device is not None:

@@ -22,13 +22,15 @@ from devices.world.sim.batch import BatchSim
 from hil import setup
 from hil.arguments import DEFAULT_ROBOT
 from hil.gym import spaces
-from hil.gym.env import DEFAULT_TRACK, EpisodePlan, make_rules
+from hil.gym.env import (DEFAULT_TRACK, RENDER_MODES, EpisodePlan, check_render_mode, make_rules,
+                         render_metadata)
+from hil.gym.render import TrackPicture
 from hil.judge import verdict
 from hil.rules import RUNNING, TERMINAL, ArrayGeometry, EpisodeState
 
 
 class LineFollowerVectorEnv(VectorEnv):
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": RENDER_MODES, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, device: str = "sim", robot: str | None = DEFAULT_ROBOT,
                  track: str = DEFAULT_TRACK, judge: str | None = None, model: str | None = None,
@@ -38,13 +40,13 @@ class LineFollowerVectorEnv(VectorEnv):
             raise ValueError(f"device {device!r}: the native vector environment runs the batched"
                              f" simulator (device 'sim'); for other devices use"
                              f" gymnasium.make_vec(..., vectorization_mode='sync')")
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r}: the line follower renders nothing")
+        self.render_mode = check_render_mode(render_mode)
         if int(num_envs) < 1:
             raise ValueError(f"num_envs {num_envs}: expected at least 1")
         n = self.num_envs = int(num_envs)
         self.profile = setup.robot(robot, model)
         self.track = setup.track(track)
+        self.metadata = render_metadata(type(self).metadata, self.profile.ts_s)
         self.observation_kind = spaces.check_choice("observation", observation, spaces.OBSERVATIONS)
         self.action_kind = spaces.check_choice("actions", actions, spaces.ACTIONS)
         self.geometry = ArrayGeometry.of(self.profile)
@@ -66,6 +68,7 @@ class LineFollowerVectorEnv(VectorEnv):
         self.total_reward = np.zeros(n)
         self.autoreset = np.zeros(n, bool)
         self.began = False
+        self.picture = TrackPicture(self.track, self.geometry) if render_mode else None
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None):
@@ -108,6 +111,23 @@ class LineFollowerVectorEnv(VectorEnv):
             infos = self._merge(infos, self._start(self.autoreset, {}))
         self.autoreset = ended
         return self._observation(), rewards, terminated, truncated, infos
+
+    def restart(self, which: np.ndarray):
+        """Start robots `which` on their next episode now, rather than on the
+        next step: for a caller that resets in the step that ended the episode
+        (hil.gym.sb3). Their first observations (all robots') and reset infos."""
+        which = np.asarray(which, bool)
+        infos = self._start(which, {})
+        self.autoreset &= ~which
+        return self._observation(), infos
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One frame per robot (hil.gym.render), each as the single environment draws it."""
+        if self.picture is None:
+            return None
+        s = self.sim.state
+        return tuple(self.picture.frame((s.x[i], s.y[i], s.heading[i]), self.sensors[i])
+                     for i in range(self.num_envs))
 
     def _seeds(self, seed) -> list[int | None]:
         if seed is None:

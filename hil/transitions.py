@@ -135,6 +135,7 @@ class LogEpisodes:
     ts_s: float | None = None      # the robot's period, from the first log
     robot: str = ""
     track: str = ""
+    judge: str | None = None       # the rules' judge (truth, markers, operator), from the first log
 
     def __iter__(self) -> Iterator[EpisodeTransitions]:
         progress = ReadingProgress(ProgressLine(quiet=self.quiet),
@@ -184,6 +185,7 @@ class LogEpisodes:
             robot = metadata.get("robot", {})
             self.ts_s = float(robot["ts_s"]) if "ts_s" in robot else None
             self.robot, self.track = robot.get("name", ""), metadata.get("track", {}).get("name", "")
+            self.judge = metadata.get("rules", {}).get("judge")
         elif count != self.count:
             raise LogError(f"{path}: a robot with {count} sensors, the logs before it"
                            f" {self.count}: one dataset holds one sensor array")

@@ -127,15 +127,24 @@ def test_bad_input_is_named():
     assert unlogged.truncations[-1] and unlogged.metadata["end"] == "cut-short"
 
 
-def test_hil_export_writes_a_training_logs_episodes_with_the_learners_actions(datasets, tmp_path,
-                                                                               capsys):
+@pytest.fixture(scope="module")
+def training_log(tmp_path_factory):
+    """A training run's log, every fourth episode frame by frame (made once)."""
+    from hil.cli import main
+    folder = tmp_path_factory.mktemp("train")
+    log = folder / "train.mcap"
+    assert main(["train", "--controller", "sa-mimo", "--episodes", "12", "--track", "paper-train",
+                 "--log", str(log), "--log-frames", "every:4", "--out", str(folder / "a.npz"),
+                 "--no-figure", "--json"]) == 0
+    return log
+
+
+def test_hil_export_writes_a_training_logs_episodes_with_the_learners_actions(datasets, capsys,
+                                                                               training_log):
     from hil.cli import main
     from hil.learning.learners import learner
     from hil.transitions import LogEpisodes, log_paths
-    log = tmp_path / "train.mcap"
-    assert main(["train", "--controller", "sa-mimo", "--episodes", "12", "--track", "paper-train",
-                 "--log", str(log), "--log-frames", "every:4", "--out", str(tmp_path / "a.npz"),
-                 "--no-figure", "--json"]) == 0
+    log = training_log
     capsys.readouterr()
     assert main(["export", str(log), "--format", "minari", "--out", "hil/train-v0",
                  "--json"]) == 0
@@ -158,3 +167,52 @@ def test_hil_export_writes_a_training_logs_episodes_with_the_learners_actions(da
         assert np.array_equal(actions.right[index[:, 1]], duties[:, 1])
     assert main(["export", str(log), "--format", "minari", "--out", "hil/train-v0"]) == 2
     assert "exists already" in capsys.readouterr().err
+
+
+def replay_every_episode(dataset_id: str) -> int:
+    """Each episode of the dataset again, on the environment the dataset
+    recovers: reset with the episode's options, then its actions one by one;
+    every observation and end exactly as recorded. The steps replayed."""
+    dataset = minari.load_dataset(dataset_id)
+    env = dataset.recover_environment()
+    steps = 0
+    try:
+        for episode in dataset.iterate_episodes():
+            options = next(iter(dataset.storage.get_episode_metadata([episode.id])))["options"]
+            assert set(options) == {"reverse", "device_seed"}
+            obs, _ = env.reset(options=options)
+            observed, rewards, ends = [obs], [], []
+            for action in episode.actions:
+                obs, reward, terminated, truncated, _ = env.step(action)
+                observed.append(obs)
+                rewards.append(reward)
+                ends.append((terminated, truncated))
+            assert np.array_equal(np.array(observed), episode.observations)
+            # the log's rewards are its replay's (hil.replay), computed from the duties as
+            # logged; the environment's from the duties it quantised: the same to 1e-12
+            assert np.allclose(rewards, episode.rewards, rtol=0, atol=1e-12)
+            assert ends == list(zip(episode.terminations, episode.truncations))
+            steps += len(rewards)
+    finally:
+        env.close()
+    return steps
+
+
+@pytest.mark.parametrize("kind", ["train", "eval"])
+def test_an_exported_log_replays_exactly_on_the_recovered_env(datasets, tmp_path, capsys, kind,
+                                                              training_log):
+    """The noisy paper-real robot: without its device seed an episode
+    diverges within a few dozen steps (issue 29)."""
+    from hil.cli import main
+    log = training_log
+    if kind == "eval":
+        log = tmp_path / "eval.mcap"
+        assert main(["eval", "--tries", "2", "--track", "paper-train", "--seed", "3",
+                     "--log", str(log), "--json"]) == 0
+    assert main(["export", str(log), "--format", "minari", "--out", f"hil/{kind}-v0"]) == 0
+    capsys.readouterr()
+    spec = minari.load_dataset(f"hil/{kind}-v0").env_spec
+    assert spec.id == "hil/LineFollower-v0"
+    assert spec.kwargs == {"device": "sim", "robot": "paper-real", "track": "paper-train",
+                           "judge": "truth"}
+    assert replay_every_episode(f"hil/{kind}-v0") > 500

@@ -176,6 +176,31 @@ def export_report(args, source: LogEpisodes, out, transitions: int, episodes: in
     return exit_status(source)
 
 
+def replay_options(start: dict) -> dict:
+    """The reset options that start an episode of a log again on the simulator
+    (docs/gym.md, "Minari datasets"): its direction and its device seed. An
+    evaluation's or a device training's episode records its device seed; a
+    batched training's records its agent's seed and its episode number, from
+    which the trainer drew the device seed (episode_seeds). None where the log
+    does not say."""
+    options = {"reverse": bool(start.get("reverse"))}
+    seed, episode = start.get("seed"), start.get("episode")
+    if seed is not None and start.get("try") is None and episode:
+        from hil.learning.trainer import episode_seeds
+        seed = episode_seeds(int(seed), int(episode))[-1]
+    if seed is not None:
+        options["device_seed"] = int(seed)
+    return options
+
+
+def replay_env_kwargs(source: LogEpisodes) -> dict:
+    """hil.gym's keywords for the environment the logs' episodes replay on: the
+    simulator (a dataset must rebuild its environment without the hardware),
+    with the logs' robot, track and judge."""
+    return {"device": "sim", "robot": source.robot, "track": source.track,
+            "judge": source.judge if source.judge != "operator" else None}
+
+
 def export_minari(args) -> int:
     from hil.gym.minari_dataset import EpisodeError, episode_from_frames, write_dataset
 
@@ -192,7 +217,7 @@ def export_minari(args) -> int:
                     duties = np.stack([ep.arrays.left[:n], ep.arrays.right[:n]], axis=1)  # as logged
                     yield episode_from_frames(
                         ep.arrays.sensors[:n + 1], ep.arrays.markers[:n + 1], duties, t.rewards,
-                        t.end, t.action_index, options={"reverse": bool(ep.start.get("reverse"))},
+                        t.end, t.action_index, options=replay_options(ep.start),
                         metadata={"source": t.source, "score": ep.verdict().score})
                 except EpisodeError as exc:
                     raise UsageError(f"{t.source}: {exc}") from None
@@ -207,7 +232,8 @@ def export_minari(args) -> int:
                              sensor_count=source.count, ts_s=source.ts_s,
                              datasets_path=args.datasets_path,
                              metadata={"source_logs": [str(p) for p in source.paths],
-                                       "robot": source.robot, "track": source.track})
+                                       "robot": source.robot, "track": source.track},
+                             env_kwargs=replay_env_kwargs(source))
     except UsageError:
         raise                         # a log's, said by reading()
     except (FileExistsError, ValueError) as exc:

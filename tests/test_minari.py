@@ -216,3 +216,12 @@ def test_an_exported_log_replays_exactly_on_the_recovered_env(datasets, tmp_path
     assert spec.kwargs == {"device": "sim", "robot": "paper-real", "track": "paper-train",
                            "judge": "truth"}
     assert replay_every_episode(f"hil/{kind}-v0") > 500
+    # the same actions from the same direction, on another noise stream, drive elsewhere
+    dataset = minari.load_dataset(f"hil/{kind}-v0")
+    episode = next(dataset.iterate_episodes())
+    options = next(iter(dataset.storage.get_episode_metadata([0])))["options"]
+    env = dataset.recover_environment()
+    env.reset(options={"reverse": options["reverse"], "device_seed": options["device_seed"] + 1})
+    observed = [env.step(a)[0] for a in episode.actions[:100]]
+    env.close()
+    assert not np.array_equal(observed, episode.observations[1:101])

@@ -181,8 +181,8 @@ def replay_options(start: dict) -> dict:
     (docs/gym.md, "Minari datasets"): its direction and its device seed. An
     evaluation's or a device training's episode records its device seed; a
     batched training's records its agent's seed and its episode number, from
-    which the trainer drew the device seed (episode_seeds). None where the log
-    does not say."""
+    which the trainer drew the device seed (episode_seeds). No device_seed
+    where the log records no seed."""
     options = {"reverse": bool(start.get("reverse"))}
     seed, episode = start.get("seed"), start.get("episode")
     if seed is not None and start.get("try") is None and episode:

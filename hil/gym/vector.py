@@ -122,7 +122,8 @@ class LineFollowerVectorEnv(VectorEnv):
         return self._observation(), infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
-        """One frame per robot (hil.gym.render), each as the single environment draws it."""
+        """One frame per robot (hil.gym.render), drawn as the single environment draws
+        its robot (from the simulator's pose, where the sim device sends it in float32)."""
         if self.picture is None:
             return None
         s = self.sim.state

@@ -5,6 +5,13 @@ dead band, gain mismatch, tyre grip) drives paper-train blind through the
 mock's protocol stack: P at base 0.45, 0.6 and 0.75 and PD at 0.6, 6 or 4
 tries each. `hil calibrate` then fits, from paper-real, first the default
 fields, then all five; each report is printed beside the hidden values.
+Then the use of it, on another course (paper-complex):
+- prediction: PD's tries there on the hidden robot (blind, not used in the
+  fit) against the calibrated profile's and paper-real's simulation of them:
+  the median segment-time error and the share of outcomes predicted;
+- tuning: `hil tune --controller pd` on the calibrated profile, on
+  paper-real and on the hidden profile itself, each tuned PD then scored on
+  the hidden robot (best of five): the first two as a share of the third.
 
     .venv/bin/python benchmarks/calibration_hidden_robot.py [--out DIR]
 """
@@ -20,7 +27,8 @@ from pathlib import Path
 
 import tomlkit
 
-from devices.world.profiles import builtin_profile_path
+from devices.world.profiles import builtin_profile_path, load_profile, resolve_profile
+from hil.calibration.holdout import prediction_errors
 from hil.cli import main
 
 HIDDEN = {"motors.max_rpm": 520.0, "motors.current_limit_a": 0.8, "motors.dead_band": 0.07,
@@ -46,8 +54,26 @@ def quiet(argv: list[str]) -> tuple[int, str]:
     return code, out.getvalue()
 
 
+def tuned_on_hidden(robot: str, hidden: Path) -> tuple[dict, float, float]:
+    """PD tuned on `robot` for paper-complex, and its best of five on the
+    hidden robot: the score, and the fastest complete lap (s)."""
+    code, text = quiet(["tune", "--controller", "pd", "--track", "paper-complex", "--robot", robot,
+                        "--json"])
+    assert code == 0
+    best = json.loads(text)["best"]
+    code, text = quiet(["eval", "--device", "sim", "--robot", str(hidden), "--track",
+                        "paper-complex", "--controller", "pd", "--base", str(best["base"]),
+                        "--kp", str(best["kp"]), "--kd", str(best["kd"]), "--tries", "5",
+                        "--no-log", "--json"])
+    assert code == 0
+    tries = json.loads(text)["tries"]
+    laps = [t["time_s"] for t in tries if t["end"] == "complete"]
+    return best, max(t["score"] for t in tries), min(laps) if laps else float("nan")
+
+
 def main_(folder: Path) -> None:
-    device = f"mock:blind?robot={hidden_profile(folder / 'hidden.toml')}"
+    hidden = hidden_profile(folder / "hidden.toml")
+    device = f"mock:blind?robot={hidden}"
     logs = []
     for controller, base, tries in RUNS:
         log = folder / f"{controller}{base}.mcap"
@@ -56,11 +82,14 @@ def main_(folder: Path) -> None:
                          "--tries", str(tries), "--log", str(log), "--json"])
         assert code == 0
         logs.append(str(log))
+    profiles = {}
     for label, fit in (("default fields", []), ("all five", ["--fit", ALL_FIVE])):
         started = time.monotonic()
-        code, text = quiet(["calibrate", *logs, "--robot", "paper-real", *fit, "--out",
-                            str(folder / f"cal-{len(fit)}.toml"), "--force", "--json"])
+        out = folder / f"cal-{len(fit)}.toml"
+        code, text = quiet(["calibrate", *logs, "--robot", "paper-real", *fit, "--out", str(out),
+                            "--force", "--json"])
         assert code == 0
+        profiles[label] = out
         report = json.loads(text)
         print(f"\n{label}: {report['tries']} tries, residual RMS {report['rms_base']:.2f} ->"
               f" {report['rms_fit']:.2f}, median segment-time error"
@@ -71,6 +100,29 @@ def main_(folder: Path) -> None:
             lo, hi = f["interval"]
             print(f"{f['field']:<24} {HIDDEN[f['field']]:>7.3g} {f['value']:>8.4g}"
                   f" {lo:>8.4g} to {hi:<8.4g}  {'yes' if f['identified'] else 'no'}")
+    held_out = folder / "pd-complex.mcap"
+    code, _ = quiet(["eval", "--device", device, "--robot", "paper-real", "--track", "paper-complex",
+                     "--controller", "pd", "--tries", "5", "--seed", "9", "--log", str(held_out),
+                     "--json"])
+    assert code == 0
+    print("\npaper-complex, PD's 5 tries on the hidden robot (not in the fit):")
+    print(f"{'profile':<28} {'segment-time error':>18} {'outcomes predicted':>19}")
+    for label, profile in (("calibrated, default fields", load_profile(profiles["default fields"])),
+                           ("calibrated, all five", load_profile(profiles["all five"])),
+                           ("paper-real", resolve_profile("paper-real"))):
+        error, agree = prediction_errors(profile, [held_out])
+        print(f"{label:<28} {100 * error:>17.2f}% {100 * agree:>18.0f}%")
+    print("\nPD tuned for paper-complex on each profile, best of five on the hidden robot:")
+    reference = None
+    for label, robot in (("the hidden profile", str(hidden)),
+                         ("calibrated, default fields", str(profiles["default fields"])),
+                         ("calibrated, all five", str(profiles["all five"])),
+                         ("paper-real", "paper-real")):
+        best, score, lap = tuned_on_hidden(robot, hidden)
+        reference = reference or (score, lap)
+        print(f"{label:<28} score {score:>7.2f} = {100 * score / reference[0]:6.2f}%, fastest lap"
+              f" {lap:5.2f} s = {100 * lap / reference[1]:6.1f}% of the hidden's"
+              f" (base {best['base']}, kp {best['kp']}, kd {best['kd']})")
 
 
 if __name__ == "__main__":

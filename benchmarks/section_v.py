@@ -18,6 +18,21 @@ MCAP log kept in --out:
 Writes fig9.csv (episode, controller, score, segments, time, end), table3.csv,
 and report.md (both tables, Table III beside the paper's, and a text chart
 of Fig. 9).
+
+    .venv/bin/python benchmarks/section_v.py --hidden ROBOT.toml [--learners sa-miso]
+        [--mode realtime|lockstep] [--episodes 30] [--out section-v-hidden]
+
+The variant that calibrates first (docs/calibration.md): the robot is `hil
+emulate --robot ROBOT.toml` in its own process, a body the bench does not
+know (its hello names it paper-real, as the bench's guess). Each learner goes
+through the steps above twice, and is scored on that robot both times:
+- guess: trained in simulation on paper-real, fine-tuned and evaluated
+  with --robot paper-real;
+- calibrated: P at base 0.45 and 0.75 and PD, four tries each, logged on the
+  robot, `hil calibrate` from paper-real, then trained in simulation on the
+  calibrated profile and fine-tuned and evaluated with it.
+Writes report.md: per learner and variant, fine-tuning's complete laps and
+its first and last five scores, and the best of five on paper-complex.
 """
 from __future__ import annotations
 
@@ -75,11 +90,103 @@ def chart(rows: list[dict], names: list[str], height: int = 12) -> str:
     return "\n".join(lines)
 
 
+class HiddenRobot:
+    """`hil emulate --robot PROFILE` in its own process on a pty, for one
+    track; its body's file is named paper-real, so that its hello matches the
+    bench's guess while its fields are PROFILE's."""
+
+    def __init__(self, out: Path, profile: Path, track: str, mode: str) -> None:
+        import tomllib
+        body = out / "hidden-body.toml"
+        text = profile.read_text()
+        name = tomllib.loads(text).get("name", profile.stem)
+        body.write_text(text.replace(f'name = "{name}"', 'name = "paper-real"', 1)
+                        if f'name = "{name}"' in text else f'name = "paper-real"\n{text}')
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "hil", "emulate", "--robot", str(body), "--track", track,
+             "--mode", mode, "--no-log"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+            text=True)
+        self.device = self.process.stdout.readline().strip()
+        if not self.device.startswith("serial:"):
+            raise SystemExit(f"hil emulate did not start: {self.device!r}")
+
+    def close(self) -> None:
+        self.process.terminate()
+        self.process.wait(10)
+
+
+def laps(rows: list[dict]) -> str:
+    scores = [r["score"] for r in rows]
+    done = sum(r["end"] == "complete" for r in rows)
+    return (f"{done}/{len(rows)} | {sum(scores[:5]) / 5:.2f} | {sum(scores[-5:]) / 5:.2f}")
+
+
+def hidden_variant(args) -> None:
+    out, n = args.out, str(args.episodes)
+    out.mkdir(parents=True, exist_ok=True)
+    learners = args.learners.split(",")
+    train_robot = HiddenRobot(out, args.hidden, TRAIN, args.mode)
+    eval_robot = HiddenRobot(out, args.hidden, EVAL, args.mode)
+    try:
+        print("0. P and PD logged on the hidden robot, then hil calibrate", flush=True)
+        logs = []
+        for controller, base in (("p", "0.45"), ("p", "0.75"), ("pd", "0.6")):
+            log = out / f"0-{controller}{base}.mcap"
+            hil(out, f"0-{controller}{base}", "eval", "--controller", controller, "--base", base,
+                "--device", train_robot.device, "--robot", ROBOT, "--track", TRAIN, "--tries", "4",
+                "--judge", "markers", "--log", str(log))
+            logs.append(str(log))
+        calibrated = out / "calibrated.toml"
+        hil(out, "0-calibrate", "calibrate", *logs, "--robot", ROBOT, "--name", ROBOT, "--out",
+            str(calibrated), "--force")
+        rows = []
+        for variant, robot in (("guess", ROBOT), ("calibrated", str(calibrated))):
+            for name in learners:
+                tag = f"{variant}-{name}"
+                print(f"{variant}: {name}", flush=True)
+                hil(out, f"1-sim-{tag}", "train", "--controller", name, "--robot", robot, "--track",
+                    TRAIN, "--episodes", "2000", "--seed", "0", "--out", str(out / f"sim-{tag}.npz"),
+                    "--no-log")
+                agent = out / f"robot-{tag}.npz"
+                hil(out, f"2-robot-{tag}", "train", "--controller", name, "--device",
+                    train_robot.device, "--robot", robot, "--track", TRAIN, "--episodes", n,
+                    "--seed", "0", "--judge", "markers", "--init", str(out / f"sim-{tag}.npz"),
+                    "--schedule-from", "2000", "--out", str(agent), "--log",
+                    str(out / f"2-robot-{tag}.mcap"))
+                run = json.loads(hil(out, f"3-eval-{tag}", "eval", "--controller", str(agent),
+                                     "--device", eval_robot.device, "--robot", robot, "--track",
+                                     EVAL, "--tries", "5", "--judge", "markers", "--json",
+                                     "--no-log"))
+                tries = run["tries"]
+                rows.append((variant, name, laps(curve_rows(agent.with_suffix(".csv"), name)),
+                             run["best_score"], sum(t["end"] == "complete" for t in tries)))
+    finally:
+        train_robot.close()
+        eval_robot.close()
+    lines = [f"# Section V on a hidden robot ({args.hidden.name}, {args.mode})", "",
+             f"Fine-tuning: {n} episodes on `{TRAIN}` from 2000 in simulation; then the best of"
+             f" five on `{EVAL}`, judged by the markers. guess: everything on {ROBOT};"
+             " calibrated: on `hil calibrate`'s profile from 12 P/PD tries on the robot.", "",
+             "| learner | variant | fine-tuning laps complete | first 5 mean | last 5 mean"
+             " | best of five | tries complete |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines += [f"| {name} | {variant} | {fine} | {best:.2f} | {done}/5 |"
+              for variant, name, fine, best, done in sorted(rows, key=lambda r: (r[1], r[0]))]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    print((out / "report.md").read_text())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=30, help="fine-tuning episodes (default 30)")
     ap.add_argument("--out", type=Path, default=Path("section-v"))
+    ap.add_argument("--hidden", type=Path, metavar="ROBOT.toml",
+                    help="the variant that calibrates first, on an emulated robot of this profile")
+    ap.add_argument("--learners", default=",".join(LEARNERS), help="(the variant) which learners")
+    ap.add_argument("--mode", default="realtime", choices=("realtime", "lockstep"),
+                    help="(the variant) the emulated robot's mode (default: realtime)")
     args = ap.parse_args()
+    if args.hidden:
+        return hidden_variant(args)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     n = str(args.episodes)

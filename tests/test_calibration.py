@@ -15,9 +15,8 @@ import tomlkit
 from devices.world.profiles import builtin_profile_path, load_profile, resolve_profile
 from hil.calibration.course_stats import course_stats
 from hil.calibration.fields import FIELDS, parse_fields
-from hil.calibration.logged import read_tries
+from hil.calibration.holdout import prediction_errors
 from hil.calibration.residuals import Scatter, try_residuals
-from hil.calibration.simulate import simulate_tries
 from hil.cli import main
 
 
@@ -74,6 +73,9 @@ def test_calibrate_refuses_a_log_it_cannot_simulate(tmp_path, capsys):
     assert main(["eval", "--device", "sim", "--controller", "pd", "--tries", "1", "--track",
                  "paper-train", "--log", str(log)]) == 0
     capsys.readouterr()
+    assert main(["calibrate", str(log), "--out", str(tmp_path / "x.toml")]) == 2
+    assert ("run.mcap: its tries were judged by the truth judge; hil calibrate compares tries"
+            " judged by the markers") in capsys.readouterr().err
     assert main(["calibrate", str(log), "--fit", "latency", "--out", str(tmp_path / "x.toml")]) == 2
     assert "latency: the simulator models no sensor or command latency" in capsys.readouterr().err
     assert main(["calibrate", str(tmp_path / "none.mcap"), "--out", str(tmp_path / "x.toml")]) == 2
@@ -95,21 +97,6 @@ def _drive(device: str, log: Path, controller: str, base: float, seed: int) -> N
     assert main(["eval", "--device", device, "--robot", "paper-real", "--track", "paper-train",
                  "--controller", controller, "--base", str(base), "--tries", "3", "--seed",
                  str(seed), "--log", str(log)]) == 0
-
-
-def _lap_errors(profile, logs: list[Path]) -> tuple[float, float]:
-    """Held-out tries against the profile's: the median relative error of
-    the segment times, and the share of tries whose outcome it predicts."""
-    runs = read_tries(logs)
-    sims = simulate_tries(profile, runs.track, runs.rules, runs.tries, 4)
-    errors, agree = [], []
-    for t, s in zip(runs.tries, sims):
-        logged = np.diff(t.stats.boundaries, prepend=0.0)
-        for rep in s:
-            n = min(rep.segments, t.stats.segments)
-            errors.extend(np.abs(np.diff(rep.boundaries, prepend=0.0)[:n] - logged[:n]) / logged[:n])
-            agree.append(rep.complete == t.stats.complete)
-    return float(np.median(errors)), float(np.mean(agree))
 
 
 def test_calibrate_finds_a_hidden_robot_from_blind_logs(tmp_path, capsys):
@@ -142,6 +129,6 @@ def test_calibrate_finds_a_hidden_robot_from_blind_logs(tmp_path, capsys):
     assert calibrated.name == "calibrated"
     assert out.read_text().startswith("# Calibrated by hil calibrate from paper-real")
     # the prediction of tries it did not see (another base duty, other seeds)
-    error, agree = _lap_errors(calibrated, [held_out])
-    base_error, _ = _lap_errors(resolve_profile("paper-real"), [held_out])
+    error, agree = prediction_errors(calibrated, [held_out], 4)
+    base_error, _ = prediction_errors(resolve_profile("paper-real"), [held_out], 4)
     assert error <= 0.05 and agree >= 0.9 and error < base_error

@@ -141,7 +141,7 @@ def test_help_explains_each_command(capsys):
         main(["tui", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "emulator[:realtime]" in text and "--kp KP" in text
-    assert ("Keys: c connect, d disconnect, 1-4 show the Run, Train, Device and Controller tabs,"
+    assert ("Keys: c connect, d disconnect, 1-5 show the Run, Train, Device, Controller and Calibrate tabs,"
             " t train (on a robot: p pauses and resumes), e evaluate, s stop, space emergency stop,"
             " escape leave a text field, q quit"
             in text)

@@ -49,6 +49,7 @@ from hil.rules import DEVICE_ENDS
 from logs.recorder import RecorderError
 from tui.connection import CONNECTING, Connection
 from tui.controller_choice import ControllerChoice
+from tui.calibration_panel import CalibrationPanel
 from tui.controller_panel import ControllerPanel
 from tui.device_panel import DevicePanel
 from tui.device_status import device_status
@@ -167,14 +168,17 @@ class BenchApp(ViewsApp):
                 Binding("2", "show_tab('train')", "Train", show=False),
                 Binding("3", "show_tab('device')", "Device", show=False),
                 Binding("4", "show_tab('controller')", "Controller", show=False),
+                Binding("5", "show_tab('calibrate')", "Calibrate", show=False),
                 Binding("escape", "leave_field", "Leave field", show=False)]
 
     def __init__(self, profile, track, controller: str = "pd", device: str = "sim", seed: int = 0,
                  tries: int = 5, recorder_factory=None, speed: float = 1.0,
                  learner: str = "sa-mimo", episodes: int = 2000, train_track=None,
                  gains: dict | None = None, judge: str | None = None,
-                 checkpoints: Path = DEFAULT_FOLDER) -> None:
+                 checkpoints: Path = DEFAULT_FOLDER, robot_spec: str | None = None) -> None:
         super().__init__(profile, track, tries)
+        # what the calibration starts from: the --robot given (a built-in's name by default)
+        self.robot_spec = robot_spec or profile.name
         self.judge = judge              # None: truth where the device sends it, else markers
         self.train_track = train_track or resolve_track(TRAINING_TRACK)
         self.curve: list[float] = []
@@ -213,6 +217,8 @@ class BenchApp(ViewsApp):
                 yield DevicePanel(self.device_spec, id="device-panel")
             with TabPane("Controller [4]", id="controller"):
                 yield ControllerPanel(self.choice, id="controller-panel")
+            with TabPane("Calibrate [5]", id="calibrate"):
+                yield CalibrationPanel(self.robot_spec, self.checkpoints, id="calibration-panel")
         yield Static(id="status")
         with Horizontal(id="info"):
             yield Static(id="connection")
@@ -593,6 +599,10 @@ class BenchApp(ViewsApp):
             self._close_log(recorder, run_log)
         if finished is not None:             # only once the log is closed and whole
             self.state = finished
+        if finished == "done" and recorder is not None and conn.spec != "sim" \
+                and getattr(controller, "name", "") in ("p", "pd"):
+            # a P or PD run on the robot: what the calibration panel fits to
+            self.call_from_thread(self.query_one(CalibrationPanel).add_log, recorder.path)
         lost = [r for r in self.results if r.end in DEVICE_ENDS]
         if lost:
             conn.lost(lost[0].detail)

@@ -3,13 +3,14 @@ logged ones, which of them the logs pin down, and how closely.
 
 Least squares (scipy.optimize.least_squares, trust-region reflective, within
 each field's physical range) on the residuals of hil.calibration.residuals.
-At the fit, the Jacobian gives each field's standard error (the Gauss-Newton
-covariance, scaled by the residuals' own variance when the model fits worse
-than the logs' scatter). A field whose 95% half-interval is wider than its
-tolerance is not identified: it goes back to the base's value and the rest
-are fitted again. Intervals of the identified fields come from a bootstrap
-over tries, each resample's fit taken one Gauss-Newton step from the full
-fit (no new simulations; docs/calibration.md says what that assumes).
+A field is identified when the profile check (move it by its tolerance, let
+the others make up for it) raises the cost past the 95% chi-square bound,
+and its Gauss-Newton 95% half-interval (the covariance from the Jacobian,
+scaled by the residuals' own variance when the model fits worse than the
+logs' scatter) is within that tolerance; the others go back to the base's
+values. Intervals of the identified fields come from a bootstrap over tries,
+each resample's fit taken one Gauss-Newton step from the full fit (no new
+simulations; docs/calibration.md says what that assumes).
 """
 from __future__ import annotations
 
@@ -84,10 +85,10 @@ class Objective:
     def values(self, fields: list[Field], x: np.ndarray) -> dict[Field, float]:
         return {f: f.from_x(float(v), self.base.value(f)) for f, v in zip(fields, x)}
 
-    def __call__(self, fields: list[Field], x: np.ndarray, fixed: dict[Field, float]) -> np.ndarray:
+    def __call__(self, fields: list[Field], x: np.ndarray) -> np.ndarray:
         self.evaluations += 1
         try:
-            profile = self.base.with_values({**fixed, **self.values(fields, x)})
+            profile = self.base.with_values(self.values(fields, x))
         except ConfigError:
             return np.full(sum(self.rows), INVALID)
         sims = simulate_tries(profile, self.runs.track, self.runs.rules, self.runs.tries,
@@ -182,7 +183,7 @@ def _bootstrap(fields, x, jac, r, rows, base, seed: int) -> tuple[np.ndarray, np
 def _fit(objective: Objective, base: BaseProfile, fields: list[Field], x0: np.ndarray):
     lo, hi = (np.array(b) for b in zip(*(f.x_bounds(base.value(f)) for f in fields)))
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
-    residuals = Memo(lambda v: objective(fields, v, {}))
+    residuals = Memo(lambda v: objective(fields, v))
     return least_squares(residuals, x0, jac=lambda v: forward_jacobian(residuals, v, fields, hi),
                          bounds=(lo, hi), x_scale=1.0, max_nfev=MAX_STEPS * len(fields))
 
@@ -213,7 +214,7 @@ def _profiled_cost(objective: Objective, fields: list[Field], sol, i: int, edge:
         if others:
             step = np.linalg.lstsq(jo, -r, rcond=None)[0]
             x[others] = np.clip(x[others] + step, lower[others] + 1e-9, upper[others] - 1e-9)
-        r = objective(fields, x, {})
+        r = objective(fields, x)
         best = min(best, 0.5 * float(r @ r))
     return best
 
@@ -247,7 +248,7 @@ def calibrate(base: BaseProfile, runs: LoggedRuns, fields: tuple[Field, ...], re
     narrow too; the others go back to the base's values and the identified
     ones are fitted once more without them."""
     objective = Objective(base, runs, replicas, progress)
-    r0 = objective([], np.zeros(0), {})
+    r0 = objective([], np.zeros(0))
     active = list(fields)
     fits = [_fit(objective, base, active, x) for x in _start_points(active, starts, seed)]
     best = min(fits, key=lambda f: f.cost)

@@ -67,6 +67,12 @@ def read_tries(paths: list[Path], track: Track | None = None) -> LoggedRuns:
         log = LogStream(path)
         reader = EpisodeReader(log)
         log_rules, log_geometry = reader.rules()
+        if log_rules.judge != "markers":
+            # the simulated tries are judged by the markers, as a robot's are; a
+            # run judged otherwise ended where its judge said, not the markers
+            raise LogError(f"{path}: its tries were judged by the {log_rules.judge} judge;"
+                           f" hil calibrate compares tries judged by the markers, as a robot"
+                           f" without ground truth is (hil eval --judge markers)")
         meta = log.metadata
         gains = gains_of(path, meta.get("controller", {}))
         name = meta.get("track", {}).get("name")

@@ -7,55 +7,20 @@ from pathlib import Path
 
 from hil import setup
 from hil.arguments import count, positive_int, robot_name, track_name
-from hil.calibration.candidate import BaseProfile
-from hil.calibration.fields import DEFAULT_FIT, FIELDS, parse_fields
-from hil.calibration.fit import Calibration, calibrate
-from hil.calibration.logged import read_tries
-from hil.calibration.profile_file import calibrated_text
+from hil.calibration.fields import DEFAULT_FIT, FIELDS
+from hil.calibration.session import fit_and_write, prepare, report_text
 from hil.commands.offline import reading
-from hil.errors import UsageError
-from hil.files import atomic_write, check_writable
+from hil.files import check_writable
 from hil.progress import ProgressLine
 
 
-def _report(cal: Calibration) -> str:
-    rows = [f"{'field':<26} {'base':>8} {'fitted':>9} {'95% interval':>21}  identified"]
-    for f in cal.fields:
-        interval = f"{f.low:.4g} to {f.high:.4g}" if f.identified else "-"
-        rows.append(f"{f.field.name:<26} {f.base:>8.4g} {f.value:>9.4g} {interval:>21}  "
-                    + ("yes" if f.identified else "no: left at the base's value"))
-    rows.append(f"residual RMS {cal.rms_base:.2f} -> {cal.rms_fit:.2f} (in the logs' own scatter);"
-                f" median segment-time error {100 * cal.segment_error_base:.1f}% ->"
-                f" {100 * cal.segment_error_fit:.1f}%; {cal.tries} tries, {cal.evaluations}"
-                f" simulations, {cal.starts} starting points")
-    if not cal.replicated:
-        rows.append("warning: no try repeats another (one controller, one direction), so the"
-                    " logs' scatter is a guess (two frames, 5 mrad) and the intervals with it")
-    return "\n".join(rows)
-
-
 def calibrate_command(args) -> int:
-    try:
-        fields = parse_fields(args.fit) if args.fit else tuple(FIELDS[n] for n in DEFAULT_FIT)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    base = BaseProfile.load(args.robot)
-    try:
-        for f in fields:
-            base.value(f)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
     out = Path(args.out)
     check_writable(out, args.force)
     logs = [Path(p) for p in args.logs]
     track = setup.track(args.track) if args.track else None
     with reading(args.logs):
-        runs = read_tries(logs, track)
-    profile = base.profile
-    if runs.geometry.lateral_m.size != profile.sensor_count:
-        raise UsageError(f"the logs' robot has {runs.geometry.lateral_m.size} sensors and the base"
-                         f" profile {profile.name} {profile.sensor_count}: give --robot the profile"
-                         f" the runs were logged with")
+        prepared = prepare(args.robot, logs, args.fit, track)
     line = ProgressLine(quiet=args.json)
     started = time.monotonic()
 
@@ -63,23 +28,21 @@ def calibrate_command(args) -> int:
         line.show(f"hil calibrate: simulation {evaluations}, residual RMS {rms:.2f},"
                   f" {time.monotonic() - started:.0f} s")
 
-    cal = calibrate(base, runs, fields, replicas=args.replicas, starts=args.starts,
-                    progress=progress, seed=args.seed)
+    cal = fit_and_write(prepared, out, args.name, args.replicas, args.starts, args.seed, progress)
     line.done()
-    name = args.name or out.stem
-    with atomic_write(out, "w") as f:
-        f.write(calibrated_text(base, cal, logs, name))
+    runs = prepared.runs
     if args.json:
-        print(json.dumps({"profile": str(out), "base": profile.name, "tries": cal.tries,
-                          "skipped": runs.skipped, "fields": [f.as_dict() for f in cal.fields],
+        print(json.dumps({"profile": str(out), "base": prepared.base.profile.name,
+                          "tries": cal.tries, "skipped": runs.skipped,
+                          "fields": [f.as_dict() for f in cal.fields],
                           "rms_base": cal.rms_base, "rms_fit": cal.rms_fit,
                           "segment_error_base": cal.segment_error_base,
                           "segment_error_fit": cal.segment_error_fit,
                           "evaluations": cal.evaluations, "replicated": cal.replicated}, indent=2))
         return 0
-    print(f"calibrated {profile.name} from {cal.tries} tries on {runs.track.name}"
+    print(f"calibrated {prepared.base.profile.name} from {cal.tries} tries on {runs.track.name}"
           + (f" ({len(runs.skipped)} not usable: {'; '.join(runs.skipped)})" if runs.skipped else ""))
-    print(_report(cal))
+    print(report_text(cal))
     print(f"profile: {out}")
     return 0
 

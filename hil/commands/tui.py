@@ -66,7 +66,8 @@ def tui_command(args) -> int:
     factory = None if args.no_log else numbered_logs(args)
     return run_app(BenchApp(profile, track, args.controller, args.device, args.seed, args.tries,
                             factory, speed=args.speed, learner=args.learner,
-                            episodes=args.episodes, gains=gains, judge=args.judge))
+                            episodes=args.episodes, gains=gains, judge=args.judge,
+                            robot_spec=args.robot))
 
 
 def run_app(app) -> int:
@@ -85,7 +86,7 @@ def register(sub) -> None:
                        " the robot on it, the sensor array, the motor commands and the results;"
                        " every evaluation and training is recorded as hil eval and hil train"
                        " record them. The options are the starting choices. Keys: c connect,"
-                       " d disconnect, 1-4 show the Run, Train, Device and Controller tabs,"
+                       " d disconnect, 1-5 show the Run, Train, Device, Controller and Calibrate tabs,"
                        " t train (on a robot: p pauses and resumes), e evaluate, s stop, space"
                        " emergency stop, escape leave a text field, q quit.")
     p.add_argument("--controller", default="pd", type=controller_name, metavar="p|pd|FILE",

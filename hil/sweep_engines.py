@@ -17,6 +17,7 @@ from pathlib import Path
 from hil.errors import UsageError
 from hil.files import make_folders
 from hil.learning.agent_file import save_agent
+from hil import ray_workers
 from hil.sweep import (PointResult, Worlds, auto_batch_size, batches, read_point, run_batch, table,
                        write_point, write_table)
 from hil.sweep_spec import Point, SweepSpec, points
@@ -87,16 +88,15 @@ def _ray():
 def ray_session(workers: int | None, address: str | None) -> Iterator[int]:
     """Ray for the sweep: with no `address` started on this machine with
     `workers` CPUs (default: all), else the cluster there joined; yields the
-    CPUs it has, and stops on the way out the Ray it started."""
+    CPUs it has, and stops on the way out the Ray it started. Started from
+    the folder of the driver's hil, so that the workers import it too
+    (hil.ray_workers)."""
     ray = _ray()
     started = not ray.is_initialized()
     if started:
         try:
-            if address is None:
-                ray.init(num_cpus=workers or cores(), include_dashboard=False,
-                         log_to_driver=False, configure_logging=False)
-            else:
-                ray.init(address=address, log_to_driver=False, configure_logging=False)
+            with ray_workers.from_drivers_hil():
+                _init(ray, workers, address)
         except ConnectionError as exc:
             raise UsageError(f"--address {address}: no Ray cluster there ({exc})") from None
     try:
@@ -106,18 +106,35 @@ def ray_session(workers: int | None, address: str | None) -> Iterator[int]:
             ray.shutdown()
 
 
+def _init(ray, workers: int | None, address: str | None) -> None:
+    if address is None:
+        ray.init(num_cpus=workers or cores(), include_dashboard=False, log_to_driver=False,
+                 configure_logging=False)
+    else:
+        ray.init(address=address, log_to_driver=False, configure_logging=False)
+
+
 def run_ray(spec: SweepSpec, worlds: Worlds, batches: list[list[Point]], keep_agents: bool,
             done: Done) -> None:
     """Each batch a Ray task of one CPU (its trainer on one thread), in a
-    ray_session; as many run at once as the cluster has CPUs."""
+    ray_session; as many run at once as the cluster has CPUs. A worker that
+    runs another hil than this process refuses its task, and the sweep stops
+    with its reason (hil.ray_workers.mismatch)."""
     ray = _ray()
-    task = ray.remote(num_cpus=1)(run_batch)
-    shared = (ray.put(spec), ray.put(worlds))
+    task = ray.remote(num_cpus=1)(ray_workers.run_checked)
+    shared = (ray.put(ray_workers.here()), run_batch, ray.put(spec), ray.put(worlds))
     pending = [task.remote(*shared, b, keep_agents, 1) for b in batches]
     try:
         while pending:
             finished, pending = ray.wait(pending, num_returns=1)
-            done(ray.get(finished[0]))
+            try:
+                results = ray.get(finished[0])
+            except ray.exceptions.RayTaskError as exc:
+                refused = ray_workers.refusal(exc)
+                if refused is not None:
+                    raise UsageError(refused) from None
+                raise
+            done(results)
     except BaseException:
         for ref in pending:
             ray.cancel(ref, force=True)

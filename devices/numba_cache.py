@@ -8,17 +8,25 @@ fail to load at all (an AttributeError from pickle, not a cache miss). So the
 cache goes in a folder named by the source of all our packages (each .py
 file's path, size and modification time, with numba's and Python's
 versions): any change starts a fresh folder, and the last few are kept.
-A NUMBA_CACHE_DIR set by the user is left alone."""
+A NUMBA_CACHE_DIR set by the user is left alone.
+
+The folders of all checkouts and installs share one home (~/.cache/hil/numba),
+so each folder's name starts with a hash of where its source is
+(`location_key`): a checkout prunes its own folders only, keeping its newest
+KEEP, and never evicts another's kernels; a folder of another location (or of
+an older naming) goes only once unused for STALE_S, a checkout since deleted."""
 from __future__ import annotations
 
 import hashlib
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
 PACKAGES = ("devices", "hil", "logs", "tui")
-KEEP = 4                    # folders of earlier sources kept (other checkouts, branches)
+KEEP = 4                    # folders of this location's earlier sources kept (branches switched)
+STALE_S = 30 * 24 * 3600    # another location's folder unused this long is removed
 
 
 def source_key(root: Path, packages: tuple[str, ...] = PACKAGES) -> str:
@@ -36,6 +44,15 @@ def source_key(root: Path, packages: tuple[str, ...] = PACKAGES) -> str:
     return digest.hexdigest()[:16]
 
 
+def location_key(root: Path) -> str:
+    """A short hash of where the source is (its folder, resolved)."""
+    return hashlib.sha256(str(root.resolve()).encode()).hexdigest()[:8]
+
+
+def folder_name(root: Path) -> str:
+    return f"{location_key(root)}-{source_key(root)}"
+
+
 def cache_home() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "hil" / "numba"
 
@@ -47,13 +64,13 @@ def configure(root: Path | None = None, home: Path | None = None) -> Path | None
         return None
     root = root or Path(__file__).resolve().parents[1]
     home = home or cache_home()
-    folder = home / source_key(root)
+    folder = home / folder_name(root)
     try:
         folder.mkdir(parents=True, exist_ok=True)
         os.utime(folder)                       # the newest in use, for pruning
     except OSError:
         return None                            # numba's own default (beside the source)
-    _prune(home, keep=folder)
+    prune(home, folder)
     os.environ["NUMBA_CACHE_DIR"] = str(folder)
     numba = sys.modules.get("numba")
     if numba is not None:                      # imported already: tell its config too
@@ -61,11 +78,17 @@ def configure(root: Path | None = None, home: Path | None = None) -> Path | None
     return folder
 
 
-def _prune(home: Path, keep: Path) -> None:
+def prune(home: Path, current: Path, now: float | None = None) -> None:
+    """Of `current`'s location, all but the newest KEEP folders besides
+    `current`; of other locations, the folders unused for STALE_S."""
+    now = time.time() if now is None else now
+    mine = current.name.partition("-")[0] + "-"
     try:
-        others = sorted((p for p in home.iterdir() if p.is_dir() and p != keep),
-                        key=lambda p: p.stat().st_mtime, reverse=True)
+        others = sorted(((p.stat().st_mtime, p) for p in home.iterdir()
+                         if p.is_dir() and p != current), reverse=True)
     except OSError:
         return
-    for old in others[KEEP:]:
+    own = [p for _, p in others if p.name.startswith(mine)]
+    stale = [p for t, p in others if not p.name.startswith(mine) and now - t > STALE_S]
+    for old in own[KEEP:] + stale:
         shutil.rmtree(old, ignore_errors=True)

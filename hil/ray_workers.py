@@ -12,10 +12,12 @@ against 9.4 s). So Ray is started from the folder that holds the driver's own
 the driver's hil (`mismatch`), the sweep failing in one line if not. On the
 same files a worker computes the driver's numba cache key, and on this
 machine (where it inherits the driver's NUMBA_CACHE_DIR) finds the driver's
-cache folder and loads the kernels the driver compiled."""
+cache folder and loads the kernels the driver compiled; on an empty cache the
+driver compiles them first (`warm_up`), once, rather than every worker at once."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import hashlib
 import os
@@ -25,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from devices.numba_cache import PACKAGES
+from hil.sweep import Worlds, batches, run_batch
+from hil.sweep_spec import Point, SweepSpec
 
 
 class WrongWorker(RuntimeError):
@@ -94,6 +98,34 @@ def run_checked(driver: Origin, task, *args):
     return task(*args)
 
 
+def cache_is_empty() -> bool:
+    """numba's cache folder holds no kernel at all: nothing of this source
+    was compiled on this machine yet (a new install, an edit)."""
+    import numba
+    folder = numba.config.CACHE_DIR
+    return bool(folder) and not any(Path(folder).rglob("*.nbi"))
+
+
+def warm_up_points(todo: list[Point]) -> list[Point]:
+    """One point of each kind of learner (or baseline) among `todo`."""
+    kinds: dict[tuple, Point] = {}
+    for p in todo:
+        kinds.setdefault((p.learner, p.actions, p.mimo_update), p)
+    return list(kinds.values())
+
+
+def warm_up(spec: SweepSpec, worlds: Worlds, todo: list[Point]) -> None:
+    """Compile in this process the kernels the sweep's tasks load: two
+    episodes and one try of one point of each kind. Before the tasks on an
+    empty cache, so that the workers on this machine load them instead of
+    each compiling them all at the same time (the cores compiling the same
+    code twice: docs/sweep.md, "How long it takes")."""
+    tiny = dataclasses.replace(spec, episodes=2, tries=1, eval_tracks=spec.eval_tracks[:1])
+    points = warm_up_points(todo)
+    for batch in batches(points, len(points)):
+        run_batch(tiny, worlds, batch)
+
+
 def refusal(exc: BaseException) -> str | None:
     """The line to stop a sweep with when a task failed because its worker
     cannot run the driver's hil: it runs another (WrongWorker), or could not
@@ -116,9 +148,9 @@ def from_drivers_hil() -> Iterator[None]:
     driver's hil (for ray.init: see the module's text), the one before
     after it. Only ray.init runs within: no thread of a sweep, and no file
     of it written, sees the change."""
-    here = os.getcwd()
+    before = os.getcwd()
     os.chdir(hil_home())
     try:
         yield
     finally:
-        os.chdir(here)
+        os.chdir(before)

@@ -193,6 +193,8 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", workers: int | 
             progress(len(records) - reused, len(todo), time.perf_counter() - t0)
 
     with contextlib.ExitStack() as stack:
+        if engine == "ray" and todo and address is None and ray_workers.cache_is_empty():
+            ray_workers.warm_up(spec, worlds, todo)     # the workers here find them compiled
         if engine == "ray" and todo:
             cpus = stack.enter_context(ray_session(workers, address))
             workers = workers or cpus     # a cluster's CPUs are known once joined

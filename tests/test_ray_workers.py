@@ -75,3 +75,25 @@ def test_a_worker_that_cannot_run_the_drivers_hil_is_said_in_one_line():
     # any other failure is the task's own: not ours to rename
     assert ray_workers.refusal(failed(ValueError("bad"))) is None
     assert ray_workers.refusal(ValueError("bad")) is None
+
+
+def test_an_empty_cache_is_one_without_any_kernel(tmp_path, monkeypatch):
+    import numba
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
+    (tmp_path / "hil_0123").mkdir()                        # numba makes the folders first
+    assert ray_workers.cache_is_empty()
+    (tmp_path / "hil_0123" / "trainer._train_agent-371.py311.nbi").write_bytes(b"")
+    assert not ray_workers.cache_is_empty()
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")    # numba's default, beside the source:
+    assert not ray_workers.cache_is_empty()               # not ours to judge
+
+
+def test_the_warm_up_takes_the_first_point_of_each_kind(write):
+    from hil.sweep_spec import load_spec, points
+    from test_sweep import TINY
+    spec = load_spec(write("kinds.toml", TINY + '[[learner]]\nname = "p"\nkp = [2.0, 4.0]\n'))
+    todo = points(spec)
+    firsts = [next(p for p in todo if p.learner == name) for name in ("eps-miso", "sa-mimo", "p")]
+    assert ray_workers.warm_up_points(todo) == firsts
+    assert ray_workers.warm_up_points(todo[::-1]) == [
+        next(p for p in todo[::-1] if p.learner == name) for name in ("p", "sa-mimo", "eps-miso")]

@@ -78,6 +78,9 @@ def test_calibrate_refuses_a_log_it_cannot_simulate(tmp_path, capsys):
             " judged by the markers") in capsys.readouterr().err
     assert main(["calibrate", str(log), "--fit", "latency", "--out", str(tmp_path / "x.toml")]) == 2
     assert "latency: the simulator models no sensor or command latency" in capsys.readouterr().err
+    assert main(["calibrate", str(log), "--robot", "paper", "--out", str(tmp_path / "x.toml")]) == 2
+    assert ("the base profile paper has no motors.gain_mismatch to fit from (a field --fit names,"
+            " or fits by default)") in capsys.readouterr().err
     assert main(["calibrate", str(tmp_path / "none.mcap"), "--out", str(tmp_path / "x.toml")]) == 2
     assert "none.mcap" in capsys.readouterr().err
     assert not (tmp_path / "x.toml").exists()

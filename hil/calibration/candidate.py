@@ -29,9 +29,10 @@ class BaseProfile:
         try:
             return float(self.data[field.section][field.key])
         except (KeyError, TypeError):
-            raise ValueError(f"--fit {field.name}: the base profile {self.profile.name} has no"
-                             f" {field.name} to start from; calibrate from a profile with the"
-                             f" dynamics and that field (paper-real; docs/model.md)") from None
+            raise ValueError(f"the base profile {self.profile.name} has no {field.name} to fit"
+                             f" from (a field --fit names, or fits by default): calibrate from a"
+                             f" profile with the dynamics and that field (paper-real;"
+                             f" docs/model.md)") from None
 
     def with_values(self, values: dict[Field, float]) -> RobotProfile:
         """The base with `values`; ConfigError if the profile they make is

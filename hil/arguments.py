@@ -57,6 +57,11 @@ def seed_int(text: str) -> int:
     return _whole(text, 0, "a seed >= 0")
 
 
+def port_number(text: str) -> int:
+    """A TCP port; 0 asks the OS for any free one."""
+    return _whole(text, 0, "a port number, 0 to 65535", 65535)
+
+
 def number(text: str) -> float:
     try:
         return float(text)

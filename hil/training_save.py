@@ -46,7 +46,7 @@ def _parts(agents: int, figure: bool, recorder) -> list[str]:
              "the curves" if many else "the curve"]
     if figure:
         parts.append("the figures")
-    if recorder is not None:
+    if recorder is not None and recorder.path is not None:   # not the live view alone
         parts.append(f"the log ({_log_size(recorder)})")
     return parts
 

@@ -9,7 +9,9 @@ flush). The recorder is written to, never read from, by the bench: every
 call is one message, with its log time in nanoseconds: by default that of
 the recorder's clock (logs.log_clock: the wall clock unless its owner sets
 it to the robot's), read under the recorder's lock with the message put
-aside, so the file's messages are in log-time order.
+aside, so the file's messages are in log-time order. With `live`, that
+process also streams every message to Foxglove (logs.live), with or without
+a file.
 """
 from __future__ import annotations
 
@@ -44,16 +46,32 @@ class RecorderError(OSError):
     """The recorder process stopped (it says why on stderr)."""
 
 
+class LiveError(RecorderError):
+    """The live view (--foxglove) cannot start; nothing was recorded."""
+
+
 class Recorder:
-    def __init__(self, path: str | Path, library: str = "hil") -> None:
-        self.path = Path(path)
-        if self.path.exists():
-            raise FileExistsError(f"{self.path} exists; logs are never overwritten")
-        # created here, exclusively, so that an existing file or a folder we
-        # may not write to is this call's error; the recorder process opens it
-        os.close(os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+    """`path`: the log file, or None for none (the live view alone); `live`:
+    (host, port) to stream every message to Foxglove too (logs.live; port 0:
+    any free one, then `live_port` says which)."""
+
+    def __init__(self, path: str | Path | None, library: str = "hil",
+                 live: tuple[str, int] | None = None) -> None:
+        if path is None and live is None:
+            raise ValueError("a recorder needs a file, a live view or both")
+        self.path = None if path is None else Path(path)
+        if self.path is not None:
+            if self.path.exists():
+                raise FileExistsError(f"{self.path} exists; logs are never overwritten")
+            # created here, exclusively, so that an existing file or a folder we
+            # may not write to is this call's error; the recorder process opens it
+            os.close(os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(
             p for p in (_PACKAGE_ROOT, os.environ.get("PYTHONPATH")) if p)}
+        argv = [sys.executable, "-P", "-m", "logs.recorder_process",
+                "" if self.path is None else str(self.path), library]
+        if live is not None:
+            argv += ["--live", live[0], str(live[1])]
         try:
             # -P: a `logs` package in the working folder (another checkout of
             # this project) must not shadow the one the bench runs, as `-m`
@@ -62,11 +80,10 @@ class Recorder:
             # of its own: a signal to the bench's process group (Ctrl-C, a
             # closing terminal, `timeout`) is the bench's to handle, and the
             # recorder ends when the bench closes the pipe or dies
-            self.process = subprocess.Popen(
-                [sys.executable, "-P", "-m", "logs.recorder_process", str(self.path), library],
-                stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, start_new_session=True)
+            self.process = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                            env=env, start_new_session=True)
         except OSError:
-            self.path.unlink(missing_ok=True)
+            self._remove_file()
             raise
         self._pipe = self.process.stdin
         self._cause: str | None = None       # why the recorder process stopped, once known
@@ -76,11 +93,13 @@ class Recorder:
             except OSError:           # more than this user may have: the default will do
                 pass
         try:
-            self.channels: dict[str, int] = self._answer()["channels"]
+            ready = self._answer()
         except BaseException:         # it never started (or Ctrl-C): leave no file behind
             self._end_process()
-            self.path.unlink(missing_ok=True)
+            self._remove_file()
             raise
+        self.channels: dict[str, int] = ready["channels"]
+        self.live_port: int | None = ready.get("live_port")
         self.out = bytearray()        # ops not yet handed to the recorder process
         # callables that hand over what their owners have put aside, run first
         # by every flush (so a flush writes everything recorded before it)
@@ -127,10 +146,14 @@ class Recorder:
         self.maybe_flush()
 
     def metadata(self, name: str, values: dict) -> None:
+        if self.path is None:         # only a file keeps metadata (the live protocol has none)
+            return
         self.op(rp.OP_METADATA, orjson.dumps({"name": name, "values": {
             k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}}))
 
     def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
+        if self.path is None:         # as metadata: a file's alone
+            return
         with self.lock:
             head = orjson.dumps({"t_ns": self.clock.now(), "name": name, "media_type": media_type})
             self.op(rp.OP_ATTACHMENT, len(head).to_bytes(4, "little") + head + data)
@@ -179,9 +202,13 @@ class Recorder:
             finally:
                 self._end_process()
         if written != self.messages:        # a bug, not a crash: say so, keep the file
-            print(f"{self.path}: {self.messages} messages recorded, {written} written",
+            print(f"{self.name}: {self.messages} messages recorded, {written} written",
                   file=sys.stderr)
         self.messages = written
+
+    def _remove_file(self) -> None:
+        if self.path is not None:
+            self.path.unlink(missing_ok=True)
 
     def _end_process(self) -> None:
         for pipe in (self._pipe, self.process.stdout):
@@ -224,24 +251,26 @@ class Recorder:
     def _answer(self) -> dict:
         line = self.process.stdout.readline()
         if not line:
-            raise RecorderError(f"{self.path}: the recorder process stopped"
+            raise RecorderError(f"{self.name}: the recorder process stopped"
                                 f" (exit status {self.process.wait()})")
         answer = orjson.loads(line)
         if "error" in answer:                # it could not write: its own words
-            raise RecorderError(f"{self.path}: {answer['error']}")
+            raise RecorderError(f"{self.name}: {answer['error']}")
+        if "refused" in answer:              # the live view cannot start: its own words
+            raise LiveError(answer["refused"])
         return answer
 
     def _stopped(self, exc: BaseException) -> str:
         """Why the pipe to the recorder process broke: the cause it wrote on
         its way out (a full disk), else its exit status and the pipe's error."""
         if self._cause is None:              # found once (the timer's thread may find it)
-            self._cause = f"{self.path}: the recorder process stopped (exit status"
+            self._cause = f"{self.name}: the recorder process stopped (exit status"
             try:
                 self.process.wait(timeout=5)
                 for line in self.process.stdout.read().splitlines():
                     answer = orjson.loads(line)
                     if "error" in answer:
-                        self._cause = f"{self.path}: {answer['error']}"
+                        self._cause = f"{self.name}: {answer['error']}"
             except (subprocess.TimeoutExpired, OSError, ValueError):
                 pass
             if self._cause.endswith("(exit status"):
@@ -249,8 +278,14 @@ class Recorder:
         return self._cause
 
     @property
+    def name(self) -> str:
+        """What messages call this log: its file, or the live view."""
+        return "the live view" if self.path is None else str(self.path)
+
+    @property
     def size(self) -> int:
-        return self.path.stat().st_size
+        """The file's bytes so far (0 without a file)."""
+        return 0 if self.path is None else self.path.stat().st_size
 
     def __enter__(self) -> Self:
         return self

@@ -2,11 +2,14 @@
 MCAP work, so that recording costs the bench's loop little more than putting
 values aside (logs.recorder sends them here in blocks).
 
-    python -m logs.recorder_process PATH LIBRARY
+    python -m logs.recorder_process PATH LIBRARY [--live HOST PORT]
 
-PATH is the log file, created (empty, exclusively) by the parent. The parent writes ops
+PATH is the log file, created (empty, exclusively) by the parent; an empty
+PATH writes no file (`--no-log --foxglove`: the live view alone). --live also
+streams every message to Foxglove (logs.live). The parent writes ops
 to our stdin; we answer on stdout: one JSON line when ready (the channel
-ids), one after each FLUSH and CLOSE (the message count). Every op that
+ids, and the live view's port; or why the live view cannot start), one after
+each FLUSH and CLOSE (the message count). Every op that
 arrives is written and flushed to the OS before we wait for the next, so a
 killed parent loses nothing it had sent; at its end of file (the parent died
 without CLOSE) we flush what we have and exit without the summary: the file
@@ -14,6 +17,7 @@ then reads as a run cut short, which it was.
 """
 from __future__ import annotations
 
+import argparse
 import os
 import queue
 import signal
@@ -25,6 +29,7 @@ from typing import BinaryIO
 import orjson
 
 from logs import frame_json as fj
+from logs.live import LiveError, LiveServer
 from logs.mcap_writer import McapWriter
 from logs.schemas import TOPICS, schema_bytes
 
@@ -37,55 +42,91 @@ ZSTD_LEVEL = 3                     # zstd's default: as fast as level 1 on these
 # the header's profile: none ("" in the MCAP spec; "ros1" and "ros2" are the
 # registered ones, and ours is neither); readers know our files by the library
 PROFILE = ""
+# topic -> channel id, as the writer numbers them (registered in TOPICS's
+# order); the live view uses the same ids, with a file or without
+CHANNELS = {topic: k for k, topic in enumerate(TOPICS, 1)}
 
 
 class Session:
-    """One log file: the ops applied to an McapWriter."""
+    """One log: the ops applied to an McapWriter, to the live view, or to both."""
 
-    def __init__(self, file: BinaryIO, library: str) -> None:
-        self.file = file
-        self.writer = McapWriter(self.file, CHUNK_BYTES, ZSTD_LEVEL, PROFILE, library)
-        self.channels, schemas = {}, {}
-        for topic, schema in TOPICS.items():
-            if schema not in schemas:      # one record per schema, shared by its channels
-                schemas[schema] = self.writer.register_schema(schema, "jsonschema",
-                                                              schema_bytes(schema))
-            self.channels[topic] = self.writer.register_channel(topic, "json", schemas[schema])
-        self.writer.flush()
+    def __init__(self, file: BinaryIO | None, library: str,
+                 live: LiveServer | None = None) -> None:
+        self.file, self.live = file, live
+        self.writer = None if file is None else McapWriter(self.file, CHUNK_BYTES, ZSTD_LEVEL,
+                                                           PROFILE, library)
+        self.channels = CHANNELS
+        if self.writer is not None:
+            schemas = {}
+            for topic, schema in TOPICS.items():
+                if schema not in schemas:      # one record per schema, shared by its channels
+                    schemas[schema] = self.writer.register_schema(schema, "jsonschema",
+                                                                  schema_bytes(schema))
+                channel = self.writer.register_channel(topic, "json", schemas[schema])
+                assert channel == CHANNELS[topic], (topic, channel)
+            self.writer.flush()
+        self.add = self._adder()
         self.closed = False
 
+    def _adder(self):
+        """add(channel, data, t_ns): one message to the file, the live view or both
+        (without the live view, the writer's own method: no call in between)."""
+        if self.live is None:
+            return self.writer.add_message
+        if self.writer is None:
+            return self.live.send
+        write, send = self.writer.add_message, self.live.send
+
+        def both(channel: int, data: bytes, t_ns: int) -> None:
+            write(channel, data, t_ns)
+            send(channel, data, t_ns)
+        return both
+
+    @property
+    def messages(self) -> int:
+        return self.writer.sequence if self.writer is not None else self.live.messages
+
+    def flush(self) -> None:
+        if self.writer is not None:
+            self.writer.flush()
+
     def apply(self, op: int, body: memoryview) -> bytes | None:
-        """One op; returns the answer line for FLUSH and CLOSE."""
-        w = self.writer
+        """One op; returns the answer line for FLUSH and CLOSE. Metadata and
+        attachments go to the file only (Foxglove's live protocol has neither)."""
+        w, add = self.writer, self.add
         if op == OP_MESSAGE:
             channel, t_ns = struct.unpack_from("<HQ", body)
-            w.add_message(channel, bytes(body[10:]), t_ns)
+            add(channel, bytes(body[10:]), t_ns)
         elif op == OP_FRAMES:
-            fj.write_frames(w.add_message, self.channels, orjson.loads(body))
+            fj.write_frames(add, self.channels, orjson.loads(body))
         elif op == OP_TRAINING:
             size, = struct.unpack_from("<I", body)
             head = orjson.loads(body[4:4 + size])
-            fj.write_training(w.add_message, self.channels, head, body[4 + size:])
+            fj.write_training(add, self.channels, head, body[4 + size:])
         elif op == OP_EPISODES:
             doc = orjson.loads(body)
             channel, t_ns = self.channels["/episode"], doc["t_ns"]
             for event in fj.training_events(doc):
-                w.add_message(channel, orjson.dumps(event), t_ns)
+                add(channel, orjson.dumps(event), t_ns)
         elif op == OP_METADATA:
-            doc = orjson.loads(body)
-            w.add_metadata(doc["name"], doc["values"])
+            if w is not None:
+                doc = orjson.loads(body)
+                w.add_metadata(doc["name"], doc["values"])
         elif op == OP_ATTACHMENT:
-            size, = struct.unpack_from("<I", body)
-            doc = orjson.loads(body[4:4 + size])
-            w.add_attachment(doc["t_ns"], doc["name"], doc["media_type"], bytes(body[4 + size:]))
+            if w is not None:
+                size, = struct.unpack_from("<I", body)
+                doc = orjson.loads(body[4:4 + size])
+                w.add_attachment(doc["t_ns"], doc["name"], doc["media_type"],
+                                 bytes(body[4 + size:]))
         elif op == OP_FLUSH:
-            w.flush()
-            return orjson.dumps({"messages": w.sequence}) + b"\n"
+            self.flush()
+            return orjson.dumps({"messages": self.messages}) + b"\n"
         elif op == OP_CLOSE:
-            w.finish()
-            self.file.close()
+            if w is not None:
+                w.finish()
+                self.file.close()
             self.closed = True
-            return orjson.dumps({"messages": w.sequence}) + b"\n"
+            return orjson.dumps({"messages": self.messages}) + b"\n"
         else:
             raise ValueError(f"unknown recorder op {op}")
         return None
@@ -105,7 +146,7 @@ def serve(session: Session, stdin: int, stdout) -> None:
     chunks: queue.Queue = queue.Queue(maxsize=8)
     threading.Thread(target=_read_all, args=(stdin, chunks), daemon=True).start()
     buf, eof = bytearray(), False
-    add = session.writer.add_message
+    add = session.add
     while not eof:
         data = chunks.get()
         while True:
@@ -138,7 +179,7 @@ def serve(session: Session, stdin: int, stdout) -> None:
         finally:
             view.release()
         del buf[:at]
-        session.writer.flush()         # everything received is now with the OS
+        session.flush()                # everything received is now with the OS
 
 
 def main() -> None:
@@ -147,11 +188,27 @@ def main() -> None:
     for name in ("SIGINT", "SIGTERM", "SIGHUP"):
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), signal.SIG_IGN)
-    path, library = sys.argv[1], sys.argv[2]
+    parser = argparse.ArgumentParser(prog="python -m logs.recorder_process")
+    parser.add_argument("path")
+    parser.add_argument("library")
+    parser.add_argument("--live", nargs=2, metavar=("HOST", "PORT"))
+    args = parser.parse_args()
     stdin, stdout = sys.stdin.fileno(), sys.stdout.buffer
+    live = None
     try:
-        session = Session(open(path, "r+b"), library)    # created, empty, by the parent
-        stdout.write(orjson.dumps({"channels": session.channels}) + b"\n")
+        if args.live:                     # first: a port that is taken leaves no file written
+            try:
+                live = LiveServer(args.live[0], int(args.live[1]), CHANNELS)
+            except LiveError as exc:      # the bench says it in one line and does not start
+                stdout.write(orjson.dumps({"refused": str(exc)}) + b"\n")
+                stdout.flush()
+                sys.exit(1)
+        # created, empty, by the parent
+        session = Session(open(args.path, "r+b") if args.path else None, args.library, live)
+        ready = {"channels": session.channels}
+        if live is not None:
+            ready["live_port"] = live.port
+        stdout.write(orjson.dumps(ready) + b"\n")
         stdout.flush()
         serve(session, stdin, stdout)
     except OSError as exc:
@@ -165,7 +222,9 @@ def main() -> None:
         except OSError:                   # the bench is gone too: no one to tell
             pass
         sys.exit(1)
-
+    finally:
+        if live is not None:              # its clients are told the run is over
+            live.stop()
 
 if __name__ == "__main__":
     main()

@@ -725,7 +725,7 @@ class BenchApp(ViewsApp):
         self.show("#agent-status", f"{what}\n{escape(agent)}")
         rec = self.recorder
         if rec is not None:
-            size = rec.size if rec.path.exists() else None
+            size = rec.size if rec.path is not None and rec.path.exists() else None
             self.show("#recording", recording_line(rec.path, size, rec.messages, not rec.closed))
         else:
             self.show("#recording", "not recording" if self.recorder_factory is None else "no log yet")

@@ -12,7 +12,7 @@ from hil.arguments import (MAX_TRIES, add_gain_options, add_judge_option,
 from hil.errors import UsageError
 from hil.evaluation import JudgeError, choose_judge, evaluate_on_device
 from hil.judge import EpisodeResult
-from hil.logging_options import add_log_options, close_log, open_log
+from hil.logging_options import add_live_options, add_log_options, close_log, open_log
 from hil.referee import terminal_referee
 from hil.rules import DEVICE_ENDS
 from hil.run_log import RunLog, describe_link, link_summary
@@ -136,6 +136,7 @@ def register(sub) -> None:
     add_operator_wait_option(p)
     add_robot_options(p)
     add_log_options(p)
+    add_live_options(p)
     p.epilog = ("examples:\n  hil eval --tries 5\n"
                 "  hil eval --controller sa-mimo-s0.npz --device serial:/dev/ttyUSB0 --judge markers")
     p.set_defaults(run=eval_command)

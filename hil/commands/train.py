@@ -11,7 +11,7 @@ from hil.errors import UsageError
 from hil.files import check_writable
 from hil.learning.encoding import StateEncoder
 from hil.learning.trainer import Progress
-from hil.logging_options import open_log
+from hil.logging_options import open_log, records
 from hil.progress import ProgressLine, bar, duration
 from hil.arguments import (DEFAULT_TRACK, TRAINING_TRACK, add_judge_option, add_operator_wait_option,
                            device_help, device_spec, training_track)
@@ -19,7 +19,7 @@ from hil.commands.train_device import train_device_command
 from hil.arguments import MAX_AGENT_EPISODES, MAX_BUCKETS, MAX_EPISODES, MAX_SEEDS, add_robot_options, check_batch, count, number
 from hil.learning.learners import LEARNERS
 from hil.learner_options import add_learner_options
-from hil.logging_options import add_log_options
+from hil.logging_options import add_live_options, add_log_options
 from hil.training_run import AUTO_MIN_EVERY, AUTO_SAMPLES, DEFAULT_LOG_FRAMES
 
 
@@ -63,7 +63,7 @@ def train_command(args) -> int:
             figures.check_figure_paths(p, args.force)
     trainer = training_run.make_trainer(profile, track, [config] * len(seeds), seeds,
                                         args.episodes, encoder,
-                                        None if args.no_log else args.log_frames)
+                                        args.log_frames if records(args) else None)
     line = ProgressLine(quiet=args.json)
     label = "T" if config.annealing else "epsilon"
 
@@ -155,6 +155,7 @@ def register(sub) -> None:
     add_operator_wait_option(p)
     add_robot_options(p, None, track_default=f"{TRAINING_TRACK}, or {DEFAULT_TRACK} with --device")
     add_log_options(p)
+    add_live_options(p)
     p.add_argument("--log-frames", default=DEFAULT_LOG_FRAMES, metavar="auto|all|every:N|none",
                    help="which training episodes the log keeps frame by frame, besides every"
                         " episode's events, and each agent's best: every Nth, all or none; auto"

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from hil import setup
 from hil.errors import UsageError
-from hil.logging_options import open_log
+from hil.logging_options import open_log, records
 from hil.replay import MALFORMED, malformed
 from hil.progress import ProgressLine, bar
 from logs.reader import LogError
@@ -14,7 +14,7 @@ from hil.arguments import (DEFAULT_TRACK, MAX_EPISODES, MAX_TRIES, TRAINING_TRAC
                            add_gain_options, add_judge_option, add_robot_options,
                            controller_name, count, device_help, device_spec)
 from hil.learning.learners import LEARNERS
-from hil.logging_options import add_log_options
+from hil.logging_options import add_live_options, add_log_options
 
 
 def numbered_logs(args):
@@ -29,8 +29,8 @@ def numbered_logs(args):
         if not args.log or runs == 1:
             return open_log(args, "tui", what)
         path = Path(args.log)
-        return open_log(argparse.Namespace(log=str(path.with_name(f"{path.stem}-{runs}{path.suffix}")),
-                                           no_log=False), "tui", what)
+        return open_log(argparse.Namespace(**{**vars(args), "log": str(
+            path.with_name(f"{path.stem}-{runs}{path.suffix}"))}), "tui", what)
     return factory
 
 
@@ -63,7 +63,7 @@ def tui_command(args) -> int:
     gains = {k: v for k in ("base", "kp", "kd") if (v := getattr(args, k)) is not None}
     setup.controller(args.controller, profile, **gains)   # bad input fails here, not in the UI
     split_spec(args.device)
-    factory = None if args.no_log else numbered_logs(args)
+    factory = numbered_logs(args) if records(args) else None
     return run_app(BenchApp(profile, track, args.controller, args.device, args.seed, args.tries,
                             factory, speed=args.speed, learner=args.learner,
                             episodes=args.episodes, gains=gains, judge=args.judge))
@@ -108,6 +108,7 @@ def register(sub) -> None:
     add_judge_option(p, "asked in a dialog")
     add_robot_options(p)
     add_log_options(p)
+    add_live_options(p)
     p.epilog = "example:\n  hil tui --device emulator --learner sa-mimo"
     p.set_defaults(run=tui_command)
 

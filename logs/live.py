@@ -11,6 +11,8 @@ MCAP file still gets everything.
 """
 from __future__ import annotations
 
+import time
+
 from logs.schemas import TOPICS, schema_bytes
 
 DEFAULT_PORT = 8765               # Foxglove's default for a WebSocket connection
@@ -20,6 +22,10 @@ DEFAULT_HOST = "127.0.0.1"        # this machine only, unless told otherwise
 # subscriber is sent the last of each again (to every subscriber: a repeated
 # SceneUpdate replaces its entities, so the others see no change)
 LATCHED = ("/track", "/robot")
+# the SDK's stop drops what its clients have not yet been sent: with a
+# subscriber, the server stays up this long after the run's last message, for
+# a backlog (1024 messages at most) to go out (loopback takes milliseconds)
+LINGER_S = 0.5
 INSTALL = "pip install 'hil[foxglove]' (or pip install foxglove-sdk)"
 
 
@@ -49,18 +55,26 @@ class LiveServer:
             self.channels[channel_id] = foxglove.Channel(topic, schema=schema,
                                                          message_encoding="json",
                                                          context=self.context)
+        # the channel's own log (BaseChannel.log, typed in the SDK's stubs): a
+        # fifth of Channel.log's time, whose checks are for dicts and strings,
+        # and this is per message (benchmarks/live_overhead.py)
+        self.log = {k: c.base.log for k, c in self.channels.items()}
         self.latched = frozenset(channels[t] for t in LATCHED if t in channels)
         self.latest: dict[int, tuple[bytes, int]] = {}   # latched channel id -> data, log time
         self.messages = 0
+        self.subscriptions = 0                 # clients' subscriptions now (any channel)
         by_sdk_id = {c.id(): k for k, c in self.channels.items() if k in self.latched}
         live = self
 
         class Resend(ServerListener):
             def on_subscribe(self, client, channel) -> None:
+                live.subscriptions += 1
                 k = by_sdk_id.get(channel.id)
                 if k is not None and k in live.latest:
-                    data, t_ns = live.latest[k]
-                    live.channels[k].log(data, log_time=t_ns)
+                    live.log[k](*live.latest[k])
+
+            def on_unsubscribe(self, client, channel) -> None:   # also at a disconnect
+                live.subscriptions -= 1
 
         try:
             self.server = foxglove.start_server(name="hil", host=host, port=port,
@@ -77,7 +91,11 @@ class LiveServer:
         self.messages += 1
         if channel_id in self.latched:
             self.latest[channel_id] = (data, t_ns)
-        self.channels[channel_id].log(data, log_time=t_ns)
+        self.log[channel_id](data, t_ns)
 
     def stop(self) -> None:
+        """Close the server (its clients see the connection close), once the
+        last messages had their time to reach a subscriber."""
+        if self.subscriptions > 0:
+            time.sleep(LINGER_S)
         self.server.stop()

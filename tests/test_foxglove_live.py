@@ -79,7 +79,7 @@ def watched(monkeypatch):
     def begin_then_subscribe(self, *args, **kwargs):
         begin(self, *args, **kwargs)
         self.rec.flush()                     # the scene is with the server: no one to see it yet
-        client = LiveClient(self.rec.live_port, ("/sensor", "/track"))
+        client = LiveClient(self.rec.live_port, ("/sensor", "/track", "/episode"))
         # the latched /track reaches a client that subscribed after it was
         # sent: proof that the server has taken the subscriptions
         assert client.got["/track"].wait(WAIT_S), "the track was not sent to a late subscriber"
@@ -127,6 +127,7 @@ def test_a_client_receives_the_logs_sensor_frames_with_its_schemas_and_times(wat
     assert set(frame) == set(json.loads(schemas["/sensor"].data)["properties"])
     assert frame["run"] == 1 and frame["episode"] == 1 and frame["seq"] == 0
     assert client.on("/track") == messages["/track"]          # re-sent once, as logged
+    assert client.on("/episode") == messages["/episode"]      # to the run's last message
 
 
 def test_with_no_log_the_live_view_still_gets_every_frame(watched, tmp_path, monkeypatch, capfd):
@@ -137,11 +138,16 @@ def test_with_no_log_the_live_view_still_gets_every_frame(watched, tmp_path, mon
     schema = json.loads(client.channels["/sensor"]["schema"])
     assert schema == json.loads(schema_bytes("hil.SensorFrame"))
     live = client.on("/sensor")
-    assert len(live) > 800
-    for _, data in live:
-        jsonschema.validate(json.loads(data), schema)
+    frames = [json.loads(data) for _, data in live]
+    for frame in frames:
+        jsonschema.validate(frame, schema)
+    assert [f["seq"] for f in frames] == list(range(len(frames))) and len(frames) > 800
     times = [t for t, _ in live]
     assert times == sorted(times) and times[0] > 0          # the log's clock: in order
+    # the try's end, the run's last message, came before the server closed
+    events = [json.loads(data) for _, data in client.on("/episode")]
+    assert [(e["event"], e["try"]) for e in events] == [("start", 1), ("end", 1)]
+    assert events[1]["end"] == "complete" and events[1]["segments"] == 8
 
 
 def test_a_taken_port_is_one_line_before_the_run_and_leaves_no_log(tmp_path, capfd):

@@ -7,7 +7,8 @@ loop does no more work for it; what it adds is work for that process, which
 the loop feels only when the process falls behind (the pipe fills) or shares
 its core. Measured three ways, each against the file alone, in one process,
 the order alternating (medians; the ratio the median of the repeats' ratios):
-1. the recorder's message rate (20,000 /sensor messages, to the file closed);
+1. the recorder's message rate (20,000 /sensor messages, until all are written
+   and handed to the SDK);
 2. the one-robot loop (PD on paper-complex, 25 tries on the in-process
    simulator, as logging_overhead.py runs it) in steps per second;
 each with the live view and no client, and with a client subscribed to every
@@ -91,7 +92,7 @@ def message_rate(folder: Path, live: bool, with_client: bool) -> float:
     t0 = time.perf_counter()
     for _ in range(MESSAGES):
         run.rec.write("/sensor", PAYLOAD)
-    run.rec.close()
+    run.rec.flush()                  # all written and sent; closing (and its linger) apart
     rate = MESSAGES / (time.perf_counter() - t0)
     got = run.close()
     if got is not None:

@@ -66,7 +66,7 @@ class LiveServer:
         by_sdk_id = {c.id(): k for k, c in self.channels.items() if k in self.latched}
         live = self
 
-        class Resend(ServerListener):
+        class Subscribers(ServerListener):
             def on_subscribe(self, client, channel) -> None:
                 live.subscriptions += 1
                 k = by_sdk_id.get(channel.id)
@@ -78,12 +78,13 @@ class LiveServer:
 
         try:
             self.server = foxglove.start_server(name="hil", host=host, port=port,
-                                                context=self.context, server_listener=Resend())
+                                                context=self.context, server_listener=Subscribers())
         except RuntimeError as exc:            # the SDK's words: the port is taken, no such host
             reason = str(exc).removeprefix("FoxgloveError: ").removeprefix("Failed to bind port: ")
-            raise LiveError(f"--foxglove {port}: cannot listen on {host}:{port}: {reason[:1].lower()}"
-                            f"{reason[1:]}; choose another port (--foxglove PORT; 0: any free"
-                            f" one)") from None
+            advice = ("choose another port (--foxglove PORT; 0: any free one)"
+                      if "in use" in reason else "check --foxglove-host")
+            raise LiveError(f"--foxglove {port}: cannot listen on {host}:{port}:"
+                            f" {reason[:1].lower()}{reason[1:]}; {advice}") from None
         self.port = self.server.port           # the one bound, when asked for 0 (any)
 
     def send(self, channel_id: int, data: bytes, t_ns: int) -> None:

@@ -165,6 +165,14 @@ def test_a_taken_port_is_one_line_before_the_run_and_leaves_no_log(tmp_path, cap
     assert not log.exists()
 
 
+def test_an_address_that_is_not_this_machines_is_one_line(capfd):
+    argv = [*EVAL, "--no-log", "--foxglove", "0", "--foxglove-host", "no-such-host.invalid"]
+    assert main(argv) == 2
+    (line,) = capfd.readouterr().err.splitlines()
+    assert line.startswith("hil eval: error: --foxglove 0: cannot listen on no-such-host.invalid:0: ")
+    assert line.endswith("; check --foxglove-host")
+
+
 def test_without_the_sdk_the_error_says_what_to_install(tmp_path, monkeypatch, capfd):
     shadow = tmp_path / "shadow" / "foxglove"                 # as if foxglove-sdk were missing
     shadow.mkdir(parents=True)

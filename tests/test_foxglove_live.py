@@ -70,24 +70,30 @@ class LiveClient:
 
 @pytest.fixture
 def watched(monkeypatch):
-    """Runs `hil eval` in this process with a client that subscribes once the
-    run has recorded its setting (after RunLog.begin: the scene is written,
-    no frame yet), so that every frame is sent after the subscription."""
+    """Runs a command (`hil eval`, `hil train`) in this process with a client
+    that subscribes to `topics` once the run has recorded its setting (after
+    RunLog.begin or TrainingLog.begin: the scene is written, no frame yet), so
+    that every frame is sent after the subscription."""
     clients: list[LiveClient] = []
-    begin = run_log.RunLog.begin
+    topics = ["/sensor", "/track", "/episode"]
 
-    def begin_then_subscribe(self, *args, **kwargs):
-        begin(self, *args, **kwargs)
-        self.rec.flush()                     # the scene is with the server: no one to see it yet
-        client = LiveClient(self.rec.live_port, ("/sensor", "/track", "/episode"))
-        # the latched /track reaches a client that subscribed after it was
-        # sent: proof that the server has taken the subscriptions
-        assert client.got["/track"].wait(WAIT_S), "the track was not sent to a late subscriber"
-        clients.append(client)
+    def subscribing(begin):
+        def begin_then_subscribe(self, *args, **kwargs):
+            begin(self, *args, **kwargs)
+            self.rec.flush()                 # the scene is with the server: no one to see it yet
+            client = LiveClient(self.rec.live_port, tuple(topics))
+            # the latched /track reaches a client that subscribed after it was
+            # sent: proof that the server has taken the subscriptions
+            assert client.got["/track"].wait(WAIT_S), "the track was not sent to a late subscriber"
+            clients.append(client)
+        return begin_then_subscribe
 
-    monkeypatch.setattr(run_log.RunLog, "begin", begin_then_subscribe)
+    for cls in (run_log.RunLog, run_log.TrainingLog):
+        monkeypatch.setattr(cls, "begin", subscribing(cls.begin))
 
-    def run(argv: list[str]) -> LiveClient:
+    def run(argv: list[str], to: tuple[str, ...] | None = None) -> LiveClient:
+        if to is not None:
+            topics[:] = to
         assert main(argv) == 0
         assert len(clients) == 1
         clients[0].thread.join(WAIT_S)       # the server closes at the run's end
@@ -148,6 +154,20 @@ def test_with_no_log_the_live_view_still_gets_every_frame(watched, tmp_path, mon
     events = [json.loads(data) for _, data in client.on("/episode")]
     assert [(e["event"], e["try"]) for e in events] == [("start", 1), ("end", 1)]
     assert events[1]["end"] == "complete" and events[1]["segments"] == 8
+
+
+def test_training_streams_every_episodes_end_as_logged(watched, tmp_path):
+    log = tmp_path / "train.mcap"
+    # /episode and /track alone: 200 end events fit a client's backlog of
+    # 1,024 messages however slowly it reads (the sampled frames would not)
+    client = watched(["train", "--controller", "sa-mimo", "--episodes", "200", "--no-figure",
+                      "--out", str(tmp_path / "a.npz"), "--log", str(log), "--foxglove", "0"],
+                     to=("/track", "/episode"))
+    _, messages = logged(log)
+    live = client.on("/episode")
+    assert live == messages["/episode"]
+    events = [json.loads(data) for _, data in live]       # the sampled ones' starts too
+    assert {e["episode"] for e in events if e["event"] == "end"} == set(range(1, 201))
 
 
 def test_a_taken_port_is_one_line_before_the_run_and_leaves_no_log(tmp_path, capfd):

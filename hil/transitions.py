@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import UsageError
-from hil.progress import ProgressLine, ReadingProgress
+from hil.progress import ReadingProgress
 from hil.replay import MALFORMED, EpisodeReader, ReplayedEpisode, malformed
 from hil.rules import TERMINAL_ENDS
 from logs.reader import LogContents, LogError, LogStream
@@ -138,8 +138,14 @@ class LogEpisodes:
     judge: str | None = None       # the rules' judge (truth, markers, operator), from the first log
 
     def __iter__(self) -> Iterator[EpisodeTransitions]:
-        progress = ReadingProgress(ProgressLine(quiet=self.quiet),
-                                   sum(p.stat().st_size for p in self.paths if p.is_file()))
+        with ReadingProgress(sum(p.stat().st_size for p in self.paths if p.is_file()),
+                             self.quiet) as progress:
+            yield from self._logs(progress)
+        if not any(s.transitions for s in self.logs):
+            bad = "".join(f"; {s.bad}" for s in self.bad())
+            raise LogError(f"no transitions: the logs hold no episode with two frames or more{bad}")
+
+    def _logs(self, progress: ReadingProgress) -> Iterator[EpisodeTransitions]:
         for path in self.paths:
             summary = LogSummary(path)
             self.logs.append(summary)
@@ -154,10 +160,6 @@ class LogEpisodes:
                     raise
                 summary.bad = malformed(path, exc) + _used_before(summary)
             progress.next_file(path.stat().st_size if path.is_file() else 0)
-        progress.line.done()
-        if not any(s.transitions for s in self.logs):
-            bad = "".join(f"; {s.bad}" for s in self.bad())
-            raise LogError(f"no transitions: the logs hold no episode with two frames or more{bad}")
 
     def _log(self, path: Path, summary: LogSummary, progress: ReadingProgress
              ) -> Iterator[EpisodeTransitions]:

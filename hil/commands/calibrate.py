@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 from hil import setup
@@ -15,7 +14,7 @@ from hil.calibration.profile_file import calibrated_text
 from hil.commands.offline import reading
 from hil.errors import UsageError
 from hil.files import atomic_write, check_writable
-from hil.progress import ProgressLine
+from hil.progress import ProgressDisplay
 
 
 def _report(cal: Calibration) -> str:
@@ -56,16 +55,13 @@ def calibrate_command(args) -> int:
         raise UsageError(f"the logs' robot has {runs.geometry.lateral_m.size} sensors and the base"
                          f" profile {profile.name} {profile.sensor_count}: give --robot the profile"
                          f" the runs were logged with")
-    line = ProgressLine(quiet=args.json)
-    started = time.monotonic()
+    # the fit stops when it converges: the number of simulations is not known beforehand
+    with ProgressDisplay("calibrating", None, "simulations", quiet=args.json) as display:
+        def progress(evaluations: int, rms: float) -> None:
+            display.update(evaluations, info=f"residual RMS {rms:.2f}")
 
-    def progress(evaluations: int, rms: float) -> None:
-        line.show(f"hil calibrate: simulation {evaluations}, residual RMS {rms:.2f},"
-                  f" {time.monotonic() - started:.0f} s")
-
-    cal = calibrate(base, runs, fields, replicas=args.replicas, starts=args.starts,
-                    progress=progress, seed=args.seed)
-    line.done()
+        cal = calibrate(base, runs, fields, replicas=args.replicas, starts=args.starts,
+                        progress=progress, seed=args.seed)
     name = args.name or out.stem
     with atomic_write(out, "w") as f:
         f.write(calibrated_text(base, cal, logs, name))

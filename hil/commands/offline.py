@@ -19,7 +19,7 @@ from hil.learning.learners import learner
 from hil.can_export import can_log_formats, write_can_log
 from hil.learning.offline import encoded, retrained_agent
 from hil.npz_columns import NpzColumns
-from hil.progress import ProgressLine, bar
+from hil.progress import ProgressDisplay
 from hil.replay import MALFORMED, malformed
 from hil.transitions import LogEpisodes, log_paths
 from logs.reader import LogError, LogStream
@@ -96,10 +96,9 @@ def retrain_command(args) -> int:
     meta = {"retrained_from": [str(s.path) for s in source.logs], "sweeps": args.sweeps,
             "transitions": len(t), "episodes_in_logs": episodes,
             "hil_version": __version__, "encoder": encoder().describe()}
-    line = ProgressLine(quiet=args.json)
-    agent = retrained_agent(t, config, encoder(), args.sweeps, meta,
-                            lambda k, n: line.show(f"  sweeps {bar(k, n)} {k}/{n}"))
-    line.done()
+    with ProgressDisplay("retraining", args.sweeps, "sweeps", quiet=args.json) as display:
+        agent = retrained_agent(t, config, encoder(), args.sweeps, meta,
+                                lambda k, n: display.update(k, n))
     save_agent(agent, out)
     problems = source.problems()
     summary = {"out": str(out), "controller": config.name, "transitions": len(t),

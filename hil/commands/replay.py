@@ -13,7 +13,7 @@ from typing import IO
 
 from hil.errors import UsageError
 from hil.json_stream import Streamed, write_document
-from hil.progress import ProgressLine, ReadingProgress
+from hil.progress import ReadingProgress
 from hil.replay import MALFORMED, EpisodeReader, check_episode, malformed
 from hil.transitions import log_paths
 from hil.wire_check import check_wire
@@ -79,12 +79,11 @@ def replay_several(paths: list[Path], args) -> int:
 def read_checks(log: LogStream, quiet: bool, keep_events: bool):
     """Every episode of the log checked, streamed, with progress on stderr."""
     reader = EpisodeReader(log, keep_events)
-    progress = ReadingProgress(ProgressLine(quiet=quiet), log.size)
     checks = []
-    for episode in reader:
-        checks.append(check_episode(episode))
-        progress.show(log.path.name, log.position, sum(log.counts.values()), len(checks))
-    progress.line.done()
+    with ReadingProgress(log.size, quiet) as progress:
+        for episode in reader:
+            checks.append(check_episode(episode))
+            progress.show(log.path.name, log.position, sum(log.counts.values()), len(checks))
     return checks, reader
 
 

@@ -9,7 +9,7 @@ from hil.errors import UsageError
 from hil.files import atomic_write, make_folders
 from hil.learning.agent_file import save_agent
 from hil.learning.curves import write_curve
-from hil.progress import ProgressLine, bar, duration
+from hil.progress import ProgressDisplay
 from hil.report import as_json, fig6_csv, markdown, summarise
 from hil.reproduce import reproduce
 from hil.arguments import (DEFAULT_PAPER_ROBOT, MAX_EPISODES, MAX_SEEDS, MAX_TRIES, check_batch, count,
@@ -27,23 +27,15 @@ def reproduce_command(args) -> int:
     if report.exists() and not args.force:
         raise UsageError(f"{report} exists; pass --force to overwrite, or choose --out")
     make_folders("--out", out, out / "agents")
-    line = ProgressLine(quiet=args.json)
-
-    def progress(p) -> None:
-        line.show(f"  training {bar(p.episodes_done, p.episodes_total)} {p.episodes_done}/"
-                  f"{p.episodes_total} | mean(last 100) {p.recent_mean:6.2f} |"
-                  f" {p.steps_per_s / 1e3:,.0f}k steps/s"
-                  + (f" | {duration(p.eta_s)} left" if p.episodes_done * 10 >= p.episodes_total else ""))
-
-    def stage(text: str) -> None:
-        line.done()
-        line.show(text, force=True)
-
     seeds = [args.seed + k for k in range(args.seeds)]
-    rep = reproduce(profile, train_track, eval_track, seeds, args.episodes, args.tries,
-                    args.seed, progress=progress, on_stage=stage,
-                    paper_defaults=args.paper_defaults)
-    line.done()
+    with ProgressDisplay("training", args.episodes, "episodes", quiet=args.json) as display:
+        def progress(p) -> None:
+            display.update(p.episodes_done, info=f"mean(last 100) {p.recent_mean:.2f},"
+                           f" {p.steps_per_s / 1e3:,.0f}k steps/s")
+
+        rep = reproduce(profile, train_track, eval_track, seeds, args.episodes, args.tries,
+                        args.seed, progress=progress, on_stage=display.say,
+                        paper_defaults=args.paper_defaults)
     summary = summarise(rep)
     names = (train_track.direction_label(False), train_track.direction_label(True))
     for run in rep.runs:

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from hil.arguments import count, positive_int
-from hil.progress import ProgressLine, bar, duration
+from hil.progress import ProgressDisplay
 from hil.sweep_engines import ENGINES, cores, run_sweep
 from hil.sweep_report import summary, write_report
 from hil.sweep_spec import load_spec
@@ -17,16 +17,12 @@ MAX_WORKERS = 4096
 def sweep_command(args) -> int:
     spec = load_spec(args.spec)
     out = Path(args.out) if args.out else Path("sweeps") / Path(args.spec).stem
-    line = ProgressLine(quiet=args.json)
+    with ProgressDisplay("sweep", None, "points", quiet=args.json) as display:
+        def progress(done: int, total: int, elapsed_s: float) -> None:
+            display.update(done, total, force=done == total)
 
-    def progress(done: int, total: int, elapsed_s: float) -> None:
-        left = elapsed_s / max(done, 1) * (total - done)
-        line.show(f"  points {bar(done, total)} {done}/{total} | {duration(elapsed_s)} so far"
-                  f" | {duration(left)} left", force=done == total)
-
-    run = run_sweep(spec, out, args.engine, args.workers, args.address, args.batch_size,
-                    args.resume, args.save_agents, progress)
-    line.done()
+        run = run_sweep(spec, out, args.engine, args.workers, args.address, args.batch_size,
+                        args.resume, args.save_agents, progress)
     report, drawn = write_report(out, run.rows, Path(args.spec).name, draw=args.figure)
     files = [*run.files, report, *drawn]
     if args.json:

@@ -12,7 +12,7 @@ from hil.files import check_writable
 from hil.learning.encoding import StateEncoder
 from hil.learning.trainer import Progress
 from hil.logging_options import open_log
-from hil.progress import ProgressLine, bar, duration
+from hil.progress import ProgressDisplay
 from hil.arguments import (DEFAULT_TRACK, TRAINING_TRACK, add_judge_option, add_operator_wait_option,
                            device_help, device_spec, training_track)
 from hil.commands.train_device import train_device_command
@@ -32,12 +32,6 @@ def output_paths(out: str | None, controller: str, seeds: list[int]) -> list[Pat
     if len(seeds) == 1:
         return [path]
     return [path.with_name(f"{path.stem}-s{s}.npz") for s in seeds]
-
-
-def eta(p: Progress) -> str:
-    # the first episodes are short (the line is lost at once) and include
-    # compiling the kernel: no estimate until a tenth is done
-    return f"{duration(p.eta_s)} left" if p.episodes_done >= p.episodes_total / 10 else "..."
 
 
 def train_command(args) -> int:
@@ -64,18 +58,16 @@ def train_command(args) -> int:
     trainer = training_run.make_trainer(profile, track, [config] * len(seeds), seeds,
                                         args.episodes, encoder,
                                         None if args.no_log else args.log_frames)
-    line = ProgressLine(quiet=args.json)
     label = "T" if config.annealing else "epsilon"
-
-    def show(p: Progress) -> None:
-        line.show(f"{bar(p.episodes_done, p.episodes_total)} {p.episodes_done}/{p.episodes_total}"
-                  f" episodes | mean(last 100) {p.recent_mean:6.2f} | best {p.best:6.2f} |"
-                  f" {label} {p.exploration:.3g} | {p.steps_per_s / 1e3:,.0f}k steps/s |"
-                  f" {eta(p)}")
-
     recorder = open_log(args, "train", f"{config.name}-{track.name}")
-    outcome = training_run.train(trainer, recorder, show, best=False)
-    line.done()
+    # the episodes of the slowest agent: with --seeds K, K episodes are run per one counted
+    with ProgressDisplay("training", args.episodes, "episodes", quiet=args.json) as display:
+        def show(p: Progress) -> None:
+            display.update(p.episodes_done, info=f"mean(last 100) {p.recent_mean:.2f}, best"
+                           f" {p.best:.2f}, {label} {p.exploration:.3g},"
+                           f" {p.steps_per_s / 1e3:,.0f}k steps/s")
+
+        outcome = training_run.train(trainer, recorder, show, best=False)
     meta = training_run.agent_meta(profile, track, encoder, args.episodes, outcome.interrupted,
                                    "hil train")
     saved = save_training(trainer, outcome, recorder, paths, meta,

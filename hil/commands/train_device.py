@@ -14,6 +14,7 @@ from hil.files import check_writable
 from hil.learning.agent_file import AgentFileError, load_agent
 from hil.learning.encoding import StateEncoder
 from hil.logging_options import close_log, open_log
+from hil.progress import ProgressDisplay
 from hil.run_log import RunLog, describe_link, link_summary
 
 
@@ -80,8 +81,13 @@ def train_device_command(args, profile, track, config) -> int:
                 print(f"training {config.name} on {args.device} ({track.name}, robot"
                       f" {profile.name}, judge {training.rules.judge}): episodes"
                       f" {training.done + 1}..{args.episodes}; checkpoint {out}", flush=True)
-            outcome = train_on_device(training, checkpoint, run_log, ask,
-                                      None if args.json else show_attempt(args.episodes))
+            # a person paces the episodes of a robot they start: no rate, no time left,
+            # and the prompt has the terminal to itself
+            with ProgressDisplay("training", args.episodes, "episodes",
+                                 quiet=args.json or ask is not None) as display:
+                outcome = train_on_device(training, checkpoint, run_log, ask,
+                                          None if args.json else show_attempt(
+                                              args.episodes, lambda: display.update(training.done)))
     except JudgeError as exc:
         raise UsageError(f"--judge {args.judge}: {exc}") from None
     finally:
@@ -119,12 +125,14 @@ def train_device_command(args, profile, track, config) -> int:
     return 0
 
 
-def show_attempt(total: int):
+def show_attempt(total: int, then=lambda: None):
+    """Each try's line on stdout, then `then()` (the progress display)."""
     def show(a: Attempt) -> None:
         r = a.result
         note = "" if a.learned else "  (not learned from: driven again)"
         print(f"episode {a.episode:>4}/{total}  {r.direction:<9}  {r.segments:>3} segments"
               f"  {r.time_s:7.2f} s  score {r.score:7.2f}  {r.end}{note}", flush=True)
+        then()
     return show
 
 

@@ -8,7 +8,7 @@ from hil import setup
 from hil.errors import UsageError
 from hil.logging_options import open_log
 from hil.replay import MALFORMED, malformed
-from hil.progress import ProgressLine, bar
+from hil.progress import MB, ProgressDisplay
 from logs.reader import LogError
 from hil.arguments import (DEFAULT_TRACK, MAX_EPISODES, MAX_TRIES, TRAINING_TRACK,
                            add_gain_options, add_judge_option, add_robot_options,
@@ -47,15 +47,14 @@ def tui_command(args) -> int:
     profile = setup.robot(args.robot, args.model)
     track = setup.track(args.track)
     if args.replay:
-        line = ProgressLine()
         try:
-            timeline = Timeline(args.replay, lambda at, size: line.show(
-                f"  indexing {args.replay} {bar(at, size)} {100 * at / max(size, 1):3.0f}%"))
+            with ProgressDisplay("indexing", None, "MB", delay_s=1.0) as display:
+                timeline = Timeline(args.replay, lambda at, size: display.update(
+                    at / MB, size / MB, info=args.replay))
         except LogError as exc:          # not a log, or one the judge cannot replay (no rules)
             raise UsageError(str(exc)) from None
         except MALFORMED as exc:
             raise UsageError(malformed(args.replay, exc)) from None
-        line.done()
         logged = timeline.metadata.get("track", {}).get("name")
         if logged and logged != track.name and args.track == DEFAULT_TRACK:
             track = setup.track(logged)          # draw the log's own track when it is a built-in

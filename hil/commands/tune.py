@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import json
-import sys
 
 from hil import setup
+from hil.progress import ProgressDisplay
 from hil.tune import grid, tune
 from hil.arguments import TRAINING_TRACK, add_robot_options, positive_int
 
@@ -15,14 +15,12 @@ def tune_command(args) -> int:
     points = len(grid(args.controller))
     limit = int(track.time_limit_s / profile.ts_s)
 
-    def progress(steps: int, running: int) -> None:
-        if not args.json and sys.stderr.isatty():
-            print(f"\r  step {steps}/{limit} (at most), {running} of {2 * points} robots still"
-                  f" driving   ", end="", file=sys.stderr, flush=True)
+    # the steps of the batch, to the time limit: the time left is at most what is shown
+    with ProgressDisplay("tuning", limit, "steps", quiet=args.json) as display:
+        def progress(steps: int, running: int) -> None:
+            display.update(steps, info=f"{running} of {2 * points} robots still driving")
 
-    ranked = tune(profile, track, args.controller, args.seed, progress)
-    if not args.json and sys.stderr.isatty():
-        print(file=sys.stderr)
+        ranked = tune(profile, track, args.controller, args.seed, progress)
     if args.json:
         print(json.dumps({"controller": args.controller, "track": track.name,
                           "robot": profile.name, "grid_points": points,

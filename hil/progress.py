@@ -117,10 +117,11 @@ class ProgressDisplay:
         self.progress.update(self.task, completed=done, info=info,
                              **({} if total is None else {"total": total}))
         if self.terminal:
-            if not self.live:
-                self.progress.start()
+            if self.live:
+                self.progress.refresh()
+            else:
+                self.progress.start()               # drawn once as it starts
                 self.live = True
-            self.progress.refresh()
         elif force or now - self.last_line >= self.every_s:
             self.last_line, self.unprinted = now, False
             self._print(self.line())

@@ -1,16 +1,18 @@
 """Logs read episode by episode (issue 17): the streamed reading gives what
 reading the whole log gives, whatever the order of its events and frames in
 the file, in memory that does not grow with the log."""
+import io
 import json
 import tracemalloc
 
 import numpy as np
 import pytest
 from mcap.writer import CompressionType, Writer
+from rich.console import Console
 
 from hil.cli import main
 from hil.npz_columns import NpzColumns
-from hil.progress import ProgressLine, ReadingProgress
+from hil.progress import MB, ReadingProgress
 from hil.replay import EpisodeReader, check_episode, check_episodes, replay_episodes
 from logs.reader import LogStream, read_log
 from tui.playback import Timeline, moments
@@ -192,34 +194,27 @@ def test_a_folder_of_logs_is_read_log_by_log(tmp_path, capsys):
     assert "a folder with no .mcap logs in it" in capsys.readouterr().err
 
 
-class Piped:
-    def __init__(self):
-        self.lines = []
-
+class Piped(io.StringIO):
     def isatty(self):
         return False
-
-    def write(self, text):
-        self.lines.append(text)
-
-    def flush(self):
-        pass
 
 
 def test_reading_progress_says_messages_episodes_and_time_left():
     stream = Piped()
-    progress = ReadingProgress(ProgressLine(stream=stream, every_s=0.0), 1000, every_s=0.0,
-                               after_s=0.0)
-    progress.show("a.mcap", 250, 12_345, 7)
-    progress.next_file(500)
-    progress.show("b.mcap", 250, 20_000, 9)
-    assert len(stream.lines) == 2
-    assert "a.mcap" in stream.lines[0] and " 25%" in stream.lines[0]
-    assert "12,345 messages, 7 episodes" in stream.lines[0] and "left" in stream.lines[0]
-    assert " 75%" in stream.lines[1]
+    console = Console(file=stream)                  # not a terminal: plain lines
+    progress = ReadingProgress(int(4 * MB), delay_s=0.0, console=console, every_s=0.0,
+                               refresh_s=0.0)
+    progress.show("a.mcap", int(MB), 12_345, 7)
+    progress.next_file(int(2 * MB))
+    progress.show("b.mcap", int(MB), 20_000, 9)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 2
+    assert "a.mcap" in lines[0] and "1/4 MB (25%)" in lines[0]
+    assert "12,345 messages, 7 episodes" in lines[0] and "left" in lines[0]
+    assert "MB/s" in lines[0] and "3/4 MB (75%)" in lines[1]
     quiet = Piped()
-    ReadingProgress(ProgressLine(stream=quiet, every_s=0.0), 1000).show("a.mcap", 999, 1, 1)
-    assert quiet.lines == []                # a read of less than a second says nothing
+    ReadingProgress(int(4 * MB), console=Console(file=quiet)).show("a.mcap", int(3 * MB), 1, 1)
+    assert quiet.getvalue() == ""           # a read of less than a second says nothing
 
 
 def test_the_wire_check_is_the_same_in_small_chunks(tmp_path, capsys):
@@ -241,14 +236,21 @@ class Terminal(Piped):
 
 def test_a_progress_line_fits_an_80_column_terminal_so_it_updates_in_place(monkeypatch):
     import os
-    monkeypatch.setattr("shutil.get_terminal_size", lambda fallback=(80, 24): os.terminal_size((80, 24)))
+    import re
+    monkeypatch.delenv("COLUMNS", raising=False)
+    columns = [80]
+    monkeypatch.setattr("os.get_terminal_size", lambda fd=1: os.terminal_size((columns[0], 24)))
     stream = Terminal()
-    line = ProgressLine(stream=stream)
-    line.show("x" * 150)                    # longer than the terminal: cut, not wrapped
-    line.show("short")                      # padded over what the last one left
-    assert [len(w) for w in stream.lines] == [80, 80]        # "\r" and 79 columns
-    assert all(w.startswith("\r") for w in stream.lines)
-    assert stream.lines[1].rstrip() == "\rshort"
-    monkeypatch.setattr("shutil.get_terminal_size", lambda fallback=(80, 24): os.terminal_size((120, 24)))
-    line.show("y" * 150)                    # a resized terminal is read again
-    assert len(stream.lines[2]) == 120
+    console = Console(file=stream)                  # a terminal: rich reads its size as it draws
+    assert console.is_terminal
+    progress = ReadingProgress(int(100 * MB), delay_s=0.0, console=console, refresh_s=0.0)
+    progress.show("x" * 150 + ".mcap", int(MB), 1, 1)   # longer than the terminal: cut, not wrapped
+    columns[0] = 120
+    progress.show("y" * 150 + ".mcap", int(2 * MB), 2, 1)   # a resized terminal is read again
+    drawn = stream.getvalue()
+    assert "\n" not in drawn                        # updated in place
+    lines = [part for part in re.split(r"\r|\x1b\[[0-9;?]*[A-Za-z]",
+                                       re.sub(r"\x1b\[[0-9;]*m", "", drawn)) if part.strip()]
+    assert [len(line) for line in lines] == [80, 120]      # drawn once each, as wide as the terminal
+    assert lines[0].startswith("reading") and "…" in lines[0]
+    progress.close()

@@ -1,6 +1,7 @@
 """Progress of long work on stderr, drawn by rich: on a terminal one line that
 fits its width (what, a bar, done/total, the rate in the work's own unit, the
-time so far and the time left), updated at most ten times a second; into a
+time so far and the time left), redrawn at most four times a second (a
+redraw costs rich about 3 ms: benchmarks/progress_overhead.py); into a
 pipe or a CI log a plain line every few seconds; nothing when quiet."""
 from __future__ import annotations
 
@@ -80,7 +81,7 @@ class ProgressDisplay:
 
     def __init__(self, description: str, total: float | None = None, unit: str = "episodes",
                  quiet: bool = False, console: Console | None = None, every_s: float = 10.0,
-                 refresh_s: float = 0.1, delay_s: float = 0.0,
+                 refresh_s: float = 0.25, delay_s: float = 0.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         if console is None:
             tty = sys.stderr.isatty()

@@ -126,7 +126,7 @@ def test_sigterm_as_the_training_is_written_still_writes_the_agent_then_the_rest
 
 def test_ctrl_c_in_training_says_at_once_what_it_saves(tmp_path, warm):
     proc = train_process(tmp_path, "--episodes", "1000000", "--log-frames", "none", "--no-figure")
-    lines = signal_at(proc, "episodes |", signal.SIGINT)     # the first progress line
+    lines = signal_at(proc, " episodes (", signal.SIGINT)    # the first progress line
     assert proc.returncode == 130, "".join(lines)
     said = [line for line in lines if line.startswith("hil train: interrupted; saving")]
     assert said and said[0].startswith("hil train: interrupted; saving the agent, the curve"

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 from hil import setup
@@ -11,7 +10,7 @@ from hil.calibration.fields import DEFAULT_FIT, FIELDS
 from hil.calibration.session import fit_and_write, prepare, report_text
 from hil.commands.offline import reading
 from hil.files import check_writable
-from hil.progress import ProgressLine
+from hil.progress import ProgressDisplay
 
 
 def calibrate_command(args) -> int:
@@ -21,15 +20,13 @@ def calibrate_command(args) -> int:
     track = setup.track(args.track) if args.track else None
     with reading(args.logs):
         prepared = prepare(args.robot, logs, args.fit, track)
-    line = ProgressLine(quiet=args.json)
-    started = time.monotonic()
+    # the fit stops when it converges: the number of simulations is not known beforehand
+    with ProgressDisplay("calibrating", None, "simulations", quiet=args.json) as display:
+        def progress(evaluations: int, rms: float) -> None:
+            display.update(evaluations, info=f"residual RMS {rms:.2f}")
 
-    def progress(evaluations: int, rms: float) -> None:
-        line.show(f"hil calibrate: simulation {evaluations}, residual RMS {rms:.2f},"
-                  f" {time.monotonic() - started:.0f} s")
-
-    cal = fit_and_write(prepared, out, args.name, args.replicas, args.starts, args.seed, progress)
-    line.done()
+        cal = fit_and_write(prepared, out, args.name, args.replicas, args.starts, args.seed,
+                            progress)
     runs = prepared.runs
     if args.json:
         print(json.dumps({"profile": str(out), "base": prepared.base.profile.name,

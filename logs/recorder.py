@@ -66,8 +66,11 @@ class Recorder:
             # created here, exclusively, so that an existing file or a folder we
             # may not write to is this call's error; the recorder process opens it
             os.close(os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+        # the bench's own order: its PYTHONPATH first, as in the bench's
+        # process, then the folder it imported us from (for a checkout that
+        # is not installed; an install's site-packages is there anyway)
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-            p for p in (_PACKAGE_ROOT, os.environ.get("PYTHONPATH")) if p)}
+            p for p in (os.environ.get("PYTHONPATH"), _PACKAGE_ROOT) if p)}
         argv = [sys.executable, "-P", "-m", "logs.recorder_process",
                 "" if self.path is None else str(self.path), library]
         if live is not None:
@@ -76,7 +79,9 @@ class Recorder:
             # -P: a `logs` package in the working folder (another checkout of
             # this project) must not shadow the one the bench runs, as `-m`
             # alone would let it; PYTHONPATH, set above, finds ours when it
-            # is not installed, only on the path of the bench's process; a session
+            # is not installed, only on the path of the bench's process (and
+            # keeps the bench's own PYTHONPATH ahead of it, as the bench has
+            # it: tests shadow an optional package that way); a session
             # of its own: a signal to the bench's process group (Ctrl-C, a
             # closing terminal, `timeout`) is the bench's to handle, and the
             # recorder ends when the bench closes the pipe or dies

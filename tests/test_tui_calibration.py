@@ -4,28 +4,21 @@ import asyncio
 from pathlib import Path
 
 import pytest
-import tomlkit
 from textual.widgets import Input
 
-from devices.world.profiles import builtin_profile_path, load_profile, resolve_profile
+from devices.world.profiles import load_profile, resolve_profile
 from devices.world.tracks import resolve_track
 from hil.errors import UsageError
 from logs.recorder import Recorder
 from tui.app import BenchApp
 from tui.calibration_panel import CalibrationPanel, typed_logs
 
+from test_calibration import _profile
 from test_tui import wait_for
 
 
-def _slow_robot(path):
-    doc = tomlkit.parse(builtin_profile_path("paper-real").read_text())
-    doc["motors"]["max_rpm"] = 480.0
-    path.write_text(tomlkit.dumps(doc))
-    return path
-
-
 def test_the_calibrate_tab_fits_the_robot_to_the_sessions_p_runs(tmp_path):
-    robot = _slow_robot(tmp_path / "slow.toml")       # the robot is slower than paper-real
+    robot = _profile(tmp_path / "slow.toml", {"motors.max_rpm": 480.0})       # the robot is slower than paper-real
     made = []
 
     def recorder(what):

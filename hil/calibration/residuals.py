@@ -47,8 +47,8 @@ class Scatter:
 
 def try_residuals(logged: CourseStats, simulated: list[CourseStats], scatter: Scatter,
                   total_segments: int) -> np.ndarray:
-    """One logged try against its simulated replicas: the boundary times,
-    the mean and mean |error| of each segment the log credited, and the
+    """One logged try against its simulated replicas: the time, the mean
+    and the mean |error| of each segment the log credited, and the
     count of segments (fixed length for one log: the fit needs that)."""
     n = logged.segments
     t_sim = np.array([[s.boundaries[j] if j < s.segments else s.duration_s + MISS_S

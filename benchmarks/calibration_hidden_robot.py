@@ -15,6 +15,7 @@ Then the use of it, on another course (paper-complex):
 
     .venv/bin/python benchmarks/calibration_hidden_robot.py [--out DIR]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,8 +32,13 @@ from devices.world.profiles import builtin_profile_path, load_profile, resolve_p
 from hil.calibration.holdout import prediction_errors
 from hil.cli import main
 
-HIDDEN = {"motors.max_rpm": 520.0, "motors.current_limit_a": 0.8, "motors.dead_band": 0.07,
-          "motors.gain_mismatch": -0.03, "tyres.mu": 0.7}
+HIDDEN = {
+    "motors.max_rpm": 520.0,
+    "motors.current_limit_a": 0.8,
+    "motors.dead_band": 0.07,
+    "motors.gain_mismatch": -0.03,
+    "tyres.mu": 0.7,
+}
 RUNS = (("p", 0.6, 6), ("pd", 0.6, 6), ("p", 0.45, 4), ("p", 0.75, 4))
 ALL_FIVE = ",".join(HIDDEN)
 
@@ -57,14 +63,34 @@ def quiet(argv: list[str]) -> tuple[int, str]:
 def tuned_on_hidden(robot: str, hidden: Path) -> tuple[dict, float, float]:
     """PD tuned on `robot` for paper-complex, and its best of five on the
     hidden robot: the score, and the fastest complete lap (s)."""
-    code, text = quiet(["tune", "--controller", "pd", "--track", "paper-complex", "--robot", robot,
-                        "--json"])
+    code, text = quiet(
+        ["tune", "--controller", "pd", "--track", "paper-complex", "--robot", robot, "--json"]
+    )
     assert code == 0
     best = json.loads(text)["best"]
-    code, text = quiet(["eval", "--device", "sim", "--robot", str(hidden), "--track",
-                        "paper-complex", "--controller", "pd", "--base", str(best["base"]),
-                        "--kp", str(best["kp"]), "--kd", str(best["kd"]), "--tries", "5",
-                        "--no-log", "--json"])
+    code, text = quiet(
+        [
+            "eval",
+            "--device",
+            "sim",
+            "--robot",
+            str(hidden),
+            "--track",
+            "paper-complex",
+            "--controller",
+            "pd",
+            "--base",
+            str(best["base"]),
+            "--kp",
+            str(best["kp"]),
+            "--kd",
+            str(best["kd"]),
+            "--tries",
+            "5",
+            "--no-log",
+            "--json",
+        ]
+    )
     assert code == 0
     tries = json.loads(text)["tries"]
     laps = [t["time_s"] for t in tries if t["end"] == "complete"]
@@ -77,52 +103,107 @@ def main_(folder: Path) -> None:
     logs = []
     for controller, base, tries in RUNS:
         log = folder / f"{controller}{base}.mcap"
-        code, _ = quiet(["eval", "--device", device, "--robot", "paper-real", "--track",
-                         "paper-train", "--controller", controller, "--base", str(base),
-                         "--tries", str(tries), "--log", str(log), "--json"])
+        code, _ = quiet(
+            [
+                "eval",
+                "--device",
+                device,
+                "--robot",
+                "paper-real",
+                "--track",
+                "paper-train",
+                "--controller",
+                controller,
+                "--base",
+                str(base),
+                "--tries",
+                str(tries),
+                "--log",
+                str(log),
+                "--json",
+            ]
+        )
         assert code == 0
         logs.append(str(log))
     profiles = {}
     for label, fit in (("default fields", []), ("all five", ["--fit", ALL_FIVE])):
         started = time.monotonic()
         out = folder / f"cal-{len(fit)}.toml"
-        code, text = quiet(["calibrate", *logs, "--robot", "paper-real", *fit, "--out", str(out),
-                            "--force", "--json"])
+        code, text = quiet(
+            [
+                "calibrate",
+                *logs,
+                "--robot",
+                "paper-real",
+                *fit,
+                "--out",
+                str(out),
+                "--force",
+                "--json",
+            ]
+        )
         assert code == 0
         profiles[label] = out
         report = json.loads(text)
-        print(f"\n{label}: {report['tries']} tries, residual RMS {report['rms_base']:.2f} ->"
-              f" {report['rms_fit']:.2f}, median segment-time error"
-              f" {100 * report['segment_error_base']:.1f}% -> {100 * report['segment_error_fit']:.2f}%,"
-              f" {report['evaluations']} simulations, {time.monotonic() - started:.0f} s")
+        print(
+            f"\n{label}: {report['tries']} tries, residual RMS {report['rms_base']:.2f} ->"
+            f" {report['rms_fit']:.2f}, median segment-time error"
+            f" {100 * report['segment_error_base']:.1f}% -> {100 * report['segment_error_fit']:.2f}%,"
+            f" {report['evaluations']} simulations, {time.monotonic() - started:.0f} s"
+        )
         print(f"{'field':<24} {'hidden':>7} {'fitted':>8} {'95% interval':>18}  identified")
         for f in report["fields"]:
             lo, hi = f["interval"]
-            print(f"{f['field']:<24} {HIDDEN[f['field']]:>7.3g} {f['value']:>8.4g}"
-                  f" {lo:>8.4g} to {hi:<8.4g}  {'yes' if f['identified'] else 'no'}")
+            print(
+                f"{f['field']:<24} {HIDDEN[f['field']]:>7.3g} {f['value']:>8.4g}"
+                f" {lo:>8.4g} to {hi:<8.4g}  {'yes' if f['identified'] else 'no'}"
+            )
     held_out = folder / "pd-complex.mcap"
-    code, _ = quiet(["eval", "--device", device, "--robot", "paper-real", "--track", "paper-complex",
-                     "--controller", "pd", "--tries", "5", "--seed", "9", "--log", str(held_out),
-                     "--json"])
+    code, _ = quiet(
+        [
+            "eval",
+            "--device",
+            device,
+            "--robot",
+            "paper-real",
+            "--track",
+            "paper-complex",
+            "--controller",
+            "pd",
+            "--tries",
+            "5",
+            "--seed",
+            "9",
+            "--log",
+            str(held_out),
+            "--json",
+        ]
+    )
     assert code == 0
     print("\npaper-complex, PD's 5 tries on the hidden robot (not in the fit):")
     print(f"{'profile':<28} {'segment-time error':>18} {'outcomes predicted':>19}")
-    for label, profile in (("calibrated, default fields", load_profile(profiles["default fields"])),
-                           ("calibrated, all five", load_profile(profiles["all five"])),
-                           ("paper-real", resolve_profile("paper-real"))):
+    for label, profile in (
+        ("calibrated, default fields", load_profile(profiles["default fields"])),
+        ("calibrated, all five", load_profile(profiles["all five"])),
+        ("paper-real", resolve_profile("paper-real")),
+    ):
         error, agree = prediction_errors(profile, [held_out])
         print(f"{label:<28} {100 * error:>17.2f}% {100 * agree:>18.0f}%")
     print("\nPD tuned for paper-complex on each profile, best of five on the hidden robot:")
     reference = None
-    for label, robot in (("the hidden profile", str(hidden)),
-                         ("calibrated, default fields", str(profiles["default fields"])),
-                         ("calibrated, all five", str(profiles["all five"])),
-                         ("paper-real", "paper-real")):
+    for label, robot in (
+        ("the hidden profile", str(hidden)),
+        ("calibrated, default fields", str(profiles["default fields"])),
+        ("calibrated, all five", str(profiles["all five"])),
+        ("paper-real", "paper-real"),
+    ):
         best, score, lap = tuned_on_hidden(robot, hidden)
         reference = reference or (score, lap)
-        print(f"{label:<28} score {score:>7.2f} = {100 * score / reference[0]:6.2f}%, fastest lap"
-              f" {lap:5.2f} s = {100 * lap / reference[1]:6.1f}% of the hidden's"
-              f" (base {best['base']}, kp {best['kp']}, kd {best['kd']})")
+        print(
+            f"{label:<28} score {score:>7.2f} = {100 * score / reference[0]:6.2f}%, fastest lap"
+            f" {lap:5.2f} s = {100 * lap / reference[1]:6.1f}% of the hidden's"
+            f" (base {best['base']}, kp {best['kp']}, kd {best['kd']})"
+        )
 
 
 if __name__ == "__main__":

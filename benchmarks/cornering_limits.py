@@ -9,6 +9,7 @@ table for docs/model.md (tests/test_dynamics.py works two of its cells by hand):
 
     .venv/bin/python benchmarks/cornering_limits.py
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,14 +26,22 @@ RADII_M = (0.10, 0.25, 0.30, 0.35, 0.50, 1.00)
 
 
 def variants(real: RobotProfile) -> dict[str, RobotProfile]:
-    base = replace(real, motor_model="ideal", max_rpm=2400.0, dead_band=0.0, gain_mismatch=0.0,
-                   wheel_slip=0.0, sensor_flip=0.0)
+    base = replace(
+        real,
+        motor_model="ideal",
+        max_rpm=2400.0,
+        dead_band=0.0,
+        gain_mismatch=0.0,
+        wheel_slip=0.0,
+        sensor_flip=0.0,
+    )
     return {
         "skid (paper-real)": base,
         "skid, h = 0 (no load transfer)": replace(base, com_height_m=0.0),
         "ball caster": replace(base, support="caster", skid_mu=0.0),
-        "no support (before)": replace(base, support="none", support_ahead_of_axle_m=0.0,
-                                       skid_mu=0.0, com_height_m=0.0),
+        "no support (before)": replace(
+            base, support="none", support_ahead_of_axle_m=0.0, skid_mu=0.0, com_height_m=0.0
+        ),
     }
 
 
@@ -40,8 +49,9 @@ def holds(p: RobotProfile, radius: float, speed: float, seconds: float = 2.0) ->
     a, r, w_max, d = p.width_m, p.wheel_radius_m, p.max_wheel_speed_rad_s, p.com_ahead_of_axle_m
     w = speed / radius
     duty_l, duty_r = w * (radius - a / 2) / r / w_max, w * (radius + a / 2) / r / w_max
-    track = Track("straight", "", (Segment("straight", 20.0),), Pose(0.0, 0.0, 0.0), False,
-                  time_limit_s=20.0)
+    track = Track(
+        "straight", "", (Segment("straight", 20.0),), Pose(0.0, 0.0, 0.0), False, time_limit_s=20.0
+    )
     sim = BatchSim(p, track, n=1)
     s = sim.state
     s.x[:], s.y[:], s.heading[:] = 0.0, 0.0, 0.0

@@ -11,6 +11,7 @@ this process, over its real serial link code) with a fresh process, from the
 moment the bench receives the sample-0 SENSOR to the moment it sends the
 COMMAND for it.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -48,8 +49,10 @@ def main() -> None:
 
         device.link.receive, device.link.send = timed_receive, timed_send
         evaluate_on_device(device, controller, profile, track, args.tries, 0)
-    print(f"first COMMAND after the first SENSOR, controller {args.controller}, robot"
-          f" {args.robot}, Ts {profile.ts_s * 1e3:g} ms")
+    print(
+        f"first COMMAND after the first SENSOR, controller {args.controller}, robot"
+        f" {args.robot}, Ts {profile.ts_s * 1e3:g} ms"
+    )
     for k, gap in enumerate(gaps, 1):
         print(f"  episode {k}: {gap * 1e3:.2f} ms")
 

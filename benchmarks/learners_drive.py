@@ -20,6 +20,7 @@
 It writes OUT/summary.md and OUT/summary.json and prints the summary. A
 sweep that was cut short is resumed (`--resume`), so re-running is cheap.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -58,15 +59,38 @@ def sweep(out: Path) -> list[dict]:
 
 def tuned_pd(track: str, robot: str) -> dict:
     """hil tune's best PD gains on the course, and five tries of them."""
-    best = json.loads(hil("tune", "--controller", "pd", "--track", track, "--robot", robot,
-                          "--json"))["best"]
-    tries = json.loads(hil("eval", "--controller", "pd", "--base", str(best["base"]),
-                           "--kp", str(best["kp"]), "--kd", str(best["kd"]), "--tries", "5",
-                           "--track", track, "--robot", robot, "--seed", "100", "--json"))
+    best = json.loads(
+        hil("tune", "--controller", "pd", "--track", track, "--robot", robot, "--json")
+    )["best"]
+    tries = json.loads(
+        hil(
+            "eval",
+            "--controller",
+            "pd",
+            "--base",
+            str(best["base"]),
+            "--kp",
+            str(best["kp"]),
+            "--kd",
+            str(best["kd"]),
+            "--tries",
+            "5",
+            "--track",
+            track,
+            "--robot",
+            robot,
+            "--seed",
+            "100",
+            "--json",
+        )
+    )
     laps = [t["time_s"] for t in tries["tries"] if t["end"] == "complete"]
-    return {"gains": {k: best[k] for k in ("base", "kp", "kd")},
-            "best_score": tries["best_score"], "fastest_lap_s": min(laps) if laps else None,
-            "complete": len(laps)}
+    return {
+        "gains": {k: best[k] for k in ("base", "kp", "kd")},
+        "best_score": tries["best_score"],
+        "fastest_lap_s": min(laps) if laps else None,
+        "complete": len(laps),
+    }
 
 
 def by_seed(records: list[dict], learner: str, robot: str, track: str) -> dict[int, dict]:
@@ -83,8 +107,7 @@ def fastest_lap(e: dict) -> float | None:
     return min(laps) if laps else None
 
 
-def summarise(records: list[dict], tracks: list[str], robots: list[str],
-              reference: dict) -> dict:
+def summarise(records: list[dict], tracks: list[str], robots: list[str], reference: dict) -> dict:
     rows = []
     for robot in robots:
         for track in tracks:
@@ -100,13 +123,20 @@ def summarise(records: list[dict], tracks: list[str], robots: list[str],
                 diff = np.array([e[s]["best_score"] - p[s]["best_score"] for s in seeds])
                 lo, hi = bootstrap_ci(best)
                 dlo, dhi = bootstrap_ci(diff)
-                row = {"robot": robot, "track": Path(track).stem, "learner": learner,
-                       "seeds": len(seeds), "seeds_lapped": lapped,
-                       "tries_complete": float(np.mean([e[s]["completion_rate"] for s in seeds])),
-                       "mean_best": float(best.mean()), "ci": [lo, hi],
-                       "minus_p": float(diff.mean()), "minus_p_ci": [dlo, dhi],
-                       "fastest_lap_s": min(laps) if laps else None,
-                       "median_fastest_lap_s": float(np.median(laps)) if laps else None}
+                row = {
+                    "robot": robot,
+                    "track": Path(track).stem,
+                    "learner": learner,
+                    "seeds": len(seeds),
+                    "seeds_lapped": lapped,
+                    "tries_complete": float(np.mean([e[s]["completion_rate"] for s in seeds])),
+                    "mean_best": float(best.mean()),
+                    "ci": [lo, hi],
+                    "minus_p": float(diff.mean()),
+                    "minus_p_ci": [dlo, dhi],
+                    "fastest_lap_s": min(laps) if laps else None,
+                    "median_fastest_lap_s": float(np.median(laps)) if laps else None,
+                }
                 if ref and ref["fastest_lap_s"] and laps:
                     row["lap_vs_tuned_pd"] = float(np.median(laps)) / ref["fastest_lap_s"]
                 rows.append(row)
@@ -114,41 +144,63 @@ def summarise(records: list[dict], tracks: list[str], robots: list[str],
 
 
 def markdown(summary: dict) -> str:
-    out = ["| robot | course | controller | seeds lapped | tries complete | mean best of five"
-           " (95% CI) | minus P (95% CI) | median fastest lap | vs tuned PD's lap |",
-           "|---|---|---|---:|---:|---|---|---:|---:|"]
+    out = [
+        "| robot | course | controller | seeds lapped | tries complete | mean best of five"
+        " (95% CI) | minus P (95% CI) | median fastest lap | vs tuned PD's lap |",
+        "|---|---|---|---:|---:|---|---|---:|---:|",
+    ]
     for r in summary["rows"]:
         lap = f"{r['median_fastest_lap_s']:.2f} s" if r["median_fastest_lap_s"] else "-"
         ratio = f"{r['lap_vs_tuned_pd']:.2f}x" if "lap_vs_tuned_pd" in r else "-"
-        out.append(f"| {r['robot']} | {r['track']} | {r['learner']} | {r['seeds_lapped']}/"
-                   f"{r['seeds']} | {r['tries_complete']:.0%} | {r['mean_best']:.2f}"
-                   f" ({r['ci'][0]:.2f} to {r['ci'][1]:.2f}) | {r['minus_p']:+.2f}"
-                   f" ({r['minus_p_ci'][0]:+.2f} to {r['minus_p_ci'][1]:+.2f}) | {lap} | {ratio} |")
-    out += ["", "Tuned PD (`hil tune --controller pd`, then five tries at seed 100):", "",
-            "| robot:course | base | kp | kd | best of five | complete | fastest lap |",
-            "|---|---:|---:|---:|---:|---:|---:|"]
+        out.append(
+            f"| {r['robot']} | {r['track']} | {r['learner']} | {r['seeds_lapped']}/"
+            f"{r['seeds']} | {r['tries_complete']:.0%} | {r['mean_best']:.2f}"
+            f" ({r['ci'][0]:.2f} to {r['ci'][1]:.2f}) | {r['minus_p']:+.2f}"
+            f" ({r['minus_p_ci'][0]:+.2f} to {r['minus_p_ci'][1]:+.2f}) | {lap} | {ratio} |"
+        )
+    out += [
+        "",
+        "Tuned PD (`hil tune --controller pd`, then five tries at seed 100):",
+        "",
+        "| robot:course | base | kp | kd | best of five | complete | fastest lap |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for name, v in summary["tuned_pd"].items():
         g = v["gains"]
         lap = f"{v['fastest_lap_s']:.2f} s" if v["fastest_lap_s"] else "-"
-        out.append(f"| {name} | {g['base']:g} | {g['kp']:g} | {g['kd']:g} |"
-                   f" {v['best_score']:.2f} | {v['complete']}/5 | {lap} |")
+        out.append(
+            f"| {name} | {g['base']:g} | {g['kp']:g} | {g['kd']:g} |"
+            f" {v['best_score']:.2f} | {v['complete']}/5 | {lap} |"
+        )
     return "\n".join(out)
 
 
 def targets(summary: dict) -> list[str]:
     def row(robot, track, learner):
-        return next(r for r in summary["rows"] if (r["robot"], r["track"], r["learner"])
-                    == (robot, track, learner))
-    real, ideal = row("paper-real", "paper-complex", "sa-mimo"), row("paper", "paper-complex", "sa-mimo")
+        return next(
+            r
+            for r in summary["rows"]
+            if (r["robot"], r["track"], r["learner"]) == (robot, track, learner)
+        )
+
+    real, ideal = (
+        row("paper-real", "paper-complex", "sa-mimo"),
+        row("paper", "paper-complex", "sa-mimo"),
+    )
     ratio = real.get("lap_vs_tuned_pd")
-    lines = [f"SA-MIMO on paper-real, paper-complex: {real['seeds_lapped']}/{real['seeds']} seeds"
-             f" complete their best of five (target >= 9): "
-             f"{'met' if real['seeds_lapped'] >= 9 else 'MISSED'}",
-             f"SA-MIMO's median fastest lap against the tuned PD's: "
-             + (f"{ratio:.2f}x (target <= 1.10): {'met' if ratio <= 1.10 else 'MISSED'}"
-                if ratio else "no lap to compare: MISSED"),
-             f"SA-MIMO on paper, paper-complex: {ideal['seeds_lapped']}/{ideal['seeds']} seeds"
-             f" (target 10): {'met' if ideal['seeds_lapped'] == ideal['seeds'] else 'MISSED'}"]
+    lines = [
+        f"SA-MIMO on paper-real, paper-complex: {real['seeds_lapped']}/{real['seeds']} seeds"
+        f" complete their best of five (target >= 9): "
+        f"{'met' if real['seeds_lapped'] >= 9 else 'MISSED'}",
+        "SA-MIMO's median fastest lap against the tuned PD's: "
+        + (
+            f"{ratio:.2f}x (target <= 1.10): {'met' if ratio <= 1.10 else 'MISSED'}"
+            if ratio
+            else "no lap to compare: MISSED"
+        ),
+        f"SA-MIMO on paper, paper-complex: {ideal['seeds_lapped']}/{ideal['seeds']} seeds"
+        f" (target 10): {'met' if ideal['seeds_lapped'] == ideal['seeds'] else 'MISSED'}",
+    ]
     return lines
 
 
@@ -159,9 +211,12 @@ def main() -> int:
     out = args.out if args.out.is_absolute() else ROOT / args.out
     records = sweep(out / "evaluate")
     import tomllib
+
     spec = tomllib.loads(SPEC.read_text())
-    tracks = [t if not t.endswith(".toml") else str((SPEC.parent / t).resolve())
-              for t in spec["eval_tracks"]]
+    tracks = [
+        t if not t.endswith(".toml") else str((SPEC.parent / t).resolve())
+        for t in spec["eval_tracks"]
+    ]
     robots = spec["robots"]
     # the sweep's point files name the tracks as the spec resolved them
     names = sorted({t for r in records for t in r["eval"]})

@@ -21,6 +21,7 @@ way the emulator does) in the same run: what this machine allows. The ratio
 to it is the honest figure on a shared machine. Each case runs --repeat times,
 alternating with its baseline; medians are printed.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,13 +35,13 @@ import time
 import tty
 from pathlib import Path
 
-from devices.robots.deadline import wait_readable
 from devices.device import MotorCommand
 from devices.protocol import messages as m
 from devices.protocol.framing import frame
+from devices.robots.deadline import wait_readable
 from devices.transports.protocol_device import LoopStats
-from devices.world.profiles import builtin_profile_path, resolve_profile
 from devices.transports.serial import SerialDevice
+from devices.world.profiles import builtin_profile_path, resolve_profile
 from devices.world.tracks import resolve_track
 from hil.controllers.pd import make_pd
 from hil.episode import run_episode
@@ -61,14 +62,24 @@ def profile_with_ts(folder: Path, ts_ms: float) -> Path:
 
 def run(robot: Path, mode: str, baud: int | None = None) -> dict:
     """One measured episode of PD on paper-complex against `hil emulate`."""
-    cmd = [sys.executable, "-m", "hil", "emulate", "--mode", mode, "--robot", str(robot),
-           "--track", "paper-complex"] + (["--baud", str(baud)] if baud else [])
+    cmd = [
+        sys.executable,
+        "-m",
+        "hil",
+        "emulate",
+        "--mode",
+        mode,
+        "--robot",
+        str(robot),
+        "--track",
+        "paper-complex",
+    ] + (["--baud", str(baud)] if baud else [])
     emu = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         device = emu.stdout.readline().strip()
         profile = resolve_profile(str(robot))
         track = resolve_track("paper-complex")
-        dev = SerialDevice(device[len("serial:"):])
+        dev = SerialDevice(device[len("serial:") :])
         dev.open()
         rules = EpisodeRules.for_run(track, profile)
         # a short first episode loads the compiled kernels on the robot's side,
@@ -115,7 +126,7 @@ def _peer(tty_name: str, hold_s: float) -> None:
             if hold_s:
                 t = time.monotonic() + hold_s
                 while time.monotonic() < t:
-                    wait_readable(fd, t)          # nothing else comes: just the wait
+                    wait_readable(fd, t)  # nothing else comes: just the wait
                 t += len(answer) * byte_s
                 while time.monotonic() < t:
                     wait_readable(fd, t)
@@ -146,7 +157,7 @@ def bare_realtime(ts_s: float, seconds: float = 10.0) -> dict:
                     rtt.append(time.monotonic() - sent)
                     answered = True
             now = time.monotonic()
-            while tick <= now:                   # a late wake-up: the ticks it slept through
+            while tick <= now:  # a late wake-up: the ticks it slept through
                 missed += 0 if answered else 1
                 answered = False
                 ticks += 1
@@ -159,8 +170,13 @@ def bare_realtime(ts_s: float, seconds: float = 10.0) -> dict:
         os.close(master)
         os.close(slave)
     rtt.sort()
-    return {"rate_hz": len(rtt) / seconds, "rtt_p50_ms": 1e3 * rtt[len(rtt) // 2],
-            "rtt_p99_ms": 1e3 * rtt[int(0.99 * len(rtt))], "missed": missed, "ticks": ticks}
+    return {
+        "rate_hz": len(rtt) / seconds,
+        "rtt_p50_ms": 1e3 * rtt[len(rtt) // 2],
+        "rtt_p99_ms": 1e3 * rtt[int(0.99 * len(rtt))],
+        "missed": missed,
+        "ticks": ticks,
+    }
 
 
 def bare_lockstep(baud: int, steps: int = 1500) -> float:
@@ -198,16 +214,22 @@ CASES = ("realtime-1ms", "realtime-10ms", "lockstep")
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="runs of each case (default 3)")
-    ap.add_argument("--case", action="append", choices=CASES,
-                    help="run only this case (repeatable; default: all three)")
+    ap.add_argument(
+        "--case",
+        action="append",
+        choices=CASES,
+        help="run only this case (repeatable; default: all three)",
+    )
     args = ap.parse_args()
     cases = args.case or CASES
     with tempfile.TemporaryDirectory() as tmp:
         fast = profile_with_ts(Path(tmp), 1.0)
         paper = builtin_profile_path()
         print(f"real-time mode over a pty (the robot on its own clock); medians of {args.repeat}")
-        print(f"{'Ts':>6} {'target':>8} {'achieved':>9} {'loop rtt p50/p99':>18}"
-              f" {'cmd->frame p50/p99':>20} {'missed':>14}   bare pty: rate, rtt p50/p99, missed")
+        print(
+            f"{'Ts':>6} {'target':>8} {'achieved':>9} {'loop rtt p50/p99':>18}"
+            f" {'cmd->frame p50/p99':>20} {'missed':>14}   bare pty: rate, rtt p50/p99, missed"
+        )
         for ts, path in ((1.0, fast), (10.0, paper)):
             if f"realtime-{ts:g}ms" not in cases:
                 continue
@@ -215,14 +237,16 @@ def main() -> None:
             for _ in range(args.repeat):
                 bare.append(bare_realtime(ts / 1000))
                 ours.append(run(path, "realtime"))
-            print(f"{ts:>4g}ms {1000 / ts:>6.0f}Hz {median(ours, 'host', 'rate_hz'):>7.1f}Hz"
-                  f" {median(ours, 'robot', 'loop_rtt_p50_ms'):>8.3f}"
-                  f"/{median(ours, 'robot', 'loop_rtt_p99_ms'):.3f}ms"
-                  f" {median(ours, 'host', 'rtt_p50_ms'):>9.3f}/{median(ours, 'host', 'rtt_p99_ms'):.3f}ms"
-                  f" {median(ours, 'robot', 'missed_ticks'):>6.0f}/{median(ours, 'robot', 'sensor_frames'):<7.0f}"
-                  f"   {median(bare, 'rate_hz'):.1f}Hz, {median(bare, 'rtt_p50_ms'):.3f}"
-                  f"/{median(bare, 'rtt_p99_ms'):.3f}ms, {median(bare, 'missed'):.0f}"
-                  f"/{median(bare, 'ticks'):.0f}")
+            print(
+                f"{ts:>4g}ms {1000 / ts:>6.0f}Hz {median(ours, 'host', 'rate_hz'):>7.1f}Hz"
+                f" {median(ours, 'robot', 'loop_rtt_p50_ms'):>8.3f}"
+                f"/{median(ours, 'robot', 'loop_rtt_p99_ms'):.3f}ms"
+                f" {median(ours, 'host', 'rtt_p50_ms'):>9.3f}/{median(ours, 'host', 'rtt_p99_ms'):.3f}ms"
+                f" {median(ours, 'robot', 'missed_ticks'):>6.0f}/{median(ours, 'robot', 'sensor_frames'):<7.0f}"
+                f"   {median(bare, 'rate_hz'):.1f}Hz, {median(bare, 'rtt_p50_ms'):.3f}"
+                f"/{median(bare, 'rtt_p99_ms'):.3f}ms, {median(bare, 'missed'):.0f}"
+                f"/{median(bare, 'ticks'):.0f}"
+            )
         if "lockstep" not in cases:
             return
         limit = 115200 / (BITS_PER_BYTE * (SENSOR_BYTES + COMMAND_BYTES))
@@ -231,11 +255,13 @@ def main() -> None:
             bare.append(bare_lockstep(115200))
             ours.append(run(paper, "lockstep", baud=115200)["steps_per_s"])
         ratios = [o / b for o, b in zip(ours, bare)]
-        print(f"lockstep at 115200 baud: {statistics.median(ours):.1f} control steps/s; the frames"
-              f" ({SENSOR_BYTES} bytes up, {COMMAND_BYTES} down, {BITS_PER_BYTE} bits a byte) allow"
-              f" {limit:.1f}/s: {100 * statistics.median(ours) / limit:.1f}%; bare pty"
-              f" {statistics.median(bare):.1f}/s ({100 * statistics.median(bare) / limit:.1f}%);"
-              f" ours / bare {statistics.median(ratios):.3f}")
+        print(
+            f"lockstep at 115200 baud: {statistics.median(ours):.1f} control steps/s; the frames"
+            f" ({SENSOR_BYTES} bytes up, {COMMAND_BYTES} down, {BITS_PER_BYTE} bits a byte) allow"
+            f" {limit:.1f}/s: {100 * statistics.median(ours) / limit:.1f}%; bare pty"
+            f" {statistics.median(bare):.1f}/s ({100 * statistics.median(bare) / limit:.1f}%);"
+            f" ours / bare {statistics.median(ratios):.3f}"
+        )
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ the order alternating (medians; the ratio the median of the repeats' ratios):
 each with the live view and no client, and with a client subscribed to every
 channel in a process of its own (it reads all it is sent).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,14 +44,23 @@ def client(port: int) -> None:
     """A Foxglove client: subscribe to every channel, read until the server closes."""
     from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
+
     received = 0
     with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]) as ws:
         channels = []
         while not channels:
             msg = json.loads(ws.recv())
             channels = msg.get("channels", []) if msg["op"] == "advertise" else []
-        ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-            {"id": k, "channelId": c["id"]} for k, c in enumerate(channels, 1)]}))
+        ws.send(
+            json.dumps(
+                {
+                    "op": "subscribe",
+                    "subscriptions": [
+                        {"id": k, "channelId": c["id"]} for k, c in enumerate(channels, 1)
+                    ],
+                }
+            )
+        )
         print("subscribed", flush=True)
         try:
             for frame in ws:
@@ -64,15 +74,18 @@ class Run:
     """A recorder for one measurement: the file, the live view or not, a client or not."""
 
     def __init__(self, folder: Path, live: bool, with_client: bool) -> None:
-        self.rec = Recorder(folder / f"live-{time.time_ns()}.mcap",
-                            live=("127.0.0.1", 0) if live else None)
+        self.rec = Recorder(
+            folder / f"live-{time.time_ns()}.mcap", live=("127.0.0.1", 0) if live else None
+        )
         self.client = None
         if with_client:
-            self.client = subprocess.Popen([sys.executable, __file__, "--client",
-                                            str(self.rec.live_port)], stdout=subprocess.PIPE,
-                                           text=True)
+            self.client = subprocess.Popen(
+                [sys.executable, __file__, "--client", str(self.rec.live_port)],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
             assert self.client.stdout.readline().strip() == "subscribed"
-            time.sleep(0.2)              # the server takes the subscription on its own thread
+            time.sleep(0.2)  # the server takes the subscription on its own thread
 
     def close(self) -> int | None:
         """Close the recorder; the messages the client read."""
@@ -84,7 +97,7 @@ class Run:
         return got
 
 
-RECEIVED: list[float] = []           # the share of the messages a client read
+RECEIVED: list[float] = []  # the share of the messages a client read
 
 
 def message_rate(folder: Path, live: bool, with_client: bool) -> float:
@@ -92,7 +105,7 @@ def message_rate(folder: Path, live: bool, with_client: bool) -> float:
     t0 = time.perf_counter()
     for _ in range(MESSAGES):
         run.rec.write("/sensor", PAYLOAD)
-    run.rec.flush()                  # all written and sent; closing (and its linger) apart
+    run.rec.flush()  # all written and sent; closing (and its linger) apart
     rate = MESSAGES / (time.perf_counter() - t0)
     got = run.close()
     if got is not None:
@@ -109,8 +122,14 @@ def loop_rate(folder: Path, live: bool, with_client: bool) -> float:
     run_log = RunLog(run.rec)
     run_log.begin(profile, track, rules, geometry, {"controller": "pd"}, "sim", 0)
     t0 = time.perf_counter()
-    results = evaluate(on_device(dev, make_pd(profile.ts_s), rules, geometry), track, rules,
-                       TRIES, 0, run_log=run_log)
+    results = evaluate(
+        on_device(dev, make_pd(profile.ts_s), rules, geometry),
+        track,
+        rules,
+        TRIES,
+        0,
+        run_log=run_log,
+    )
     wall = time.perf_counter() - t0
     run.close()
     return sum(r.steps for r in results) / wall
@@ -125,17 +144,31 @@ def main() -> None:
         return client(args.client)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        loop_rate(folder, True, True)                                   # warm up
-        for what, rate, unit in (("recorder", message_rate, "messages/s"),
-                                 ("one-robot loop", loop_rate, "steps/s")):
-            for live, with_client, label in ((True, False, "live view, no client"),
-                                             (True, True, "live view, a client")):
+        loop_rate(folder, True, True)  # warm up
+        for what, rate, unit in (
+            ("recorder", message_rate, "messages/s"),
+            ("one-robot loop", loop_rate, "steps/s"),
+        ):
+            for live, with_client, label in (
+                (True, False, "live view, no client"),
+                (True, True, "live view, a client"),
+            ):
                 RECEIVED.clear()
-                off, on, ratio = paired(args.repeats, lambda: rate(folder, False, False),
-                                        lambda: rate(folder, live, with_client))
-                read = (f"; the client read {100 * statistics.median(RECEIVED):.0f}% (median)"
-                        if RECEIVED else "")
-                print(f"{what}: file only {off:,.0f} {unit}, {label} {on:,.0f} ({ratio:.2f}x){read}")
+                off, on, ratio = paired(
+                    args.repeats,
+                    lambda rate=rate: rate(folder, False, False),
+                    lambda rate=rate, live=live, with_client=with_client: rate(
+                        folder, live, with_client
+                    ),
+                )
+                read = (
+                    f"; the client read {100 * statistics.median(RECEIVED):.0f}% (median)"
+                    if RECEIVED
+                    else ""
+                )
+                print(
+                    f"{what}: file only {off:,.0f} {unit}, {label} {on:,.0f} ({ratio:.2f}x){read}"
+                )
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ Prints, for each, the median wall time over --rounds, messages per second
 (the file's message count over that time) and peak memory (RSS), and each
 command's rate as a ratio against iter_messages measured in the same run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -62,20 +63,41 @@ def run(argv: list[str], cwd: Path) -> tuple[float, int]:
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(argv)} failed ({proc.returncode}):\n{err[-2000:]}")
-    return wall, usage.ru_maxrss * 1024          # Linux: ru_maxrss is in kilobytes
+    return wall, usage.ru_maxrss * 1024  # Linux: ru_maxrss is in kilobytes
 
 
 def write_log(log: Path, size: float, work: Path) -> None:
     """Train until the log is `size` bytes, then stop it as Ctrl-C does: the
     log is closed whole (its episodes grow longer as the agent learns, so
     the episodes it takes are not known in advance)."""
-    print(f"writing {log}: SA-MIMO on paper-train, every frame, to {size / 1e6:,.0f} MB ...",
-          flush=True)
+    print(
+        f"writing {log}: SA-MIMO on paper-train, every frame, to {size / 1e6:,.0f} MB ...",
+        flush=True,
+    )
     start = time.perf_counter()
-    proc = subprocess.Popen([*HIL, "train", "--controller", "sa-mimo", "--episodes", "1000000",
-                             "--track", "paper-train", "--log", str(log), "--log-frames", "all",
-                             "--out", str(work / "night-agent.npz"), "--no-figure", "--json"],
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            *HIL,
+            "train",
+            "--controller",
+            "sa-mimo",
+            "--episodes",
+            "1000000",
+            "--track",
+            "paper-train",
+            "--log",
+            str(log),
+            "--log-frames",
+            "all",
+            "--out",
+            str(work / "night-agent.npz"),
+            "--no-figure",
+            "--json",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     while proc.poll() is None and (not log.exists() or log.stat().st_size < size):
         time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
@@ -85,6 +107,7 @@ def write_log(log: Path, size: float, work: Path) -> None:
 
 def message_count(path: Path) -> int:
     from mcap.reader import make_reader
+
     with open(path, "rb") as f:
         return make_reader(f).get_summary().statistics.message_count
 
@@ -93,8 +116,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size-mb", type=float, default=1024)
     ap.add_argument("--rounds", type=int, default=1)
-    ap.add_argument("--keep", type=Path, default=None,
-                    help="keep the log (and reuse it) in this folder")
+    ap.add_argument(
+        "--keep", type=Path, default=None, help="keep the log (and reuse it) in this folder"
+    )
     ap.add_argument("--skip", nargs="*", default=[], help="commands not to run (by name)")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="hil-logs-"))
@@ -107,12 +131,40 @@ def main() -> None:
     print(f"{log}: {size / 1e6:,.0f} MB, {messages:,} messages")
     commands = {
         "hil replay": [*HIL, "replay", str(log), "--json"],
-        "hil retrain": [*HIL, "retrain", str(log), "--controller", "sa-mimo", "--sweeps", "1",
-                        "--out", str(work / "retrained.npz"), "--force", "--json"],
-        "hil export npz": [*HIL, "export", str(log), "--out", str(work / "data.npz"), "--force",
-                           "--json"],
-        "hil export minari": [*HIL, "export", str(log), "--format", "minari", "--out",
-                              "bench/night-v0", "--datasets-path", str(work / "minari"), "--json"],
+        "hil retrain": [
+            *HIL,
+            "retrain",
+            str(log),
+            "--controller",
+            "sa-mimo",
+            "--sweeps",
+            "1",
+            "--out",
+            str(work / "retrained.npz"),
+            "--force",
+            "--json",
+        ],
+        "hil export npz": [
+            *HIL,
+            "export",
+            str(log),
+            "--out",
+            str(work / "data.npz"),
+            "--force",
+            "--json",
+        ],
+        "hil export minari": [
+            *HIL,
+            "export",
+            str(log),
+            "--format",
+            "minari",
+            "--out",
+            "bench/night-v0",
+            "--datasets-path",
+            str(work / "minari"),
+            "--json",
+        ],
         "tui replay index": [sys.executable, "-c", TIMELINE, str(log)],
         "mcap iter_messages": [sys.executable, "-c", ITER_MESSAGES, str(log)],
     }
@@ -124,17 +176,25 @@ def main() -> None:
             shutil.rmtree(work / "minari", ignore_errors=True)
             results.setdefault(name, []).append(run(argv, ROOT))
             wall, rss = results[name][-1]
-            print(f"  {name:<20} {wall:8.1f} s  {messages / wall:>10,.0f} msg/s"
-                  f"  peak {rss / 1e6:7.0f} MB", flush=True)
-    base = statistics.median(w for w, _ in results["mcap iter_messages"]) \
-        if "mcap iter_messages" in results else None
+            print(
+                f"  {name:<20} {wall:8.1f} s  {messages / wall:>10,.0f} msg/s"
+                f"  peak {rss / 1e6:7.0f} MB",
+                flush=True,
+            )
+    base = (
+        statistics.median(w for w, _ in results["mcap iter_messages"])
+        if "mcap iter_messages" in results
+        else None
+    )
     print(f"\nmedians over {args.rounds} round(s), {messages:,} messages, {size / 1e6:,.0f} MB:")
     for name, rows in results.items():
         wall = statistics.median(w for w, _ in rows)
         rss = max(r for _, r in rows)
         ratio = f"  {base / wall:5.1f}x iter_messages' rate" if base else ""
-        print(f"  {name:<20} {wall:8.1f} s  {messages / wall:>10,.0f} msg/s"
-              f"  peak {rss / 1e6:7.0f} MB{ratio}")
+        print(
+            f"  {name:<20} {wall:8.1f} s  {messages / wall:>10,.0f} msg/s"
+            f"  peak {rss / 1e6:7.0f} MB{ratio}"
+        )
     shutil.rmtree(work, ignore_errors=True)
 
 

@@ -16,6 +16,7 @@ Every repeat runs on and off back to back, in alternating order, in one
 process; the figures are medians of --repeats, the ratio the median of the
 repeats' ratios (the machine's load moves the rates more than the ratio).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -50,23 +51,36 @@ def eval_rate(folder: Path, log: bool) -> float:
     if run_log:
         run_log.begin(profile, track, rules, geometry, {"controller": "pd"}, "sim", 0)
     t0 = time.perf_counter()
-    results = evaluate(on_device(dev, make_pd(profile.ts_s), rules, geometry), track, rules, TRIES, 0,
-                       run_log=run_log)
+    results = evaluate(
+        on_device(dev, make_pd(profile.ts_s), rules, geometry),
+        track,
+        rules,
+        TRIES,
+        0,
+        run_log=run_log,
+    )
     wall = time.perf_counter() - t0
-    if rec:                  # the recorder process's backlog, once at the end: timed apart
+    if rec:  # the recorder process's backlog, once at the end: timed apart
         t1 = time.perf_counter()
         rec.close()
         CLOSE_S.append(time.perf_counter() - t1)
     return sum(r.steps for r in results) / wall
 
 
-CLOSE_S: list[float] = []   # eval_rate's waits at close
-TRIES = 25                 # five-try runs back to back: about 25,000 steps, a second or two
+CLOSE_S: list[float] = []  # eval_rate's waits at close
+TRIES = 25  # five-try runs back to back: about 25,000 steps, a second or two
 
-EPISODES = 2000            # the paper's training length: sampling cost is per 100 episodes
+EPISODES = 2000  # the paper's training length: sampling cost is per 100 episodes
 
-PAYLOAD = {"run": 1, "episode": 3, "seq": 1234, "t_s": 12.34, "sensors": 245760, "markers": 0,
-           "truth": {"x": 1.0, "y": 2.0, "heading": 0.3, "progress_m": 4.5, "off_track_m": 0.001}}
+PAYLOAD = {
+    "run": 1,
+    "episode": 3,
+    "seq": 1234,
+    "t_s": 12.34,
+    "sensors": 245760,
+    "markers": 0,
+    "truth": {"x": 1.0, "y": 2.0, "heading": 0.3, "progress_m": 4.5, "off_track_m": 0.001},
+}
 
 
 def recorder_rate(folder: Path, n: int) -> float:
@@ -95,20 +109,34 @@ def bare_rate(folder: Path, n: int) -> float:
 def train_rate(folder: Path, log: bool) -> float:
     profile, track = default_profile(), resolve_track("paper-train")
     configs = [learner("sa-mimo")] * 10
-    trainer = BatchTrainer(profile, track, configs, list(range(10)), EPISODES,
-                           StateEncoder.for_profile(profile), capture_every=100 if log else 0,
-                           capture_best=log)
+    trainer = BatchTrainer(
+        profile,
+        track,
+        configs,
+        list(range(10)),
+        EPISODES,
+        StateEncoder.for_profile(profile),
+        capture_every=100 if log else 0,
+        capture_best=log,
+    )
     on = frames = None
     rec = Recorder(folder / f"train-{time.time_ns()}.mcap") if log else None
     if rec:
         tlog = TrainingLog(rec)
-        tlog.begin(profile, track, trainer.rules, ArrayGeometry.of(profile), [{}] * 10,
-                   list(range(10)), EPISODES)
+        tlog.begin(
+            profile,
+            track,
+            trainer.rules,
+            ArrayGeometry.of(profile),
+            [{}] * 10,
+            list(range(10)),
+            EPISODES,
+        )
         on = lambda i, a, b: tlog.episodes(i, i, trainer.curve(i), a, b, ("ccw", "cw"))
         frames = lambda i, ep, rows: tlog.frames(i, i, ep, rows, False, "ccw", "sample")
     t0 = time.perf_counter()
     trainer.run(on_episodes=on, on_frames=frames)
-    if rec:                  # as hil train does: each agent's best, run again and logged
+    if rec:  # as hil train does: each agent's best, run again and logged
         for i in range(10):
             best = trainer.best_frames(i)
             if best is not None and best[0] % 100:
@@ -137,17 +165,26 @@ def main() -> None:
     n = args.repeats
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        eval_rate(folder, True), train_rate(folder, True)                 # warm up
-        off, on, ratio = paired(n, lambda: eval_rate(folder, False), lambda: eval_rate(folder, True))
-        print(f"one-robot loop: {off:,.0f} steps/s without the recorder, {on:,.0f} with"
-              f" ({ratio:.2f}x); each step records 4 messages; closing the log then waits"
-              f" {statistics.median(CLOSE_S) * 1e3:.0f} ms (median)")
-        bare, ours, ratio = paired(n, lambda: bare_rate(folder, 20000),
-                                   lambda: recorder_rate(folder, 20000))
+        eval_rate(folder, True), train_rate(folder, True)  # warm up
+        off, on, ratio = paired(
+            n, lambda: eval_rate(folder, False), lambda: eval_rate(folder, True)
+        )
+        print(
+            f"one-robot loop: {off:,.0f} steps/s without the recorder, {on:,.0f} with"
+            f" ({ratio:.2f}x); each step records 4 messages; closing the log then waits"
+            f" {statistics.median(CLOSE_S) * 1e3:.0f} ms (median)"
+        )
+        bare, ours, ratio = paired(
+            n, lambda: bare_rate(folder, 20000), lambda: recorder_rate(folder, 20000)
+        )
         print(f"recorder: {ours:,.0f} messages/s; bare mcap Writer: {bare:,.0f}/s ({ratio:.2f}x)")
-        off, on, ratio = paired(n, lambda: train_rate(folder, False), lambda: train_rate(folder, True))
-        print(f"batched training (10 agents): {off:,.0f} agent-steps/s without the episode log,"
-              f" {on:,.0f} with ({ratio:.2f}x)")
+        off, on, ratio = paired(
+            n, lambda: train_rate(folder, False), lambda: train_rate(folder, True)
+        )
+        print(
+            f"batched training (10 agents): {off:,.0f} agent-steps/s without the episode log,"
+            f" {on:,.0f} with ({ratio:.2f}x)"
+        )
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ table for docs/model.md:
     .venv/bin/python benchmarks/model_departure.py
     .venv/bin/python benchmarks/model_departure.py --ts-ms 5
 """
+
 from __future__ import annotations
 
 import argparse
@@ -70,11 +71,19 @@ def table(ts_ms: float | None = None, seconds: float = 1.0) -> str:
         dh = np.degrees(np.abs(ex[:, 2] - pa[:, 2]))
         move = math.hypot(ex[1, 0], ex[1, 1]) * 1e3
         worst_heading = max(worst_heading, float(dh.max()))
-        lines.append(f"| {name} | {move:.3f} | {err[1]:.4f} | {degrees(dh[1])} | {err[-1]:.3f}"
-                     f" | {err.max():.3f} | {degrees(dh[-1])} |")
-    lines += ["", (f"Headings agree to rounding: the largest heading difference is"
-                   f" {worst_heading:.1e} deg." if worst_heading < 1e-9 else
-                   f"The largest heading difference is {worst_heading:.3g} deg.")]
+        lines.append(
+            f"| {name} | {move:.3f} | {err[1]:.4f} | {degrees(dh[1])} | {err[-1]:.3f}"
+            f" | {err.max():.3f} | {degrees(dh[-1])} |"
+        )
+    lines += [
+        "",
+        (
+            f"Headings agree to rounding: the largest heading difference is"
+            f" {worst_heading:.1e} deg."
+            if worst_heading < 1e-9
+            else f"The largest heading difference is {worst_heading:.3g} deg."
+        ),
+    ]
     return "\n".join(lines)
 
 
@@ -85,8 +94,12 @@ def degrees(value: float) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--ts-ms", type=float, default=None,
-                   help="sampling period in ms (default: the profile's, 10 ms)")
+    p.add_argument(
+        "--ts-ms",
+        type=float,
+        default=None,
+        help="sampling period in ms (default: the profile's, 10 ms)",
+    )
     p.add_argument("--seconds", type=float, default=1.0, help="length of the long run (default: 1)")
     args = p.parse_args()
     print(table(args.ts_ms, args.seconds))

@@ -15,6 +15,7 @@ machine falls on each; a ratio is the median of each round's ratio to the
 --json run of the same round. The kernels are
 compiled (or loaded from the cache) by a first run that is not counted.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -61,8 +62,7 @@ def train(command: list[str], where: str) -> tuple[float, bytes]:
     reader = threading.Thread(target=drain, args=(master, got))
     reader.start()
     try:
-        done = subprocess.run(command, stdout=subprocess.PIPE, stderr=slave, text=True,
-                              check=True)
+        done = subprocess.run(command, stdout=subprocess.PIPE, stderr=slave, text=True, check=True)
     finally:
         os.close(slave)
         reader.join()
@@ -77,6 +77,7 @@ def draw_cost() -> None:
     from rich.console import Console
 
     from hil.progress import ProgressDisplay
+
     console = Console(file=io.StringIO(), force_terminal=True, width=80)
     info = "mean(last 100) 62.85, best 79.05, T 0.0167, 1,056k steps/s"
     with ProgressDisplay("training", 2000, console=console, refresh_s=0.0) as display:
@@ -89,8 +90,10 @@ def draw_cost() -> None:
         for k in range(200_000):
             display.update(k, info=info)
         between = (time.perf_counter() - t0) / 200_000
-    print(f"one redraw: {drawn * 1e3:.2f} ms (at 4 a second at most, the default: {drawn * 4:.1%}"
-          f" of a run); an update between redraws: {between * 1e6:.2f} us")
+    print(
+        f"one redraw: {drawn * 1e3:.2f} ms (at 4 a second at most, the default: {drawn * 4:.1%}"
+        f" of a run); an update between redraws: {between * 1e6:.2f} us"
+    )
 
 
 def main() -> None:
@@ -104,27 +107,43 @@ def main() -> None:
     if args.draw_only:
         return
     with tempfile.TemporaryDirectory() as scratch:
-        command = [HIL, "train", "--controller", "sa-mimo", "--episodes", str(args.episodes),
-                   "--seeds", str(args.seeds), "--no-log", "--no-figure", "--force",
-                   "--out", str(Path(scratch) / "a.npz")]
-        train(command[:5] + ["20"] + command[6:], "json")        # compile or load the kernels
+        command = [
+            HIL,
+            "train",
+            "--controller",
+            "sa-mimo",
+            "--episodes",
+            str(args.episodes),
+            "--seeds",
+            str(args.seeds),
+            "--no-log",
+            "--no-figure",
+            "--force",
+            "--out",
+            str(Path(scratch) / "a.npz"),
+        ]
+        train(command[:5] + ["20"] + command[6:], "json")  # compile or load the kernels
         rates: dict[str, list[float]] = {"terminal": [], "pipe": [], "json": []}
         drawn = b""
         kinds = list(rates)
         for round_no in range(args.repeats):
             # each kind first in turn: no kind always runs after the same one
-            for where in kinds[round_no % 3:] + kinds[:round_no % 3]:
+            for where in kinds[round_no % 3 :] + kinds[: round_no % 3]:
                 rate, stderr = train(command, where)
                 rates[where].append(rate)
                 drawn = stderr if where == "terminal" else drawn
     redraws = drawn.count(b"\r")
     median = {where: statistics.median(r) for where, r in rates.items()}
-    print(f"hil train --controller sa-mimo --episodes {args.episodes} --seeds {args.seeds},"
-          f" median of {args.repeats}, agent-steps/s")
+    print(
+        f"hil train --controller sa-mimo --episodes {args.episodes} --seeds {args.seeds},"
+        f" median of {args.repeats}, agent-steps/s"
+    )
     for where, value in median.items():
         ratio = statistics.median(r / j for r, j in zip(rates[where], rates["json"]))
-        print(f"{where:<9} {value:>12,.0f}  {ratio:.3f}x of --json"
-              f"  (runs: {', '.join(f'{r:,.0f}' for r in rates[where])})")
+        print(
+            f"{where:<9} {value:>12,.0f}  {ratio:.3f}x of --json"
+            f"  (runs: {', '.join(f'{r:,.0f}' for r in rates[where])})"
+        )
     print(f"the last terminal run was redrawn {redraws} times")
 
 

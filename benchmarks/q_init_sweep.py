@@ -6,6 +6,7 @@ Trains the three learners with each initial value and prints, per learner, the
 mean score of the last 100 episodes, the fraction of them completed and the
 fraction of exploratory actions. Quoted in docs/learning.md.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,8 +32,14 @@ def main() -> None:
     print("| --- |" + " --- |" * len(NAMES))
     for q0 in (float(v) for v in args.values.split(",")):
         configs = [learner(n, q_init=q0) for n in NAMES for _ in range(k)]
-        trainer = BatchTrainer(profile, track, configs, list(range(k)) * len(NAMES),
-                               args.episodes, StateEncoder.for_profile(profile))
+        trainer = BatchTrainer(
+            profile,
+            track,
+            configs,
+            list(range(k)) * len(NAMES),
+            args.episodes,
+            StateEncoder.for_profile(profile),
+        )
         trainer.run()
         cells = []
         for j in range(len(NAMES)):

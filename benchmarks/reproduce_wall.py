@@ -10,6 +10,7 @@ so the figure can be read as a multiple of the quickstart's main job.
 The machine's load average (1 min) before and after is printed with it: on a
 shared machine, a figure taken under load says little without it.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -45,14 +46,18 @@ def main() -> None:
             stages.append(json.loads(out)["timings_s"])
     evals = [timed(hil + ["eval", "--tries", "5"])[0] for _ in range(args.repeats)]
     med = statistics.median(walls)
-    print(f"hil reproduce --seeds {args.seeds}: median {med:.1f} s over {args.repeats} runs"
-          f" (runs: {', '.join(f'{w:.1f}' for w in walls)})")
+    print(
+        f"hil reproduce --seeds {args.seeds}: median {med:.1f} s over {args.repeats} runs"
+        f" (runs: {', '.join(f'{w:.1f}' for w in walls)})"
+    )
     for key in ("train_s", "baselines_s", "evaluate_s"):
         print(f"  {key:<12} median {statistics.median(s[key] for s in stages):.1f} s")
     base = statistics.median(evals)
     print(f"hil eval --tries 5: median {base:.2f} s; reproduce = {med / base:.0f}x that")
-    print(f"load average (1 min): {load_before:.2f} before, {os.getloadavg()[0]:.2f} after"
-          f" on {os.cpu_count()} cores")
+    print(
+        f"load average (1 min): {load_before:.2f} before, {os.getloadavg()[0]:.2f} after"
+        f" on {os.cpu_count()} cores"
+    )
 
 
 if __name__ == "__main__":

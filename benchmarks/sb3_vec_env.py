@@ -12,6 +12,7 @@ compiles the kernels), and the adapter's rate over make_vec_env's; then the nati
 own rate (Gymnasium's API, the same loop), which bounds the adapter's. No policy:
 the figures are the environments' cost alone, as a learner sees it.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -58,18 +59,23 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    print(f"{'N':>4} {'adapter steps/s':>16} {'make_vec_env steps/s':>21} {'ratio':>6}"
-          f" {'native steps/s':>15}")
+    print(
+        f"{'N':>4} {'adapter steps/s':>16} {'make_vec_env steps/s':>21} {'ratio':>6}"
+        f" {'native steps/s':>15}"
+    )
     for n in args.envs:
         ours = LineFollowerSB3VecEnv(n, seed=0, track=TRACK)
-        theirs = make_vec_env("hil.gym:hil/LineFollower-v0", n_envs=n, seed=0,
-                              env_kwargs={"track": TRACK})
-        rate(ours, n, 50, 0), rate(theirs, n, 50, 0)          # warm-up
+        theirs = make_vec_env(
+            "hil.gym:hil/LineFollower-v0", n_envs=n, seed=0, env_kwargs={"track": TRACK}
+        )
+        rate(ours, n, 50, 0), rate(theirs, n, 50, 0)  # warm-up
         a = statistics.median(rate(ours, n, args.steps, k) for k in range(args.repeats))
-        b = statistics.median(rate(theirs, n, max(args.steps // 10, 50), k)
-                              for k in range(args.repeats))
-        native = statistics.median(rate(NativeSteps(ours.native), n, args.steps, k)
-                                   for k in range(args.repeats))
+        b = statistics.median(
+            rate(theirs, n, max(args.steps // 10, 50), k) for k in range(args.repeats)
+        )
+        native = statistics.median(
+            rate(NativeSteps(ours.native), n, args.steps, k) for k in range(args.repeats)
+        )
         print(f"{n:>4} {a:>16,.0f} {b:>21,.0f} {a / b:>5.1f}x {native:>15,.0f}", flush=True)
         ours.close()
         theirs.close()

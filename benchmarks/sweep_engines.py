@@ -24,6 +24,7 @@ Ray's throughput as a share of local's is local's median over Ray's.
 starting Ray (the sweep's ray_session), its two workers' first tasks (a
 worker process started, hil imported), and stopping Ray.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,13 +37,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from train_throughput import rate  # the same measure, from the script beside this one
+
 from devices.world.profiles import resolve_profile
 from devices.world.tracks import resolve_track
 from hil.learning.learners import learner
 from hil.reproduce import VARIANTS
 from hil.sweep_engines import run_sweep
 from hil.sweep_spec import load_spec
-from train_throughput import rate          # the same measure, from the script beside this one
 
 RATE_SPEC = """seeds = 10
 episodes = {episodes}
@@ -83,11 +85,26 @@ def command_wall(spec: str, engine: str, cache: Path | None = None) -> float:
     out = Path(tempfile.mkdtemp(prefix="sweep-bench-"))
     try:
         t0 = time.perf_counter()
-        run = subprocess.run([str(Path(sys.executable).with_name("hil")), "sweep", spec, "--engine",
-                              engine, "--out", str(out / "sweep")], cwd=CHECKOUT, env=env,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        run = subprocess.run(
+            [
+                str(Path(sys.executable).with_name("hil")),
+                "sweep",
+                spec,
+                "--engine",
+                engine,
+                "--out",
+                str(out / "sweep"),
+            ],
+            cwd=CHECKOUT,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         if run.returncode != 0:
-            raise SystemExit(f"hil sweep --engine {engine} failed ({run.returncode}):\n{run.stderr}")
+            raise SystemExit(
+                f"hil sweep --engine {engine} failed ({run.returncode}):\n{run.stderr}"
+            )
         return time.perf_counter() - t0
     finally:
         shutil.rmtree(out)
@@ -100,23 +117,29 @@ def cli(spec: str, repeats: int, cold: bool) -> None:
             with tempfile.TemporaryDirectory(prefix="numba-cold-") as empty:
                 t = command_wall(spec, engine, Path(empty))
                 print(f"{engine:>5}, cold (an empty numba cache): {t:.1f} s", flush=True)
-    command_wall(spec, "local")                               # the kernels in this source's cache
+    command_wall(spec, "local")  # the kernels in this source's cache
     times: dict[str, list[float]] = {e: [] for e in engines}
-    for _ in range(repeats):                                  # in turn: both see the same load
+    for _ in range(repeats):  # in turn: both see the same load
         for engine in engines:
             times[engine].append(command_wall(spec, engine))
     median = {e: statistics.median(t) for e, t in times.items()}
     for engine in engines:
-        print(f"{engine:>5}, warm: median {median[engine]:.2f} s of"
-              f" {', '.join(f'{t:.2f}' for t in times[engine])}")
-    print(f"Ray's throughput: {median['local'] / median['ray']:.0%} of local's"
-          f" (Ray {median['ray'] - median['local']:+.2f} s)")
+        print(
+            f"{engine:>5}, warm: median {median[engine]:.2f} s of"
+            f" {', '.join(f'{t:.2f}' for t in times[engine])}"
+        )
+    print(
+        f"Ray's throughput: {median['local'] / median['ray']:.0%} of local's"
+        f" (Ray {median['ray'] - median['local']:+.2f} s)"
+    )
 
 
 def ray_phases(repeats: int) -> None:
     import ray
+
     from hil import ray_workers
     from hil.sweep_engines import ray_session
+
     phases: dict[str, list[float]] = {"start": [], "first tasks": [], "stop": []}
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -128,16 +151,23 @@ def ray_phases(repeats: int) -> None:
         phases["first tasks"].append(t2 - t1)
         phases["stop"].append(time.perf_counter() - t2)
     for name, times in phases.items():
-        print(f"Ray {name}: median {statistics.median(times):.2f} s of"
-              f" {', '.join(f'{t:.2f}' for t in times)}")
+        print(
+            f"Ray {name}: median {statistics.median(times):.2f} s of"
+            f" {', '.join(f'{t:.2f}' for t in times)}"
+        )
 
 
 def trainer_rate(episodes: int) -> float:
     """benchmarks/train_throughput.py's 50-agent case: the trainer alone on
     the same agents, agent-steps per second."""
     configs = [learner(n, actions=a) for _, n, a in VARIANTS for _ in range(10)]
-    return rate(configs, list(range(10)) * len(VARIANTS), episodes, resolve_profile("paper"),
-                resolve_track("paper-train"))
+    return rate(
+        configs,
+        list(range(10)) * len(VARIANTS),
+        episodes,
+        resolve_profile("paper"),
+        resolve_track("paper-train"),
+    )
 
 
 def main() -> None:
@@ -147,7 +177,9 @@ def main() -> None:
     ap.add_argument("--rate", action="store_true", help="the local engine's training rate")
     ap.add_argument("--episodes", type=int, default=300)
     ap.add_argument("--cli", action="store_true", help="the command from the checkout's folder")
-    ap.add_argument("--cold", action="store_true", help="--cli: first a run of each on an empty cache")
+    ap.add_argument(
+        "--cold", action="store_true", help="--cli: first a run of each on an empty cache"
+    )
     ap.add_argument("--ray-phases", action="store_true", help="Ray's start, first tasks and stop")
     args = ap.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} CPUs")
@@ -159,9 +191,12 @@ def main() -> None:
         with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as f:
             f.write(RATE_SPEC.format(episodes=args.episodes))
         spec = load_spec(f.name)
-        wall(spec, "local", 1)                                   # compile and warm up
-        for engine, workers in (("local", 1), ("local", os.cpu_count() or 1),
-                                ("ray", os.cpu_count() or 1)):
+        wall(spec, "local", 1)  # compile and warm up
+        for engine, workers in (
+            ("local", 1),
+            ("local", os.cpu_count() or 1),
+            ("ray", os.cpu_count() or 1),
+        ):
             # each sweep run paired with a run of the bare trainer on the same
             # agents: the ratio of the two is steady where the machine is not
             runs, ratios = [], []
@@ -170,11 +205,13 @@ def main() -> None:
                 steps = sum(r["curve"]["steps"] for r in runs[-1][1].records.values())
                 ratios.append(steps / runs[-1][0] / trainer_rate(args.episodes))
             median = statistics.median(t for t, _ in runs)
-            print(f"{engine:>5}, {workers} worker(s): 50 agents x {args.episodes} episodes + 1 try"
-                  f" each: {median:.1f} s median of {', '.join(f'{t:.1f}' for t, _ in runs)},"
-                  f" {steps / median:,.0f} agent-steps/s of training;"
-                  f" {statistics.median(ratios):.0%} of the trainer's own rate"
-                  f" (median of {', '.join(f'{r:.0%}' for r in ratios)})")
+            print(
+                f"{engine:>5}, {workers} worker(s): 50 agents x {args.episodes} episodes + 1 try"
+                f" each: {median:.1f} s median of {', '.join(f'{t:.1f}' for t, _ in runs)},"
+                f" {steps / median:,.0f} agent-steps/s of training;"
+                f" {statistics.median(ratios):.0%} of the trainer's own rate"
+                f" (median of {', '.join(f'{r:.0%}' for r in ratios)})"
+            )
         os.unlink(f.name)
     else:
         spec = load_spec(args.spec)
@@ -184,8 +221,10 @@ def main() -> None:
         for engine, workers in cases:
             times = [wall(spec, engine, workers)[0] for _ in range(args.repeats)]
             medians[(engine, workers)] = statistics.median(times)
-            print(f"{engine:>5}, {workers} worker(s): median {medians[(engine, workers)]:.2f} s"
-                  f" of {', '.join(f'{t:.2f}' for t in times)}")
+            print(
+                f"{engine:>5}, {workers} worker(s): median {medians[(engine, workers)]:.2f} s"
+                f" of {', '.join(f'{t:.2f}' for t in times)}"
+            )
         local = min(v for (e, _), v in medians.items() if e == "local")
         ray = medians[cases[-1]]
         print(f"Ray's overhead over the best local run: {ray - local:+.2f} s")

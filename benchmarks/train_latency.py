@@ -17,6 +17,7 @@ Figures per mode:
 - missed deadlines: ticks at which the robot had no answer to its previous
   sample (counted by the emulator, over every episode), against its frames.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -74,7 +75,7 @@ class Timed(DeviceInFront):
         return frame
 
     def stop(self) -> None:
-        self._frame_at = None           # a try's last frame is answered by STOP, not timed
+        self._frame_at = None  # a try's last frame is answered by STOP, not timed
         super().stop()
 
 
@@ -86,11 +87,21 @@ def percentile(values: list[float], q: float) -> float:
 def _emulated(robot: str, run) -> tuple[dict, dict]:
     """run(device) against a fresh `hil emulate` in real time: (its figures,
     the robot's report)."""
-    cmd = [sys.executable, "-m", "hil", "emulate", "--mode", "realtime", "--robot", robot,
-           "--track", TRACK]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hil",
+        "emulate",
+        "--mode",
+        "realtime",
+        "--robot",
+        robot,
+        "--track",
+        TRACK,
+    ]
     emu = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        raw = SerialDevice(emu.stdout.readline().strip()[len("serial:"):])
+        raw = SerialDevice(emu.stdout.readline().strip()[len("serial:") :])
         raw.open()
         timed = Timed(raw)
         t0 = time.perf_counter()
@@ -115,9 +126,10 @@ def main() -> None:
     trained = {}
 
     def train(device) -> dict:
-        training = DeviceTraining(device, learner(args.learner), encoder, 0, 100_000, rules,
-                                  geometry)
-        training.warm_up()       # as hil train --device: compiled before the first frame
+        training = DeviceTraining(
+            device, learner(args.learner), encoder, 0, 100_000, rules, geometry
+        )
+        training.warm_up()  # as hil train --device: compiled before the first frame
         while training.steps < args.steps:
             training.attempt()
         trained["agent"] = training.agent({})
@@ -135,18 +147,26 @@ def main() -> None:
         return {"episodes": episodes}
 
     modes = {"training": _emulated(robot, train), "evaluation": _emulated(robot, evaluate)}
-    print(f"{args.learner} on paper-real (Ts = {profile.ts_s * 1e3:g} ms), {TRACK}, the emulator"
-          f" in real time in its own process over a pty")
-    print(f"{'mode':<12} {'frames':>7} {'episodes':>9} {'latency p50':>12} {'p99':>9} {'max':>9}"
-          f" {'missed deadlines':>22}")
+    print(
+        f"{args.learner} on paper-real (Ts = {profile.ts_s * 1e3:g} ms), {TRACK}, the emulator"
+        f" in real time in its own process over a pty"
+    )
+    print(
+        f"{'mode':<12} {'frames':>7} {'episodes':>9} {'latency p50':>12} {'p99':>9} {'max':>9}"
+        f" {'missed deadlines':>22}"
+    )
     for mode, (f, robot_side) in modes.items():
         lat = f["latency_s"]
-        print(f"{mode:<12} {len(lat):>7} {f['episodes']:>9} {percentile(lat, 0.5) * 1e3:>10.3f}ms"
-              f" {percentile(lat, 0.99) * 1e3:>7.3f}ms {max(lat) * 1e3:>7.3f}ms"
-              f" {robot_side['missed_ticks_total']:>8} of {robot_side['sensor_frames']:<6}")
+        print(
+            f"{mode:<12} {len(lat):>7} {f['episodes']:>9} {percentile(lat, 0.5) * 1e3:>10.3f}ms"
+            f" {percentile(lat, 0.99) * 1e3:>7.3f}ms {max(lat) * 1e3:>7.3f}ms"
+            f" {robot_side['missed_ticks_total']:>8} of {robot_side['sensor_frames']:<6}"
+        )
     tr, ev = modes["training"][0]["latency_s"], modes["evaluation"][0]["latency_s"]
-    print(f"added by training: p50 {(percentile(tr, 0.5) - percentile(ev, 0.5)) * 1e3:+.3f} ms,"
-          f" p99 {(percentile(tr, 0.99) - percentile(ev, 0.99)) * 1e3:+.3f} ms")
+    print(
+        f"added by training: p50 {(percentile(tr, 0.5) - percentile(ev, 0.5)) * 1e3:+.3f} ms,"
+        f" p99 {(percentile(tr, 0.99) - percentile(ev, 0.99)) * 1e3:+.3f} ms"
+    )
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 `devices` knows nothing of controllers, logs or the user interface.
 """
+
 from devices.numba_cache import configure as _configure_numba_cache
 
 # before any kernel is compiled or loaded (devices.numba_cache says why)

@@ -5,6 +5,7 @@ peer and returns what it is, `start_episode` places (or waits for) the robot,
 `exchange` sends one motor command and returns the next sensor frame, `stop`
 commands zero duty, `close` releases the link. Every device kind implements it.
 """
+
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
@@ -40,12 +41,12 @@ class SessionRefused(ProtocolViolation):
 
 @dataclass(frozen=True)
 class DeviceInfo:
-    kind: str                 # "sim", "serial", ...
-    identity: str             # free text naming the robot or emulator
+    kind: str  # "sim", "serial", ...
+    identity: str  # free text naming the robot or emulator
     sensor_count: int
     ts_s: float
-    ground_truth: bool        # frames carry the true pose (simulators only)
-    operator: bool = False    # a person places the robot and starts each episode
+    ground_truth: bool  # frames carry the true pose (simulators only)
+    operator: bool = False  # a person places the robot and starts each episode
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,16 +54,16 @@ class GroundTruth:
     x: float
     y: float
     heading: float
-    progress_m: float         # the sensor array's arc length along the track, unwrapped
-    off_track_m: float        # the array centre's distance from that point of the line
+    progress_m: float  # the sensor array's arc length along the track, unwrapped
+    off_track_m: float  # the array centre's distance from that point of the line
 
 
 @dataclass(frozen=True, slots=True)
 class SensorFrame:
     seq: int
-    t_s: float                # device time
-    sensors: int              # bit i = sensor i sees the line (sensor 0 leftmost)
-    markers: int              # MARKER_LEFT | MARKER_RIGHT bits
+    t_s: float  # device time
+    sensors: int  # bit i = sensor i sees the line (sensor 0 leftmost)
+    markers: int  # MARKER_LEFT | MARKER_RIGHT bits
     truth: GroundTruth | None = None
 
     def sensor_array(self, count: int) -> np.ndarray:
@@ -72,11 +73,11 @@ class SensorFrame:
 @dataclass(frozen=True, slots=True)
 class MotorCommand:
     seq: int
-    left: float               # duty in [-1, 1], the fraction of maximum wheel speed
+    left: float  # duty in [-1, 1], the fraction of maximum wheel speed
     right: float
 
 
-DUTY_STEPS = 10000            # duties travel in steps of 1e-4 (docs/protocol.md)
+DUTY_STEPS = 10000  # duties travel in steps of 1e-4 (docs/protocol.md)
 
 
 def quantize_duty(duty):
@@ -90,7 +91,7 @@ def quantize_duty(duty):
 def quantize_one(duty: float) -> float:
     """quantize_duty for one duty, in plain floats (round() halves to even, as
     np.rint does): numpy's overhead on a single value is most of its cost."""
-    if duty != duty:                     # NaN passes, as through quantize_duty
+    if duty != duty:  # NaN passes, as through quantize_duty
         return duty
     return round(min(max(duty, -1.0), 1.0) * DUTY_STEPS) / DUTY_STEPS
 
@@ -98,7 +99,7 @@ def quantize_one(duty: float) -> float:
 def pack_sensors(row: np.ndarray) -> int:
     """A boolean sensor row (sensor 0 first) as the integer mask of a frame."""
     padded = np.zeros(32, bool)
-    padded[:len(row)] = row
+    padded[: len(row)] = row
     return int(np.packbits(padded, bitorder="little").view("<u4")[0])
 
 
@@ -106,8 +107,8 @@ class Device(ABC):
     """One robot, frame by frame."""
 
     info: DeviceInfo
-    refused = False       # the robot refused the session (SessionRefused): no more episodes
-    operator_wait_s = 300.0   # how long start_episode waits for a person to start the robot
+    refused = False  # the robot refused the session (SessionRefused): no more episodes
+    operator_wait_s = 300.0  # how long start_episode waits for a person to start the robot
 
     @abstractmethod
     def open(self) -> DeviceInfo: ...
@@ -142,6 +143,7 @@ class Device(ABC):
     def set_tap(self, tap) -> None:
         """Show the raw traffic of the device's wire to `tap(direction, data[,
         can_id])` (a log), or stop (None). A device without a wire has none."""
+        del tap  # no wire, no traffic to show
 
     def __enter__(self) -> Self:
         self.open()

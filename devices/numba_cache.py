@@ -15,6 +15,7 @@ so each folder's name starts with a hash of where its source is
 (`location_key`): a checkout prunes its own folders only, keeping its newest
 KEEP, and never evicts another's kernels; a folder of another location (or of
 an older naming) goes only once unused for STALE_S, a checkout since deleted."""
+
 from __future__ import annotations
 
 import hashlib
@@ -25,8 +26,8 @@ import time
 from pathlib import Path
 
 PACKAGES = ("devices", "hil", "logs", "tui")
-KEEP = 4                    # folders of this location's earlier sources kept (branches switched)
-STALE_S = 30 * 24 * 3600    # another location's folder unused this long is removed
+KEEP = 4  # folders of this location's earlier sources kept (branches switched)
+STALE_S = 30 * 24 * 3600  # another location's folder unused this long is removed
 
 
 def source_key(root: Path, packages: tuple[str, ...] = PACKAGES) -> str:
@@ -34,8 +35,9 @@ def source_key(root: Path, packages: tuple[str, ...] = PACKAGES) -> str:
     digest = hashlib.sha256(f"{sys.version_info[:3]}".encode())
     try:
         import importlib.metadata as md
+
         digest.update(md.version("numba").encode())
-    except Exception:         # numba's version unknown: the source still keys it
+    except Exception:  # numba's version unknown: the source still keys it
         pass
     for package in packages:
         for path in sorted((root / package).rglob("*.py")):
@@ -67,13 +69,13 @@ def configure(root: Path | None = None, home: Path | None = None) -> Path | None
     folder = home / folder_name(root)
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        os.utime(folder)                       # the newest in use, for pruning
+        os.utime(folder)  # the newest in use, for pruning
     except OSError:
-        return None                            # numba's own default (beside the source)
+        return None  # numba's own default (beside the source)
     prune(home, folder)
     os.environ["NUMBA_CACHE_DIR"] = str(folder)
     numba = sys.modules.get("numba")
-    if numba is not None:                      # imported already: tell its config too
+    if numba is not None:  # imported already: tell its config too
         numba.config.CACHE_DIR = str(folder)
     return folder
 
@@ -84,8 +86,10 @@ def prune(home: Path, current: Path, now: float | None = None) -> None:
     now = time.time() if now is None else now
     mine = current.name.partition("-")[0] + "-"
     try:
-        others = sorted(((p.stat().st_mtime, p) for p in home.iterdir()
-                         if p.is_dir() and p != current), reverse=True)
+        others = sorted(
+            ((p.stat().st_mtime, p) for p in home.iterdir() if p.is_dir() and p != current),
+            reverse=True,
+        )
     except OSError:
         return
     own = [p for _, p in others if p.name.startswith(mine)]

@@ -1,6 +1,7 @@
 """The command line's value types and limits: each option's value is checked
 as it is parsed, so a mistake is one line naming the option (exit status 2)
 before any work starts."""
+
 from __future__ import annotations
 
 import argparse
@@ -8,17 +9,25 @@ import math
 from collections.abc import Callable
 
 from devices.transports import registry as transports
+from devices.transports.registry import DeviceSpecError
 from devices.world.profiles import KINEMATIC_MODELS
 from devices.world.tracks import builtin_names
-from devices.transports.registry import DeviceSpecError
 from hil.controllers.pd import PD_DEFAULTS
 from hil.errors import UsageError
 from hil.learning.actions import ACTION_SETS
 from hil.learning.encoding import DEFAULT_BUCKETS, StateEncoder
 from hil.learning.learners import LEARNERS
+from hil.limits import (  # noqa: F401
+    MAX_AGENT_EPISODES,
+    MAX_BUCKETS,
+    MAX_EPISODES,
+    MAX_PWM_TOP,
+    MAX_Q_VALUES,
+    MAX_SEEDS,
+    MAX_SWEEPS,
+    MAX_TRIES,
+)
 from hil.reproduce import VARIANTS
-from hil.limits import (MAX_AGENT_EPISODES, MAX_BUCKETS, MAX_EPISODES, MAX_PWM_TOP,  # noqa: F401
-                        MAX_Q_VALUES, MAX_SEEDS, MAX_SWEEPS, MAX_TRIES)
 from hil.rules import JUDGES
 
 
@@ -87,10 +96,12 @@ def positive(text: str) -> float:
 
 def nonempty(expected: str) -> Callable[[str], str]:
     """A string type refusing '': an empty path would become '.' or the default."""
+
     def check(text: str) -> str:
         if not text:
             raise argparse.ArgumentTypeError(f"expected {expected}, got an empty string")
         return text
+
     return check
 
 
@@ -101,12 +112,22 @@ controller_name = nonempty("p, pd or an agent file")
 
 def add_gain_options(p: argparse.ArgumentParser) -> None:
     """--base, --kp, --kd: the P/PD gains (hil.setup.controller checks them)."""
-    p.add_argument("--base", type=number, metavar="DUTY",
-                   help=f"P/PD base duty, in [-1, 1] (default: {PD_DEFAULTS['base']:g})")
-    p.add_argument("--kp", type=number,
-                   help=f"P/PD proportional gain, duty per rad (default: {PD_DEFAULTS['kp']:g})")
-    p.add_argument("--kd", type=number, help="PD derivative gain, duty s per rad; pd only"
-                                             f" (default: {PD_DEFAULTS['kd']:g})")
+    p.add_argument(
+        "--base",
+        type=number,
+        metavar="DUTY",
+        help=f"P/PD base duty, in [-1, 1] (default: {PD_DEFAULTS['base']:g})",
+    )
+    p.add_argument(
+        "--kp",
+        type=number,
+        help=f"P/PD proportional gain, duty per rad (default: {PD_DEFAULTS['kp']:g})",
+    )
+    p.add_argument(
+        "--kd",
+        type=number,
+        help=f"PD derivative gain, duty s per rad; pd only (default: {PD_DEFAULTS['kd']:g})",
+    )
 
 
 # The robot the commands drive unless told otherwise: the physical one, whose
@@ -127,23 +148,42 @@ DEFAULT_TRACK = "paper-complex"
 TRAINING_TRACK = "paper-train"
 
 
-def add_robot_options(p: argparse.ArgumentParser, default_track: str | None = DEFAULT_TRACK,
-                      default_robot: str = DEFAULT_ROBOT, track_default: str | None = None) -> None:
+def add_robot_options(
+    p: argparse.ArgumentParser,
+    default_track: str | None = DEFAULT_TRACK,
+    default_robot: str = DEFAULT_ROBOT,
+    track_default: str | None = None,
+) -> None:
     """--track, --robot, --model, --seed, --json: what every robot command
     takes. A `default_track` of None leaves the choice to the command, which
     says it in `track_default`."""
-    p.add_argument("--track", default=default_track, type=track_name, metavar="NAME|FILE",
-                   help=f"built-in track name ({', '.join(builtin_names())}) or a track"
-                        f" TOML file (default: {track_default or default_track})")
-    p.add_argument("--robot", type=robot_name, metavar="NAME|FILE", default=default_robot,
-                   help="robot profile: paper-real (Table I's robot with DC gearmotors, tyres"
-                        " that grip by friction and sensor noise), paper (eqs 1-21 as written:"
-                        " ideal wheels, no tyres) or a profile TOML file (default:"
-                        f" {default_robot}; docs/model.md)")
-    p.add_argument("--model", choices=KINEMATIC_MODELS,
-                   help="kinematic model of a kinematic profile such as paper, overriding the"
-                        " profile's (default: exact); a profile with motors and tyres has none")
-    p.add_argument("--seed", type=seed_int, default=0, help="seed for directions and noise (default: 0)")
+    p.add_argument(
+        "--track",
+        default=default_track,
+        type=track_name,
+        metavar="NAME|FILE",
+        help=f"built-in track name ({', '.join(builtin_names())}) or a track"
+        f" TOML file (default: {track_default or default_track})",
+    )
+    p.add_argument(
+        "--robot",
+        type=robot_name,
+        metavar="NAME|FILE",
+        default=default_robot,
+        help="robot profile: paper-real (Table I's robot with DC gearmotors, tyres"
+        " that grip by friction and sensor noise), paper (eqs 1-21 as written:"
+        " ideal wheels, no tyres) or a profile TOML file (default:"
+        f" {default_robot}; docs/model.md)",
+    )
+    p.add_argument(
+        "--model",
+        choices=KINEMATIC_MODELS,
+        help="kinematic model of a kinematic profile such as paper, overriding the"
+        " profile's (default: exact); a profile with motors and tyres has none",
+    )
+    p.add_argument(
+        "--seed", type=seed_int, default=0, help="seed for directions and noise (default: 0)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
@@ -159,8 +199,11 @@ def device_help(intro: str, default: str | None = "sim") -> str:
     the default, unless there is none (a required --device)."""
     kinds = ", ".join(f"{t.syntax} ({t.help})" for t in transports.transports())
     plugins = transports.plugin_names()
-    return (f"{intro}: {kinds}" + (f"; installed: {', '.join(plugins)}" if plugins else "")
-            + (f" (default: {default})" if default is not None else " (required)"))
+    return (
+        f"{intro}: {kinds}"
+        + (f"; installed: {', '.join(plugins)}" if plugins else "")
+        + (f" (default: {default})" if default is not None else " (required)")
+    )
 
 
 def device_spec(text: str) -> str:
@@ -178,17 +221,24 @@ def check_batch(args: argparse.Namespace) -> None:
     """Refuse a train or reproduce batch whose curves or Q-tables would not fit."""
     learners = len(VARIANTS) if args.command == "reproduce" else 1
     agents = learners * args.seeds
-    what = f"{learners} learners x --seeds {args.seeds}" if learners > 1 else f"--seeds {args.seeds}"
+    what = (
+        f"{learners} learners x --seeds {args.seeds}" if learners > 1 else f"--seeds {args.seeds}"
+    )
     episodes = agents * args.episodes
     if episodes > MAX_AGENT_EPISODES:
-        raise UsageError(f"{what} x --episodes {args.episodes} = {episodes:,} episodes: expected"
-                         f" at most {MAX_AGENT_EPISODES:,} (the learning curves are held in memory)")
-    encoder = StateEncoder(getattr(args, "buckets", DEFAULT_BUCKETS),
-                           getattr(args, "previous", False))
+        raise UsageError(
+            f"{what} x --episodes {args.episodes} = {episodes:,} episodes: expected"
+            f" at most {MAX_AGENT_EPISODES:,} (the learning curves are held in memory)"
+        )
+    encoder = StateEncoder(
+        getattr(args, "buckets", DEFAULT_BUCKETS), getattr(args, "previous", False)
+    )
     q_values = agents * encoder.states * q_values_per_state(args)
     if q_values > MAX_Q_VALUES:
-        raise UsageError(f"{what} with {encoder.describe()}: {q_values:,} Q-values, expected at"
-                         f" most {MAX_Q_VALUES:,} (the Q-tables are held in memory)")
+        raise UsageError(
+            f"{what} with {encoder.describe()}: {q_values:,} Q-values, expected at"
+            f" most {MAX_Q_VALUES:,} (the Q-tables are held in memory)"
+        )
 
 
 def positive_seconds(text: str) -> float:
@@ -197,18 +247,26 @@ def positive_seconds(text: str) -> float:
 
 def add_operator_wait_option(parser) -> None:
     """--operator-wait, for the commands that start episodes on a device."""
-    parser.add_argument("--operator-wait", type=positive_seconds, default=300.0,
-                        metavar="SECONDS",
-                        help="how long each try waits for a person to start a robot that needs"
-                             " its operator (one whose hello sets capability bit 2, such as the"
-                             " reference firmware) (default: 300)")
+    parser.add_argument(
+        "--operator-wait",
+        type=positive_seconds,
+        default=300.0,
+        metavar="SECONDS",
+        help="how long each try waits for a person to start a robot that needs"
+        " its operator (one whose hello sets capability bit 2, such as the"
+        " reference firmware) (default: 300)",
+    )
 
 
 def add_judge_option(parser, operator_asked: str = "asked after each try") -> None:
     """--judge, for the commands that judge tries (hil.rules.JUDGES)."""
-    parser.add_argument("--judge", choices=JUDGES, default=None,
-                        help="who credits the segments: truth (the robot's true progress along"
-                             " the course; only where the device sends ground truth: sim,"
-                             " emulator, mock), markers (the marker sensors' count), or operator"
-                             f" (you, {operator_asked}). Default: truth where there is ground"
-                             " truth, else markers; see docs/episode.md")
+    parser.add_argument(
+        "--judge",
+        choices=JUDGES,
+        default=None,
+        help="who credits the segments: truth (the robot's true progress along"
+        " the course; only where the device sends ground truth: sim,"
+        " emulator, mock), markers (the marker sensors' count), or operator"
+        f" (you, {operator_asked}). Default: truth where there is ground"
+        " truth, else markers; see docs/episode.md",
+    )

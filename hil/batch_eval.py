@@ -15,6 +15,7 @@ Controllers: trained agents (hil.learning.agent_file.Agent, or a
 QController driving one), which act greedily as QController does, and the P
 and PD controllers (hil.controllers.pd.PDController).
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -48,17 +49,17 @@ class Policies(NamedTuple):
     Q-table policy (kind 0) or a PD law (kind 1); the other kind's fields
     are unused."""
 
-    kind: np.ndarray          # (P,) int64
-    q: np.ndarray             # (P, 2, states, actions) float64, padded
-    n_actions: np.ndarray     # (P,) int64
-    mimo: np.ndarray          # (P,) bool
-    act_left: np.ndarray      # (P, actions)
+    kind: np.ndarray  # (P,) int64
+    q: np.ndarray  # (P, 2, states, actions) float64, padded
+    n_actions: np.ndarray  # (P,) int64
+    mimo: np.ndarray  # (P,) bool
+    act_left: np.ndarray  # (P, actions)
     act_right: np.ndarray
-    buckets: np.ndarray       # (P,) int64: the agent's encoder
+    buckets: np.ndarray  # (P,) int64: the agent's encoder
     e_max: np.ndarray
-    previous: np.ndarray      # (P,) bool
-    hold: np.ndarray          # (P,) int64: the agent's decision interval, in samples
-    base: np.ndarray          # (P,) the PD law's gains
+    previous: np.ndarray  # (P,) bool
+    hold: np.ndarray  # (P,) int64: the agent's decision interval, in samples
+    base: np.ndarray  # (P,) the PD law's gains
     kp: np.ndarray
     kd: np.ndarray
 
@@ -77,15 +78,20 @@ def policies(controllers: list[Evaluable], ts_s: float) -> Policies:
     agents = [_agent_of(c) for c in controllers]
     for c, a in zip(controllers, agents):
         if a is None and not isinstance(c, PDController):
-            raise TypeError(f"evaluate_batch drives trained agents and P/PD controllers,"
-                            f" not {type(c).__name__}: evaluate it with hil.evaluation.evaluate")
+            raise TypeError(
+                f"evaluate_batch drives trained agents and P/PD controllers,"
+                f" not {type(c).__name__}: evaluate it with hil.evaluation.evaluate"
+            )
         if isinstance(c, PDController):
             if c.ts != ts_s:
-                raise ValueError(f"controller {c.name} is made for a {c.ts * 1e3:g} ms period"
-                                 f" and the robot samples every {ts_s * 1e3:g} ms")
+                raise ValueError(
+                    f"controller {c.name} is made for a {c.ts * 1e3:g} ms period"
+                    f" and the robot samples every {ts_s * 1e3:g} ms"
+                )
             if any(np.any(g != g[0]) for g in (c.base, c.kp, c.kd)):
-                raise ValueError(f"controller {c.name} holds a grid of gains: give one"
-                                 f" PDController per setting")
+                raise ValueError(
+                    f"controller {c.name} holds a grid of gains: give one PDController per setting"
+                )
     n = len(controllers)
     states = max([a.q.shape[1] for a in agents if a is not None], default=1)
     width = max([a.config.action_set.size for a in agents if a is not None], default=1)
@@ -102,13 +108,14 @@ def policies(controllers: list[Evaluable], ts_s: float) -> Policies:
             continue
         aset = a.config.action_set
         kind[i] = Q_POLICY
-        q[i, :a.q.shape[0], :a.q.shape[1], :aset.size] = a.q
+        q[i, : a.q.shape[0], : a.q.shape[1], : aset.size] = a.q
         n_actions[i], mimo[i] = aset.size, aset.mimo
-        act_l[i, :aset.size], act_r[i, :aset.size] = aset.left, aset.right
+        act_l[i, : aset.size], act_r[i, : aset.size] = aset.left, aset.right
         buckets[i], e_max[i], previous[i] = a.encoder.buckets, a.encoder.e_max, a.encoder.previous
         hold[i] = a.config.hold
-    return Policies(kind, q, n_actions, mimo, act_l, act_r, buckets, e_max, previous, hold, base,
-                    kp, kd)
+    return Policies(
+        kind, q, n_actions, mimo, act_l, act_r, buckets, e_max, previous, hold, base, kp, kd
+    )
 
 
 @njit(cache=True, inline="always")
@@ -123,11 +130,20 @@ def _drive(sp, ss, sensors, markers, rules, geometry, js, pol, p, i, reverse, st
     """Robot i's whole try with policy p, as run_episode drives a SimDevice:
     (steps, summed reward). The order of the work, and of each sum, is the
     one-robot loop's, so every number comes out the same."""
-    ss.rng[i] = stream                          # SimDevice.start_episode: reseed, place, read
+    ss.rng[i] = stream  # SimDevice.start_episode: reseed, place, read
     physics.place_robot(sp, ss, i, reverse)
     physics.read_robot(sp, ss, i, sensors, markers)
-    begin_robot(rules, geometry, js, i, sensors, markers, np.rint(ss.t[i] * 1e6) / 1e6,
-                float(np.float32(ss.progress[i])), reverse)
+    begin_robot(
+        rules,
+        geometry,
+        js,
+        i,
+        sensors,
+        markers,
+        np.rint(ss.t[i] * 1e6) / 1e6,
+        float(np.float32(ss.progress[i])),
+        reverse,
+    )
     kind, n, mimo = pol.kind[p], pol.n_actions[p], pol.mimo[p]
     buckets, e_max, use_prev = pol.buckets[p], pol.e_max[p], pol.previous[p]
     base, kp, kd = pol.base[p], pol.kp[p], pol.kd[p]
@@ -137,7 +153,7 @@ def _drive(sp, ss, sensors, markers, rules, geometry, js, pol, p, i, reverse, st
     steps, total = 0, 0.0
     while js.end[i] == RUNNING:
         e = js.error[i]
-        if kind == Q_POLICY:                    # QController.act
+        if kind == Q_POLICY:  # QController.act
             cur = symbol(e, js.seen[i], buckets, e_max)
             prev = cur if fresh else prev_symbol
             s = state(cur, prev, symbol_count(buckets), use_prev)
@@ -148,7 +164,7 @@ def _drive(sp, ss, sensors, markers, rules, geometry, js, pol, p, i, reverse, st
             held_left -= 1
             left, right = pol.act_left[p, a0], pol.act_right[p, a1]
             prev_symbol = cur
-        else:                                   # hil.controllers.pd._act
+        else:  # hil.controllers.pd._act
             before = e if fresh else prev_error
             turn = kp * e + kd * (e - before) / ts
             prev_error = e
@@ -158,26 +174,68 @@ def _drive(sp, ss, sensors, markers, rules, geometry, js, pol, p, i, reverse, st
         left, right = _wire_duty(left), _wire_duty(right)
         physics.step_robot(sp, ss, i, left, right)
         physics.read_robot(sp, ss, i, sensors, markers)
-        total += update_robot(rules, geometry, js, i, sensors, markers,
-                              np.rint(ss.t[i] * 1e6) / 1e6, left, right,
-                              float(np.float32(ss.progress[i])),
-                              float(np.float32(ss.off_track[i])), True)
+        total += update_robot(
+            rules,
+            geometry,
+            js,
+            i,
+            sensors,
+            markers,
+            np.rint(ss.t[i] * 1e6) / 1e6,
+            left,
+            right,
+            float(np.float32(ss.progress[i])),
+            float(np.float32(ss.off_track[i])),
+            True,
+        )
         steps += 1
     return steps, total
 
 
 # The contexts come in by their parts: a parallel loop takes tuples one level deep.
 @njit(parallel=True, cache=True, nogil=True)
-def _drive_all(sp, ss, sensors, markers, rules, geometry, js, pol, policy, reverse, streams, ts,
-               steps_out, reward_out):
+def _drive_all(
+    sp,
+    ss,
+    sensors,
+    markers,
+    rules,
+    geometry,
+    js,
+    pol,
+    policy,
+    reverse,
+    streams,
+    ts,
+    steps_out,
+    reward_out,
+):
     for i in prange(policy.size):
-        steps_out[i], reward_out[i] = _drive(sp, ss, sensors, markers, rules, geometry, js, pol,
-                                             policy[i], i, reverse[i], streams[i], ts)
+        steps_out[i], reward_out[i] = _drive(
+            sp,
+            ss,
+            sensors,
+            markers,
+            rules,
+            geometry,
+            js,
+            pol,
+            policy[i],
+            i,
+            reverse[i],
+            streams[i],
+            ts,
+        )
 
 
-def evaluate_batch(controllers: list[Evaluable], profile: RobotProfile, track: Track,
-                   rules: EpisodeRules | None = None, tries: int = 5, seed: int = 0,
-                   ) -> list[list[EpisodeResult]]:
+def evaluate_batch(
+    controllers: list[Evaluable],
+    profile: RobotProfile,
+    track: Track,
+    rules: EpisodeRules | None = None,
+    tries: int = 5,
+    seed: int = 0,
+) -> list[list[EpisodeResult]]:
     """Each controller's `tries` tries on `track`, per controller and try:
     the results `hil eval --device sim --seed SEED --tries TRIES` gives each
     (the same directions and device seeds, hil.episode.try_seeds(seed)).
@@ -185,8 +243,10 @@ def evaluate_batch(controllers: list[Evaluable], profile: RobotProfile, track: T
     default; the operator judge needs a person and cannot run here."""
     rules = rules if rules is not None else EpisodeRules.for_run(track, profile)
     if rules.judge == "operator":
-        raise ValueError("the operator judge asks a person about every try: evaluate with"
-                         " hil.evaluation.evaluate and a referee")
+        raise ValueError(
+            "the operator judge asks a person about every try: evaluate with"
+            " hil.evaluation.evaluate and a referee"
+        )
     if tries < 1:
         raise ValueError(f"tries {tries}: expected at least 1")
     if not controllers:
@@ -194,7 +254,7 @@ def evaluate_batch(controllers: list[Evaluable], profile: RobotProfile, track: T
     pol = policies(list(controllers), profile.ts_s)
     plan = try_seeds(seed, tries)
     c, n = len(controllers), len(controllers) * tries
-    policy = np.repeat(np.arange(c, dtype=np.int64), tries)      # robot i: controller i // tries
+    policy = np.repeat(np.arange(c, dtype=np.int64), tries)  # robot i: controller i // tries
     reverse = np.array([int(rev) for rev, _ in plan] * c, np.int64)
     streams = np.array([seed_states(dev_seed, 1)[0] for _, dev_seed in plan] * c, np.uint64)
     sim = BatchSim(profile, track, n=n)
@@ -204,12 +264,35 @@ def evaluate_batch(controllers: list[Evaluable], profile: RobotProfile, track: T
     # handed out a few robots at a time: a lap takes ten times as many steps as a
     # try that loses the line at once, so equal shares up front leave cores idle
     with parallel_chunksize(4):
-        _drive_all(sim.params, sim.state, sensors, markers, *judged.judging, pol, policy,
-                   reverse, streams, profile.ts_s, steps, reward)
+        _drive_all(
+            sim.params,
+            sim.state,
+            sensors,
+            markers,
+            *judged.judging,
+            pol,
+            policy,
+            reverse,
+            streams,
+            profile.ts_s,
+            steps,
+            reward,
+        )
     labels = [track.direction_label(bool(rev)) for rev, _ in plan]
-    return [[verdict(judged, k * tries + t, True, int(steps[k * tries + t]),
-                     float(reward[k * tries + t]), labels[t]) for t in range(tries)]
-            for k in range(c)]
+    return [
+        [
+            verdict(
+                judged,
+                k * tries + t,
+                True,
+                int(steps[k * tries + t]),
+                float(reward[k * tries + t]),
+                labels[t],
+            )
+            for t in range(tries)
+        ]
+        for k in range(c)
+    ]
 
 
 def best_of(tries: list[EpisodeResult]) -> float:

@@ -4,6 +4,7 @@ This is the fast path: the same rules (hil.rules) as the device loop, over a
 BatchSim. `hil tune` uses it to try a grid of gains in a single batch, and
 training builds on it.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -21,12 +22,19 @@ class BatchResult:
     segments: np.ndarray
     time_s: np.ndarray
     score: np.ndarray
-    end: np.ndarray           # codes of hil.rules
+    end: np.ndarray  # codes of hil.rules
     total_reward: np.ndarray
 
 
-def run_batch(sim: BatchSim, controller: Controller, rules: EpisodeRules,
-              reverse: np.ndarray, progress=None, watch=None, truth: bool = True) -> BatchResult:
+def run_batch(
+    sim: BatchSim,
+    controller: Controller,
+    rules: EpisodeRules,
+    reverse: np.ndarray,
+    progress=None,
+    watch=None,
+    truth: bool = True,
+) -> BatchResult:
     """Every robot of `sim` drives one episode; finished robots are held still.
 
     `progress(steps, running)` is called every 100 steps if given;
@@ -38,8 +46,14 @@ def run_batch(sim: BatchSim, controller: Controller, rules: EpisodeRules,
     geometry = ArrayGeometry.of(sim.profile)
     state = EpisodeState(rules, geometry, n)
     reading = sim.reset(every, np.asarray(reverse, bool))
-    state.begin(every, reading.sensors, reading.markers, reading.t_s,
-                reading.progress_m if truth else None, reverse)
+    state.begin(
+        every,
+        reading.sensors,
+        reading.markers,
+        reading.t_s,
+        reading.progress_m if truth else None,
+        reverse,
+    )
     controller.reset(every)
     if watch is not None:
         watch(state)
@@ -50,13 +64,22 @@ def run_batch(sim: BatchSim, controller: Controller, rules: EpisodeRules,
         if progress is not None and steps % 100 == 0:
             progress(steps, int(np.count_nonzero(state.end == RUNNING)))
         live = state.end == RUNNING
-        left, right = controller.act(Observation(reading.sensors, reading.markers,
-                                                 state.error, state.seen))
+        left, right = controller.act(
+            Observation(reading.sensors, reading.markers, state.error, state.seen)
+        )
         left = np.where(live, quantize_duty(left), 0.0)
         right = np.where(live, quantize_duty(right), 0.0)
         reading = sim.step(left, right)
-        total += state.update(reading.sensors, reading.markers, reading.t_s, left, right,
-                              *((reading.progress_m, reading.off_track_m) if truth else ()))
+        total += state.update(
+            reading.sensors,
+            reading.markers,
+            reading.t_s,
+            left,
+            right,
+            *((reading.progress_m, reading.off_track_m) if truth else ()),
+        )
         if watch is not None:
             watch(state)
-    return BatchResult(state.segments.copy(), state.t.copy(), state.scores(), state.end.copy(), total)
+    return BatchResult(
+        state.segments.copy(), state.t.copy(), state.scores(), state.end.copy(), total
+    )

@@ -7,6 +7,7 @@ A record is one frame as the bench logged it: (t_ns, direction, can_id,
 data), the log time in nanoseconds since the epoch, "rx" (the robot sent
 it) or "tx" (the bench sent it), the 11-bit arbitration id and the bytes.
 Records stream through: the writers buffer no more than a container."""
+
 from __future__ import annotations
 
 from collections.abc import Iterable
@@ -23,7 +24,7 @@ Record = tuple[int, str, int, bytes]
 # name: (suffix, python-can writer, the file's open mode)
 FORMATS = {
     "asc": (".asc", can.ASCWriter, "w"),
-    "blf": (".blf", can.BLFWriter, "w+b"),         # BLF writes its header last, seeking back
+    "blf": (".blf", can.BLFWriter, "w+b"),  # BLF writes its header last, seeking back
     "candump": (".log", can.CanutilsLogWriter, "w"),
 }
 
@@ -41,8 +42,9 @@ def can_format_for(path: str | Path) -> str:
         if suffix == known:
             return name
     choices = ", ".join(f"{s} ({name})" for name, s in can_log_formats().items())
-    raise UsageError(f"{path}: cannot tell the CAN log format from the suffix"
-                     f" '{suffix}' (expected {choices})")
+    raise UsageError(
+        f"{path}: cannot tell the CAN log format from the suffix '{suffix}' (expected {choices})"
+    )
 
 
 class _Unclosed:
@@ -59,8 +61,13 @@ class _Unclosed:
         self._file.flush()
 
 
-def write_can_log(records: Iterable[Record], out_path: str | Path, fmt: str | None = None,
-                  channel: str = "can0", overwrite: bool = False) -> int:
+def write_can_log(
+    records: Iterable[Record],
+    out_path: str | Path,
+    fmt: str | None = None,
+    channel: str = "can0",
+    overwrite: bool = False,
+) -> int:
     """Write `records` to `out_path` in `fmt` (asc, blf, candump; None: by the
     path's suffix), atomically; returns the number of frames written.
 
@@ -77,8 +84,11 @@ def write_can_log(records: Iterable[Record], out_path: str | Path, fmt: str | No
     check_writable(out_path, overwrite)
     count = 0
     with atomic_write(out_path, mode) as f:
-        writer = writer_class(_Unclosed(f), channel=channel) if fmt == "candump" \
+        writer = (
+            writer_class(_Unclosed(f), channel=channel)
+            if fmt == "candump"
             else writer_class(_Unclosed(f))
+        )
         try:
             for count, record in enumerate(records, 1):
                 writer.on_message_received(_message(record, channel, count))
@@ -92,7 +102,15 @@ def _message(record: Record, channel: str, number: int) -> can.Message:
     if direction not in ("rx", "tx"):
         raise UsageError(f"wire record {number}: direction {direction!r} (expected 'rx' or 'tx')")
     if can_id is None:
-        raise UsageError(f"wire record {number} has no CAN id: the log holds serial bytes, not"
-                         f" CAN frames (a CAN log comes from a run on --device can:...)")
-    return can.Message(timestamp=t_ns / 1e9, arbitration_id=can_id, is_extended_id=can_id > 0x7FF,
-                       data=data, is_rx=direction == "rx", channel=channel)
+        raise UsageError(
+            f"wire record {number} has no CAN id: the log holds serial bytes, not"
+            f" CAN frames (a CAN log comes from a run on --device can:...)"
+        )
+    return can.Message(
+        timestamp=t_ns / 1e9,
+        arbitration_id=can_id,
+        is_extended_id=can_id > 0x7FF,
+        data=data,
+        is_rx=direction == "rx",
+        channel=channel,
+    )

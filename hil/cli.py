@@ -3,6 +3,7 @@
 Each command is a module of hil/commands/ that registers its own subparser
 (options, help, run function); this file lists them, in the order `hil
 --help` shows them, and maps errors to exit statuses."""
+
 from __future__ import annotations
 
 import argparse
@@ -12,15 +13,45 @@ import traceback
 from devices.device import DeviceError
 from devices.world.config import ConfigError
 from hil import __version__, config, first_run, interrupts
-from hil.commands import (calibrate, check_robot, emulate, evaluate, firmware, flash, offline,
-                          ports, replay, reproduce, sweep, tracks, train, tui, tune)
+from hil.commands import (
+    calibrate,
+    check_robot,
+    emulate,
+    evaluate,
+    firmware,
+    flash,
+    offline,
+    ports,
+    replay,
+    reproduce,
+    sweep,
+    tracks,
+    train,
+    tui,
+    tune,
+)
 from hil.errors import UsageError
 from hil.files import OutputError, StorageError
 from hil.training_run import LogFramesError
 from logs.recorder import RecorderError
 
-COMMANDS = (evaluate, train, reproduce, sweep, emulate, firmware, flash, ports, replay, offline, tui, tracks, tune,
-            calibrate, check_robot)
+COMMANDS = (
+    evaluate,
+    train,
+    reproduce,
+    sweep,
+    emulate,
+    firmware,
+    flash,
+    ports,
+    replay,
+    offline,
+    tui,
+    tracks,
+    tune,
+    calibrate,
+    check_robot,
+)
 
 
 class HelpFormatter(argparse.HelpFormatter):
@@ -44,10 +75,13 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser(with_config: bool = True) -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="hil", description="Hardware-in-the-loop bench for Q-learning"
-                           " line followers: train and evaluate controllers on the simulator, the"
-                           " emulated robot, the firmware on simavr or a robot on a serial port or"
-                           " CAN bus, and replay, retrain from and export what they record.")
+    parser = OneLineParser(
+        prog="hil",
+        description="Hardware-in-the-loop bench for Q-learning"
+        " line followers: train and evaluate controllers on the simulator, the"
+        " emulated robot, the firmware on simavr or a robot on a serial port or"
+        " CAN bus, and replay, retrain from and export what they record.",
+    )
     parser.add_argument("--version", action="version", version=f"hil {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for command in COMMANDS:
@@ -76,26 +110,31 @@ ASKS_ABOUT_HIL = ("-h", "--help", "--version")
 
 def asks_about_hil(argv: list[str]) -> bool:
     """Whether `argv` asks for help or the version (before any `--`)."""
-    words = argv[:argv.index("--")] if "--" in argv else argv
+    words = argv[: argv.index("--")] if "--" in argv else argv
     return any(word in ASKS_ABOUT_HIL for word in words)
 
 
 def main(argv: list[str] | None = None) -> int:
     try:
         parser = build_parser()
-    except ConfigError as exc:            # the config file, before any command is chosen
+    except ConfigError as exc:  # the config file, before any command is chosen
         if not asks_about_hil(sys.argv[1:] if argv is None else argv):
             print(f"hil: error: {exc}", file=sys.stderr)
             return 2
-        print(f"hil: warning: {exc}; the file is ignored for --help and --version, and"
-              f" other commands refuse it", file=sys.stderr)
+        print(
+            f"hil: warning: {exc}; the file is ignored for --help and --version, and"
+            f" other commands refuse it",
+            file=sys.stderr,
+        )
         parser = build_parser(with_config=False)
     args = parser.parse_args(argv)
     # Ctrl-C and SIGTERM both end a command as KeyboardInterrupt (every device
     # loop commands zero duty on the way out), but never halfway through a
     # compile nor while a training's work is written (hil/interrupts.py)
-    with interrupts.installed(f"hil {args.command}"), \
-            first_run.announcing(first_run.stage_of(args), _say(args.command)):
+    with (
+        interrupts.installed(f"hil {args.command}"),
+        first_run.announcing(first_run.stage_of(args), _say(args.command)),
+    ):
         return _run(args)
 
 
@@ -106,10 +145,10 @@ def _say(command: str):
 
 def _run(args: argparse.Namespace) -> int:
     try:
-        if getattr(args, "check", None) is not None:     # checks across options (hil train's batch)
+        if getattr(args, "check", None) is not None:  # checks across options (hil train's batch)
             args.check(args)
         return args.run(args) or 0
-    except StorageError as exc:          # an OutputError, but the run's failure, not the input's
+    except StorageError as exc:  # an OutputError, but the run's failure, not the input's
         print(f"hil {args.command}: write error: {exc}", file=sys.stderr)
         return 1
     except BAD_INPUT as exc:
@@ -119,19 +158,23 @@ def _run(args: argparse.Namespace) -> int:
         print(f"hil {args.command}: device error: {exc}", file=sys.stderr)
         return 1
     except RecorderError as exc:
-        print(f"hil {args.command}: log error: {exc}; what was written before stays readable",
-              file=sys.stderr)
+        print(
+            f"hil {args.command}: log error: {exc}; what was written before stays readable",
+            file=sys.stderr,
+        )
         return 1
     except KeyboardInterrupt:
         print(f"hil {args.command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
-    except Exception:                    # noqa: BLE001: every expected error is mapped above
+    except Exception:  # every expected error is mapped above
         # anything else is a bug of ours, not the user's input: its traceback,
         # and a line that says so (docs/faults.md)
         traceback.print_exc()
-        print(f"hil {args.command}: this is a bug in hil {__version__}, not a fault in your input"
-              " or your robot; please report it with the traceback above", file=sys.stderr)
+        print(
+            f"hil {args.command}: this is a bug in hil {__version__}, not a fault in your input"
+            " or your robot; please report it with the traceback above",
+            file=sys.stderr,
+        )
         return 1
-

@@ -14,6 +14,7 @@ checked by the option's own declaration (its type and choices), so the file
 is refused exactly where the command line would refuse the value, with one
 line naming the file, the key and what was expected (docs/config.md).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,8 +32,11 @@ ENV = "HIL_CONFIG"
 # the options a config file may set, as the command line spells them (less "--")
 KEYS = ("device", "robot", "track", "log-dir", "judge")
 # keys whose value may be a file or folder: read relative to the config file's folder
-_PATHS = {"robot": ("robot profile", builtin_profile_names),
-          "track": ("track", builtin_names), "log-dir": ("folder", lambda: [])}
+_PATHS = {
+    "robot": ("robot profile", builtin_profile_names),
+    "track": ("track", builtin_names),
+    "log-dir": ("folder", lambda: []),
+}
 # where a top-level key would change what a command is rather than set a lab's
 # default; a table named after the command still sets it
 NOT_FROM_TOP_LEVEL = {
@@ -69,7 +73,7 @@ def shown(path: Path) -> str:
 
 @dataclass
 class Config:
-    path: Path | None                                   # None: no file
+    path: Path | None  # None: no file
     top: dict[str, str] = field(default_factory=dict)
     tables: dict[str, dict[str, str]] = field(default_factory=dict)
 
@@ -98,11 +102,13 @@ def load(env: dict[str, str] | None = None) -> Config:
 
 def _value(config: Config, table: str | None, key: str, value) -> str:
     if key not in KEYS:
-        raise ConfigError(f"{config.where(table, key)}: unknown key, expected one of"
-                          f" {', '.join(KEYS)}")
+        raise ConfigError(
+            f"{config.where(table, key)}: unknown key, expected one of {', '.join(KEYS)}"
+        )
     if not isinstance(value, str) or not value:
-        raise ConfigError(f"{config.where(table, key)}: expected a non-empty string, got"
-                          f" {quoted(value)}")
+        raise ConfigError(
+            f"{config.where(table, key)}: expected a non-empty string, got {quoted(value)}"
+        )
     if key not in _PATHS:
         return value
     what, builtins = _PATHS[key]
@@ -112,13 +118,16 @@ def _value(config: Config, table: str | None, key: str, value) -> str:
     path = path if path.is_absolute() else config.path.parent / path
     try:
         found = key == "log-dir" or path.is_file()
-    except OSError as exc:                # a name too long for the OS, a loop of links
-        raise ConfigError(f"{config.where(table, key)}: {printable(value)}:"
-                          f" {exc.strerror or exc}") from None
+    except OSError as exc:  # a name too long for the OS, a loop of links
+        raise ConfigError(
+            f"{config.where(table, key)}: {printable(value)}: {exc.strerror or exc}"
+        ) from None
     if not found:
-        raise ConfigError(f"{config.where(table, key)}: expected a built-in {what}"
-                          f" ({', '.join(builtins())}) or a {what} file, got"
-                          f" '{printable(value)}' (no file {printable(str(path), 400)})")
+        raise ConfigError(
+            f"{config.where(table, key)}: expected a built-in {what}"
+            f" ({', '.join(builtins())}) or a {what} file, got"
+            f" '{printable(value)}' (no file {printable(str(path), 400)})"
+        )
     return str(path)
 
 
@@ -129,42 +138,51 @@ def apply(commands: dict[str, argparse.ArgumentParser], config: Config) -> None:
         return
     for table in config.tables:
         if table not in commands:
-            raise ConfigError(f"{config.path}: [{table}]: unknown table, expected a command"
-                              f" ({', '.join(commands)})")
+            raise ConfigError(
+                f"{config.path}: [{table}]: unknown table, expected a command"
+                f" ({', '.join(commands)})"
+            )
     for name, parser in commands.items():
         table = config.tables.get(name, {})
-        options = {a.option_strings[0][2:]: a for a in parser._actions
-                   if a.option_strings and a.option_strings[0][2:] in KEYS}
+        options = {
+            a.option_strings[0][2:]: a
+            for a in parser._actions
+            if a.option_strings and a.option_strings[0][2:] in KEYS
+        }
         for key in table:
             if key not in options:
                 raise ConfigError(f"{config.where(name, key)}: hil {name} has no --{key}")
         for key, action in options.items():
             if key in table:
                 _set(action, config, name, key, table[key])
-            elif (key in config.top and (name, key) not in NOT_FROM_TOP_LEVEL
-                  and not action.required):
+            elif (
+                key in config.top and (name, key) not in NOT_FROM_TOP_LEVEL and not action.required
+            ):
                 _set(action, config, None, key, config.top[key])
 
 
-def _set(action: argparse.Action, config: Config, table: str | None, key: str,
-         value: str) -> None:
+def _set(action: argparse.Action, config: Config, table: str | None, key: str, value: str) -> None:
     if action.required:
-        raise ConfigError(f"{config.where(table, key)}: hil {table}'s --{key} is required on the"
-                          f" command line, a config file cannot set it")
+        raise ConfigError(
+            f"{config.where(table, key)}: hil {table}'s --{key} is required on the"
+            f" command line, a config file cannot set it"
+        )
     try:
         checked = action.type(value) if action.type is not None else value
-    except argparse.ArgumentTypeError as exc:   # its words quote the value: kept short
+    except argparse.ArgumentTypeError as exc:  # its words quote the value: kept short
         raise ConfigError(f"{config.where(table, key)}: {printable(str(exc), 400)}") from None
     if action.choices is not None and checked not in action.choices:
-        raise ConfigError(f"{config.where(table, key)}: expected one of"
-                          f" {', '.join(map(str, action.choices))}, got '{printable(value)}'")
+        raise ConfigError(
+            f"{config.where(table, key)}: expected one of"
+            f" {', '.join(map(str, action.choices))}, got '{printable(value)}'"
+        )
     action.default = checked
     note = f"{value}, from {shown(config.path)}".replace("%", "%%")
     help_text = action.help or ""
     # the declarations say "(default: X" or "Default: X" up to a ';' or ')': the
     # value and its source replace X; a help that names no default gets one
     for pattern, head in ((r"\(default: [^;)]*", "(default: "), (r"Default: [^;)]*", "Default: ")):
-        help_text, found = re.subn(pattern, lambda _: head + note, help_text, count=1)
+        help_text, found = re.subn(pattern, lambda _, head=head: head + note, help_text, count=1)
         if found:
             break
     else:

@@ -3,6 +3,7 @@
 (the hello, an episode's start, a step, a resent command, a stale command,
 garbage on the line, the watchdog, a stop) over the device's own link and
 says whether the robot did what the document asks."""
+
 from __future__ import annotations
 
 import os
@@ -15,13 +16,13 @@ from devices.device import DeviceError
 from devices.protocol import messages as m
 from devices.transports.serial_link import SerialLink
 
-ANSWER_S = 0.25               # a lockstep answer, or a real-time sample, comes within this
+ANSWER_S = 0.25  # a lockstep answer, or a real-time sample, comes within this
 # the robot's 200 ms watchdog, with room for the link and for a robot whose
 # clock waits a while for the bench (hil fil's firmware loop holds it 1 s)
 WATCHDOG_WAIT_S = 1.6
-REALTIME_SAMPLES = 8          # frames a real-time robot is watched (and answered) for
-HEARTBEAT_WAIT_S = 1.2        # two of the robot's 0.5 s heartbeat periods and some
-WATCHDOG_DUTY = 1000          # 0.1 duty on the wire: the one command that moves the robot
+REALTIME_SAMPLES = 8  # frames a real-time robot is watched (and answered) for
+HEARTBEAT_WAIT_S = 1.2  # two of the robot's 0.5 s heartbeat periods and some
+WATCHDOG_DUTY = 1000  # 0.1 duty on the wire: the one command that moves the robot
 
 
 # The clauses, in the order they are checked (SAMPLES: a real-time robot's STEP)
@@ -40,9 +41,9 @@ HELLO_SECTION = "The exchange 1; What the bench accepts in INFO"
 
 @dataclass(frozen=True)
 class Verdict:
-    clause: str               # what the document asks, in a few words
-    section: str              # where docs/protocol.md says it
-    outcome: str              # "kept", "broken" or "not applicable"
+    clause: str  # what the document asks, in a few words
+    section: str  # where docs/protocol.md says it
+    outcome: str  # "kept", "broken" or "not applicable"
     detail: str = ""
 
     def as_dict(self) -> dict:
@@ -56,8 +57,8 @@ class Session:
     def __init__(self, device) -> None:
         self.device = device
         self.link = device.link
-        self.errors: list[m.Error] = []      # every ERROR the robot sent, in order
-        self.pending: deque = deque()        # received, not yet looked at
+        self.errors: list[m.Error] = []  # every ERROR the robot sent, in order
+        self.pending: deque = deque()  # received, not yet looked at
 
     def send(self, msg_type, *body) -> int:
         seq = self.device.next_seq()
@@ -94,8 +95,11 @@ class Session:
 
 
 def sensor(sample: int | None = None, cmd_seq: int | None = None) -> Callable[[object], bool]:
-    return lambda x: (isinstance(x, m.Sensor) and (sample is None or x.sample == sample)
-                      and (cmd_seq is None or x.cmd_seq == cmd_seq))
+    return lambda x: (
+        isinstance(x, m.Sensor)
+        and (sample is None or x.sample == sample)
+        and (cmd_seq is None or x.cmd_seq == cmd_seq)
+    )
 
 
 def check_robot(device, start_wait_s: float = 30.0) -> list[Verdict]:
@@ -111,27 +115,56 @@ def check_robot(device, start_wait_s: float = 30.0) -> list[Verdict]:
         add(Verdict(HELLO, HELLO_SECTION, "broken", str(exc)))
         return verdicts + _unreached("no hello")
     mode = "lockstep" if device.lockstep else "real time"
-    add(Verdict(HELLO, HELLO_SECTION, "kept", f"{info.identity!r}: {info.sensor_count}"
-                f" sensors, Ts {info.ts_s * 1e3:g} ms, {mode}"
-                f"{', operator' if device.operator else ''}"))
+    add(
+        Verdict(
+            HELLO,
+            HELLO_SECTION,
+            "kept",
+            f"{info.identity!r}: {info.sensor_count}"
+            f" sensors, Ts {info.ts_s * 1e3:g} ms, {mode}"
+            f"{', operator' if device.operator else ''}",
+        )
+    )
     s = Session(device)
     heartbeat = s.wait_for(lambda x: isinstance(x, m.Heartbeat), HEARTBEAT_WAIT_S)
-    add(Verdict(HEARTBEAT, "The robot's watchdog", "kept" if heartbeat else "broken",
-                "" if heartbeat else f"none within {HEARTBEAT_WAIT_S:g} s"))
+    add(
+        Verdict(
+            HEARTBEAT,
+            "The robot's watchdog",
+            "kept" if heartbeat else "broken",
+            "" if heartbeat else f"none within {HEARTBEAT_WAIT_S:g} s",
+        )
+    )
     start_seq = s.send(m.EpisodeStart, False, 0)
     # info, not the wire's hello: a robot whose start button this process
     # presses itself (the firmware in the loop) needs no person
     wait = start_wait_s if info.operator else 2.0
     if info.operator:
-        print(f"check-robot: place the robot at the start and press its start button"
-              f" (waiting {wait:g} s)", file=sys.stderr, flush=True)
+        print(
+            f"check-robot: place the robot at the start and press its start button"
+            f" (waiting {wait:g} s)",
+            file=sys.stderr,
+            flush=True,
+        )
     first = s.wait_for(sensor(sample=0), wait)
     if first is None:
-        add(Verdict(START, "The exchange 2", "broken", f"no SENSOR of sample 0 within {wait:g} s"
-                    f" of EPISODE_START seq {start_seq}"))
+        add(
+            Verdict(
+                START,
+                "The exchange 2",
+                "broken",
+                f"no SENSOR of sample 0 within {wait:g} s of EPISODE_START seq {start_seq}",
+            )
+        )
         return verdicts + _unreached("no episode")
-    add(Verdict(START, "The exchange 2", "kept" if first.cmd_seq == 0 else "broken",
-                "" if first.cmd_seq == 0 else f"sample 0 carries cmd_seq {first.cmd_seq}, not 0"))
+    add(
+        Verdict(
+            START,
+            "The exchange 2",
+            "kept" if first.cmd_seq == 0 else "broken",
+            "" if first.cmd_seq == 0 else f"sample 0 carries cmd_seq {first.cmd_seq}, not 0",
+        )
+    )
     sample = _lockstep_checks(s, add) if device.lockstep else _realtime_checks(s, add)
     _watchdog_check(s, add, sample)
     _stop_check(s, add)
@@ -143,28 +176,56 @@ def _lockstep_checks(s: Session, add) -> int:
     seq = s.send(m.Command, 0, 0, 0)
     one = s.wait_for(sensor(cmd_seq=seq), ANSWER_S)
     ok = one is not None and one.sample == 1
-    add(Verdict(STEP, "The exchange 3; Sample numbers", "kept" if ok else "broken",
-                "" if ok else ("no answer" if one is None else f"answered with sample {one.sample}")))
+    add(
+        Verdict(
+            STEP,
+            "The exchange 3; Sample numbers",
+            "kept" if ok else "broken",
+            "" if ok else ("no answer" if one is None else f"answered with sample {one.sample}"),
+        )
+    )
     if not ok:
         return 0 if one is None else one.sample
-    again = s.send(m.Command, 0, 0, 0)                 # the host lost the answer: the same sample
+    again = s.send(m.Command, 0, 0, 0)  # the host lost the answer: the same sample
     repeat = s.wait_for(sensor(cmd_seq=again), ANSWER_S)
     ok = repeat is not None and repeat.sample == 1
-    add(Verdict(RESEND, "The exchange 3 (lockstep)", "kept" if ok else "broken",
-                "" if ok else ("no answer" if repeat is None
-                               else f"answered with sample {repeat.sample}, not 1 again")))
+    add(
+        Verdict(
+            RESEND,
+            "The exchange 3 (lockstep)",
+            "kept" if ok else "broken",
+            ""
+            if ok
+            else (
+                "no answer"
+                if repeat is None
+                else f"answered with sample {repeat.sample}, not 1 again"
+            ),
+        )
+    )
     stale = s.send(m.Command, 0, 0, (1 - 5) & 0xFFFF)  # a command for a sample long past
     moved = [x for x in s.quiet(0.1) if isinstance(x, m.Sensor) and x.cmd_seq == stale]
-    add(Verdict(STALE, "What a robot does: a COMMAND for another sample",
-                "kept" if not moved else "broken",
-                "" if not moved else f"answered it with sample {moved[0].sample}"))
+    add(
+        Verdict(
+            STALE,
+            "What a robot does: a COMMAND for another sample",
+            "kept" if not moved else "broken",
+            "" if not moved else f"answered it with sample {moved[0].sample}",
+        )
+    )
     if not _garbage(s, add):
         return 1
     seq = s.send(m.Command, 0, 0, 1)
     two = s.wait_for(sensor(cmd_seq=seq), ANSWER_S)
     ok = two is not None and two.sample == 2
-    add(Verdict(GARBAGE, "Framing (serial)", "kept" if ok else "broken",
-                "" if ok else "no answer to the next COMMAND"))
+    add(
+        Verdict(
+            GARBAGE,
+            "Framing (serial)",
+            "kept" if ok else "broken",
+            "" if ok else "no answer to the next COMMAND",
+        )
+    )
     return 2 if ok else 1
 
 
@@ -180,18 +241,25 @@ def _garbage(s: Session, add) -> bool:
 
 def _realtime_checks(s: Session, add) -> int:
     """The real-time clauses; the newest sample number seen."""
-    samples = []                             # answered as a bench would, at zero duty
-    s.send(m.Command, 0, 0, 0)               # sample 0's answer
+    samples = []  # answered as a bench would, at zero duty
+    s.send(m.Command, 0, 0, 0)  # sample 0's answer
     while len(samples) < REALTIME_SAMPLES:
         frame = s.wait_for(sensor(), ANSWER_S)
         if frame is None:
             break
         samples.append(frame.sample)
         s.send(m.Command, 0, 0, frame.sample)
-    forward = len(samples) >= 2 and all(((b - a) & 0xFFFF) in range(1, 0x8000)
-                                        for a, b in zip(samples, samples[1:]))
-    add(Verdict(SAMPLES, "The exchange 3; Sample numbers", "kept" if forward else "broken",
-                f"samples {samples[:6]}{'...' if len(samples) > 6 else ''}"))
+    forward = len(samples) >= 2 and all(
+        ((b - a) & 0xFFFF) in range(1, 0x8000) for a, b in zip(samples, samples[1:])
+    )
+    add(
+        Verdict(
+            SAMPLES,
+            "The exchange 3; Sample numbers",
+            "kept" if forward else "broken",
+            f"samples {samples[:6]}{'...' if len(samples) > 6 else ''}",
+        )
+    )
     for clause in (RESEND, STALE):
         add(Verdict(clause, "The exchange 3 (lockstep)", "not applicable", "a real-time robot"))
     newest = samples[-1] if samples else 0
@@ -208,19 +276,34 @@ def _realtime_checks(s: Session, add) -> int:
             applied = frame
             break
         after.add(s.send(m.Command, 0, 0, frame.sample))
-    add(Verdict(GARBAGE, "Framing (serial)", "kept" if applied else "broken",
-                "" if applied else f"no frame applied a COMMAND sent after it in"
-                f" {REALTIME_SAMPLES} samples"))
+    add(
+        Verdict(
+            GARBAGE,
+            "Framing (serial)",
+            "kept" if applied else "broken",
+            ""
+            if applied
+            else f"no frame applied a COMMAND sent after it in {REALTIME_SAMPLES} samples",
+        )
+    )
     return newest
 
 
 def _watchdog_check(s: Session, add, sample: int) -> None:
     # the watchdog stops motors that run: one COMMAND at a low duty, then none
     s.send(m.Command, WATCHDOG_DUTY, WATCHDOG_DUTY, sample)
-    tripped = s.wait_for(lambda x: isinstance(x, m.Error) and x.code == m.ERR_WATCHDOG,
-                         WATCHDOG_WAIT_S) is not None
-    add(Verdict(WATCHDOG, "The robot's watchdog", "kept" if tripped else "broken",
-                "" if tripped else f"no ERROR 4 within {WATCHDOG_WAIT_S:g} s"))
+    tripped = (
+        s.wait_for(lambda x: isinstance(x, m.Error) and x.code == m.ERR_WATCHDOG, WATCHDOG_WAIT_S)
+        is not None
+    )
+    add(
+        Verdict(
+            WATCHDOG,
+            "The robot's watchdog",
+            "kept" if tripped else "broken",
+            "" if tripped else f"no ERROR 4 within {WATCHDOG_WAIT_S:g} s",
+        )
+    )
 
 
 def _stop_check(s: Session, add) -> None:
@@ -230,8 +313,14 @@ def _stop_check(s: Session, add) -> None:
     s.send(m.Command, 0, 0, 0)
     s.quiet(0.15)
     refused = any(e.code == m.ERR_BAD_STATE for e in s.errors[before:])
-    add(Verdict(STOP, "The exchange 4; Messages: code", "kept" if refused else "broken",
-                "" if refused else "no ERROR 3 for a COMMAND after STOP"))
+    add(
+        Verdict(
+            STOP,
+            "The exchange 4; Messages: code",
+            "kept" if refused else "broken",
+            "" if refused else "no ERROR 3 for a COMMAND after STOP",
+        )
+    )
 
 
 def _unreached(why: str) -> list[Verdict]:

@@ -17,6 +17,7 @@ episode that the link or a person cuts short is not learned from: the
 tables and the agent's random stream go back to where the episode began, and
 it is driven again (docs/training-on-a-robot.md).
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -32,8 +33,18 @@ from hil.learning.agent_file import Agent, TrainingState, save_agent
 from hil.learning.curves import EpisodeLog, write_curve
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LearnerConfig
-from hil.learning.trainer import (Learner, agent_of, choose_step, curve_of, draw_direction,
-                                  episode_seeds, learn_step, make_agents, start_learning)
+from hil.learning.trainer import (
+    Learner,
+    agent_of,
+    choose_step,
+    curve_of,
+    draw_direction,
+    episode_seeds,
+    learn_step,
+    make_agents,
+    start_learning,
+)
+
 # ABORTED: a person stopped the try: not learned from, driven again
 from hil.rules import ABORTED, ArrayGeometry, Direct, EpisodeRules, judge_state
 from hil.run_log import link_summary, log_clock
@@ -52,20 +63,29 @@ class TryAborted(Exception):
 @dataclass
 class Attempt:
     result: EpisodeResult
-    episode: int              # the episode number it was (from 1)
-    learned: bool             # it ended under the rules and its transitions count
+    episode: int  # the episode number it was (from 1)
+    learned: bool  # it ended under the rules and its transitions count
     seed: int
     reverse: bool
-    interrupted: bool = False # by Ctrl-C: the run stops after it
+    interrupted: bool = False  # by Ctrl-C: the run stops after it
 
 
 class DeviceTraining:
     """One agent learning on one open device."""
 
-    def __init__(self, device: Device, config: LearnerConfig, encoder: StateEncoder,
-                 seed: int, episodes: int, rules: EpisodeRules, geometry: ArrayGeometry,
-                 labels: tuple[str, str] = ("forward", "reverse"), start: Agent | None = None,
-                 schedule_from: int = 0) -> None:
+    def __init__(
+        self,
+        device: Device,
+        config: LearnerConfig,
+        encoder: StateEncoder,
+        seed: int,
+        episodes: int,
+        rules: EpisodeRules,
+        geometry: ArrayGeometry,
+        labels: tuple[str, str] = ("forward", "reverse"),
+        start: Agent | None = None,
+        schedule_from: int = 0,
+    ) -> None:
         """`start`: an agent to go on from: a checkpoint (it carries its
         episodes, stream and curve) or a simulation-trained agent to fine-tune
         (its tables; eq (24)'s t then counts `schedule_from` episodes before
@@ -109,10 +129,14 @@ class DeviceTraining:
             if on_frame is not None:
                 on_frame(frame, None, state, 0.0, None)
             choice = self._choose(ag, enc, js, 0)
+            shown = None
             while True:
                 cur, s, a0, a1, explored = choice
-                command = MotorCommand(judge.steps + 1, quantize_one(float(ag.act_left[0, a0])),
-                                       quantize_one(float(ag.act_right[0, a1])))
+                command = MotorCommand(
+                    judge.steps + 1,
+                    quantize_one(float(ag.act_left[0, a0])),
+                    quantize_one(float(ag.act_right[0, a1])),
+                )
                 self.device.send(command)
                 if on_frame is not None and judge.steps > 0:
                     on_frame(*shown)
@@ -130,7 +154,7 @@ class DeviceTraining:
                 on_frame(*shown)
         except DeviceError as exc:
             detail = judge.end_by(exc)
-        except TryAborted:             # after the rules ended it, the try stands
+        except TryAborted:  # after the rules ended it, the try stands
             if not learned:
                 end, detail = ABORTED, "stopped by a person"
         except KeyboardInterrupt:
@@ -141,8 +165,14 @@ class DeviceTraining:
             self.device.stop()
         if not learned:
             self._roll_back(q0, rng0)
-        return Attempt(judge.result(self.labels[reverse], detail, end), k + 1, learned, seed,
-                       reverse, interrupted)
+        return Attempt(
+            judge.result(self.labels[reverse], detail, end),
+            k + 1,
+            learned,
+            seed,
+            reverse,
+            interrupted,
+        )
 
     def warm_up(self) -> None:
         """Compile (or load) the learner's kernels on a scratch agent now: at
@@ -162,19 +192,25 @@ class DeviceTraining:
 
     def agent(self, meta: dict) -> Agent:
         """The agent as trained so far, with what resuming it needs."""
-        a = agent_of(self.config, self.encoder, self.agents, 0, self.seed,
-                     {**meta, "episodes": self.done})
-        a.training = TrainingState(self.done, int(self.agents.rng[0]),
-                                   int(self.agents.schedule_from[0]), self.curve())
+        a = agent_of(
+            self.config, self.encoder, self.agents, 0, self.seed, {**meta, "episodes": self.done}
+        )
+        a.training = TrainingState(
+            self.done, int(self.agents.rng[0]), int(self.agents.schedule_from[0]), self.curve()
+        )
         return a
 
 
 def _telemetry(s: int, a0: int, a1: int, explored: bool, ag) -> dict:
     q = ag.q[0]
     value = q[0, s, a0] if not ag.mimo[0] else (q[0, s, a0] + q[1, s, a1]) / 2
-    return {"state": int(s), "action": [int(a0), int(a1)], "q_value": float(value),
-            "explored": bool(explored),
-            "exploration": float(ag.temperature[0] if ag.annealing[0] else ag.epsilon[0])}
+    return {
+        "state": int(s),
+        "action": [int(a0), int(a1)],
+        "q_value": float(value),
+        "explored": bool(explored),
+        "exploration": float(ag.temperature[0] if ag.annealing[0] else ag.epsilon[0]),
+    }
 
 
 def _restore(agents, start: Agent) -> None:
@@ -189,24 +225,41 @@ def _restore(agents, start: Agent) -> None:
         return
     k = t.episodes
     if k > agents.r_score.shape[1]:
-        raise ValueError(f"the agent has trained {k} episodes, more than the {agents.r_score.shape[1]}"
-                         f" asked for")
+        raise ValueError(
+            f"the agent has trained {k} episodes, more than the {agents.r_score.shape[1]} asked for"
+        )
     agents.episode[0] = k
     agents.rng[0] = np.uint64(t.rng)
     agents.schedule_from[0] = t.schedule_from
     c = t.curve
-    for name, values in (("r_score", c.score), ("r_segments", c.segments), ("r_time", c.time_s),
-                         ("r_end", c.end), ("r_steps", c.steps), ("r_reward", c.reward),
-                         ("r_explore", c.explored), ("r_reverse", c.reverse),
-                         ("r_param", c.exploration)):
+    for name, values in (
+        ("r_score", c.score),
+        ("r_segments", c.segments),
+        ("r_time", c.time_s),
+        ("r_end", c.end),
+        ("r_steps", c.steps),
+        ("r_reward", c.reward),
+        ("r_explore", c.explored),
+        ("r_reverse", c.reverse),
+        ("r_param", c.exploration),
+    ):
         getattr(agents, name)[0, :k] = values[:k]
 
 
-
-def begin_training(device: Device, device_spec: str, profile, track, config: LearnerConfig,
-                   encoder: StateEncoder, seed: int, episodes: int, judge: str | None,
-                   start: Agent | None = None, schedule_from: int = 0,
-                   run_log=None) -> DeviceTraining:
+def begin_training(
+    device: Device,
+    device_spec: str,
+    profile,
+    track,
+    config: LearnerConfig,
+    encoder: StateEncoder,
+    seed: int,
+    episodes: int,
+    judge: str | None,
+    start: Agent | None = None,
+    schedule_from: int = 0,
+    run_log=None,
+) -> DeviceTraining:
     """A training run on an open device with the rules for its judge (truth
     where the device sends it, else markers; raises JudgeError for one it
     cannot have), its log begun: how `hil train --device` and the TUI's
@@ -215,51 +268,74 @@ def begin_training(device: Device, device_spec: str, profile, track, config: Lea
     rules = EpisodeRules.for_run(track, profile, choose_judge(judge, device.info, track))
     geometry = ArrayGeometry.of(profile)
     labels = (track.direction_label(False), track.direction_label(True))
-    training = DeviceTraining(device, config, encoder, seed, episodes, rules, geometry, labels,
-                              start, schedule_from)
+    training = DeviceTraining(
+        device, config, encoder, seed, episodes, rules, geometry, labels, start, schedule_from
+    )
     if run_log is not None:
-        run_log.begin(profile, track, rules, geometry,
-                      {"controller": config.name, "actions": config.actions, "training": True,
-                       "seed": seed}, device_spec, seed, clock=log_clock(device))
+        run_log.begin(
+            profile,
+            track,
+            rules,
+            geometry,
+            {"controller": config.name, "actions": config.actions, "training": True, "seed": seed},
+            device_spec,
+            seed,
+            clock=log_clock(device),
+        )
     return training
 
 
 def checkpointer(training: DeviceTraining, meta: dict, out: Path) -> Callable[[], None]:
     """checkpoint() writes the agent as trained so far (with what resuming
     needs) and its learning curve beside it, each atomically."""
+
     def checkpoint() -> None:
         save_agent(training.agent(meta), out)
         write_curve(training.curve(), out.with_suffix(".csv"), training.labels)
+
     return checkpoint
 
 
 @dataclass
 class RunOutcome:
     attempts: list[Attempt]
-    interrupted: bool = False       # Ctrl-C, or a person said stop at a prompt
+    interrupted: bool = False  # Ctrl-C, or a person said stop at a prompt
 
 
-def train_on_device(training: DeviceTraining, checkpoint: Callable[[], None],
-                    run_log=None, ask_start: AskStart | None = None,
-                    on_attempt: Callable[[Attempt], None] | None = None,
-                    max_attempts: int | None = None, on_frame: OnFrame | None = None) -> RunOutcome:
+def train_on_device(
+    training: DeviceTraining,
+    checkpoint: Callable[[], None],
+    run_log=None,
+    ask_start: AskStart | None = None,
+    on_attempt: Callable[[Attempt], None] | None = None,
+    max_attempts: int | None = None,
+    on_frame: OnFrame | None = None,
+) -> RunOutcome:
     """Episodes until `training.episodes` are done (a cut-short try does not
     count), `checkpoint()` after each learned one. `ask_start(episode,
     direction)` before each try on a device where a person starts episodes
     (False: stop). A link lost `max_attempts` times in a row ends the run
     (default: 3), since a robot that is gone does not come back by itself.
     `on_frame` sees each frame after the log (it may raise TryAborted)."""
-    warm_up(training.rules, training.geometry)      # before the first frame, not at it
+    warm_up(training.rules, training.geometry)  # before the first frame, not at it
     training.warm_up()
     outcome = RunOutcome([])
     failures, limit = 0, max_attempts or 3
     hook = on_frame
     if run_log is not None:
+
         def hook(frame, command, state, reward, telemetry):
-            run_log.frame(frame, command, state, reward, command is None,
-                          None if telemetry is None else lambda: telemetry)
+            run_log.frame(
+                frame,
+                command,
+                state,
+                reward,
+                command is None,
+                None if telemetry is None else lambda: telemetry,
+            )
             if on_frame is not None:
                 on_frame(frame, command, state, reward, telemetry)
+
     while training.done < training.episodes:
         k = training.done + 1
         ag = training.agents
@@ -272,8 +348,9 @@ def train_on_device(training: DeviceTraining, checkpoint: Callable[[], None],
             run_log.episode_start(k, reverse, int(training.seeds[k - 1]), direction)
         attempt = training.attempt(hook, telemetry_on=run_log is not None)
         if run_log is not None:
-            run_log.episode_end(k, attempt.result, attempt.reverse, attempt.seed,
-                                link_summary(training.device))
+            run_log.episode_end(
+                k, attempt.result, attempt.reverse, attempt.seed, link_summary(training.device)
+            )
         outcome.attempts.append(attempt)
         if on_attempt is not None:
             on_attempt(attempt)

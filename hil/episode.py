@@ -1,4 +1,5 @@
 """The one-robot episode loop over any device, and the five-try protocol."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,14 +12,21 @@ from hil.rules import ArrayGeometry, EpisodeRules
 __all__ = ["EpisodeResult", "run_episode", "try_plan", "try_seeds"]
 
 
-def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
-                geometry: ArrayGeometry, reverse: bool, seed: int, direction: str,
-                on_frame=None) -> EpisodeResult:
+def run_episode(
+    device: Device,
+    controller: Controller,
+    rules: EpisodeRules,
+    geometry: ArrayGeometry,
+    reverse: bool,
+    seed: int,
+    direction: str,
+    on_frame=None,
+) -> EpisodeResult:
     """Drive one episode; the device is left stopped (zero duty) whatever happens.
 
     `on_frame(frame, command, state, reward)` sees every frame: the first with
     command None, then each with the command that led to it."""
-    warm_up(rules, geometry, controller)     # before the robot's first frame, not after it
+    warm_up(rules, geometry, controller)  # before the robot's first frame, not after it
     judge = Judge(rules, geometry)
     state = judge.state
     controller.reset(ONE)
@@ -29,10 +37,12 @@ def run_episode(device: Device, controller: Controller, rules: EpisodeRules,
         if on_frame is not None:
             on_frame(frame, None, state, 0.0)
         while judge.running:
-            left, right = controller.act(Observation(judge.sensors, judge.markers, state.error,
-                                                     state.seen))
-            command = MotorCommand(judge.steps + 1, quantize_one(float(left[0])),
-                                   quantize_one(float(right[0])))
+            left, right = controller.act(
+                Observation(judge.sensors, judge.markers, state.error, state.seen)
+            )
+            command = MotorCommand(
+                judge.steps + 1, quantize_one(float(left[0])), quantize_one(float(right[0]))
+            )
             frame = device.exchange(command)
             reward = judge.update(frame, command.left, command.right)
             if on_frame is not None:

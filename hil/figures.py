@@ -7,6 +7,7 @@ SVG. matplotlib is imported inside the functions, so a command that draws
 nothing does not pay for it (about 0.3 s), and always through the Agg canvas:
 no display, no pyplot state shared between figures.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -17,7 +18,7 @@ import numpy as np
 
 from hil.files import atomic_write, check_writable
 
-if TYPE_CHECKING:                      # for the annotations only; not imported at run time
+if TYPE_CHECKING:  # for the annotations only; not imported at run time
     from matplotlib.figure import Figure
 
     from hil.learning.curves import EpisodeLog
@@ -27,7 +28,7 @@ FORMATS = ("png", "svg")
 # Fig. 6's controllers (the paper's four and our PD) and Table II's rows, in order
 FIG6_CURVES = ("eps-miso", "sa-miso", "sa-mimo", "p", "pd")
 TABLE2_ROWS = ("p", "eps-miso", "sa-miso", "sa-mimo", "eps-miso-5", "sa-miso-5", "pd")
-BAND = (25, 75)                        # the spread over seeds: the interquartile range
+BAND = (25, 75)  # the spread over seeds: the interquartile range
 DPI = 100
 
 
@@ -35,6 +36,7 @@ def _figure(width_in: float, height_in: float) -> Figure:
     """A Figure on the non-interactive Agg canvas (nothing opens a window)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+
     fig = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
@@ -55,6 +57,7 @@ def save(fig: Figure, stem: Path) -> list[Path]:
     """Write `fig` as STEM.png and STEM.svg, each atomically; the SVG without
     its date and with fixed element ids, so the same data gives the same bytes."""
     from matplotlib import rc_context
+
     written = []
     for path, fmt in zip(paths(stem), FORMATS):
         metadata = {"Date": None} if fmt == "svg" else {"Software": None}
@@ -82,10 +85,17 @@ def learning_curve(log: EpisodeLog, title: str, window: int = 100) -> Figure:
     ax = fig.add_subplot()
     episodes = np.arange(1, len(log) + 1)
     # one thin path, not a marker per episode: the SVG stays tens of kB at 2000 episodes
-    ax.plot(episodes, log.score, lw=0.6, alpha=0.45, color="C0", label="score per episode",
-            gid="score")
-    ax.plot(episodes, moving_average(log.score, window), color="C1", lw=1.8,
-            label=f"mean of the last {window}", gid="mean")
+    ax.plot(
+        episodes, log.score, lw=0.6, alpha=0.45, color="C0", label="score per episode", gid="score"
+    )
+    ax.plot(
+        episodes,
+        moving_average(log.score, window),
+        color="C1",
+        lw=1.8,
+        label=f"mean of the last {window}",
+        gid="mean",
+    )
     ax.set(xlabel="episode", ylabel="score (eq 28)", title=title)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
@@ -112,20 +122,42 @@ def fig6(rep: Reproduction, last: int = 100) -> Figure:
         runs = len(rep.of(name))
         label = f"{name} ({runs} seeds)" if runs > 1 else name
         for ax, part in ((whole, slice(None)), (tail, slice(cut, None))):
-            ax.plot(episodes[part], median[part], color=f"C{k}", lw=1.0, label=label,
-                    gid=f"median-{name}")
+            ax.plot(
+                episodes[part],
+                median[part],
+                color=f"C{k}",
+                lw=1.0,
+                label=label,
+                gid=f"median-{name}",
+            )
             if runs > 1:
-                ax.fill_between(episodes[part], low[part], high[part], color=f"C{k}",
-                                alpha=0.2, lw=0, gid=f"band-{name}")
-    whole.set(xlabel="episode", ylabel="score (eq 28)",
-              title=f"(a) {rep.episodes} episodes on {rep.settings['train_track']}")
-    tail.set(xlabel="episode", ylabel="score (eq 28), its own scale",
-             title=f"(b) the last {rep.episodes - cut}")
+                ax.fill_between(
+                    episodes[part],
+                    low[part],
+                    high[part],
+                    color=f"C{k}",
+                    alpha=0.2,
+                    lw=0,
+                    gid=f"band-{name}",
+                )
+    whole.set(
+        xlabel="episode",
+        ylabel="score (eq 28)",
+        title=f"(a) {rep.episodes} episodes on {rep.settings['train_track']}",
+    )
+    tail.set(
+        xlabel="episode",
+        ylabel="score (eq 28), its own scale",
+        title=f"(b) the last {rep.episodes - cut}",
+    )
     for ax in (whole, tail):
         ax.grid(alpha=0.3)
     whole.legend(loc="lower right", fontsize="small")
-    fig.suptitle(f"Fig. 6: median over seeds, band {BAND[0]}th-{BAND[1]}th percentile"
-                 f" (robot {rep.settings['robot']})", fontsize="medium")
+    fig.suptitle(
+        f"Fig. 6: median over seeds, band {BAND[0]}th-{BAND[1]}th percentile"
+        f" (robot {rep.settings['robot']})",
+        fontsize="medium",
+    )
     return fig
 
 
@@ -133,8 +165,15 @@ def _value_label(ax, value: float, y: float, top: float, text: str) -> None:
     """A bar's number: inside it, at its root, when the bar is long enough to
     hold it; else just past its end (a failing learner's bar is short)."""
     inside = value > 0.4 * top
-    ax.annotate(text, (0 if inside else value, y), xytext=(4, 0), textcoords="offset points",
-                va="center", fontsize="small", color="white" if inside else "black")
+    ax.annotate(
+        text,
+        (0 if inside else value, y),
+        xytext=(4, 0),
+        textcoords="offset points",
+        va="center",
+        fontsize="small",
+        color="white" if inside else "black",
+    )
 
 
 def table2(summary: dict) -> Figure:
@@ -148,29 +187,48 @@ def table2(summary: dict) -> Figure:
     ax, near = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": (3, 2)})
     y = np.arange(len(rows))
     ours = np.array([t2[n]["best_of_five_mean"] for n in rows])
-    whiskers = np.array([[t2[n]["best_of_five_mean"] - t2[n]["best_of_five_min"] for n in rows],
-                         [t2[n]["best_of_five_max"] - t2[n]["best_of_five_mean"] for n in rows]])
+    whiskers = np.array(
+        [
+            [t2[n]["best_of_five_mean"] - t2[n]["best_of_five_min"] for n in rows],
+            [t2[n]["best_of_five_max"] - t2[n]["best_of_five_mean"] for n in rows],
+        ]
+    )
     paper_rows = [i for i, n in enumerate(rows) if t2[n]["paper"] is not None]
     paper = np.array([t2[rows[i]]["paper"] for i in paper_rows])
     height = 0.38
-    ax.barh(y - height / 2, ours, height, xerr=whiskers, color="C0", capsize=3,
-            label="ours: mean over seeds (min-max)", gid="ours")
-    ax.barh(y[paper_rows] + height / 2, paper, height,
-            color="C7", label="paper, Table II", gid="paper")
+    ax.barh(
+        y - height / 2,
+        ours,
+        height,
+        xerr=whiskers,
+        color="C0",
+        capsize=3,
+        label="ours: mean over seeds (min-max)",
+        gid="ours",
+    )
+    ax.barh(
+        y[paper_rows] + height / 2, paper, height, color="C7", label="paper, Table II", gid="paper"
+    )
     top = max([*ours, *paper])
     for i, n in enumerate(rows):
-        _value_label(ax, ours[i], y[i] - height / 2, top,
-                     f"{ours[i]:.2f}  ({t2[n]['tries_complete']}/{t2[n]['tries']} complete)")
+        _value_label(
+            ax,
+            ours[i],
+            y[i] - height / 2,
+            top,
+            f"{ours[i]:.2f}  ({t2[n]['tries_complete']}/{t2[n]['tries']} complete)",
+        )
         if t2[n]["paper"] is not None:
             _value_label(ax, t2[n]["paper"], y[i] + height / 2, top, f"{t2[n]['paper']:.2f}")
     ax.set_yticks(y, [t2[n]["label"] for n in rows], fontsize="small")
-    ax.invert_yaxis()                                   # the table's order, top to bottom
+    ax.invert_yaxis()  # the table's order, top to bottom
     settings = summary["settings"]
-    ax.set(xlabel=f"best score of {settings['tries']} tries (eq 28), from 0",
-           title=f"(a) Table II: {settings['eval_track']}, robot {settings['robot']}")
+    ax.set(
+        xlabel=f"best score of {settings['tries']} tries (eq 28), from 0",
+        title=f"(a) Table II: {settings['eval_track']}, robot {settings['robot']}",
+    )
     ax.grid(axis="x", alpha=0.3)
-    ax.legend(loc="lower left", bbox_to_anchor=(0, 1.08), ncols=2, fontsize="small",
-              frameon=False)
+    ax.legend(loc="lower left", bbox_to_anchor=(0, 1.08), ncols=2, fontsize="small", frameon=False)
     _near_the_top(near, y, height, ours, y[paper_rows], paper, top)
     return fig
 
@@ -180,16 +238,26 @@ def _near_the_top(ax, y, height, ours, paper_y, paper, top, span: float = 10.0) 
     just above it; a number below the axis is an arrow at its left edge,
     labelled, so that no point is silently off the picture."""
     low, high = top - span, top + 0.1 * span
-    for ys, values, colour, gid in ((y - height / 2, ours, "C0", "ours-near"),
-                                    (paper_y + height / 2, paper, "C7", "paper-near")):
+    for ys, values, colour, gid in (
+        (y - height / 2, ours, "C0", "ours-near"),
+        (paper_y + height / 2, paper, "C7", "paper-near"),
+    ):
         inside = values >= low
         ax.plot(values[inside], ys[inside], "o", color=colour, gid=gid)
         ax.plot(np.full((~inside).sum(), low), ys[~inside], "<", color=colour)
         for v, yy in zip(values[~inside], ys[~inside]):
-            ax.annotate(f"{v:.2f}", (low, yy), xytext=(8, 0), textcoords="offset points",
-                        va="center", fontsize="small")
+            ax.annotate(
+                f"{v:.2f}",
+                (low, yy),
+                xytext=(8, 0),
+                textcoords="offset points",
+                va="center",
+                fontsize="small",
+            )
     ax.set_xlim(low, high)
     ax.ticklabel_format(useOffset=False, axis="x")
-    ax.set(xlabel=f"the same, axis from {low:.2f} to {high:.2f}\n(arrows: below the axis)",
-           title="(b) near the top")
+    ax.set(
+        xlabel=f"the same, axis from {low:.2f} to {high:.2f}\n(arrows: below the axis)",
+        title="(b) near the top",
+    )
     ax.grid(axis="x", alpha=0.3)

@@ -1,13 +1,15 @@
 """Writing files the bench produces: atomically, and never over an existing
 file unless asked to."""
+
 from __future__ import annotations
 
 import errno
 import os
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO, Iterator
+from typing import IO
 
 
 class OutputError(OSError):
@@ -97,7 +99,7 @@ def atomic_write(path: Path, mode: str = "wb") -> Iterator[IO]:
         raise output_error(f"cannot write {path}", exc) from None
     try:
         with os.fdopen(fd, mode) as f:
-            if hasattr(os, "fchmod"):       # POSIX: mkstemp makes 0600 whatever the umask
+            if hasattr(os, "fchmod"):  # POSIX: mkstemp makes 0600 whatever the umask
                 os.fchmod(f.fileno(), 0o666 & ~_umask())
             yield f
             f.flush()

@@ -11,6 +11,7 @@ a warm cache, always on a cold one, whatever the command and whichever
 kernels it needs. Within a scope (`announcing`) the first compile of one of
 our kernels is announced once, with what the scope compiles and about how
 long it takes here; numba's own helpers compile in moments and are not."""
+
 from __future__ import annotations
 
 import threading
@@ -44,9 +45,17 @@ BATCH = Stage("the batched simulator and evaluation", 30)
 KERNELS = Stage("the bench's kernels", 10)
 
 # what each command compiles (the TUI, which owns the terminal, says its own)
-_BY_COMMAND = {"train": TRAINER, "reproduce": TRAINER, "sweep": TRAINER, "tune": BATCH,
-               "eval": SIMULATOR, "emulate": SIMULATOR, "fil": SIMULATOR,
-               "check-robot": SIMULATOR, "tui": None}
+_BY_COMMAND = {
+    "train": TRAINER,
+    "reproduce": TRAINER,
+    "sweep": TRAINER,
+    "tune": BATCH,
+    "eval": SIMULATOR,
+    "emulate": SIMULATOR,
+    "fil": SIMULATOR,
+    "check-robot": SIMULATOR,
+    "tui": None,
+}
 
 
 def stage_of(args) -> Stage | None:
@@ -67,7 +76,7 @@ class _Scope:
     said: bool = field(default=False)
 
 
-_scopes: list[_Scope] = []        # innermost last
+_scopes: list[_Scope] = []  # innermost last
 _lock = threading.Lock()
 
 
@@ -91,8 +100,9 @@ event.register("numba:compile", _listener)
 
 
 @contextmanager
-def announcing(stage: Stage | None, say: Callable[[str], None],
-               packages: tuple[str, ...] = PACKAGES) -> Iterator[None]:
+def announcing(
+    stage: Stage | None, say: Callable[[str], None], packages: tuple[str, ...] = PACKAGES
+) -> Iterator[None]:
     """Within the block, `say(stage.line())` as the first compile of a kernel
     of `packages` starts, in any thread; nothing when the cache has them all
     (or when `stage` is None). An inner block announces its own stage."""

@@ -18,6 +18,7 @@ training keeps what it trained. Two moments are different:
 
 Messages are written with os.write: a handler that printed could interrupt a
 print to the same stream (a reentrant call, a RuntimeError)."""
+
 from __future__ import annotations
 
 import os
@@ -35,11 +36,11 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 @dataclass
 class _State:
     prog: str = "hil"
-    compiling: int = 0                 # depth of numba's compiler lock in the main thread
-    compiles: int = 0                  # of its compiles proper (not cache loads)
-    held: bool = False                 # a signal came during a compile
+    compiling: int = 0  # depth of numba's compiler lock in the main thread
+    compiles: int = 0  # of its compiles proper (not cache loads)
+    held: bool = False  # a signal came during a compile
     held_said: bool = False
-    saving: "Saving | None" = None
+    saving: Saving | None = None
 
 
 _state = _State()
@@ -48,7 +49,7 @@ _state = _State()
 def _say(text: str) -> None:
     try:
         os.write(2, f"{_state.prog}: {text}\n".encode())
-    except OSError:                    # stderr closed: nothing to say it on
+    except OSError:  # stderr closed: nothing to say it on
         pass
 
 
@@ -63,7 +64,7 @@ def _handler(signum, frame) -> None:
         return
     if _state.compiling > 0:
         _state.held = True
-        if _state.compiles > 0:         # a cache load is over in moments: said if a compile follows
+        if _state.compiles > 0:  # a cache load is over in moments: said if a compile follows
             _say_held()
         return
     raise KeyboardInterrupt
@@ -72,8 +73,10 @@ def _handler(signum, frame) -> None:
 def _say_held() -> None:
     if not _state.held_said:
         _state.held_said = True
-        _say("interrupted; stopping as soon as the compile in progress ends (numba cannot be"
-             " stopped halfway; what it compiled is cached for the next run)")
+        _say(
+            "interrupted; stopping as soon as the compile in progress ends (numba cannot be"
+            " stopped halfway; what it compiled is cached for the next run)"
+        )
 
 
 class _Depth(event.Listener):
@@ -96,14 +99,14 @@ class _CompilerLock(_Depth):
         super().on_end(ev)
         if _main_thread() and _state.compiling == 0 and _state.held and _state.saving is None:
             _state.held = _state.held_said = False
-            raise KeyboardInterrupt     # the lock is released: numba's work is whole
+            raise KeyboardInterrupt  # the lock is released: numba's work is whole
 
 
 class _Compile(_Depth):
     def on_start(self, ev) -> None:
         super().on_start(ev)
         if _main_thread() and _state.held:
-            _say_held()                 # held during a cache look-up, and now a compile starts
+            _say_held()  # held during a cache look-up, and now a compile starts
 
 
 event.register("numba:compiler_lock", _CompilerLock("compiling"))
@@ -133,8 +136,8 @@ class Saving:
 
     def __init__(self, describe: Callable[[str], str]) -> None:
         self._describe = describe
-        self.now = ""                  # the part being written
-        self.interrupted = False       # a signal came meanwhile
+        self.now = ""  # the part being written
+        self.interrupted = False  # a signal came meanwhile
 
     def step(self, now: str) -> None:
         self.now = now

@@ -8,6 +8,7 @@ that was a third of the command's time. Here the document's fields keep the
 indented layout, and each item of a streamed list is one compact line,
 encoded by the C encoder as it comes from its iterator.
 """
+
 from __future__ import annotations
 
 import json

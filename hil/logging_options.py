@@ -1,6 +1,7 @@
 """`--log PATH` / `--no-log` / `--log-dir DIR`, shared by the commands that
 record, and `--foxglove [PORT]` / `--foxglove-host HOST`, the live view of the
 same channels (hil eval, hil train, hil tui)."""
+
 from __future__ import annotations
 
 import sys
@@ -15,25 +16,41 @@ from logs.recorder import Recorder, RecorderError
 
 def add_log_options(parser) -> None:
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--log", metavar="PATH.mcap", type=nonempty("a log file path"),
-                       help="where to record the run (default: LOG-DIR/DATE-TIME-COMMAND-WHAT.mcap)")
+    group.add_argument(
+        "--log",
+        metavar="PATH.mcap",
+        type=nonempty("a log file path"),
+        help="where to record the run (default: LOG-DIR/DATE-TIME-COMMAND-WHAT.mcap)",
+    )
     group.add_argument("--no-log", action="store_true", help="do not record the run")
-    parser.add_argument("--log-dir", metavar="DIR", type=nonempty("a folder"),
-                        default=str(DEFAULT_FOLDER),
-                        help=f"the folder of the default log names (default: {DEFAULT_FOLDER};"
-                             " made if missing)")
+    parser.add_argument(
+        "--log-dir",
+        metavar="DIR",
+        type=nonempty("a folder"),
+        default=str(DEFAULT_FOLDER),
+        help=f"the folder of the default log names (default: {DEFAULT_FOLDER}; made if missing)",
+    )
 
 
 def add_live_options(parser) -> None:
-    parser.add_argument("--foxglove", nargs="?", const=DEFAULT_PORT, type=port_number,
-                        metavar="PORT",
-                        help=f"also stream the log's channels live to Foxglove (its WebSocket"
-                             f" protocol, by its SDK: the foxglove extra) on PORT (default"
-                             f" {DEFAULT_PORT}; 0: any free port); works with --no-log too")
-    parser.add_argument("--foxglove-host", default=DEFAULT_HOST, metavar="HOST",
-                        type=nonempty("an address"),
-                        help=f"the address --foxglove listens on (default: {DEFAULT_HOST}, this"
-                             f" machine only; 0.0.0.0: every network interface)")
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        const=DEFAULT_PORT,
+        type=port_number,
+        metavar="PORT",
+        help=f"also stream the log's channels live to Foxglove (its WebSocket"
+        f" protocol, by its SDK: the foxglove extra) on PORT (default"
+        f" {DEFAULT_PORT}; 0: any free port); works with --no-log too",
+    )
+    parser.add_argument(
+        "--foxglove-host",
+        default=DEFAULT_HOST,
+        metavar="HOST",
+        type=nonempty("an address"),
+        help=f"the address --foxglove listens on (default: {DEFAULT_HOST}, this"
+        f" machine only; 0.0.0.0: every network interface)",
+    )
 
 
 def live_address(args) -> tuple[str, int] | None:
@@ -61,9 +78,10 @@ def open_log(args, command: str, what: str) -> Recorder | None:
             raise UsageError(f"--log-dir {folder}: no folder {folder.parent}")
         try:
             path = default_log_path(command, what, folder=folder)
-        except OSError as exc:           # made if missing: a read-only file system says no
-            raise UsageError(f"--log-dir {folder}: cannot make the folder:"
-                             f" {exc.strerror or exc}") from None
+        except OSError as exc:  # made if missing: a read-only file system says no
+            raise UsageError(
+                f"--log-dir {folder}: cannot make the folder: {exc.strerror or exc}"
+            ) from None
     if path.is_dir():
         raise UsageError(f"--log {path}: is a folder; give a file name")
     if path.exists():
@@ -76,13 +94,17 @@ def open_log(args, command: str, what: str) -> Recorder | None:
 def _start(path: Path | None, live: tuple[str, int] | None) -> Recorder:
     try:
         recorder = Recorder(path, live=live)
-    except RecorderError as exc:         # its process could not write the file's start,
-        raise UsageError(str(exc)) from None   # or the live view cannot listen (LiveError)
-    except OSError as exc:               # EROFS, EACCES, ENOSPC, ENAMETOOLONG, from the OS
+    except RecorderError as exc:  # its process could not write the file's start,
+        raise UsageError(str(exc)) from None  # or the live view cannot listen (LiveError)
+    except OSError as exc:  # EROFS, EACCES, ENOSPC, ENAMETOOLONG, from the OS
         raise UsageError(f"{path}: cannot write the log: {exc.strerror or exc}") from None
-    if live is not None:                 # stderr, as the log's line: stdout stays the run's
-        print(f"foxglove: streaming live on {ws_url(live[0], recorder.live_port)} (in Foxglove:"
-              f" Open connection, Foxglove WebSocket)", file=sys.stderr, flush=True)
+    if live is not None:  # stderr, as the log's line: stdout stays the run's
+        print(
+            f"foxglove: streaming live on {ws_url(live[0], recorder.live_port)} (in Foxglove:"
+            f" Open connection, Foxglove WebSocket)",
+            file=sys.stderr,
+            flush=True,
+        )
     return recorder
 
 
@@ -92,12 +114,16 @@ def close_log(recorder: Recorder | None, discard: bool = False) -> None:
     if recorder is None:
         return
     recorder.close()
-    if recorder.path is None:            # the live view alone: nothing kept
-        print(f"foxglove: {recorder.messages} messages streamed; no log kept (--no-log)",
-              file=sys.stderr)
+    if recorder.path is None:  # the live view alone: nothing kept
+        print(
+            f"foxglove: {recorder.messages} messages streamed; no log kept (--no-log)",
+            file=sys.stderr,
+        )
         return
     if discard:
         recorder.path.unlink(missing_ok=True)
         return
-    print(f"log: {recorder.path} ({recorder.messages} messages, {recorder.size / 1024:.0f} KiB)",
-          file=sys.stderr)
+    print(
+        f"log: {recorder.path} ({recorder.messages} messages, {recorder.size / 1024:.0f} KiB)",
+        file=sys.stderr,
+    )

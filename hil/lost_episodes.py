@@ -22,6 +22,7 @@ A damaged chunk that took none of these is said on its own ("held no
 episode's events" or, in a file without an index, "what it held is not
 known").
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -48,7 +49,7 @@ class SeenEpisodes:
     hundreds of thousands of episodes: one range, not one entry each)."""
 
     ranges: dict[int, list[EpisodeRange]] = field(default_factory=dict)
-    starts: set[int] = field(default_factory=set)     # runs that log start events
+    starts: set[int] = field(default_factory=set)  # runs that log start events
 
     def saw(self, run: int, episode: int, first_ns: int, last_ns: int) -> None:
         ranges = self.ranges.setdefault(run, [])
@@ -59,7 +60,7 @@ class SeenEpisodes:
                 r.first_ns, r.last_ns = min(r.first_ns, first_ns), max(r.last_ns, last_ns)
                 return
             if any(x.first <= episode <= x.last for x in ranges):
-                return                 # read again (a training log's best episode's frames)
+                return  # read again (a training log's best episode's frames)
         ranges.append(EpisodeRange(episode, episode, first_ns, last_ns))
 
     def merged(self, run: int) -> list[EpisodeRange]:
@@ -79,18 +80,24 @@ class SeenEpisodes:
 class LostEpisode:
     run: int
     episode: int
-    what: str                      # "lost", "its frames lost", "some of its frames lost"
+    what: str  # "lost", "its frames lost", "some of its frames lost"
     chunks: list[LostChunk]
 
 
 def overlapping(chunks: list[LostChunk], first_ns: int, last_ns: int) -> list[LostChunk]:
-    return [c for c in chunks if c.start_ns <= last_ns and c.end_ns >= first_ns
-            and (c.start_ns, c.end_ns) != (0, 0)]
+    return [
+        c
+        for c in chunks
+        if c.start_ns <= last_ns and c.end_ns >= first_ns and (c.start_ns, c.end_ns) != (0, 0)
+    ]
 
 
-def lost_episodes(seen: SeenEpisodes, chunks: list[LostChunk],
-                  partly: list[tuple[tuple[int, int], str, int, int]], starts_logged: bool = True
-                  ) -> tuple[list[LostEpisode], list[LostChunk]]:
+def lost_episodes(
+    seen: SeenEpisodes,
+    chunks: list[LostChunk],
+    partly: list[tuple[tuple[int, int], str, int, int]],
+    starts_logged: bool = True,
+) -> tuple[list[LostEpisode], list[LostChunk]]:
     """The episodes the damaged `chunks` took, in (run, episode) order, and
     the chunks that took none. `partly`: episodes read in part, as (key,
     what, first_ns, last_ns). `starts_logged`: whether the log's episodes
@@ -112,9 +119,9 @@ def lost_episodes(seen: SeenEpisodes, chunks: list[LostChunk],
 
     for key, what, first_ns, last_ns in partly:
         taken = overlapping(chunks, first_ns, last_ns)
-        if taken:                  # an episode with no end read: the first chunk after its start
+        if taken:  # an episode with no end read: the first chunk after its start
             lose(key, what, taken if last_ns < END_OF_TIME else taken[:1])
-    explained: list[tuple[int, int]] = []       # log-time windows accounted for
+    explained: list[tuple[int, int]] = []  # log-time windows accounted for
     for run in sorted(seen.ranges):
         ranges = seen.merged(run)
         for r in ranges:
@@ -125,23 +132,40 @@ def lost_episodes(seen: SeenEpisodes, chunks: list[LostChunk],
                 explained.append((before.last_ns, after.first_ns))
                 for episode in range(before.last + 1, after.first):
                     lose((run, episode), "lost", taken)
-    if starts_logged:              # the bench numbers a run's episodes from 1 (hil.run_log)
+    if starts_logged:  # the bench numbers a run's episodes from 1 (hil.run_log)
         for run in sorted(seen.ranges):
             first = seen.merged(run)[0]
             if first.first == 1:
                 continue
-            since = max([r.last_ns for other, rs in seen.ranges.items() if other != run
-                         for r in rs if r.last_ns <= first.first_ns], default=0)
-            taken = [c for c in chunks if since <= c.start_ns and c.end_ns <= first.first_ns
-                     and (c.start_ns, c.end_ns) != (0, 0)]
+            since = max(
+                [
+                    r.last_ns
+                    for other, rs in seen.ranges.items()
+                    if other != run
+                    for r in rs
+                    if r.last_ns <= first.first_ns
+                ],
+                default=0,
+            )
+            taken = [
+                c
+                for c in chunks
+                if since <= c.start_ns
+                and c.end_ns <= first.first_ns
+                and (c.start_ns, c.end_ns) != (0, 0)
+            ]
             if taken:
                 explained.append((taken[0].start_ns, first.first_ns))
                 for episode in range(1, first.first):
                     lose((run, episode), "lost", taken)
-    events = [(t, chunk) for chunk in chunks if chunk.held is not None
-              for t in chunk.held.get("/episode", ())
-              if not any(a <= t <= b for a, b in explained)]
-    if events and not seen.ranges:            # nothing read: count from before run 1's first
+    events = [
+        (t, chunk)
+        for chunk in chunks
+        if chunk.held is not None
+        for t in chunk.held.get("/episode", ())
+        if not any(a <= t <= b for a, b in explained)
+    ]
+    if events and not seen.ranges:  # nothing read: count from before run 1's first
         seen = SeenEpisodes({1: [EpisodeRange(0, 0, 0, 0)]}, {1} if starts_logged else set())
     for run, episode, taken in _at_the_edges(seen, events):
         lose((run, episode), "lost", taken)
@@ -168,22 +192,24 @@ def _at_the_edges(seen: SeenEpisodes, events: list[tuple[int, LostChunk]]):
             before.setdefault(min(edges, key=lambda r: edges[r][0].first_ns), []).append((t, chunk))
     for run, (first, last) in edges.items():
         per_episode = 2 if run in seen.starts else 1
-        outward = [(sorted(after.get(run, []), key=lambda e: e[0]), last.last, 1),
-                   (sorted(before.get(run, []), key=lambda e: -e[0]), first.first, -1)]
+        outward = [
+            (sorted(after.get(run, []), key=lambda e: e[0]), last.last, 1),
+            (sorted(before.get(run, []), key=lambda e: -e[0]), first.first, -1),
+        ]
         for lost_events, edge, step in outward:
             for k in range(0, len(lost_events), per_episode):
                 episode = edge + step * (k // per_episode + 1)
                 if episode < 1:
                     break
                 taken = []
-                for _, chunk in lost_events[k:k + per_episode]:
+                for _, chunk in lost_events[k : k + per_episode]:
                     if all(chunk is not c for c in taken):
                         taken.append(chunk)
                 yield run, episode, taken
 
 
 def describe(lost: LostEpisode, span, several_runs: bool) -> str:
-    """"episode 2: lost (chunk at 5.48-10.46 s damaged)"; `span(a, b)` says a
+    """ "episode 2: lost (chunk at 5.48-10.46 s damaged)"; `span(a, b)` says a
     log-time span."""
     name = f"run {lost.run} episode {lost.episode}" if several_runs else f"episode {lost.episode}"
     return f"{name}: {lost.what} ({chunks_text(lost.chunks, span)} damaged)"
@@ -197,8 +223,12 @@ def chunks_text(chunks: list[LostChunk], span) -> str:
 def unexplained_text(chunk: LostChunk, span) -> str:
     """What is said of a damaged chunk that took no episode."""
     if chunk.held is None:
-        return (f"{chunks_text([chunk], span)} damaged: what it held is not known (the file"
-                f" has no index to say)")
+        return (
+            f"{chunks_text([chunk], span)} damaged: what it held is not known (the file"
+            f" has no index to say)"
+        )
     topics = ", ".join(f"{topic} {len(times)}" for topic, times in sorted(chunk.held.items()))
-    return (f"{chunks_text([chunk], span)} damaged: no episode was lost with it (it held"
-            f" {topics or 'no messages'})")
+    return (
+        f"{chunks_text([chunk], span)} damaged: no episode was lost with it (it held"
+        f" {topics or 'no messages'})"
+    )

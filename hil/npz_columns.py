@@ -6,6 +6,7 @@ they come, and the .npz is built at the end: a zip member per array, its
 .npy header (the row count is known by then) followed by the spooled bytes,
 deflated as savez_compressed does. np.load reads it like any other .npz.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -31,8 +32,10 @@ class NpzColumns:
         rows = np.ascontiguousarray(rows)
         kind = self._kinds.setdefault(name, (rows.dtype, rows.shape[1:]))
         if (rows.dtype, rows.shape[1:]) != kind:
-            raise ValueError(f"{name}: rows of {rows.dtype} {rows.shape[1:]}, the array is of"
-                             f" {kind[0]} {kind[1]}")
+            raise ValueError(
+                f"{name}: rows of {rows.dtype} {rows.shape[1:]}, the array is of"
+                f" {kind[0]} {kind[1]}"
+            )
         if name not in self._files:
             self._files[name] = tempfile.TemporaryFile()
             self._rows[name] = 0
@@ -47,8 +50,11 @@ class NpzColumns:
         with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as z:
             for name, spool in self._files.items():
                 dtype, shape = self._kinds[name]
-                header = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
-                          "shape": (self._rows[name], *shape)}
+                header = {
+                    "descr": np.lib.format.dtype_to_descr(dtype),
+                    "fortran_order": False,
+                    "shape": (self._rows[name], *shape),
+                }
                 with z.open(f"{name}.npy", "w", force_zip64=True) as member:
                     np.lib.format.write_array_header_1_0(member, header)
                     spool.seek(0)

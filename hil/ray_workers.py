@@ -14,6 +14,7 @@ same files a worker computes the driver's numba cache key, and on this
 machine (where it inherits the driver's NUMBA_CACHE_DIR) finds the driver's
 cache folder and loads the kernels the driver compiled; on an empty cache the
 driver compiles them first (`warm_up`), once, rather than every worker at once."""
+
 from __future__ import annotations
 
 import contextlib
@@ -38,6 +39,7 @@ class WrongWorker(RuntimeError):
 def hil_home() -> Path:
     """The folder that holds the `hil` package this process imported."""
     import hil
+
     return Path(hil.__file__).resolve().parents[1]
 
 
@@ -57,9 +59,9 @@ class Origin:
     """Where a process's hil comes from, and where its kernels are cached."""
 
     host: str
-    package: str                 # the hil package's folder, resolved
-    code: str                    # code_digest of the packages beside it
-    cache: str                   # numba's cache folder ("" for numba's default)
+    package: str  # the hil package's folder, resolved
+    code: str  # code_digest of the packages beside it
+    cache: str  # numba's cache folder ("" for numba's default)
 
 
 def here() -> Origin:
@@ -67,12 +69,17 @@ def here() -> Origin:
     return _here()
 
 
-@functools.cache                  # the files read once per process
+@functools.cache  # the files read once per process
 def _here() -> Origin:
     import numba
+
     home = hil_home()
-    return Origin(socket.gethostname(), str(home / "hil"), code_digest(home),
-                  str(numba.config.CACHE_DIR or ""))
+    return Origin(
+        socket.gethostname(),
+        str(home / "hil"),
+        code_digest(home),
+        str(numba.config.CACHE_DIR or ""),
+    )
 
 
 def mismatch(driver: Origin, worker: Origin) -> str | None:
@@ -80,12 +87,16 @@ def mismatch(driver: Origin, worker: Origin) -> str | None:
     must run the same code (installed anywhere); this machine, the same files,
     for the kernels the driver compiled to be the workers' too."""
     if worker.code != driver.code:
-        return (f"the Ray worker on {worker.host} runs other code than the driver: hil from"
-                f" {worker.package}, the driver's from {driver.package} on {driver.host};"
-                f" install the same hil on every node")
+        return (
+            f"the Ray worker on {worker.host} runs other code than the driver: hil from"
+            f" {worker.package}, the driver's from {driver.package} on {driver.host};"
+            f" install the same hil on every node"
+        )
     if worker.host == driver.host and worker.package != driver.package:
-        return (f"the Ray workers import hil from {worker.package}, the driver from"
-                f" {driver.package}: start Ray (ray start) from the driver's environment")
+        return (
+            f"the Ray workers import hil from {worker.package}, the driver from"
+            f" {driver.package}: start Ray (ray start) from the driver's environment"
+        )
     return None
 
 
@@ -102,6 +113,7 @@ def cache_is_empty() -> bool:
     """numba's cache folder holds no kernel at all: nothing of this source
     was compiled on this machine yet (a new install, an edit)."""
     import numba
+
     folder = numba.config.CACHE_DIR
     return bool(folder) and not any(Path(folder).rglob("*.nbi"))
 
@@ -132,13 +144,16 @@ def refusal(exc: BaseException) -> str | None:
     load the task's arguments (a hil that fails to import, or lacks what the
     driver sent); None for any other failure."""
     from ray.exceptions import RaySystemError, RayTaskError
+
     cause = exc.cause if isinstance(exc, RayTaskError) else None
     if isinstance(cause, WrongWorker):
         return str(cause)
     if isinstance(cause, RaySystemError):
         first = next((line for line in str(cause).splitlines() if line.strip()), "")
-        return (f"a Ray worker could not load the sweep's task: {first} (do the workers import the"
-                f" driver's hil? docs/sweep.md, Engines)")
+        return (
+            f"a Ray worker could not load the sweep's task: {first} (do the workers import the"
+            f" driver's hil? docs/sweep.md, Engines)"
+        )
     return None
 
 

@@ -1,5 +1,6 @@
 """The operator judge on a terminal: after each try a person, as a referee
 would, says how many segments the robot completed."""
+
 from __future__ import annotations
 
 import sys
@@ -9,22 +10,32 @@ from hil.evaluation import JudgeError
 from hil.judge import EpisodeResult
 
 
-def ask_segments(k: int, result: EpisodeResult, total: int, answer: TextIO | None = None,
-                 prompt: TextIO | None = None) -> int:
+def ask_segments(
+    k: int,
+    result: EpisodeResult,
+    total: int,
+    answer: TextIO | None = None,
+    prompt: TextIO | None = None,
+) -> int:
     """Ask until the answer is a count between 0 and `total`; Enter takes
     what the markers counted. End of input (a closed stdin) is refused: a
     verdict nobody gave is not recorded as one."""
-    answer = answer or sys.stdin           # looked up now: a test or a caller may swap them
+    answer = answer or sys.stdin  # looked up now: a test or a caller may swap them
     prompt = prompt or sys.stderr
     suggested = min(result.marker_segments, total)
     while True:
-        print(f"try {k} ended: {result.end} after {result.time_s:.2f} s; the markers counted"
-              f" {result.marker_segments}. Segments completed, 0-{total} [{suggested}]: ",
-              end="", file=prompt, flush=True)
+        print(
+            f"try {k} ended: {result.end} after {result.time_s:.2f} s; the markers counted"
+            f" {result.marker_segments}. Segments completed, 0-{total} [{suggested}]: ",
+            end="",
+            file=prompt,
+            flush=True,
+        )
         line = answer.readline()
         if not line:
-            raise JudgeError(f"no answer for try {k}: the operator judge needs a person at the"
-                           f" terminal")
+            raise JudgeError(
+                f"no answer for try {k}: the operator judge needs a person at the terminal"
+            )
         segments = read_segments(line, total, suggested)
         if segments is not None:
             return segments

@@ -1,4 +1,5 @@
 """Re-computing every episode of a log from its frames and commands alone."""
+
 from __future__ import annotations
 
 import json
@@ -12,13 +13,19 @@ import orjson
 
 from devices.device import MARKER_LEFT, MARKER_RIGHT, SENSOR_BITS, GroundTruth, SensorFrame
 from hil.judge import EpisodeResult, FrameArrays, Judge, JudgedFrames, operator_verdict
-from hil.lost_episodes import (END_OF_TIME, LostEpisode, SeenEpisodes, describe, lost_episodes,
-                               unexplained_text)
+from hil.lost_episodes import (
+    END_OF_TIME,
+    LostEpisode,
+    SeenEpisodes,
+    describe,
+    lost_episodes,
+    unexplained_text,
+)
 from hil.rules import ABORTED, DEVICE_ENDS, ArrayGeometry, EpisodeRules, EpisodeState
 
 # ends that the rules do not make, which a replay takes from the record
 OUTSIDE_ENDS = (*DEVICE_ENDS, ABORTED)
-TEXT_RULES = ("judge",)        # the rules' fields that are text
+TEXT_RULES = ("judge",)  # the rules' fields that are text
 from logs.reader import LogContents, LogError, LogStream
 
 
@@ -28,14 +35,14 @@ class EpisodeCheck:
     episode: int
     try_no: int | None
     direction: str
-    recorded: dict | None         # the end event as logged (None: the log breaks off first)
+    recorded: dict | None  # the end event as logged (None: the log breaks off first)
     frames: int
     segments: int
     time_s: float
     score: float
     total_reward: float
     end: str
-    damaged: bool = False         # some of its messages were in a chunk the reader skipped
+    damaged: bool = False  # some of its messages were in a chunk the reader skipped
     # A person stopped it (recorded as aborted, or cut without an end in a log
     # closed whole): its record is of the frames up to the stop, and the frame
     # in flight then may be judged and not logged, so it is listed, not compared.
@@ -46,16 +53,30 @@ class EpisodeCheck:
         if self.recorded is None or self.damaged or self.aborted:
             return None
         r = self.recorded
-        return bool(r["segments"] == self.segments and r["end"] == self.end
-                    and np.isclose(r["score"], self.score, rtol=0, atol=1e-9)
-                    and np.isclose(r["total_reward"], self.total_reward, rtol=1e-12, atol=1e-9))
+        return bool(
+            r["segments"] == self.segments
+            and r["end"] == self.end
+            and np.isclose(r["score"], self.score, rtol=0, atol=1e-9)
+            and np.isclose(r["total_reward"], self.total_reward, rtol=1e-12, atol=1e-9)
+        )
 
     def as_dict(self) -> dict:
-        return {"run": self.run, "episode": self.episode, "try": self.try_no,
-                "direction": self.direction, "frames": self.frames, "segments": self.segments,
-                "time_s": self.time_s, "score": self.score, "total_reward": self.total_reward,
-                "end": self.end, "recorded": self.recorded, "damaged": self.damaged,
-                "aborted": self.aborted, "matches": self.matches}
+        return {
+            "run": self.run,
+            "episode": self.episode,
+            "try": self.try_no,
+            "direction": self.direction,
+            "frames": self.frames,
+            "segments": self.segments,
+            "time_s": self.time_s,
+            "score": self.score,
+            "total_reward": self.total_reward,
+            "end": self.end,
+            "recorded": self.recorded,
+            "damaged": self.damaged,
+            "aborted": self.aborted,
+            "matches": self.matches,
+        }
 
 
 # what a message of the wrong shape raises somewhere in the replay
@@ -64,8 +85,10 @@ MALFORMED = (KeyError, TypeError, ValueError, IndexError, AttributeError)
 
 def malformed(path, exc: Exception) -> str:
     """The message for a log whose messages are not in the shape hil writes."""
-    return (f"{path}: its messages are not in the shape hil writes ({type(exc).__name__}: {exc});"
-            f" was it edited, or written by another program?")
+    return (
+        f"{path}: its messages are not in the shape hil writes ({type(exc).__name__}: {exc});"
+        f" was it edited, or written by another program?"
+    )
 
 
 def rules_of(log: LogStream | LogContents) -> tuple[EpisodeRules, ArrayGeometry]:
@@ -73,12 +96,16 @@ def rules_of(log: LogStream | LogContents) -> tuple[EpisodeRules, ArrayGeometry]
     if meta is None:
         run = log.metadata.get("run", {})
         if run.get("perspective") == "robot":
-            raise LogError(f"{log.path}: a log of the robot's side ({run.get('command', 'robot')}):"
-                           f" it holds the traffic on the wire, not judged episodes; check it"
-                           f" with hil replay --wire, or replay the bench's own log")
+            raise LogError(
+                f"{log.path}: a log of the robot's side ({run.get('command', 'robot')}):"
+                f" it holds the traffic on the wire, not judged episodes; check it"
+                f" with hil replay --wire, or replay the bench's own log"
+            )
         if not log.complete:
-            raise LogError(f"{log.path}: the file was cut short before its run's rules were"
-                           f" recorded: nothing to replay")
+            raise LogError(
+                f"{log.path}: the file was cut short before its run's rules were"
+                f" recorded: nothing to replay"
+            )
         raise LogError(f"{log.path}: no 'rules' metadata: not a log of a bench run")
     # metadata holds strings as they are and everything else as JSON
     values = {k: v if k in TEXT_RULES else json.loads(v) for k, v in meta.items()}
@@ -91,15 +118,15 @@ class Step:
     """One frame of a logged episode, replayed through the rules."""
 
     frame: SensorFrame
-    segments: int             # credited once this frame was judged
-    t_s: float                # episode time at this frame
+    segments: int  # credited once this frame was judged
+    t_s: float  # episode time at this frame
     error: float
     seen: bool
-    sensors: np.ndarray       # (count,) bool
-    markers: np.ndarray       # (2,) bool
-    left: float | None        # the command that followed this frame (None: the last frame)
+    sensors: np.ndarray  # (count,) bool
+    markers: np.ndarray  # (2,) bool
+    left: float | None  # the command that followed this frame (None: the last frame)
     right: float | None
-    reward: float             # of the transition into this frame (0 for the first)
+    reward: float  # of the transition into this frame (0 for the first)
 
 
 @dataclass
@@ -107,14 +134,14 @@ class ReplayedEpisode:
     key: tuple[int, int]
     start: dict
     recorded: dict | None
-    frames: list[dict]        # the judged frames as logged (/sensor messages)
+    frames: list[dict]  # the judged frames as logged (/sensor messages)
     arrays: FrameArrays
     judged: JudgedFrames
     judge: Judge
-    damaged: bool = False     # frames or commands of it were lost with a damaged chunk
-    telemetry: list[dict] | None = None    # its /telemetry, when the reader was asked for it
-    chunks: tuple[int, int] = (0, 0)       # file offsets of the first and last chunk of its frames
-    stopped: bool = False     # no end recorded, in a log closed whole: the run was stopped in it
+    damaged: bool = False  # frames or commands of it were lost with a damaged chunk
+    telemetry: list[dict] | None = None  # its /telemetry, when the reader was asked for it
+    chunks: tuple[int, int] = (0, 0)  # file offsets of the first and last chunk of its frames
+    stopped: bool = False  # no end recorded, in a log closed whole: the run was stopped in it
 
     def __len__(self) -> int:
         return len(self.judged.t)
@@ -123,11 +150,21 @@ class ReplayedEpisode:
     def steps(self) -> list[Step]:
         """The judged frames one by one (for views that show a frame at a time)."""
         a, j, n = self.arrays, self.judged, len(self)
-        return [Step(logged_frame(self.frames[k]), int(j.segments[k]), float(j.t[k]),
-                     float(j.error[k]), bool(j.seen[k]), a.sensors[k], a.markers[k],
-                     float(a.left[k]) if k < len(a.left) else None,
-                     float(a.right[k]) if k < len(a.right) else None, float(j.reward[k]))
-                for k in range(n)]
+        return [
+            Step(
+                logged_frame(self.frames[k]),
+                int(j.segments[k]),
+                float(j.t[k]),
+                float(j.error[k]),
+                bool(j.seen[k]),
+                a.sensors[k],
+                a.markers[k],
+                float(a.left[k]) if k < len(a.left) else None,
+                float(a.right[k]) if k < len(a.right) else None,
+                float(j.reward[k]),
+            )
+            for k in range(n)
+        ]
 
     @property
     def state(self) -> EpisodeState:
@@ -144,7 +181,7 @@ class ReplayedEpisode:
     @property
     def end(self) -> str:
         if self.recorded is not None and self.recorded["end"] in OUTSIDE_ENDS:
-            return self.recorded["end"]   # the link or a person, not the rules, ended it
+            return self.recorded["end"]  # the link or a person, not the rules, ended it
         return ABORTED if self.stopped else self.judge.end
 
     def verdict(self) -> EpisodeResult:
@@ -152,7 +189,9 @@ class ReplayedEpisode:
         segments are the person's, as recorded (nothing else knows them)."""
         result = self.judge.result(self.start["direction"], end=self.end)
         if self.judge.rules.judge == "operator" and self.recorded is not None:
-            result = operator_verdict(result, int(self.recorded["segments"]), self.judge.rules.segments)
+            result = operator_verdict(
+                result, int(self.recorded["segments"]), self.judge.rules.segments
+            )
         return result
 
 
@@ -167,9 +206,13 @@ def episode_arrays(frames: list[dict], commands: list[dict], count: int) -> Fram
     return FrameArrays(
         ((bits[:, None] >> SENSOR_BITS[None, :count]) & np.uint64(1)).astype(bool),
         np.stack([(marks & MARKER_LEFT) != 0, (marks & MARKER_RIGHT) != 0], axis=1),
-        np.array([f["t_s"] for f in frames], float), progress, off, has,
+        np.array([f["t_s"] for f in frames], float),
+        progress,
+        off,
+        has,
         np.array([c["left"] for c in commands], float),
-        np.array([c["right"] for c in commands], float))
+        np.array([c["right"] for c in commands], float),
+    )
 
 
 @dataclass
@@ -183,11 +226,11 @@ class _Gathering:
     telemetry: list = field(default_factory=list)
     first_ns: int = 1 << 63
     last_ns: int = 0
-    after_ns: int | None = None     # the next episode's first frame: its span's bound without an end
-    chunks: tuple[int, int] | None = None   # file offsets of the chunks its frames are in
-    done: bool = False              # another episode's frames have begun since its own
-    prior_ns: int = 0               # the last log time read before it began: without its start
-                                    # event read, its span reaches back to there
+    after_ns: int | None = None  # the next episode's first frame: its span's bound without an end
+    chunks: tuple[int, int] | None = None  # file offsets of the chunks its frames are in
+    done: bool = False  # another episode's frames have begun since its own
+    prior_ns: int = 0  # the last log time read before it began: without its start
+    # event read, its span reaches back to there
 
     def saw(self, t_ns: int) -> None:
         self.first_ns, self.last_ns = min(self.first_ns, t_ns), max(self.last_ns, t_ns)
@@ -245,26 +288,33 @@ class EpisodeReader:
     TOPICS = {"/episode", "/sensor", "/command"}
     WAITING = 100_000
 
-    def __init__(self, source: LogStream | LogContents, keep_events: bool = False,
-                 telemetry: bool = False, side: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self,
+        source: LogStream | LogContents,
+        keep_events: bool = False,
+        telemetry: bool = False,
+        side: tuple[str, ...] = (),
+    ) -> None:
         self.source = source
         self.topics = self.TOPICS | ({"/telemetry"} if telemetry else set())
-        self.side: dict[str, list[dict]] = {t: [] for t in side}   # other topics' messages, kept
+        self.side: dict[str, list[dict]] = {t: [] for t in side}  # other topics' messages, kept
         self._offset = 0
         self.events_only = EventsOnly(keep_events)
         self._rules: tuple[EpisodeRules, ArrayGeometry] | None = None
         self._open: dict[tuple[int, int], _Gathering] = {}
-        self._waiting: OrderedDict[tuple[int, int], dict] = OrderedDict()   # ends without frames yet
-        self._waiting_at: dict[tuple[int, int], tuple[int, int]] = {}  # their (prior, own) log times
-        self._held: dict[int, dict] = {}     # per run, the best-scoring end let go of (see _let_go)
+        self._waiting: OrderedDict[tuple[int, int], dict] = OrderedDict()  # ends without frames yet
+        self._waiting_at: dict[
+            tuple[int, int], tuple[int, int]
+        ] = {}  # their (prior, own) log times
+        self._held: dict[int, dict] = {}  # per run, the best-scoring end let go of (see _let_go)
         self._current: tuple[int, int] | None = None
-        self._latest_ns = 0                  # the newest log time of the episodes' messages read
+        self._latest_ns = 0  # the newest log time of the episodes' messages read
         self.seen = SeenEpisodes()
         self._partly: list[tuple[tuple[int, int], str, int, int]] = []
-        self.lost: list[LostEpisode] = []    # final after iterating: what damaged chunks took
-        self.unexplained: list = []          # damaged chunks that took no episode (LostChunk)
+        self.lost: list[LostEpisode] = []  # final after iterating: what damaged chunks took
+        self.unexplained: list = []  # damaged chunks that took no episode (LostChunk)
         if isinstance(source, LogStream) and source.metadata:
-            self.rules()                     # a complete file: refuse a log without rules now
+            self.rules()  # a complete file: refuse a log without rules now
 
     def rules(self) -> tuple[EpisodeRules, ArrayGeometry]:
         if self._rules is None:
@@ -277,7 +327,7 @@ class EpisodeReader:
             yield from self._ready(final=False)
         yield from self._ready(final=True)
         if self._rules is None:
-            self.rules()                     # no episode needed them: a log without rules says so
+            self.rules()  # no episode needed them: a log without rules says so
         for key, event in self._waiting.items():
             prior, t = self._waiting_at.pop(key)
             # an end event alone, in a run whose episodes log their frames
@@ -292,16 +342,18 @@ class EpisodeReader:
         self._waiting.clear()
         self._held.clear()
         batch_training = self.source.metadata.get("run", {}).get("command") == "train"
-        self.lost, self.unexplained = lost_episodes(self.seen, _lost_chunks(self.source),
-                                                    self._partly, not batch_training)
+        self.lost, self.unexplained = lost_episodes(
+            self.seen, _lost_chunks(self.source), self._partly, not batch_training
+        )
 
     def damage(self) -> list[str]:
         """After iterating: each episode the damaged chunks took, and each
         damaged chunk that took none, one line each."""
         span = self.source.span
         several_runs = len({e.run for e in self.lost} | set(self.seen.ranges)) > 1
-        return ([describe(e, span, several_runs) for e in self.lost]
-                + [unexplained_text(c, span) for c in self.unexplained])
+        return [describe(e, span, several_runs) for e in self.lost] + [
+            unexplained_text(c, span) for c in self.unexplained
+        ]
 
     def _chunks(self) -> Iterator[dict[str, tuple[list[int], list[dict]]]]:
         """Each chunk's messages of TOPICS: their log times and payloads."""
@@ -309,8 +361,11 @@ class EpisodeReader:
         if isinstance(source, LogContents):
             for topic, kept in self.side.items():
                 kept.extend(source.topic(topic))
-            yield {t: ([p[0] for p in pairs], [p[1] for p in pairs])
-                   for t in self.topics if (pairs := source.messages.get(t))}
+            yield {
+                t: ([p[0] for p in pairs], [p[1] for p in pairs])
+                for t in self.topics
+                if (pairs := source.messages.get(t))
+            }
             return
         for found in source.chunks(self.topics | self.side.keys()):
             self._offset = source.chunk_offset
@@ -393,7 +448,7 @@ class EpisodeReader:
                 continue
             del self._open[key]
             yield self._replayed(key, g)
-        if final:                  # starts (and ends) of episodes whose frames never came
+        if final:  # starts (and ends) of episodes whose frames never came
             for key, g in self._open.items():
                 last = g.last_ns if g.end is not None else END_OF_TIME
                 if g.start is not None and self.source.lost_between(g.first_ns, last, self.topics):
@@ -408,11 +463,18 @@ class EpisodeReader:
         damaged = self.source.lost_between(first, last, self.topics)
         if damaged:
             self._partly.append((key, "some of its frames lost", first, last))
-        return replayed(key, g.start, g.end, g.frames, g.commands, *self.rules(),
-                        damaged=damaged,
-                        stopped=g.end is None and self.source.complete and not damaged,
-                        telemetry=g.telemetry if "/telemetry" in self.topics else None,
-                        chunks=g.chunks or (0, 0))
+        return replayed(
+            key,
+            g.start,
+            g.end,
+            g.frames,
+            g.commands,
+            *self.rules(),
+            damaged=damaged,
+            stopped=g.end is None and self.source.complete and not damaged,
+            telemetry=g.telemetry if "/telemetry" in self.topics else None,
+            chunks=g.chunks or (0, 0),
+        )
 
 
 def _lost_chunks(source: LogStream | LogContents) -> list:
@@ -420,31 +482,46 @@ def _lost_chunks(source: LogStream | LogContents) -> list:
     if source.lost_chunks or not source.lost:
         return source.lost_chunks
     from logs.reader import LostChunk
+
     return [LostChunk(a, b) for a, b in source.lost]
 
 
-def replayed(key: tuple[int, int], start: dict | None, end: dict | None, frames: list[dict],
-             commands: list[dict], rules: EpisodeRules, geometry: ArrayGeometry,
-             **more) -> ReplayedEpisode:
+def replayed(
+    key: tuple[int, int],
+    start: dict | None,
+    end: dict | None,
+    frames: list[dict],
+    commands: list[dict],
+    rules: EpisodeRules,
+    geometry: ArrayGeometry,
+    **more,
+) -> ReplayedEpisode:
     """One episode's logged frames and commands, judged."""
-    start = start or {"run": key[0], "episode": key[1], "try": None, "direction": "?",
-                      "reverse": False}
+    start = start or {
+        "run": key[0],
+        "episode": key[1],
+        "try": None,
+        "direction": "?",
+        "reverse": False,
+    }
     arrays = episode_arrays(frames, commands, len(geometry.lateral_m))
     judge = Judge(rules, geometry)
     judged = judge.run_frames(arrays, bool(start.get("reverse", False)))
-    return ReplayedEpisode(key, start, end, frames[:len(judged.t)], arrays, judged, judge, **more)
+    return ReplayedEpisode(key, start, end, frames[: len(judged.t)], arrays, judged, judge, **more)
 
 
-def frames_again(log: LogStream, key: tuple[int, int], chunks: tuple[int, int]
-                 ) -> tuple[list[dict], list[dict]]:
+def frames_again(
+    log: LogStream, key: tuple[int, int], chunks: tuple[int, int]
+) -> tuple[list[dict], list[dict]]:
     """An episode's frames and commands read again from its chunks (the
     `chunks` of its ReplayedEpisode, after the log was read through once)."""
     frames, commands = [], []
     for found in log.again(chunks, {"/sensor", "/command"}):
         for topic, kept in (("/sensor", frames), ("/command", commands)):
             if topic in found:
-                kept.extend(p for p in log.decode(topic, found[topic])
-                            if (p["run"], p["episode"]) == key)
+                kept.extend(
+                    p for p in log.decode(topic, found[topic]) if (p["run"], p["episode"]) == key
+                )
     return frames, commands
 
 
@@ -468,9 +545,21 @@ def replay_episodes(log: LogStream | LogContents) -> list[ReplayedEpisode]:
 
 def check_episode(ep: ReplayedEpisode) -> EpisodeCheck:
     r = ep.verdict()
-    return EpisodeCheck(ep.key[0], ep.key[1], ep.start["try"], ep.start["direction"],
-                        ep.recorded, len(ep), r.segments, r.time_s, r.score, r.total_reward,
-                        r.end, ep.damaged, ep.aborted)
+    return EpisodeCheck(
+        ep.key[0],
+        ep.key[1],
+        ep.start["try"],
+        ep.start["direction"],
+        ep.recorded,
+        len(ep),
+        r.segments,
+        r.time_s,
+        r.score,
+        r.total_reward,
+        r.end,
+        ep.damaged,
+        ep.aborted,
+    )
 
 
 def check_episodes(log: LogStream | LogContents) -> list[EpisodeCheck]:
@@ -480,5 +569,10 @@ def check_episodes(log: LogStream | LogContents) -> list[EpisodeCheck]:
 def logged_frame(f: dict) -> SensorFrame:
     """A /sensor message as the frame it records."""
     truth = f["truth"]
-    return SensorFrame(f["seq"], f["t_s"], f["sensors"], f["markers"],
-                       None if truth is None else GroundTruth(**truth))
+    return SensorFrame(
+        f["seq"],
+        f["t_s"],
+        f["sensors"],
+        f["markers"],
+        None if truth is None else GroundTruth(**truth),
+    )

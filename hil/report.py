@@ -1,5 +1,6 @@
 """The reproduction report: Fig. 6 as data and a terminal chart, Table II side
 by side with the paper's, in Markdown, CSV and JSON."""
+
 from __future__ import annotations
 
 import csv
@@ -11,8 +12,15 @@ import numpy as np
 from hil.reproduce import LEARNER_ORDER, PAPER_LABELS, PAPER_ROW, PAPER_TABLE_II, Reproduction
 
 NAMES = LEARNER_ORDER + ("p", "pd")
-MARKS = {"eps-miso": "e", "sa-miso": "s", "sa-mimo": "m", "eps-miso-5": "f", "sa-miso-5": "t",
-         "p": "p", "pd": "d"}
+MARKS = {
+    "eps-miso": "e",
+    "sa-miso": "s",
+    "sa-mimo": "m",
+    "eps-miso-5": "f",
+    "sa-miso-5": "t",
+    "p": "p",
+    "pd": "d",
+}
 MAIN_CURVES = ("eps-miso", "sa-miso", "sa-mimo", "p", "pd")
 
 
@@ -22,8 +30,14 @@ def _motion(kinematics: str) -> str:
 
 
 def summarise(rep: Reproduction) -> dict:
-    out = {"seeds": rep.seeds, "episodes": rep.episodes, "settings": rep.settings,
-           "timings_s": rep.timings, "fig6": {}, "table2": {}}
+    out = {
+        "seeds": rep.seeds,
+        "episodes": rep.episodes,
+        "settings": rep.settings,
+        "timings_s": rep.timings,
+        "fig6": {},
+        "table2": {},
+    }
     for name in NAMES:
         runs = rep.of(name)
         curves = np.array([r.curve for r in runs])
@@ -46,13 +60,22 @@ def summarise(rep: Reproduction) -> dict:
         if name.endswith("-5"):
             label = f"{PAPER_LABELS[row]}, five modes"
         out["table2"][name] = {
-            "paper": PAPER_TABLE_II.get(row), "label": label,
-            "best_of_five_mean": float(best.mean()), "best_of_five_std": float(best.std()),
-            "best_of_five_min": float(best.min()), "best_of_five_max": float(best.max()),
+            "paper": PAPER_TABLE_II.get(row),
+            "label": label,
+            "best_of_five_mean": float(best.mean()),
+            "best_of_five_std": float(best.std()),
+            "best_of_five_min": float(best.min()),
+            "best_of_five_max": float(best.max()),
             "tries_complete": int(sum(t.end == "complete" for r in runs for t in r.tries)),
             "tries": int(sum(len(r.tries) for r in runs)),
-            "per_seed": [{"seed": r.seed, "best_of_five": r.best_of_five,
-                          "tries": [t.as_dict() for t in r.tries]} for r in runs],
+            "per_seed": [
+                {
+                    "seed": r.seed,
+                    "best_of_five": r.best_of_five,
+                    "tries": [t.as_dict() for t in r.tries],
+                }
+                for r in runs
+            ],
         }
     ours = sorted(PAPER_TABLE_II, key=lambda n: -out["table2"][n]["best_of_five_mean"])
     theirs = sorted(PAPER_TABLE_II, key=lambda n: -PAPER_TABLE_II[n])
@@ -84,13 +107,28 @@ def fig6_csv(rep: Reproduction) -> str:
         curves = np.array([r.curve for r in rep.of(name)])
         for k in range(curves.shape[1]):
             col = curves[:, k]
-            w.writerow([k + 1, name, len(col), f"{col.mean():.4f}", f"{col.std():.4f}",
-                        f"{col.min():.4f}", f"{col.max():.4f}"])
+            w.writerow(
+                [
+                    k + 1,
+                    name,
+                    len(col),
+                    f"{col.mean():.4f}",
+                    f"{col.std():.4f}",
+                    f"{col.min():.4f}",
+                    f"{col.max():.4f}",
+                ]
+            )
     return buf.getvalue()
 
 
-def chart(rep: Reproduction, start: int = 0, end: int | None = None, width: int = 72,
-          height: int = 16, names=MAIN_CURVES) -> str:
+def chart(
+    rep: Reproduction,
+    start: int = 0,
+    end: int | None = None,
+    width: int = 72,
+    height: int = 16,
+    names=MAIN_CURVES,
+) -> str:
     """Mean score per bin of episodes, one letter per controller."""
     end = end or rep.episodes
     span = end - start
@@ -137,11 +175,13 @@ def markdown(rep: Reproduction, summary: dict, figures: bool = False) -> str:
         f" {rep.timings['train_s']:.1f} s, baselines {rep.timings['baselines_s']:.1f} s,"
         f" evaluation {rep.timings['evaluate_s']:.1f} s).",
         "",
-        ("The learners' settings are the paper's (`--paper-defaults`: Table I's alpha and"
-         " our choices where the paper gives none), as docs/learning.md lists them."
-         if s.get("defaults") == "paper" else
-         "The learners' settings are the ones chosen on paper-train (docs/learning.md,"
-         " docs/reproduction.md); `--paper-defaults` runs the paper's instead."),
+        (
+            "The learners' settings are the paper's (`--paper-defaults`: Table I's alpha and"
+            " our choices where the paper gives none), as docs/learning.md lists them."
+            if s.get("defaults") == "paper"
+            else "The learners' settings are the ones chosen on paper-train (docs/learning.md,"
+            " docs/reproduction.md); `--paper-defaults` runs the paper's instead."
+        ),
         "",
         "| learner | actions | exploration | alpha | gamma | initial Q | hold | MIMO update |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -149,49 +189,87 @@ def markdown(rep: Reproduction, summary: dict, figures: bool = False) -> str:
     for n in LEARNER_ORDER:
         c = s["learners"][n]
         update = c["mimo_update"] if c["actions"].startswith("mimo") else ""
-        out.append(f"| {n} | {c['actions']} | {c['exploration']} | {c['alpha']:g} |"
-                   f" {c['gamma']:g} | {c['q_init']:g} | {c['hold']} | {update} |")
-    out += ["", "## Fig. 6: score per episode", "",
-            f"Mean over seeds, in bins of {max(1, rep.episodes // 72)} episodes (P and PD: one"
-            " run each, in random directions). The per-episode data, with the spread over seeds,"
-            " is in `fig6.csv`.", "",
-            *(["![Fig. 6: median over seeds with the interquartile band](fig6.png)", ""]
-              if figures else []),
-            "```", chart(rep), "```", "",
-            "Fig. 6(b), the last 100 episodes:", "", "```",
-            chart(rep, max(0, rep.episodes - 100)), "```", "",
-            "The MISO learners with the five modes of the paper's text (f = eps-miso-5,"
-            " t = sa-miso-5) against their nine-action versions:", "", "```",
-            chart(rep, names=("eps-miso", "sa-miso", "eps-miso-5", "sa-miso-5")), "```", "",
-            "| controller | first 100 mean | last 100 mean | last 100 sd within a run |"
-            " last 100 mean, sd over seeds | last 100 complete | last 100 exploratory actions |"
-            " first complete lap (median episode) |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        out.append(
+            f"| {n} | {c['actions']} | {c['exploration']} | {c['alpha']:g} |"
+            f" {c['gamma']:g} | {c['q_init']:g} | {c['hold']} | {update} |"
+        )
+    out += [
+        "",
+        "## Fig. 6: score per episode",
+        "",
+        f"Mean over seeds, in bins of {max(1, rep.episodes // 72)} episodes (P and PD: one"
+        " run each, in random directions). The per-episode data, with the spread over seeds,"
+        " is in `fig6.csv`.",
+        "",
+        *(
+            ["![Fig. 6: median over seeds with the interquartile band](fig6.png)", ""]
+            if figures
+            else []
+        ),
+        "```",
+        chart(rep),
+        "```",
+        "",
+        "Fig. 6(b), the last 100 episodes:",
+        "",
+        "```",
+        chart(rep, max(0, rep.episodes - 100)),
+        "```",
+        "",
+        "The MISO learners with the five modes of the paper's text (f = eps-miso-5,"
+        " t = sa-miso-5) against their nine-action versions:",
+        "",
+        "```",
+        chart(rep, names=("eps-miso", "sa-miso", "eps-miso-5", "sa-miso-5")),
+        "```",
+        "",
+        "| controller | first 100 mean | last 100 mean | last 100 sd within a run |"
+        " last 100 mean, sd over seeds | last 100 complete | last 100 exploratory actions |"
+        " first complete lap (median episode) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for n in NAMES:
         r = f6[n]
-        first = "-" if r["episodes_to_first_complete"] is None else f"{r['episodes_to_first_complete']:.0f}"
-        out.append(f"| {n} | {r['first100_mean']:.2f} | {r['last100_mean']:.2f} |"
-                   f" {r['last100_std_within_run']:.2f} | {r['last100_mean_spread_over_seeds']:.2f} |"
-                   f" {100 * r['last100_complete']:.0f}% | {100 * r['last100_explored']:.1f}% |"
-                   f" {first} |")
-    out += ["", "## Table II: best score of five tries on the complex path", "",
-            *(["![Table II: ours beside the paper's](table2.png)", ""] if figures else []),
-            "| controller | paper | ours: mean over seeds | sd | min | max | tries completed |",
-            "| --- | --- | --- | --- | --- | --- | --- |"]
+        first = (
+            "-"
+            if r["episodes_to_first_complete"] is None
+            else f"{r['episodes_to_first_complete']:.0f}"
+        )
+        out.append(
+            f"| {n} | {r['first100_mean']:.2f} | {r['last100_mean']:.2f} |"
+            f" {r['last100_std_within_run']:.2f} | {r['last100_mean_spread_over_seeds']:.2f} |"
+            f" {100 * r['last100_complete']:.0f}% | {100 * r['last100_explored']:.1f}% |"
+            f" {first} |"
+        )
+    out += [
+        "",
+        "## Table II: best score of five tries on the complex path",
+        "",
+        *(["![Table II: ours beside the paper's](table2.png)", ""] if figures else []),
+        "| controller | paper | ours: mean over seeds | sd | min | max | tries completed |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for n in ("p",) + LEARNER_ORDER + ("pd",):
         r = t2[n]
         paper = "-" if r["paper"] is None else f"{r['paper']:.2f}"
-        out.append(f"| {r['label']} | {paper} | {r['best_of_five_mean']:.2f} |"
-                   f" {r['best_of_five_std']:.2f} | {r['best_of_five_min']:.2f} |"
-                   f" {r['best_of_five_max']:.2f} | {r['tries_complete']}/{r['tries']} |")
+        out.append(
+            f"| {r['label']} | {paper} | {r['best_of_five_mean']:.2f} |"
+            f" {r['best_of_five_std']:.2f} | {r['best_of_five_min']:.2f} |"
+            f" {r['best_of_five_max']:.2f} | {r['tries_complete']}/{r['tries']} |"
+        )
     five = {"p": "p", "eps-miso": "eps-miso-5", "sa-miso": "sa-miso-5", "sa-mimo": "sa-mimo"}
     ours = {n: t2[n]["best_of_five_mean"] for n in PAPER_TABLE_II}
     ours5 = {n: t2[five[n]]["best_of_five_mean"] for n in PAPER_TABLE_II}
-    out += ["", f"Ranking of Table II's four, best first (mean over seeds; = means equal to"
-            f" two decimals): paper {ranking(PAPER_TABLE_II)}; ours {ranking(ours)}; ours with"
-            f" the five-mode MISO learners {ranking(ours5)}.", "",
-            "Our complex path is our own layout (the paper's Fig. 7 is not available), so"
-            " absolute scores differ in the time term; see docs/reproduction.md.", ""]
+    out += [
+        "",
+        f"Ranking of Table II's four, best first (mean over seeds; = means equal to"
+        f" two decimals): paper {ranking(PAPER_TABLE_II)}; ours {ranking(ours)}; ours with"
+        f" the five-mode MISO learners {ranking(ours5)}.",
+        "",
+        "Our complex path is our own layout (the paper's Fig. 7 is not available), so"
+        " absolute scores differ in the time term; see docs/reproduction.md.",
+        "",
+    ]
     return "\n".join(out)
 
 

@@ -5,23 +5,42 @@ them, so there is one definition of each.
 
 Definitions the paper leaves loose are fixed in docs/episode.md.
 """
+
 from __future__ import annotations
 
 import math
 from typing import NamedTuple
 
-import numpy as np
 import numba
+import numpy as np
 from numba import njit
 
 from devices.world.sim.per_step import per_step
 
 # End reasons, as small integers in arrays and as names in results.
-(RUNNING, COMPLETE, LINE_LOST, WRONG_WAY, TIMEOUT, LINK_LOST, OFF_COURSE, STALLED, DEVICE_FAULT,
- PROTOCOL_ERROR) = range(10)
-END_NAMES = {COMPLETE: "complete", LINE_LOST: "line-lost", WRONG_WAY: "wrong-way",
-             TIMEOUT: "timeout", LINK_LOST: "link-lost", OFF_COURSE: "off-course",
-             STALLED: "stalled", DEVICE_FAULT: "device-fault", PROTOCOL_ERROR: "protocol-error"}
+(
+    RUNNING,
+    COMPLETE,
+    LINE_LOST,
+    WRONG_WAY,
+    TIMEOUT,
+    LINK_LOST,
+    OFF_COURSE,
+    STALLED,
+    DEVICE_FAULT,
+    PROTOCOL_ERROR,
+) = range(10)
+END_NAMES = {
+    COMPLETE: "complete",
+    LINE_LOST: "line-lost",
+    WRONG_WAY: "wrong-way",
+    TIMEOUT: "timeout",
+    LINK_LOST: "link-lost",
+    OFF_COURSE: "off-course",
+    STALLED: "stalled",
+    DEVICE_FAULT: "device-fault",
+    PROTOCOL_ERROR: "protocol-error",
+}
 # The ends a device makes, outside the rules: the link went quiet, the robot
 # reported a fault of its own (an ERROR), or it broke the protocol.
 DEVICE_ENDS = tuple(END_NAMES[code] for code in (LINK_LOST, DEVICE_FAULT, PROTOCOL_ERROR))
@@ -38,7 +57,7 @@ TERMINAL_ENDS = tuple(END_NAMES[code] for code in TERMINAL)
 # the course (devices that send ground truth), the marker sensors' count, or a
 # person at the end of each try.
 JUDGES = ("truth", "markers", "operator")
-TRUTH_JUDGE = JUDGES.index("truth")      # as the compiled rules hold the judge: its index
+TRUTH_JUDGE = JUDGES.index("truth")  # as the compiled rules hold the judge: its index
 
 
 @njit(cache=True, inline="always")
@@ -49,12 +68,14 @@ def is_terminal(end: int) -> bool:
 class ArrayGeometry(NamedTuple):
     """What the host needs to turn a sensor row into the error angle."""
 
-    lateral_m: np.ndarray     # (count,) lateral position of each sensor, + to the left
-    ahead_m: float            # distance from the centre of mass M to the array
+    lateral_m: np.ndarray  # (count,) lateral position of each sensor, + to the left
+    ahead_m: float  # distance from the centre of mass M to the array
 
     @classmethod
-    def of(cls, profile) -> "ArrayGeometry":
-        return cls(np.asarray(profile.sensor_lateral_m(), float), float(profile.array_ahead_of_com_m))
+    def of(cls, profile) -> ArrayGeometry:
+        return cls(
+            np.asarray(profile.sensor_lateral_m(), float), float(profile.array_ahead_of_com_m)
+        )
 
     @property
     def e_max(self) -> float:
@@ -87,16 +108,18 @@ def error_of_row(sensors: np.ndarray, i: int, lateral: np.ndarray, ahead: float)
 
 
 @njit(cache=True, inline="always")
-def reward_value(e_before: float, e_after: float, duty_left: float, duty_right: float,
-                 off_centre_s: float) -> float:
+def reward_value(
+    e_before: float, e_after: float, duty_left: float, duty_right: float, off_centre_s: float
+) -> float:
     """Eq (25): r = delta_e + (w_l + w_r) / (2 w_m) - delta_t * e.
 
     delta_e = |e_before| - |e_after| (positive when the error shrinks); the
     speed term uses the commanded duties, (y_l + y_r) / 2; delta_t is how long
     the error has been non-zero without a break, and e enters as |e|.
     """
-    return (abs(e_before) - abs(e_after) + 0.5 * (duty_left + duty_right)
-            - off_centre_s * abs(e_after))
+    return (
+        abs(e_before) - abs(e_after) + 0.5 * (duty_left + duty_right) - off_centre_s * abs(e_after)
+    )
 
 
 @njit(cache=True, inline="always")
@@ -120,10 +143,12 @@ def line_error(sensors: np.ndarray, geometry: ArrayGeometry) -> tuple[np.ndarray
 
 
 def reward(e_before, e_after, duty_left, duty_right, off_centre_s) -> np.ndarray:
-    args = np.broadcast_arrays(*(np.asarray(v, float) for v in
-                                 (e_before, e_after, duty_left, duty_right, off_centre_s)))
+    args = np.broadcast_arrays(
+        *(np.asarray(v, float) for v in (e_before, e_after, duty_left, duty_right, off_centre_s))
+    )
     return np.array([reward_value(*row) for row in zip(*(a.ravel() for a in args))]).reshape(
-        args[0].shape)
+        args[0].shape
+    )
 
 
 def score(segments, t_rec) -> np.ndarray:
@@ -131,8 +156,8 @@ def score(segments, t_rec) -> np.ndarray:
     return np.array([score_value(a, b) for a, b in zip(n.ravel(), t.ravel())]).reshape(n.shape)
 
 
-OFF_COURSE_MARGIN_M = 0.05       # beyond the farthest the array can be from a line it sees
-STALL_AFTER_S = 2.0               # no STALL_PROGRESS_M of forward progress for this long
+OFF_COURSE_MARGIN_M = 0.05  # beyond the farthest the array can be from a line it sees
+STALL_AFTER_S = 2.0  # no STALL_PROGRESS_M of forward progress for this long
 STALL_PROGRESS_M = 0.10
 
 
@@ -145,55 +170,82 @@ class EpisodeRules(NamedTuple):
     switches the off-course and stall ends off, as in logs written before
     they existed."""
 
-    segments: int                 # segments to complete the track
+    segments: int  # segments to complete the track
     time_limit_s: float
-    max_speed_m_s: float          # the robot's speed at full duty, for marker debouncing
-    line_lost_after_s: float      # no sensor on the line for this long
-    wrong_way_m: float            # fallen this far behind the furthest progress
-    marker_spacing_m: float       # commanded forward travel between two counted markers
-    judge_code: int               # index of JUDGES: who credits the segments
+    max_speed_m_s: float  # the robot's speed at full duty, for marker debouncing
+    line_lost_after_s: float  # no sensor on the line for this long
+    wrong_way_m: float  # fallen this far behind the furthest progress
+    marker_spacing_m: float  # commanded forward travel between two counted markers
+    judge_code: int  # index of JUDGES: who credits the segments
     # the end of each segment from the start line, (2, segments): driving forward,
     # reversed; (2, 0) without course geometry (then markers are all there is)
     boundaries_m: np.ndarray
-    off_course_m: float           # the array this far from its tracked point of the line ends it
-    stall_after_s: float          # no stall_progress_m of forward progress for this long ends it
+    off_course_m: float  # the array this far from its tracked point of the line ends it
+    stall_after_s: float  # no stall_progress_m of forward progress for this long ends it
     stall_progress_m: float
     # how far the marker sensors' view of a boundary's marker trails the array's
     # passing of that boundary: to tell a missed marker from one not reached yet
     marker_lag_m: float
 
     @classmethod
-    def make(cls, segments: int, time_limit_s: float, max_speed_m_s: float,
-             line_lost_after_s: float = 0.05, wrong_way_m: float = 0.10,
-             marker_spacing_m: float = 0.05, judge: str = "markers",
-             boundaries_m=((), ()), off_course_m: float = 0.0, stall_after_s: float = 0.0,
-             stall_progress_m: float = STALL_PROGRESS_M,
-             marker_lag_m: float = 0.0) -> "EpisodeRules":
+    def make(
+        cls,
+        segments: int,
+        time_limit_s: float,
+        max_speed_m_s: float,
+        line_lost_after_s: float = 0.05,
+        wrong_way_m: float = 0.10,
+        marker_spacing_m: float = 0.05,
+        judge: str = "markers",
+        boundaries_m=((), ()),
+        off_course_m: float = 0.0,
+        stall_after_s: float = 0.0,
+        stall_progress_m: float = STALL_PROGRESS_M,
+        marker_lag_m: float = 0.0,
+    ) -> EpisodeRules:
         if judge not in JUDGES:
             raise ValueError(f"unknown judge '{judge}' (expected one of {', '.join(JUDGES)})")
         forward, backward = (tuple(float(b) for b in way) for way in boundaries_m)
         if len(forward) != segments or len(backward) != segments:
-            forward = backward = ()           # no course geometry: markers are all there is
+            forward = backward = ()  # no course geometry: markers are all there is
         ends = np.array([forward, backward], float).reshape(2, len(forward))
         ends.flags.writeable = False
         # fixed types: each distinct type of a field would compile the kernels again
-        return cls(int(segments), float(time_limit_s), float(max_speed_m_s),
-                   float(line_lost_after_s), float(wrong_way_m), float(marker_spacing_m),
-                   JUDGES.index(judge), ends, float(off_course_m), float(stall_after_s),
-                   float(stall_progress_m), float(marker_lag_m))
+        return cls(
+            int(segments),
+            float(time_limit_s),
+            float(max_speed_m_s),
+            float(line_lost_after_s),
+            float(wrong_way_m),
+            float(marker_spacing_m),
+            JUDGES.index(judge),
+            ends,
+            float(off_course_m),
+            float(stall_after_s),
+            float(stall_progress_m),
+            float(marker_lag_m),
+        )
 
     @classmethod
-    def for_run(cls, track, profile, judge: str = "truth", **overrides) -> "EpisodeRules":
+    def for_run(cls, track, profile, judge: str = "truth", **overrides) -> EpisodeRules:
         """The rules for `profile` on `track`, credited by `judge`."""
         half_span = ArrayGeometry.of(profile).half_span_m
-        return cls.make(segments=len(track.segments), time_limit_s=track.time_limit_s,
-                        max_speed_m_s=profile.max_speed_m_s, judge=judge,
-                        boundaries_m=(track.boundaries_m(False), track.boundaries_m(True)),
-                        off_course_m=half_span + 0.5 * track.line_width_m + OFF_COURSE_MARGIN_M,
-                        stall_after_s=STALL_AFTER_S,
-                        # a marker sensor meets a marker half its length before its boundary
-                        marker_lag_m=(profile.array_ahead_of_com_m - profile.marker_ahead_of_com_m
-                                      - 0.5 * track.markers.length_m), **overrides)
+        return cls.make(
+            segments=len(track.segments),
+            time_limit_s=track.time_limit_s,
+            max_speed_m_s=profile.max_speed_m_s,
+            judge=judge,
+            boundaries_m=(track.boundaries_m(False), track.boundaries_m(True)),
+            off_course_m=half_span + 0.5 * track.line_width_m + OFF_COURSE_MARGIN_M,
+            stall_after_s=STALL_AFTER_S,
+            # a marker sensor meets a marker half its length before its boundary
+            marker_lag_m=(
+                profile.array_ahead_of_com_m
+                - profile.marker_ahead_of_com_m
+                - 0.5 * track.markers.length_m
+            ),
+            **overrides,
+        )
 
     @property
     def judge(self) -> str:
@@ -215,7 +267,7 @@ class EpisodeRules(NamedTuple):
             out[name] = value
         return out
 
-    def judged_by(self, judge: str) -> "EpisodeRules":
+    def judged_by(self, judge: str) -> EpisodeRules:
         return EpisodeRules.make(**{**self.as_dict(), "judge": judge})
 
     # by value: the tuple's own == would compare the boundary arrays elementwise
@@ -229,7 +281,9 @@ class EpisodeRules(NamedTuple):
         return hash(repr(self))
 
     def __repr__(self) -> str:
-        return "EpisodeRules.make(" + ", ".join(f"{k}={v!r}" for k, v in self.as_dict().items()) + ")"
+        return (
+            "EpisodeRules.make(" + ", ".join(f"{k}={v!r}" for k, v in self.as_dict().items()) + ")"
+        )
 
 
 @njit(cache=True, inline="always")
@@ -240,7 +294,7 @@ def credits_truth(r: EpisodeRules) -> bool:
 class JudgeState(NamedTuple):
     """Per-robot episode bookkeeping, one entry per robot."""
 
-    error: np.ndarray          # held: the last error seen while on the line
+    error: np.ndarray  # held: the last error seen while on the line
     seen: np.ndarray
     segments: np.ndarray
     t0: np.ndarray
@@ -248,24 +302,39 @@ class JudgeState(NamedTuple):
     off_centre_s: np.ndarray
     last_seen_t: np.ndarray
     best_progress: np.ndarray
-    on_marker: np.ndarray      # (N, 2): each marker bit on the last frame
-    travel_m: np.ndarray       # commanded forward travel since the last counted marker
+    on_marker: np.ndarray  # (N, 2): each marker bit on the last frame
+    travel_m: np.ndarray  # commanded forward travel since the last counted marker
     end: np.ndarray
-    reverse: np.ndarray        # int8: driving the course reversed
-    truth_segments: np.ndarray     # segment ends the true progress has passed
-    marker_segments: np.ndarray    # markers counted
-    commanded_m: np.ndarray    # commanded forward travel since the start (stall without truth)
-    stall_t: np.ndarray        # when progress last grew by stall_progress_m
-    stall_from_m: np.ndarray   # the progress then
+    reverse: np.ndarray  # int8: driving the course reversed
+    truth_segments: np.ndarray  # segment ends the true progress has passed
+    marker_segments: np.ndarray  # markers counted
+    commanded_m: np.ndarray  # commanded forward travel since the start (stall without truth)
+    stall_t: np.ndarray  # when progress last grew by stall_progress_m
+    stall_from_m: np.ndarray  # the progress then
 
 
 def judge_state(n: int) -> JudgeState:
     z = np.zeros(n)
     count = np.zeros(n, np.int64)
-    return JudgeState(z.copy(), np.ones(n, bool), count.copy(), z.copy(), z.copy(),
-                      z.copy(), z.copy(), z.copy(), np.zeros((n, 2), bool), z.copy(),
-                      np.zeros(n, np.int8), np.zeros(n, np.int8), count.copy(), count.copy(),
-                      z.copy(), z.copy(), z.copy())
+    return JudgeState(
+        z.copy(),
+        np.ones(n, bool),
+        count.copy(),
+        z.copy(),
+        z.copy(),
+        z.copy(),
+        z.copy(),
+        z.copy(),
+        np.zeros((n, 2), bool),
+        z.copy(),
+        np.zeros(n, np.int8),
+        np.zeros(n, np.int8),
+        count.copy(),
+        count.copy(),
+        z.copy(),
+        z.copy(),
+        z.copy(),
+    )
 
 
 class Judging(NamedTuple):
@@ -280,8 +349,17 @@ class Judging(NamedTuple):
 
 
 @per_step
-def begin_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, sensors: np.ndarray,
-                markers: np.ndarray, t_s: float, progress: float, reverse: bool) -> None:
+def begin_robot(
+    r: EpisodeRules,
+    g: ArrayGeometry,
+    j: JudgeState,
+    i: int,
+    sensors: np.ndarray,
+    markers: np.ndarray,
+    t_s: float,
+    progress: float,
+    reverse: bool,
+) -> None:
     """Start robot i's episode from its first frame."""
     j.error[i], j.seen[i] = error_of_row(sensors, i, g.lateral_m, g.ahead_m)
     j.segments[i] = 0
@@ -290,7 +368,7 @@ def begin_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, sensor
     j.reverse[i] = reverse
     j.commanded_m[i] = 0.0
     j.stall_t[i] = 0.0
-    j.stall_from_m[i] = progress if r.judge_code == TRUTH_JUDGE else 0.0   # see by_truth
+    j.stall_from_m[i] = progress if r.judge_code == TRUTH_JUDGE else 0.0  # see by_truth
     j.t0[i] = t_s
     j.t[i] = 0.0
     j.off_centre_s[i] = 0.0
@@ -303,9 +381,20 @@ def begin_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, sensor
 
 
 @per_step
-def update_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, sensors: np.ndarray, markers: np.ndarray,
-                 t_s: float, duty_left: float, duty_right: float, progress: float,
-                 off_track: float, has_progress: bool) -> float:
+def update_robot(
+    r: EpisodeRules,
+    g: ArrayGeometry,
+    j: JudgeState,
+    i: int,
+    sensors: np.ndarray,
+    markers: np.ndarray,
+    t_s: float,
+    duty_left: float,
+    duty_right: float,
+    progress: float,
+    off_track: float,
+    has_progress: bool,
+) -> float:
     """Fold in the frame that followed a command; return the reward.
 
     `progress` and `off_track` are the ground truth (the sensor array's arc
@@ -328,8 +417,7 @@ def update_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, senso
     # that wiggles or spins over one marker does not count it twice.
     forward = 0.5 * (duty_left + duty_right) * r.max_speed_m_s * dt
     travel = j.travel_m[i] + forward
-    rising = ((markers[i, 0] and not j.on_marker[i, 0])
-              or (markers[i, 1] and not j.on_marker[i, 1]))
+    rising = (markers[i, 0] and not j.on_marker[i, 0]) or (markers[i, 1] and not j.on_marker[i, 1])
     if rising and travel >= r.marker_spacing_m:
         j.marker_segments[i] += 1
         travel = 0.0
@@ -346,7 +434,7 @@ def update_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, senso
     if has_progress:
         j.best_progress[i] = max(j.best_progress[i], progress)
         # a segment is done when the array passes its end
-        way = 1 if j.reverse[i] else 0     # indexed, not sliced: see track_progress
+        way = 1 if j.reverse[i] else 0  # indexed, not sliced: see track_progress
         k = j.truth_segments[i]
         while k < r.boundaries_m.shape[1] and r.boundaries_m[way, k] <= j.best_progress[i]:
             k += 1
@@ -357,7 +445,7 @@ def update_robot(r: EpisodeRules, g: ArrayGeometry, j: JudgeState, i: int, senso
     # alone, as on a robot that sends no truth: the truth is only recorded
     by_truth = has_progress and r.judge_code == TRUTH_JUDGE
     end = RUNNING
-    if t >= r.time_limit_s - 1e-9:          # summed periods fall a hair short
+    if t >= r.time_limit_s - 1e-9:  # summed periods fall a hair short
         end = TIMEOUT
     # a stall: no forward progress (true, or commanded without truth) for a while
     moved = j.best_progress[i] if by_truth else j.commanded_m[i]
@@ -387,12 +475,25 @@ def _begin_all(jd, which, sensors, markers, t_s, progress, reverse):
 
 
 @per_step
-def update_all(jd, sensors, markers, t_s, duty_left, duty_right, progress, off_track,
-                has_progress, out):
+def update_all(
+    jd, sensors, markers, t_s, duty_left, duty_right, progress, off_track, has_progress, out
+):
     r, g, j = jd
     for i in range(t_s.size):
-        out[i] = update_robot(r, g, j, i, sensors, markers, t_s[i], duty_left[i], duty_right[i],
-                              progress[i], off_track[i], has_progress)
+        out[i] = update_robot(
+            r,
+            g,
+            j,
+            i,
+            sensors,
+            markers,
+            t_s[i],
+            duty_left[i],
+            duty_right[i],
+            progress[i],
+            off_track[i],
+            has_progress,
+        )
 
 
 def compiled(kernel, args: tuple):
@@ -438,27 +539,55 @@ class EpisodeState:
         except (KeyError, AttributeError):
             raise AttributeError(name) from None
 
-    def begin(self, which: np.ndarray, sensors: np.ndarray, markers: np.ndarray,
-              t_s: np.ndarray, progress_m: np.ndarray | None = None,
-              reverse: np.ndarray | None = None) -> None:
+    def begin(
+        self,
+        which: np.ndarray,
+        sensors: np.ndarray,
+        markers: np.ndarray,
+        t_s: np.ndarray,
+        progress_m: np.ndarray | None = None,
+        reverse: np.ndarray | None = None,
+    ) -> None:
         progress = np.zeros(self.n) if progress_m is None else np.asarray(progress_m, float)
         rev = np.zeros(self.n, bool) if reverse is None else np.asarray(reverse, bool)
-        _begin_all(self.judging, np.asarray(which, bool), _rows(sensors), _rows(markers),
-                   np.asarray(t_s, float), progress, rev)
+        _begin_all(
+            self.judging,
+            np.asarray(which, bool),
+            _rows(sensors),
+            _rows(markers),
+            np.asarray(t_s, float),
+            progress,
+            rev,
+        )
 
-    def update(self, sensors: np.ndarray, markers: np.ndarray, t_s: np.ndarray,
-               duty_left: np.ndarray, duty_right: np.ndarray,
-               progress_m: np.ndarray | None = None,
-               off_track_m: np.ndarray | None = None) -> np.ndarray:
+    def update(
+        self,
+        sensors: np.ndarray,
+        markers: np.ndarray,
+        t_s: np.ndarray,
+        duty_left: np.ndarray,
+        duty_right: np.ndarray,
+        progress_m: np.ndarray | None = None,
+        off_track_m: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Fold in the frame that followed a command; return each robot's reward.
         The ground truth (progress, off track) is given together or not at all."""
         out = np.zeros(self.n)
         has = progress_m is not None
         progress = np.asarray(progress_m, float) if has else np.zeros(self.n)
         off = np.asarray(off_track_m, float) if off_track_m is not None else np.zeros(self.n)
-        update_all(self.judging, _rows(sensors), _rows(markers), np.asarray(t_s, float),
-                    np.asarray(duty_left, float), np.asarray(duty_right, float), progress, off,
-                    has, out)
+        update_all(
+            self.judging,
+            _rows(sensors),
+            _rows(markers),
+            np.asarray(t_s, float),
+            np.asarray(duty_left, float),
+            np.asarray(duty_right, float),
+            progress,
+            off,
+            has,
+            out,
+        )
         return out
 
     def scores(self) -> np.ndarray:

@@ -6,6 +6,7 @@ read under the recorder's lock as the message is put aside, and everything
 put aside is handed over in the order it was recorded: so a file's messages
 are in log-time order. A run on a simulated or lockstep robot is logged on
 the robot's clock (log_clock), one window per episode."""
+
 from __future__ import annotations
 
 from dataclasses import asdict
@@ -42,8 +43,9 @@ def name_part(text: str, limit: int = NAME_PART_CHARS) -> str:
     return safe[:limit] or "_"
 
 
-def default_log_path(command: str, what: str, suffix: str = ".mcap",
-                     folder: Path = DEFAULT_FOLDER) -> Path:
+def default_log_path(
+    command: str, what: str, suffix: str = ".mcap", folder: Path = DEFAULT_FOLDER
+) -> Path:
     """runs/YYYYMMDD-HHMMSS-COMMAND-WHAT.mcap (or `suffix`), never an existing
     file; WHAT as name_part makes it."""
     folder.mkdir(exist_ok=True)
@@ -62,30 +64,46 @@ def log_clock(device) -> str:
     robot whose hello says it is lockstep: the emulator, the mock), so that a
     lap plays at its own pace; "wall" for a robot on its own clock (a real
     robot, a real-time emulator or mock), whose clock is the wall clock."""
-    return "simulated" if device.info.kind == "sim" or getattr(device, "lockstep", False) else "wall"
+    return (
+        "simulated" if device.info.kind == "sim" or getattr(device, "lockstep", False) else "wall"
+    )
 
 
-def record_setting(rec: Recorder, profile, track, rules=None, geometry=None,
-                   scene: bool = True) -> None:
+def record_setting(
+    rec: Recorder, profile, track, rules=None, geometry=None, scene: bool = True
+) -> None:
     """The metadata every log carries (robot, track; the rules and the array
     geometry when episodes are judged), and the track and the robot's body as
     Foxglove scenes."""
     rec.metadata("robot", {k: v for k, v in asdict(profile).items()})
-    rec.metadata("track", {"name": track.name, "segments": len(track.segments),
-                           "length_m": track.length_m, "closed": track.closed,
-                           "source": track.source,
-                           # where the marker sensors cannot tell markers apart
-                           **({"marker_warnings": list(track.marker_warnings)}
-                              if track.marker_warnings else {})})
+    rec.metadata(
+        "track",
+        {
+            "name": track.name,
+            "segments": len(track.segments),
+            "length_m": track.length_m,
+            "closed": track.closed,
+            "source": track.source,
+            # where the marker sensors cannot tell markers apart
+            **({"marker_warnings": list(track.marker_warnings)} if track.marker_warnings else {}),
+        },
+    )
     if rules is not None:
-        rec.metadata("rules", {**rules.as_dict(), "lateral_m": geometry.lateral_m.tolist(),
-                               "ahead_m": geometry.ahead_m})
+        rec.metadata(
+            "rules",
+            {
+                **rules.as_dict(),
+                "lateral_m": geometry.lateral_m.tolist(),
+                "ahead_m": geometry.ahead_m,
+            },
+        )
     if scene:
         pts = [tuple(p) for p in track.centreline(False).xy[::4].tolist()]
         with rec.lock:
             now = rec.clock.now()
-            rec.write("/track", track_scene(now, track.name, pts, track.line_width_m,
-                                            track.closed), now)
+            rec.write(
+                "/track", track_scene(now, track.name, pts, track.line_width_m, track.closed), now
+            )
             rec.write("/robot", robot_scene(now, profile), now)
 
 
@@ -98,19 +116,37 @@ class RunLog:
         self.clock = recorder.clock
         self.run = run
         self.episode = 0
-        self.pending: list[tuple] = []       # frames not yet written (see frame)
-        self.pending_wire: list[list] = []   # wire bytes among them (frame_json.wire_entry)
+        self.pending: list[tuple] = []  # frames not yet written (see frame)
+        self.pending_wire: list[list] = []  # wire bytes among them (frame_json.wire_entry)
         recorder.before_flush.append(self._write_pending)
 
-    def begin(self, profile, track, rules, geometry, controller: dict, device: str,
-              seed: int, agent_file: Path | None = None, clock: str = "wall") -> None:
+    def begin(
+        self,
+        profile,
+        track,
+        rules,
+        geometry,
+        controller: dict,
+        device: str,
+        seed: int,
+        agent_file: Path | None = None,
+        clock: str = "wall",
+    ) -> None:
         """`clock`: what log_clock(the device) says; the wire traffic before
         (the hello) is on the wall clock."""
         with self.rec.lock:
             self.clock.use(clock)
-        self.rec.metadata("run", {"run": self.run, "hil_version": __version__, "device": device,
-                                  "seed": seed, "started": datetime.now().isoformat(),
-                                  "log_clock": clock})
+        self.rec.metadata(
+            "run",
+            {
+                "run": self.run,
+                "hil_version": __version__,
+                "device": device,
+                "seed": seed,
+                "started": datetime.now().isoformat(),
+                "log_clock": clock,
+            },
+        )
         record_setting(self.rec, profile, track, rules, geometry)
         self.rec.metadata("controller", controller)
         if agent_file is not None:
@@ -121,16 +157,35 @@ class RunLog:
         with self.rec.lock:
             self._write_pending()
             now = self.clock.window()
-            self.rec.write("/episode", {"run": self.run, "episode": self.episode, "try": try_no,
-                                        "event": "start", "direction": direction,
-                                        "reverse": reverse, "seed": seed, "segments": None,
-                                        "time_s": None, "score": None, "end": None,
-                                        "steps": None, "total_reward": None, "detail": ""}, now)
-            self.rec.write("/log", log_line(now, f"episode {self.episode} (try {try_no})"
-                                                 f" starts, {direction}"), now)
+            self.rec.write(
+                "/episode",
+                {
+                    "run": self.run,
+                    "episode": self.episode,
+                    "try": try_no,
+                    "event": "start",
+                    "direction": direction,
+                    "reverse": reverse,
+                    "seed": seed,
+                    "segments": None,
+                    "time_s": None,
+                    "score": None,
+                    "end": None,
+                    "steps": None,
+                    "total_reward": None,
+                    "detail": "",
+                },
+                now,
+            )
+            self.rec.write(
+                "/log",
+                log_line(now, f"episode {self.episode} (try {try_no}) starts, {direction}"),
+                now,
+            )
 
-    def frame(self, frame, command, state, reward: float, first: bool = False,
-              telemetry=None) -> None:
+    def frame(
+        self, frame, command, state, reward: float, first: bool = False, telemetry=None
+    ) -> None:
         """`telemetry()`, if given, adds the controller's state, action and
         Q-value to the /telemetry message. Every step, so kept cheap: the
         values are put aside as one flat row (logs.frame_json.ROW) and handed
@@ -141,13 +196,31 @@ class RunLog:
         if command is None or first:
             tail = fj.FIRST
         else:
-            j = state.judge        # its arrays directly: EpisodeState.__getattr__ is slow
-            tail = (command.seq, command.left, command.right, reward, float(j.error[0]),
-                    bool(j.seen[0]), int(j.segments[0]), float(j.t[0]),
-                    None if telemetry is None else telemetry())
-        with self.rec.lock:        # the time and the row together: a hand-over takes both or neither
-            self.pending.append((self.clock.robot(frame.t_s), self.episode, frame.seq, frame.t_s,
-                                 frame.sensors, frame.markers) + truth + tail)
+            j = state.judge  # its arrays directly: EpisodeState.__getattr__ is slow
+            tail = (
+                command.seq,
+                command.left,
+                command.right,
+                reward,
+                float(j.error[0]),
+                bool(j.seen[0]),
+                int(j.segments[0]),
+                float(j.t[0]),
+                None if telemetry is None else telemetry(),
+            )
+        with self.rec.lock:  # the time and the row together: a hand-over takes both or neither
+            self.pending.append(
+                (
+                    self.clock.robot(frame.t_s),
+                    self.episode,
+                    frame.seq,
+                    frame.t_s,
+                    frame.sensors,
+                    frame.markers,
+                )
+                + truth
+                + tail
+            )
         self.rec.maybe_flush()
 
     def frame_hook(self, telemetry=None):
@@ -164,33 +237,58 @@ class RunLog:
             # /sensor, and /tf with ground truth, /command and /telemetry after the first
             x, command = fj.ROW_AT.x, fj.ROW_AT.command_seq
             messages = sum([(r[x] is not None) + (r[command] is not None) * 2 for r in pending])
-            self.rec.op(OP_FRAMES, dumps({"run": self.run, "rows": pending, "wire": wire}),
-                        len(pending) + messages + len(wire))
+            self.rec.op(
+                OP_FRAMES,
+                dumps({"run": self.run, "rows": pending, "wire": wire}),
+                len(pending) + messages + len(wire),
+            )
 
-    def episode_end(self, try_no: int | None, result, reverse: bool, seed: int,
-                    link: dict | None = None) -> None:
+    def episode_end(
+        self, try_no: int | None, result, reverse: bool, seed: int, link: dict | None = None
+    ) -> None:
         with self.rec.lock:
             self._write_pending()
             now = self.clock.now()
-            self.rec.write("/episode", {"run": self.run, "episode": self.episode, "try": try_no,
-                                        "event": "end", "direction": result.direction,
-                                        "reverse": reverse, "seed": seed,
-                                        "segments": result.segments, "time_s": result.time_s,
-                                        "score": result.score, "end": result.end,
-                                        "steps": result.steps,
-                                        "total_reward": result.total_reward,
-                                        "detail": result.detail, "judge": result.judge,
-                                        "marker_segments": result.marker_segments,
-                                        "truth_segments": result.truth_segments,
-                                        "disagreement": result.disagreement}, now)
+            self.rec.write(
+                "/episode",
+                {
+                    "run": self.run,
+                    "episode": self.episode,
+                    "try": try_no,
+                    "event": "end",
+                    "direction": result.direction,
+                    "reverse": reverse,
+                    "seed": seed,
+                    "segments": result.segments,
+                    "time_s": result.time_s,
+                    "score": result.score,
+                    "end": result.end,
+                    "steps": result.steps,
+                    "total_reward": result.total_reward,
+                    "detail": result.detail,
+                    "judge": result.judge,
+                    "marker_segments": result.marker_segments,
+                    "truth_segments": result.truth_segments,
+                    "disagreement": result.disagreement,
+                },
+                now,
+            )
             level = 2 if result.end == "complete" and not result.disagreement else 3
             counts = f" (the counts disagree: {result.disagreement})" if result.disagreement else ""
-            self.rec.write("/log", log_line(now, f"episode {self.episode}: {result.end},"
-                                            f" {result.segments} segments, {result.time_s:.2f} s,"
-                                            f" score {result.score:.2f}{counts}", level), now)
+            self.rec.write(
+                "/log",
+                log_line(
+                    now,
+                    f"episode {self.episode}: {result.end},"
+                    f" {result.segments} segments, {result.time_s:.2f} s,"
+                    f" score {result.score:.2f}{counts}",
+                    level,
+                ),
+                now,
+            )
             if link is not None:
                 self.rec.write("/link", {"run": self.run, **link}, now)
-        self.rec.hand_over()       # a crash of the bench from here on loses none of it
+        self.rec.hand_over()  # a crash of the bench from here on loses none of it
 
     def wire(self, direction: str, data: bytes, can_id: int | None = None) -> None:
         """Raw bytes of the link (a device's tap), at the clock's now: among the
@@ -198,8 +296,9 @@ class RunLog:
         with self.rec.lock:
             now = self.clock.now()
             if self.pending:
-                self.pending_wire.append(fj.wire_entry(len(self.pending), now, direction, data,
-                                                       can_id))
+                self.pending_wire.append(
+                    fj.wire_entry(len(self.pending), now, direction, data, can_id)
+                )
             else:
                 self.rec.wire(direction, data, can_id, now)
         if self.pending:
@@ -211,8 +310,12 @@ def link_summary(device) -> dict | None:
     loop = getattr(device, "loop", None)
     if stats is None:
         return None
-    s = {k: int(v) for k, v in stats.as_dict().items() if k in (
-        "frames", "crc_errors", "cobs_errors", "malformed", "overruns", "gaps", "duplicates")}
+    s = {
+        k: int(v)
+        for k, v in stats.as_dict().items()
+        if k
+        in ("frames", "crc_errors", "cobs_errors", "malformed", "overruns", "gaps", "duplicates")
+    }
     summary = loop.summary() if loop is not None else {}
     rtt50, rtt99 = summary.get("rtt_p50_ms"), summary.get("rtt_p99_ms")
     for counter in ("resends", "watchdog_trips", "missed_deadlines", "sample_gaps"):
@@ -230,11 +333,13 @@ def damaged_frames(s: dict) -> int:
 
 def describe_link(s: dict) -> str:
     """One line of a link's counters (link_summary), for the end of a run."""
-    return (f"link: {s['frames']:,} frames received, {damaged_frames(s):,} damaged ({s['crc_errors']:,} CRC,"
-            f" {s['cobs_errors']:,} COBS, {s['malformed']:,} malformed, {s['overruns']:,}"
-            f" overruns); {s['gaps']:,} sequence gaps, {s['duplicates']:,} duplicates,"
-            f" {s['sample_gaps']:,} samples skipped, {s['resends']:,} commands resent,"
-            f" {s['watchdog_trips']:,} watchdog trips, {s['missed_deadlines']:,} missed deadlines")
+    return (
+        f"link: {s['frames']:,} frames received, {damaged_frames(s):,} damaged ({s['crc_errors']:,} CRC,"
+        f" {s['cobs_errors']:,} COBS, {s['malformed']:,} malformed, {s['overruns']:,}"
+        f" overruns); {s['gaps']:,} sequence gaps, {s['duplicates']:,} duplicates,"
+        f" {s['sample_gaps']:,} samples skipped, {s['resends']:,} commands resent,"
+        f" {s['watchdog_trips']:,} watchdog trips, {s['missed_deadlines']:,} missed deadlines"
+    )
 
 
 class TrainingLog:
@@ -252,14 +357,23 @@ class TrainingLog:
         self.rec = recorder
         self.clock = recorder.clock
 
-    def begin(self, profile, track, rules, geometry, configs: list[dict], seeds: list[int],
-              episodes: int) -> None:
+    def begin(
+        self, profile, track, rules, geometry, configs: list[dict], seeds: list[int], episodes: int
+    ) -> None:
         with self.rec.lock:
             self.clock.use("simulated")
-        self.rec.metadata("run", {"run": 1, "hil_version": __version__, "command": "train",
-                                  "seeds": seeds, "episodes": episodes,
-                                  "started": datetime.now().isoformat(),
-                                  "log_clock": "simulated"})
+        self.rec.metadata(
+            "run",
+            {
+                "run": 1,
+                "hil_version": __version__,
+                "command": "train",
+                "seeds": seeds,
+                "episodes": episodes,
+                "started": datetime.now().isoformat(),
+                "log_clock": "simulated",
+            },
+        )
         record_setting(self.rec, profile, track, rules, geometry)
         self.rec.metadata("controller", {"agents": configs})
 
@@ -267,32 +381,79 @@ class TrainingLog:
         """Episodes first..last-1 of one agent (an EpisodeLog), as one block:
         the recorder process makes the events."""
         part = slice(first, last)
-        columns = {name: getattr(log, name)[part].tolist() for name in (
-            "reverse", "segments", "time_s", "score", "end", "steps", "reward", "explored",
-            "exploration")}
+        columns = {
+            name: getattr(log, name)[part].tolist()
+            for name in (
+                "reverse",
+                "segments",
+                "time_s",
+                "score",
+                "end",
+                "steps",
+                "reward",
+                "explored",
+                "exploration",
+            )
+        }
         with self.rec.lock:
-            self.rec.op(OP_EPISODES, dumps({
-                "t_ns": self.clock.now(), "run": agent + 1, "seed": seed, "first": first + 1,
-                "labels": list(labels), "end_names": {str(k): v for k, v in END_NAMES.items()},
-                **columns}), last - first)
+            self.rec.op(
+                OP_EPISODES,
+                dumps(
+                    {
+                        "t_ns": self.clock.now(),
+                        "run": agent + 1,
+                        "seed": seed,
+                        "first": first + 1,
+                        "labels": list(labels),
+                        "end_names": {str(k): v for k, v in END_NAMES.items()},
+                        **columns,
+                    }
+                ),
+                last - first,
+            )
         self.rec.maybe_flush()
 
-    def frames(self, agent: int, seed: int, episode: int, rows: np.ndarray, reverse: bool,
-               direction: str, why: str) -> None:
+    def frames(
+        self,
+        agent: int,
+        seed: int,
+        episode: int,
+        rows: np.ndarray,
+        reverse: bool,
+        direction: str,
+        why: str,
+    ) -> None:
         """One captured training episode, frame by frame, in the shapes of an
         evaluation run's channels (so `hil replay` re-checks it); the recorder
         process renders the rows (logs.frame_json.write_training)."""
         columns = np.ascontiguousarray(rows, np.float64)
         with self.rec.lock:
             base = self.clock.window()
-            self.rec.write("/episode", {"run": agent + 1, "episode": episode, "try": None,
-                                        "event": "start", "direction": direction,
-                                        "reverse": reverse, "seed": seed, "segments": None,
-                                        "time_s": None, "score": None, "end": None,
-                                        "steps": None, "total_reward": None, "detail": why},
-                           base)
-            self.clock.robot_span(columns[:, fj.TRAINING_AT.t_s])    # the window, to its last frame
+            self.rec.write(
+                "/episode",
+                {
+                    "run": agent + 1,
+                    "episode": episode,
+                    "try": None,
+                    "event": "start",
+                    "direction": direction,
+                    "reverse": reverse,
+                    "seed": seed,
+                    "segments": None,
+                    "time_s": None,
+                    "score": None,
+                    "end": None,
+                    "steps": None,
+                    "total_reward": None,
+                    "detail": why,
+                },
+                base,
+            )
+            self.clock.robot_span(columns[:, fj.TRAINING_AT.t_s])  # the window, to its last frame
             head = dumps({"run": agent + 1, "episode": episode, "t_ns": base})
-            self.rec.op(OP_TRAINING, len(head).to_bytes(4, "little") + head + columns.tobytes(),
-                        4 * len(rows) - 2)
+            self.rec.op(
+                OP_TRAINING,
+                len(head).to_bytes(4, "little") + head + columns.tobytes(),
+                4 * len(rows) - 2,
+            )
         self.rec.maybe_flush()

@@ -1,4 +1,5 @@
 """Turning command-line choices into the objects of a run (shared by commands)."""
+
 from __future__ import annotations
 
 import math
@@ -7,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from devices.device import Device
+from devices.robots.endpoint import Faults, RobotEndpoint
 from devices.transports import emulator as emulator_transport
 from devices.transports import registry as transports
 from devices.transports.registry import DeviceSpecError
@@ -16,7 +18,6 @@ from devices.world.profiles import (
     default_profile,
     resolve_profile,
 )
-from devices.robots.endpoint import Faults, RobotEndpoint
 from devices.world.tracks import Track, resolve_track
 from devices.world.tracks.sight import first_place
 from hil.controllers.pd import make_p, make_pd
@@ -33,12 +34,15 @@ def robot(path: str | None, model: str | None) -> RobotProfile:
     profile = default_profile() if path is None else resolve_profile(path)
     if model is not None:
         if model not in KINEMATIC_MODELS:
-            raise UsageError(f"unknown kinematic model '{model}' (expected one of"
-                             f" {', '.join(KINEMATIC_MODELS)})")
+            raise UsageError(
+                f"unknown kinematic model '{model}' (expected one of {', '.join(KINEMATIC_MODELS)})"
+            )
         if profile.dynamic:
-            raise UsageError(f"--model {model}: robot '{profile.name}' is moved by its motors'"
-                             f" and tyres' dynamics, not by a kinematic model (docs/model.md);"
-                             f" --model is for kinematic profiles such as paper")
+            raise UsageError(
+                f"--model {model}: robot '{profile.name}' is moved by its motors'"
+                f" and tyres' dynamics, not by a kinematic model (docs/model.md);"
+                f" --model is for kinematic profiles such as paper"
+            )
         profile = replace(profile, kinematics=model)
     return profile
 
@@ -54,9 +58,11 @@ def track(spec: str) -> Track:
 
 def marker_warning(track: Track) -> str:
     """One line for a track's marker_warnings."""
-    return (f"{track.source}: the marker sensors cannot tell markers apart at"
-            f" {first_place(track.marker_warnings)}; judged by truth its scores hold, the"
-            f" markers judge refuses it")
+    return (
+        f"{track.source}: the marker sensors cannot tell markers apart at"
+        f" {first_place(track.marker_warnings)}; judged by truth its scores hold, the"
+        f" markers judge refuses it"
+    )
 
 
 def check_learning(name: str, value: float | None, prefix: str = "--") -> None:
@@ -79,11 +85,14 @@ def learner(name: str, prefix: str = "--", paper: bool = False, **params) -> Lea
         raise UsageError(f"{prefix}q-init {q_init}: expected a finite number")
     # an option the learner does not use is a mistake worth a word, not silence
     if params.get("epsilon") is not None and name != "eps-miso":
-        raise UsageError(f"{prefix}epsilon: only eps-miso explores with epsilon ({name} anneals;"
-                         f" its constant is {prefix}beta)")
+        raise UsageError(
+            f"{prefix}epsilon: only eps-miso explores with epsilon ({name} anneals;"
+            f" its constant is {prefix}beta)"
+        )
     if params.get("mimo_update") is not None and name != "sa-mimo":
-        raise UsageError(f"{prefix}mimo-update: only sa-mimo has two tables (the controller is"
-                         f" {name})")
+        raise UsageError(
+            f"{prefix}mimo-update: only sa-mimo has two tables (the controller is {name})"
+        )
     if params.get("beta") is not None and name == "eps-miso":
         raise UsageError(f"{prefix}beta: eps-miso does not anneal (its rate is {prefix}epsilon)")
     try:
@@ -99,12 +108,19 @@ def _check_gains(spec: str, gains: dict, prefix: str) -> None:
     if "base" in gains and not -1.0 <= gains["base"] <= 1.0:
         raise UsageError(f"{prefix}base {gains['base']:g}: expected a duty between -1 and 1")
     if "kd" in gains and spec != "pd":
-        raise UsageError(f"{prefix}kd: only the pd controller has a derivative gain"
-                         f" (the controller is {spec})")
+        raise UsageError(
+            f"{prefix}kd: only the pd controller has a derivative gain (the controller is {spec})"
+        )
 
 
-def controller(spec: str, profile: RobotProfile, base: float | None = None,
-               kp: float | None = None, kd: float | None = None, prefix: str = "--"):
+def controller(
+    spec: str,
+    profile: RobotProfile,
+    base: float | None = None,
+    kp: float | None = None,
+    kd: float | None = None,
+    prefix: str = "--",
+):
     """p or pd (with any of its gains given, the others its defaults), or the
     path of a trained agent file (which takes no gains). `prefix` names the
     gains in errors: --kp on the command line."""
@@ -114,14 +130,18 @@ def controller(spec: str, profile: RobotProfile, base: float | None = None,
         return BASELINES[spec](profile.ts_s, **gains)
     if spec.endswith(".npz") or Path(spec).exists():
         if gains:
-            raise UsageError(f"{prefix}{next(iter(gains))}: gains are for p and pd, not for"
-                             f" an agent file ({spec})")
+            raise UsageError(
+                f"{prefix}{next(iter(gains))}: gains are for p and pd, not for"
+                f" an agent file ({spec})"
+            )
         try:
             return QController(load_agent(spec), label=Path(spec).name)
         except AgentFileError as exc:
             raise UsageError(str(exc)) from None
-    raise UsageError(f"unknown controller '{spec}' (expected {', '.join(BASELINES)}"
-                     f" or an agent file from hil train)")
+    raise UsageError(
+        f"unknown controller '{spec}' (expected {', '.join(BASELINES)}"
+        f" or an agent file from hil train)"
+    )
 
 
 def device(spec: str, profile: RobotProfile, the_track: Track) -> Device:
@@ -134,8 +154,9 @@ def device(spec: str, profile: RobotProfile, the_track: Track) -> Device:
         raise UsageError(str(exc)) from None
 
 
-def emulated_robot(profile: RobotProfile, the_track: Track, mode: str,
-                   faults: Faults | None = None) -> RobotEndpoint:
+def emulated_robot(
+    profile: RobotProfile, the_track: Track, mode: str, faults: Faults | None = None
+) -> RobotEndpoint:
     """`hil emulate`'s virtual robot: the simulator behind the wire protocol,
     stepping on each command (lockstep) or on its own clock (realtime)."""
     try:

@@ -3,6 +3,7 @@ evaluation runner (hil.evaluation): the firmware drives from its own sensor
 pins with no host; the harness plays the operator (placing the robot,
 pressing start and stop) and the bench's judge (hil.judge) judges each
 episode from the world's frames and the motor pins."""
+
 from __future__ import annotations
 
 from devices.device import MotorCommand
@@ -12,12 +13,19 @@ from hil.judge import EpisodeResult, Judge
 from hil.rules import ArrayGeometry, EpisodeRules
 
 SLICE_S = 0.01
-OPERATOR_HEADROOM_S = 0.1    # the press and the firmware's debounce, before the first sample
-GRACE_S = 1.0                # beyond the time limit before we call it stuck (it never should be)
+OPERATOR_HEADROOM_S = 0.1  # the press and the firmware's debounce, before the first sample
+GRACE_S = 1.0  # beyond the time limit before we call it stuck (it never should be)
 
 
-def standalone_episode(rig: Rig, rules: EpisodeRules, geometry: ArrayGeometry, reverse: bool,
-                       seed: int, direction: str, on_frame=None) -> EpisodeResult:
+def standalone_episode(
+    rig: Rig,
+    rules: EpisodeRules,
+    geometry: ArrayGeometry,
+    reverse: bool,
+    seed: int,
+    direction: str,
+    on_frame=None,
+) -> EpisodeResult:
     """One episode on board. `on_frame(frame, command, state, reward)` sees
     every frame as in hil.episode.run_episode, the command being the duties
     the motor pins carried through the step."""
@@ -41,7 +49,7 @@ def standalone_episode(rig: Rig, rules: EpisodeRules, geometry: ArrayGeometry, r
         rig.advance(h.cycle + h.cycles(SLICE_S))
     rig.on_step = None
     rig.halt()
-    rig.press_once()                       # the operator picks the robot up: motors off
+    rig.press_once()  # the operator picks the robot up: motors off
     settle = h.cycle + h.cycles(0.1)
     while h.cycle < settle:
         rig.advance(settle)
@@ -52,6 +60,8 @@ def standalone_episode(rig: Rig, rules: EpisodeRules, geometry: ArrayGeometry, r
 
 def on_board(rig: Rig, rules: EpisodeRules, geometry: ArrayGeometry) -> Play:
     """The policy on board, one try at a time."""
+
     def play(reverse: bool, seed: int, direction: str, on_frame) -> EpisodeResult:
         return standalone_episode(rig, rules, geometry, reverse, seed, direction, on_frame)
+
     return play

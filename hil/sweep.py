@@ -6,6 +6,7 @@ agents share nothing; see tests/test_sweep.py), so the table is the same for
 any packing of the points into batches, any number of workers and either
 engine (hil/sweep_engines.py); rows are sorted by point.
 """
+
 from __future__ import annotations
 
 import csv
@@ -20,9 +21,9 @@ import numpy as np
 
 from devices.world.profiles import RobotProfile, resolve_profile
 from devices.world.tracks import Track, resolve_track
+from hil.batch_eval import evaluate_batch
 from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
-from hil.batch_eval import evaluate_batch
 from hil.files import atomic_write
 from hil.judge import EpisodeResult
 from hil.learning.agent_file import Agent
@@ -31,14 +32,42 @@ from hil.learning.learners import learner as learner_preset
 from hil.learning.trainer import BatchTrainer
 from hil.sweep_spec import Point, SweepSpec, defaults
 
-CURVE_WINDOW = 100          # the learning-curve summary: the last 100 training episodes
+CURVE_WINDOW = 100  # the learning-curve summary: the last 100 training episodes
 # the table's columns, in order; a parameter a learner does not have is empty (null in JSON)
-PARAM_COLUMNS = ("actions", "mimo_update", "epsilon", "beta", "alpha", "gamma", "q_init", "buckets",
-                 "hold", "base", "kp", "kd")
-COLUMNS = ("index", "point", "learner", *PARAM_COLUMNS, "seed", "robot", "train_track",
-           "eval_track", "episodes", "tries", "eval_seed", "best_score", "completion_rate",
-           "mean_lap_s", "mean_score", "curve_last100_mean", "curve_last100_complete",
-           "curve_best")
+PARAM_COLUMNS = (
+    "actions",
+    "mimo_update",
+    "epsilon",
+    "beta",
+    "alpha",
+    "gamma",
+    "q_init",
+    "buckets",
+    "hold",
+    "base",
+    "kp",
+    "kd",
+)
+COLUMNS = (
+    "index",
+    "point",
+    "learner",
+    *PARAM_COLUMNS,
+    "seed",
+    "robot",
+    "train_track",
+    "eval_track",
+    "episodes",
+    "tries",
+    "eval_seed",
+    "best_score",
+    "completion_rate",
+    "mean_lap_s",
+    "mean_score",
+    "curve_last100_mean",
+    "curve_last100_complete",
+    "curve_best",
+)
 
 
 @dataclass(frozen=True)
@@ -50,16 +79,18 @@ class Worlds:
     tracks: dict[str, Track]
 
     @classmethod
-    def of(cls, spec: SweepSpec) -> "Worlds":
-        return cls({r: resolve_profile(r) for r in spec.robots},
-                   {t: resolve_track(t) for t in (*spec.train_tracks, *spec.eval_tracks)})
+    def of(cls, spec: SweepSpec) -> Worlds:
+        return cls(
+            {r: resolve_profile(r) for r in spec.robots},
+            {t: resolve_track(t) for t in (*spec.train_tracks, *spec.eval_tracks)},
+        )
 
 
 @dataclass
 class PointResult:
     point: Point
-    record: dict                 # what DIR/points/<ident>.json holds
-    agent: Agent | None = None   # the trained agent, when asked for
+    record: dict  # what DIR/points/<ident>.json holds
+    agent: Agent | None = None  # the trained agent, when asked for
 
 
 def batches(points: list[Point], batch_size: int) -> list[list[Point]]:
@@ -69,7 +100,7 @@ def batches(points: list[Point], batch_size: int) -> list[list[Point]]:
     groups: dict[tuple, list[Point]] = {}
     for p in points:
         groups.setdefault((p.baseline, p.robot, p.train_track, p.buckets), []).append(p)
-    return [g[k:k + batch_size] for g in groups.values() for k in range(0, len(g), batch_size)]
+    return [g[k : k + batch_size] for g in groups.values() for k in range(0, len(g), batch_size)]
 
 
 def auto_batch_size(todo: int, workers: int, cap: int = 64) -> int:
@@ -78,8 +109,9 @@ def auto_batch_size(todo: int, workers: int, cap: int = 64) -> int:
     return max(1, min(cap, math.ceil(todo / max(1, workers))))
 
 
-def evaluate_controllers(controllers: list, profile: RobotProfile, track: Track, tries: int,
-                         seeds: list[int]) -> list[list[EpisodeResult]]:
+def evaluate_controllers(
+    controllers: list, profile: RobotProfile, track: Track, tries: int, seeds: list[int]
+) -> list[list[EpisodeResult]]:
     """Each controller's tries (directions and device seeds from its seed),
     the five-try protocol of `hil eval --device sim`, all controllers of one
     seed in one batch on the batched simulator (hil.batch_eval: equal try for
@@ -87,8 +119,9 @@ def evaluate_controllers(controllers: list, profile: RobotProfile, track: Track,
     out: list[list[EpisodeResult] | None] = [None] * len(controllers)
     for seed in sorted(set(seeds)):
         which = [i for i, s in enumerate(seeds) if s == seed]
-        results = evaluate_batch([controllers[i] for i in which], profile, track, tries=tries,
-                                 seed=seed)
+        results = evaluate_batch(
+            [controllers[i] for i in which], profile, track, tries=tries, seed=seed
+        )
         for i, r in zip(which, results):
             out[i] = r
     return out
@@ -96,25 +129,32 @@ def evaluate_controllers(controllers: list, profile: RobotProfile, track: Track,
 
 def _curve_summary(score: np.ndarray, end: np.ndarray, steps: np.ndarray) -> dict:
     last = slice(max(0, len(score) - CURVE_WINDOW), len(score))
-    return {"curve_last100_mean": float(score[last].mean()),
-            "curve_last100_complete": float((end[last] == 1).mean()),
-            "curve_best": float(score.max()), "steps": int(steps.sum())}   # steps: for throughput
+    return {
+        "curve_last100_mean": float(score[last].mean()),
+        "curve_last100_complete": float((end[last] == 1).mean()),
+        "curve_best": float(score.max()),
+        "steps": int(steps.sum()),
+    }  # steps: for throughput
 
 
 def _tries_summary(tries: list[EpisodeResult]) -> dict:
     laps = [t.time_s for t in tries if t.end == "complete"]
-    return {"best_score": max(t.score for t in tries),
-            "completion_rate": len(laps) / len(tries),
-            "mean_lap_s": float(np.mean(laps)) if laps else None,
-            "mean_score": float(np.mean([t.score for t in tries])),
-            "scores": [t.score for t in tries], "ends": [t.end for t in tries],
-            "times": [t.time_s for t in tries]}
+    return {
+        "best_score": max(t.score for t in tries),
+        "completion_rate": len(laps) / len(tries),
+        "mean_lap_s": float(np.mean(laps)) if laps else None,
+        "mean_score": float(np.mean([t.score for t in tries])),
+        "scores": [t.score for t in tries],
+        "ends": [t.end for t in tries],
+        "times": [t.time_s for t in tries],
+    }
 
 
 def _config(p: Point):
     params = {k: v for k, v in p.settings.items() if k != "buckets"}
-    return learner_preset(p.learner, paper=p.paper_defaults, actions=p.actions,
-                          mimo_update=p.mimo_update, **params)
+    return learner_preset(
+        p.learner, paper=p.paper_defaults, actions=p.actions, mimo_update=p.mimo_update, **params
+    )
 
 
 def _baseline(p: Point, profile: RobotProfile):
@@ -122,13 +162,15 @@ def _baseline(p: Point, profile: RobotProfile):
     return make(profile.ts_s, **p.settings)
 
 
-def run_batch(spec: SweepSpec, worlds: Worlds, batch: list[Point], keep_agents: bool = False,
-              threads: int = 0) -> list[PointResult]:
+def run_batch(
+    spec: SweepSpec, worlds: Worlds, batch: list[Point], keep_agents: bool = False, threads: int = 0
+) -> list[PointResult]:
     """Train the batch's agents together (baselines: none to train), then
     evaluate each on every evaluation track. `threads`: the trainer's cores
     in this process (0: numba's default, every core)."""
     if threads:
         import numba
+
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     first = batch[0]
     profile = worlds.robots[first.robot]
@@ -138,9 +180,14 @@ def run_batch(spec: SweepSpec, worlds: Worlds, batch: list[Point], keep_agents: 
         controllers = [_baseline(p, profile) for p in batch]
     else:
         encoder = StateEncoder.for_profile(profile, first.buckets)
-        trainer = BatchTrainer(profile, worlds.tracks[first.train_track],
-                               [_config(p) for p in batch], [p.seed for p in batch], spec.episodes,
-                               encoder)
+        trainer = BatchTrainer(
+            profile,
+            worlds.tracks[first.train_track],
+            [_config(p) for p in batch],
+            [p.seed for p in batch],
+            spec.episodes,
+            encoder,
+        )
         trainer.run()
         meta = {"track": first.train_track, "robot": profile.name, "encoder": encoder.describe()}
         agents = [trainer.agent(i, meta) for i in range(len(batch))]
@@ -149,9 +196,10 @@ def run_batch(spec: SweepSpec, worlds: Worlds, batch: list[Point], keep_agents: 
             curves[i] = _curve_summary(log.score, log.end, log.steps)
         controllers = [QController(a) for a in agents]
     eval_seeds = [p.seed if spec.eval_seed is None else spec.eval_seed for p in batch]
-    by_track = {t: evaluate_controllers(controllers, profile, worlds.tracks[t], spec.tries,
-                                        eval_seeds)
-                for t in spec.eval_tracks}
+    by_track = {
+        t: evaluate_controllers(controllers, profile, worlds.tracks[t], spec.tries, eval_seeds)
+        for t in spec.eval_tracks
+    }
     out = []
     for i, p in enumerate(batch):
         evals = {t: _tries_summary(by_track[t][i]) for t in spec.eval_tracks}
@@ -161,6 +209,7 @@ def run_batch(spec: SweepSpec, worlds: Worlds, batch: list[Point], keep_agents: 
 
 
 # ---- the points' files and the table -------------------------------------------------------
+
 
 def point_path(out: Path, p: Point, spec: SweepSpec) -> Path:
     return out / "points" / f"{p.ident(spec)}.json"
@@ -178,7 +227,7 @@ def read_point(out: Path, spec: SweepSpec, p: Point) -> dict | None:
     try:
         record = json.loads(path.read_text())
     except (OSError, ValueError):
-        return None       # missing, or not ours: computed again
+        return None  # missing, or not ours: computed again
     return record if record.get("key") == p.key(spec) else None
 
 
@@ -191,19 +240,33 @@ def rows_of(spec: SweepSpec, p: Point, record: dict) -> list[dict]:
     rows = []
     for track in spec.eval_tracks:
         e = record["eval"][track]
-        rows.append({"index": p.index, "point": record["point"], "learner": p.learner, **params,
-                     "seed": p.seed, "robot": p.robot, "train_track": p.train_track,
-                     "eval_track": track, "episodes": record["key"]["episodes"],
-                     "tries": spec.tries, "eval_seed": record["key"]["eval_seed"],
-                     **{k: e[k] for k in ("best_score", "completion_rate", "mean_lap_s",
-                                          "mean_score")},
-                     **{k: record["curve"].get(k) for k in COLUMNS if k.startswith("curve_")}})
+        rows.append(
+            {
+                "index": p.index,
+                "point": record["point"],
+                "learner": p.learner,
+                **params,
+                "seed": p.seed,
+                "robot": p.robot,
+                "train_track": p.train_track,
+                "eval_track": track,
+                "episodes": record["key"]["episodes"],
+                "tries": spec.tries,
+                "eval_seed": record["key"]["eval_seed"],
+                **{k: e[k] for k in ("best_score", "completion_rate", "mean_lap_s", "mean_score")},
+                **{k: record["curve"].get(k) for k in COLUMNS if k.startswith("curve_")},
+            }
+        )
     return rows
 
 
 def table(spec: SweepSpec, pts: list[Point], records: dict[int, dict]) -> list[dict]:
     """Every row, sorted by point (then evaluation track, in the spec's order)."""
-    return [row for p in sorted(pts, key=lambda q: q.index) for row in rows_of(spec, p, records[p.index])]
+    return [
+        row
+        for p in sorted(pts, key=lambda q: q.index)
+        for row in rows_of(spec, p, records[p.index])
+    ]
 
 
 def _cell(v) -> str:

@@ -6,6 +6,7 @@ confidence intervals over seeds; as Markdown (DIR/report.md) and figures
 Everything is computed from the table's rows alone, so the report of a
 table is the same whichever engine produced it.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -24,7 +25,7 @@ if TYPE_CHECKING:
 
 CONFIDENCE = 0.95
 RESAMPLES = 10_000
-BOOTSTRAP_SEED = 0          # the intervals are reproducible: the same table, the same report
+BOOTSTRAP_SEED = 0  # the intervals are reproducible: the same table, the same report
 TUNABLE = tuple(c for c in PARAM_COLUMNS if c not in ("actions", "mimo_update"))
 
 
@@ -45,8 +46,12 @@ def context(row: dict) -> str:
     return f"{row['robot']}: {row['train_track']} -> {row['eval_track']}"
 
 
-def bootstrap_ci(values: np.ndarray, confidence: float = CONFIDENCE,
-                 resamples: int = RESAMPLES, seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+def bootstrap_ci(
+    values: np.ndarray,
+    confidence: float = CONFIDENCE,
+    resamples: int = RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+) -> tuple[float, float]:
     """Percentile bootstrap interval of the mean: resample the seeds with
     replacement. One value has no spread: its interval is the value itself."""
     x = np.asarray(values, float)
@@ -62,10 +67,10 @@ def bootstrap_ci(values: np.ndarray, confidence: float = CONFIDENCE,
 @dataclass
 class Setting:
     label: str
-    params: dict                  # the tunable parameters' values (None: not the learner's)
-    scores: np.ndarray            # best of the tries, one per seed (in seed order)
-    completion: float             # mean completion rate of the tries over seeds
-    first_index: int              # its first row in the table: ties go to the earlier
+    params: dict  # the tunable parameters' values (None: not the learner's)
+    scores: np.ndarray  # best of the tries, one per seed (in seed order)
+    completion: float  # mean completion rate of the tries over seeds
+    first_index: int  # its first row in the table: ties go to the earlier
 
     @property
     def mean(self) -> float:
@@ -80,14 +85,20 @@ def settings(rows: list[dict]) -> dict[str, list[Setting]]:
     """Per context, each learner's settings with their scores over seeds."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        key = (context(r), label(r), tuple(r.get(c) for c in TUNABLE))   # older tables lack some
+        key = (context(r), label(r), tuple(r.get(c) for c in TUNABLE))  # older tables lack some
         groups.setdefault(key, []).append(r)
     out: dict[str, list[Setting]] = {}
     for (ctx, lab, values), rs in groups.items():
         rs = sorted(rs, key=lambda r: r["seed"])
-        out.setdefault(ctx, []).append(Setting(
-            lab, dict(zip(TUNABLE, values)), np.array([r["best_score"] for r in rs]),
-            float(np.mean([r["completion_rate"] for r in rs])), min(r["index"] for r in rs)))
+        out.setdefault(ctx, []).append(
+            Setting(
+                lab,
+                dict(zip(TUNABLE, values)),
+                np.array([r["best_score"] for r in rs]),
+                float(np.mean([r["completion_rate"] for r in rs])),
+                min(r["index"] for r in rs),
+            )
+        )
     return out
 
 
@@ -97,7 +108,11 @@ def best(context_settings: list[Setting]) -> dict[str, Setting]:
     chosen: dict[str, Setting] = {}
     for s in context_settings:
         c = chosen.get(s.label)
-        if c is None or (s.mean, s.completion, -s.first_index) > (c.mean, c.completion, -c.first_index):
+        if c is None or (s.mean, s.completion, -s.first_index) > (
+            c.mean,
+            c.completion,
+            -c.first_index,
+        ):
             chosen[s.label] = s
     return chosen
 
@@ -107,9 +122,17 @@ def ranking(context_settings: list[Setting]) -> list[dict]:
     out = []
     for lab, s in best(context_settings).items():
         lo, hi = bootstrap_ci(s.scores)
-        out.append({"learner": lab, "mean": s.mean, "ci_low": lo, "ci_high": hi,
-                    "seeds": int(s.scores.size), "completion_rate": s.completion,
-                    "settings": {k: v for k, v in s.params.items() if v is not None}})
+        out.append(
+            {
+                "learner": lab,
+                "mean": s.mean,
+                "ci_low": lo,
+                "ci_high": hi,
+                "seeds": int(s.scores.size),
+                "completion_rate": s.completion,
+                "settings": {k: v for k, v in s.params.items() if v is not None},
+            }
+        )
     return sorted(out, key=lambda r: -r["mean"])
 
 
@@ -125,6 +148,7 @@ def varied(rows: list[dict]) -> list[str]:
 
 # ---- figures ---------------------------------------------------------------------------------
 
+
 def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
     """Each setting's mean best-of-tries score against `param`, its bar the
     bootstrap interval of that mean (inside the scores' own range, where a
@@ -133,20 +157,36 @@ def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
     fig = figures._figure(4.2 * len(by_context), 3.4)
     axes = fig.subplots(1, len(by_context), squeeze=False)[0]
     for ax, (ctx, ss) in zip(axes, by_context.items()):
-        labels = [lab for lab in dict.fromkeys(s.label for s in ss)
-                  if any(s.params[param] is not None for s in ss if s.label == lab)]
+        labels = [
+            lab
+            for lab in dict.fromkeys(s.label for s in ss)
+            if any(s.params[param] is not None for s in ss if s.label == lab)
+        ]
         for lab in labels:
-            mine = sorted((s for s in ss if s.label == lab and s.params[param] is not None),
-                          key=lambda s: s.params[param])
+            mine = sorted(
+                (s for s in ss if s.label == lab and s.params[param] is not None),
+                key=lambda s: s.params[param],
+            )
             x = [s.params[param] for s in mine]
             means = np.array([s.mean for s in mine])
             cis = np.array([bootstrap_ci(s.scores) for s in mine]).reshape(-1, 2)
-            bars = ax.errorbar(x, means, yerr=[means - cis[:, 0], cis[:, 1] - means], fmt="o",
-                               capsize=3, label=lab, alpha=0.85)
+            bars = ax.errorbar(
+                x,
+                means,
+                yerr=[means - cis[:, 0], cis[:, 1] - means],
+                fmt="o",
+                capsize=3,
+                label=lab,
+                alpha=0.85,
+            )
             # and each seed's own score, faint, so a bimodal spread shows as two clusters
-            ax.plot(np.repeat(x, [s.scores.size for s in mine]),
-                    np.concatenate([s.scores for s in mine]), ".", alpha=0.3,
-                    color=bars.lines[0].get_color())
+            ax.plot(
+                np.repeat(x, [s.scores.size for s in mine]),
+                np.concatenate([s.scores for s in mine]),
+                ".",
+                alpha=0.3,
+                color=bars.lines[0].get_color(),
+            )
         xs = [s.params[param] for s in ss if s.params[param] is not None]
         if xs and min(xs) > 0 and max(xs) / min(xs) >= 20:
             ax.set_xscale("log")
@@ -161,23 +201,28 @@ def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
 
 def ranking_figure(by_context: dict[str, list[Setting]]) -> Figure:
     """The learners at their best settings: mean score and its interval over seeds."""
-    fig = figures._figure(4.2 * len(by_context), 1.2 + 0.45 * max(
-        len(best(ss)) for ss in by_context.values()))
+    fig = figures._figure(
+        4.2 * len(by_context), 1.2 + 0.45 * max(len(best(ss)) for ss in by_context.values())
+    )
     axes = fig.subplots(1, len(by_context), squeeze=False)[0]
     for ax, (ctx, ss) in zip(axes, by_context.items()):
-        ranked = ranking(ss)[::-1]           # best at the top
+        ranked = ranking(ss)[::-1]  # best at the top
         y = np.arange(len(ranked))
         means = np.array([r["mean"] for r in ranked])
-        err = np.array([[r["mean"] - r["ci_low"] for r in ranked],
-                        [r["ci_high"] - r["mean"] for r in ranked]])
+        err = np.array(
+            [[r["mean"] - r["ci_low"] for r in ranked], [r["ci_high"] - r["mean"] for r in ranked]]
+        )
         ax.errorbar(means, y, xerr=err, fmt="o", capsize=4, color="C0")
         ax.set_yticks(y, [r["learner"] for r in ranked])
         ax.ticklabel_format(useOffset=False, axis="x")
         from matplotlib.ticker import MaxNLocator
-        ax.xaxis.set_major_locator(MaxNLocator(4))      # close scores: long labels, few of them
-        low, high = ax.get_xlim()                       # close scores: the span is said
-        ax.set_xlabel(f"mean best score, {CONFIDENCE:.0%} bootstrap CI over seeds\n"
-                      f"(the axis spans {high - low:.3g} points)")
+
+        ax.xaxis.set_major_locator(MaxNLocator(4))  # close scores: long labels, few of them
+        low, high = ax.get_xlim()  # close scores: the span is said
+        ax.set_xlabel(
+            f"mean best score, {CONFIDENCE:.0%} bootstrap CI over seeds\n"
+            f"(the axis spans {high - low:.3g} points)"
+        )
         ax.set_title(ctx, fontsize=9)
         ax.grid(alpha=0.3, axis="x")
     return fig
@@ -185,9 +230,16 @@ def ranking_figure(by_context: dict[str, list[Setting]]) -> Figure:
 
 # ---- the Markdown ----------------------------------------------------------------------------
 
+
 def _params_text(params: dict) -> str:
-    return ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
-                     for k, v in params.items() if v is not None) or "defaults"
+    return (
+        ", ".join(
+            f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+            for k, v in params.items()
+            if v is not None
+        )
+        or "defaults"
+    )
 
 
 def summary(rows: list[dict]) -> dict:
@@ -196,7 +248,9 @@ def summary(rows: list[dict]) -> dict:
     return {ctx: {"ranking": ranking(ss)} for ctx, ss in by.items()}
 
 
-def write_report(out: Path, rows: list[dict], spec_name: str, draw: bool = True) -> tuple[Path, list[Path]]:
+def write_report(
+    out: Path, rows: list[dict], spec_name: str, draw: bool = True
+) -> tuple[Path, list[Path]]:
     """DIR/report.md and its figures (score-vs-PARAM, ranking; PNG and SVG)."""
     by = settings(rows)
     drawn: list[Path] = []
@@ -206,29 +260,47 @@ def write_report(out: Path, rows: list[dict], spec_name: str, draw: bool = True)
             drawn += figures.save(score_vs(p, by), out / f"score-vs-{p.replace('_', '-')}")
         drawn += figures.save(ranking_figure(by), out / "ranking")
     seeds = sorted({r["seed"] for r in rows})
-    lines = [f"# Sweep: {spec_name}", "",
-             f"{len({r['point'] for r in rows})} points ({len(seeds)} seeds each), {len(rows)} rows"
-             f" in table.csv / table.json. Score: the best of each agent's {rows[0]['tries']}"
-             f" tries (the paper's Table II measure); a seed's agent is trained and evaluated"
-             f" from that seed.", "",
-             f"Intervals: {CONFIDENCE:.0%} percentile bootstrap of the mean over seeds"
-             f" ({RESAMPLES:,} resamples, seeded: the same table gives the same intervals)."
-             f" The best setting is chosen on the same seeds it is scored on, so its interval"
-             f" is optimistic; confirm a winner on fresh seeds.", ""]
+    lines = [
+        f"# Sweep: {spec_name}",
+        "",
+        f"{len({r['point'] for r in rows})} points ({len(seeds)} seeds each), {len(rows)} rows"
+        f" in table.csv / table.json. Score: the best of each agent's {rows[0]['tries']}"
+        f" tries (the paper's Table II measure); a seed's agent is trained and evaluated"
+        f" from that seed.",
+        "",
+        f"Intervals: {CONFIDENCE:.0%} percentile bootstrap of the mean over seeds"
+        f" ({RESAMPLES:,} resamples, seeded: the same table gives the same intervals)."
+        f" The best setting is chosen on the same seeds it is scored on, so its interval"
+        f" is optimistic; confirm a winner on fresh seeds.",
+        "",
+    ]
     for ctx, ss in by.items():
-        lines += [f"## {ctx}", "", "### Ranking of the learners at their best settings", "",
-                  "| rank | learner | mean score | 95% CI | seeds | tries complete | best setting |",
-                  "|---:|---|---:|---|---:|---:|---|"]
+        lines += [
+            f"## {ctx}",
+            "",
+            "### Ranking of the learners at their best settings",
+            "",
+            "| rank | learner | mean score | 95% CI | seeds | tries complete | best setting |",
+            "|---:|---|---:|---|---:|---:|---|",
+        ]
         for k, r in enumerate(ranking(ss), start=1):
-            lines.append(f"| {k} | {r['learner']} | {r['mean']:.2f} | {r['ci_low']:.2f} –"
-                         f" {r['ci_high']:.2f} | {r['seeds']} | {100 * r['completion_rate']:.0f}% |"
-                         f" {_params_text(r['settings'])} |")
-        lines += ["", "### Every setting", "",
-                  "| learner | setting | mean score | sd over seeds | tries complete |",
-                  "|---|---|---:|---:|---:|"]
+            lines.append(
+                f"| {k} | {r['learner']} | {r['mean']:.2f} | {r['ci_low']:.2f} –"
+                f" {r['ci_high']:.2f} | {r['seeds']} | {100 * r['completion_rate']:.0f}% |"
+                f" {_params_text(r['settings'])} |"
+            )
+        lines += [
+            "",
+            "### Every setting",
+            "",
+            "| learner | setting | mean score | sd over seeds | tries complete |",
+            "|---|---|---:|---:|---:|",
+        ]
         for s in sorted(ss, key=lambda s: s.first_index):
-            lines.append(f"| {s.label} | {_params_text(s.params)} | {s.mean:.2f} | {s.sd:.2f} |"
-                         f" {100 * s.completion:.0f}% |")
+            lines.append(
+                f"| {s.label} | {_params_text(s.params)} | {s.mean:.2f} | {s.sd:.2f} |"
+                f" {100 * s.completion:.0f}% |"
+            )
         lines.append("")
     if drawn:
         lines += ["## Figures", ""]

@@ -5,6 +5,7 @@ names the file, the field and what was expected (ConfigError, exit status 2).
 `points(spec)` expands it into the sweep's points in a fixed order, which is
 the order of the table.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -20,8 +21,8 @@ import numpy as np
 from devices.world.config import ConfigError, Section, read_toml
 from hil.arguments import MAX_BUCKETS, MAX_EPISODES, MAX_SEEDS, MAX_TRIES
 from hil.controllers.pd import P_DEFAULTS, PD_DEFAULTS
-from hil.learning.encoding import DEFAULT_BUCKETS
 from hil.learning.actions import MIMO_SETS, MISO_SETS
+from hil.learning.encoding import DEFAULT_BUCKETS
 from hil.learning.learners import CHOSEN, LEARNERS, MAX_HOLD, MIMO_UPDATES, PAPER_LEARNERS, within
 from hil.setup import BASELINES as SETUP_BASELINES
 from hil.setup import LEARNING_RANGES
@@ -31,13 +32,24 @@ LEARNER_NAMES = (*LEARNERS, *BASELINES)
 # what each kind of learner may vary: its exploration constant, the trainer's
 # parameters and the state's buckets; a baseline, its gains
 LEARNING_PARAMS = ("alpha", "gamma", "q_init", "buckets", "hold")
-PARAMS = {**{name: ("beta" if c.annealing else "epsilon", *LEARNING_PARAMS)
-             for name, c in LEARNERS.items()},
-          "p": ("base", "kp"), "pd": ("base", "kp", "kd")}
+PARAMS = {
+    **{
+        name: ("beta" if c.annealing else "epsilon", *LEARNING_PARAMS)
+        for name, c in LEARNERS.items()
+    },
+    "p": ("base", "kp"),
+    "pd": ("base", "kp", "kd"),
+}
 # each parameter's bounds: (low, low included, high, high included); None: no bound
-RANGES = {**LEARNING_RANGES, "q_init": (-1e6, True, 1e6, True), "buckets": (1, True, MAX_BUCKETS, True),
-          "hold": (1, True, MAX_HOLD, True),
-          "base": (-1.0, True, 1.0, True), "kp": (0.0, True, 1e3, True), "kd": (0.0, True, 1e3, True)}
+RANGES = {
+    **LEARNING_RANGES,
+    "q_init": (-1e6, True, 1e6, True),
+    "buckets": (1, True, MAX_BUCKETS, True),
+    "hold": (1, True, MAX_HOLD, True),
+    "base": (-1.0, True, 1.0, True),
+    "kp": (0.0, True, 1e3, True),
+    "kd": (0.0, True, 1e3, True),
+}
 INTEGER_PARAMS = ("buckets", "hold")
 # A point trained with the chosen defaults (hil.learning.learners.CHOSEN) says
 # so in its key, by a hash of them: a point file made with other defaults (the
@@ -45,15 +57,15 @@ INTEGER_PARAMS = ("buckets", "hold")
 CHOSEN_TAG = hashlib.sha256(json.dumps(CHOSEN, sort_keys=True).encode()).hexdigest()[:12]
 MAX_SAMPLES = 100_000
 MAX_VALUES = 10_000
-MAX_POINTS = 1_000_000      # each point is a training run: more is a mistake
+MAX_POINTS = 1_000_000  # each point is a training run: more is a mistake
 
 
 @dataclass(frozen=True)
 class LearnerSpec:
     name: str
-    actions: str | None                   # None: the learner's own set
-    settings: tuple[dict, ...]            # each setting: parameter -> value, in PARAMS order
-    mimo_update: str | None = None        # sa-mimo: None keeps the learner's own
+    actions: str | None  # None: the learner's own set
+    settings: tuple[dict, ...]  # each setting: parameter -> value, in PARAMS order
+    mimo_update: str | None = None  # sa-mimo: None keeps the learner's own
 
 
 @dataclass(frozen=True)
@@ -66,8 +78,8 @@ class SweepSpec:
     robots: tuple[str, ...]
     episodes: int
     tries: int
-    eval_seed: int | None                 # None: each point's tries are drawn from its own seed
-    paper_defaults: bool = False          # unvaried parameters: the paper's, not the chosen ones
+    eval_seed: int | None  # None: each point's tries are drawn from its own seed
+    paper_defaults: bool = False  # unvaried parameters: the paper's, not the chosen ones
 
 
 @dataclass(frozen=True)
@@ -75,7 +87,7 @@ class Point:
     """One agent to train (or one baseline to drive) and evaluate: a learner
     with one setting, on one training track and robot, with one seed."""
 
-    index: int                            # its row order in the table
+    index: int  # its row order in the table
     learner: str
     actions: str | None
     params: tuple[tuple[str, float | int], ...]
@@ -99,14 +111,21 @@ class Point:
 
     def key(self, spec: SweepSpec) -> dict:
         """Everything the point's result depends on: the same key, the same result."""
-        return {"learner": self.learner, "actions": self.actions, "params": self.settings,
-                "seed": self.seed, "train_track": self.train_track, "robot": self.robot,
-                "episodes": 0 if self.baseline else spec.episodes, "tries": spec.tries,
-                "eval_tracks": list(spec.eval_tracks),
-                "eval_seed": self.seed if spec.eval_seed is None else spec.eval_seed,
-                # only where they apply, so that the points of earlier sweeps keep their keys
-                **({"mimo_update": self.mimo_update} if self.mimo_update else {}),
-                **({"defaults": CHOSEN_TAG} if not (self.baseline or self.paper_defaults) else {})}
+        return {
+            "learner": self.learner,
+            "actions": self.actions,
+            "params": self.settings,
+            "seed": self.seed,
+            "train_track": self.train_track,
+            "robot": self.robot,
+            "episodes": 0 if self.baseline else spec.episodes,
+            "tries": spec.tries,
+            "eval_tracks": list(spec.eval_tracks),
+            "eval_seed": self.seed if spec.eval_seed is None else spec.eval_seed,
+            # only where they apply, so that the points of earlier sweeps keep their keys
+            **({"mimo_update": self.mimo_update} if self.mimo_update else {}),
+            **({"defaults": CHOSEN_TAG} if not (self.baseline or self.paper_defaults) else {}),
+        }
 
     def ident(self, spec: SweepSpec) -> str:
         """A name for the point's file, from its key alone (so --resume finds
@@ -120,8 +139,7 @@ def _string_list(doc: Section, key: str, default: list[str] | None = None) -> tu
     value = doc.table.get(key, default)
     if isinstance(value, str):
         value = [value]
-    if (not isinstance(value, list) or not value
-            or not all(isinstance(v, str) and v for v in value)):
+    if not isinstance(value, list) or not value or not all(isinstance(v, str) and v for v in value):
         raise doc.fail(key, "a name or a list of names (built-in or .toml paths)", value)
     return tuple(value)
 
@@ -135,11 +153,16 @@ def _seeds(doc: Section) -> tuple[int, ...]:
         if not 1 <= value <= MAX_SEEDS:
             raise doc.fail("seeds", f"a count between 1 and {MAX_SEEDS}", value)
         return tuple(range(value))
-    ok = (isinstance(value, list) and value and len(value) <= MAX_SEEDS
-          and all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2**32 for s in value))
+    ok = (
+        isinstance(value, list)
+        and value
+        and len(value) <= MAX_SEEDS
+        and all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2**32 for s in value)
+    )
     if not ok:
-        raise doc.fail("seeds", f"a count or a list of at most {MAX_SEEDS} seeds between 0 and"
-                       f" 2^32 - 1", value)
+        raise doc.fail(
+            "seeds", f"a count or a list of at most {MAX_SEEDS} seeds between 0 and 2^32 - 1", value
+        )
     if len(set(value)) != len(value):
         raise doc.fail("seeds", "distinct seeds", value)
     return tuple(value)
@@ -152,8 +175,9 @@ def _check_value(sec: Section, name: str, value: Any) -> float | int:
     if isinstance(value, bool) or not isinstance(value, int if integer else (int, float)):
         raise sec.fail(name, f"{kind}, a list of them, or a range table", value)
     if not within(value, RANGES[name]):
-        bound = (f"{'>=' if low_in else '>'} {low:g}"
-                 + ("" if high is None else f" and {'<=' if high_in else '<'} {high:g}"))
+        bound = f"{'>=' if low_in else '>'} {low:g}" + (
+            "" if high is None else f" and {'<=' if high_in else '<'} {high:g}"
+        )
         raise sec.fail(name, f"{kind} {bound}", value)
     return int(value) if integer else float(value)
 
@@ -198,12 +222,15 @@ def _draw(name: str, value, rng: np.random.Generator):
 def _learner(sec: Section) -> LearnerSpec:
     name = sec.string("name", choices=LEARNER_NAMES)
     actions = mimo_update = None
-    if name in LEARNERS and not LEARNERS[name].action_set.mimo:   # MISO: 9 or 5 levels
+    if name in LEARNERS and not LEARNERS[name].action_set.mimo:  # MISO: 9 or 5 levels
         actions = sec.string("actions", LEARNERS[name].actions, choices=MISO_SETS)
-    if name == "sa-mimo":             # given, or None: the learner's own (the key stays as it was)
+    if name == "sa-mimo":  # given, or None: the learner's own (the key stays as it was)
         actions = sec.string("actions", None, choices=MIMO_SETS) if sec.has("actions") else None
-        mimo_update = (sec.string("mimo_update", None, choices=MIMO_UPDATES)
-                       if sec.has("mimo_update") else None)
+        mimo_update = (
+            sec.string("mimo_update", None, choices=MIMO_UPDATES)
+            if sec.has("mimo_update")
+            else None
+        )
     search = sec.string("search", "grid", choices=("grid", "random"))
     values: dict[str, Any] = {}
     for param in PARAMS[name]:
@@ -228,11 +255,16 @@ def _learner(sec: Section) -> LearnerSpec:
         # of 10,000 values would be 10^12 settings
         count = math.prod(len(vals) for _, vals in axes)
         if count > MAX_SAMPLES:
-            raise sec.fail("search", f"a grid of at most {MAX_SAMPLES:,} settings (this one has"
-                           f" {' x '.join(str(len(v)) for _, v in axes)} = {count:,});"
-                           f" use search = \"random\"")
-        settings = tuple(dict(zip([p for p, _ in axes], combo))
-                         for combo in itertools.product(*(vals for _, vals in axes)))
+            raise sec.fail(
+                "search",
+                f"a grid of at most {MAX_SAMPLES:,} settings (this one has"
+                f" {' x '.join(str(len(v)) for _, v in axes)} = {count:,});"
+                f' use search = "random"',
+            )
+        settings = tuple(
+            dict(zip([p for p, _ in axes], combo))
+            for combo in itertools.product(*(vals for _, vals in axes))
+        )
     else:
         samples = sec.integer("samples", low=1, high=MAX_SAMPLES)
         rng = np.random.default_rng(sec.integer("seed", 0, low=0))
@@ -257,9 +289,12 @@ def load_spec(path: str | Path) -> SweepSpec:
         learners.append(_learner(sec))
         count += len(learners[-1].settings) * per_setting
         if count > MAX_POINTS:
-            raise doc.fail("learner", f"a sweep of at most {MAX_POINTS:,} points (settings x"
-                           f" robots x train_tracks x seeds); this one has {count:,} by"
-                           f" {sec.where}")
+            raise doc.fail(
+                "learner",
+                f"a sweep of at most {MAX_POINTS:,} points (settings x"
+                f" robots x train_tracks x seeds); this one has {count:,} by"
+                f" {sec.where}",
+            )
     learners = tuple(learners)
     episodes = doc.integer("episodes", 2000, low=1, high=MAX_EPISODES)
     tries = doc.integer("tries", 5, low=1, high=MAX_TRIES)
@@ -268,10 +303,25 @@ def load_spec(path: str | Path) -> SweepSpec:
     doc.finish()
     base = path.parent
     # a file named in the spec is found beside the spec, as a track's include would be
-    local = lambda names: tuple(str(base / n) if (n.endswith(".toml") or "/" in n)  # noqa: E731
-                                and not Path(n).is_absolute() else n for n in names)
-    return SweepSpec(str(path), learners, seeds, local(train), local(evals), local(robots),
-                     episodes, tries, eval_seed, paper_defaults)
+    local = lambda names: tuple(
+        str(base / n)
+        if (n.endswith(".toml") or "/" in n)  # noqa: E731
+        and not Path(n).is_absolute()
+        else n
+        for n in names
+    )
+    return SweepSpec(
+        str(path),
+        learners,
+        seeds,
+        local(train),
+        local(evals),
+        local(robots),
+        episodes,
+        tries,
+        eval_seed,
+        paper_defaults,
+    )
 
 
 def points(spec: SweepSpec) -> list[Point]:
@@ -282,8 +332,19 @@ def points(spec: SweepSpec) -> list[Point]:
         for setting in ls.settings:
             params = tuple((p, setting[p]) for p in PARAMS[ls.name] if p in setting)
             for robot, track, seed in itertools.product(spec.robots, spec.train_tracks, spec.seeds):
-                out.append(Point(len(out), ls.name, ls.actions, params, seed, track, robot,
-                                 ls.mimo_update, spec.paper_defaults))
+                out.append(
+                    Point(
+                        len(out),
+                        ls.name,
+                        ls.actions,
+                        params,
+                        seed,
+                        track,
+                        robot,
+                        ls.mimo_update,
+                        spec.paper_defaults,
+                    )
+                )
     return out
 
 
@@ -294,8 +355,14 @@ def defaults(learner_name: str, paper: bool = False) -> dict:
     if learner_name == "pd":
         return dict(PD_DEFAULTS)
     c = (PAPER_LEARNERS if paper else LEARNERS)[learner_name]
-    out = {"alpha": c.alpha, "gamma": c.gamma, "q_init": c.q_init, "buckets": DEFAULT_BUCKETS,
-           "hold": c.hold, "mimo_update": c.mimo_update if learner_name == "sa-mimo" else None}
+    out = {
+        "alpha": c.alpha,
+        "gamma": c.gamma,
+        "q_init": c.q_init,
+        "buckets": DEFAULT_BUCKETS,
+        "hold": c.hold,
+        "mimo_update": c.mimo_update if learner_name == "sa-mimo" else None,
+    }
     out["beta" if c.annealing else "epsilon"] = c.beta if c.annealing else c.epsilon
     return out
 

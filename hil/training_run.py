@@ -2,6 +2,7 @@
 agent streamed to the MCAP log as it ends, the frames of a sample of episodes
 and each agent's best. `hil train` and the TUI both train through here, so
 their logs and agent files are the same."""
+
 from __future__ import annotations
 
 import tempfile
@@ -50,35 +51,56 @@ def log_frames_rule(text: str, episodes: int = 0) -> tuple[int, bool]:
     raise LogFramesError(f"--log-frames {text}: expected auto, all, every:N (N >= 1) or none")
 
 
-def make_trainer(profile, track, configs: list[LearnerConfig], seeds: list[int], episodes: int,
-                 encoder: StateEncoder, log_frames: str | None) -> BatchTrainer:
+def make_trainer(
+    profile,
+    track,
+    configs: list[LearnerConfig],
+    seeds: list[int],
+    episodes: int,
+    encoder: StateEncoder,
+    log_frames: str | None,
+) -> BatchTrainer:
     """The batched trainer, keeping the frames `log_frames` asks for (None:
     not recorded, so none)."""
     every, best = log_frames_rule(log_frames, episodes) if log_frames is not None else (0, False)
-    return BatchTrainer(profile, track, configs, seeds, episodes, encoder,
-                        capture_every=every, capture_best=best)
+    return BatchTrainer(
+        profile, track, configs, seeds, episodes, encoder, capture_every=every, capture_best=best
+    )
 
 
-def agent_meta(profile, track, encoder: StateEncoder, episodes_requested: int,
-               interrupted: bool, origin: str) -> dict:
+def agent_meta(
+    profile, track, encoder: StateEncoder, episodes_requested: int, interrupted: bool, origin: str
+) -> dict:
     """The training metadata an agent file carries; `origin` is the command."""
-    return {"track": track.name, "robot": profile.name, "kinematics": profile.motion,
-            "hil_version": __version__, "interrupted": interrupted,
-            "encoder": encoder.describe(), "episodes_requested": episodes_requested,
-            "from": origin}
+    return {
+        "track": track.name,
+        "robot": profile.name,
+        "kinematics": profile.motion,
+        "hil_version": __version__,
+        "interrupted": interrupted,
+        "encoder": encoder.describe(),
+        "episodes_requested": episodes_requested,
+        "from": origin,
+    }
 
 
 @dataclass
 class Outcome:
     interrupted: bool
-    warnings: list[str] = field(default_factory=list)   # what could not be recorded
-    log: TrainingLog | None = None                       # where the best episodes go
-    logged: set[tuple[int, int]] = field(default_factory=set)   # (agent, episode) with frames
+    warnings: list[str] = field(default_factory=list)  # what could not be recorded
+    log: TrainingLog | None = None  # where the best episodes go
+    logged: set[tuple[int, int]] = field(default_factory=set)  # (agent, episode) with frames
 
 
-def train(trainer: BatchTrainer, recorder, progress, report_every_s: float = 0.25,
-          stop: tuple[type[BaseException], ...] = (KeyboardInterrupt,),
-          best: bool = True, say: Callable[[str], None] | None = None) -> Outcome:
+def train(
+    trainer: BatchTrainer,
+    recorder,
+    progress,
+    report_every_s: float = 0.25,
+    stop: tuple[type[BaseException], ...] = (KeyboardInterrupt,),
+    best: bool = True,
+    say: Callable[[str], None] | None = None,
+) -> Outcome:
     """Run `trainer`, recording to `recorder` (or not, when None). One of the
     `stop` exceptions (from Ctrl-C, or raised by `progress`) ends the training
     early: the log and the agents then hold what was trained so far. Each
@@ -92,8 +114,15 @@ def train(trainer: BatchTrainer, recorder, progress, report_every_s: float = 0.2
         return Outcome(False)
     seeds, track = trainer.seeds, trainer.track
     tlog = TrainingLog(recorder)
-    tlog.begin(trainer.profile, track, trainer.rules, ArrayGeometry.of(trainer.profile),
-               [asdict(c) for c in trainer.learners], seeds, trainer.episodes)
+    tlog.begin(
+        trainer.profile,
+        track,
+        trainer.rules,
+        ArrayGeometry.of(trainer.profile),
+        [asdict(c) for c in trainer.learners],
+        seeds,
+        trainer.episodes,
+    )
     labels = _labels(track)
     outcome = Outcome(False, log=tlog)
 
@@ -112,8 +141,9 @@ def train(trainer: BatchTrainer, recorder, progress, report_every_s: float = 0.2
     return outcome
 
 
-def log_best(trainer: BatchTrainer, outcome: Outcome,
-             say: Callable[[str], None] | None = None) -> None:
+def log_best(
+    trainer: BatchTrainer, outcome: Outcome, say: Callable[[str], None] | None = None
+) -> None:
     """Each agent's best episode, run again and logged frame by frame, unless
     it is logged already as a sample; what could not be, in the warnings. The
     first run compiles the replay, said to `say`."""
@@ -123,7 +153,7 @@ def log_best(trainer: BatchTrainer, outcome: Outcome,
         for i in range(len(trainer.seeds)):
             episode = int(trainer.capture.best_ep[i])
             if episode == 0 or (i, episode) in outcome.logged:
-                continue              # none, or already logged as a sample
+                continue  # none, or already logged as a sample
             try:
                 best = trainer.best_frames(i)
             except ValueError as exc:
@@ -136,11 +166,13 @@ def _labels(track) -> tuple[str, str]:
     return track.direction_label(False), track.direction_label(True)
 
 
-def _log_frames(trainer: BatchTrainer, outcome: Outcome, i: int, episode: int, rows,
-                why: str) -> None:
+def _log_frames(
+    trainer: BatchTrainer, outcome: Outcome, i: int, episode: int, rows, why: str
+) -> None:
     reverse = bool(trainer.agents.r_reverse[i, episode - 1])
-    outcome.log.frames(i, trainer.seeds[i], episode, rows, reverse,
-                       _labels(trainer.track)[int(reverse)], why)
+    outcome.log.frames(
+        i, trainer.seeds[i], episode, rows, reverse, _labels(trainer.track)[int(reverse)], why
+    )
     outcome.logged.add((i, episode))
 
 

@@ -4,6 +4,7 @@ figures and the log's close, in that order of worth. A line says so as it
 starts; a Ctrl-C or SIGTERM from then on is said (what is written, what is
 being written) and the writing goes on (hil.interrupts), so a signal can no
 longer leave a training without its agent."""
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -19,8 +20,8 @@ from hil.logging_options import close_log
 
 @dataclass
 class Saved:
-    rows: list[dict]                  # per agent: its files, seed and summary
-    interrupted: bool                 # a signal came while they were written
+    rows: list[dict]  # per agent: its files, seed and summary
+    interrupted: bool  # a signal came while they were written
 
 
 def size_text(size_bytes: int) -> str:
@@ -36,17 +37,16 @@ def _log_size(recorder) -> str:
     """What the file holds now: its last chunk (up to 1 MiB) is still to come."""
     try:
         return f"{size_text(recorder.size)} so far"
-    except OSError:                   # not made yet by the recorder process
+    except OSError:  # not made yet by the recorder process
         return "not begun"
 
 
 def _parts(agents: int, figure: bool, recorder) -> list[str]:
     many = agents > 1
-    parts = [f"the {agents} agents" if many else "the agent",
-             "the curves" if many else "the curve"]
+    parts = [f"the {agents} agents" if many else "the agent", "the curves" if many else "the curve"]
     if figure:
         parts.append("the figures")
-    if recorder is not None and recorder.path is not None:   # not the live view alone
+    if recorder is not None and recorder.path is not None:  # not the live view alone
         parts.append(f"the log ({_log_size(recorder)})")
     return parts
 
@@ -56,20 +56,27 @@ def listed(parts: list[str]) -> str:
     return parts[0] if len(parts) == 1 else f"{', '.join(parts[:-1])} and {parts[-1]}"
 
 
-def save_training(trainer: BatchTrainer, outcome: training_run.Outcome, recorder,
-                  paths: list[Path], meta: dict, title: Callable[[int], str], figure: bool,
-                  say: Callable[[str], None]) -> Saved:
+def save_training(
+    trainer: BatchTrainer,
+    outcome: training_run.Outcome,
+    recorder,
+    paths: list[Path],
+    meta: dict,
+    title: Callable[[int], str],
+    figure: bool,
+    say: Callable[[str], None],
+) -> Saved:
     """Write agent i to paths[i] and its curve beside it (.csv; .png and .svg
     when `figure`, titled title(i)), log the best episodes and close the log,
     saying first what is written (`say`: one line)."""
     parts = _parts(len(paths), figure, recorder)
     steps = list(parts)
-    if recorder is not None:          # the best episodes go into the log before it closes
+    if recorder is not None:  # the best episodes go into the log before it closes
         steps.insert(-1, "the best episodes' frames")
 
     def describe(now: str) -> str:
         at = steps.index(now) if now in steps else 0
-        done, rest = steps[:at], steps[at + 1:]
+        done, rest = steps[:at], steps[at + 1 :]
         text = f"written: {listed(done)}; " if done else ""
         text += f"writing {steps[at]}" + (f", then {listed(rest)}" if rest else "")
         return text + "; stopping once they are written"
@@ -88,8 +95,15 @@ def save_training(trainer: BatchTrainer, outcome: training_run.Outcome, recorder
             log = trainer.curve(i)
             csv_path = path.with_suffix(".csv")
             write_curve(log, csv_path, labels)
-            rows.append({"file": str(path), "curve": str(csv_path), "seed": trainer.seeds[i],
-                         "log": log, **log.summary()})
+            rows.append(
+                {
+                    "file": str(path),
+                    "curve": str(csv_path),
+                    "seed": trainer.seeds[i],
+                    "log": log,
+                    **log.summary(),
+                }
+            )
         if recorder is not None:
             progress.step("the best episodes' frames")
             training_run.log_best(trainer, outcome, say)
@@ -98,8 +112,10 @@ def save_training(trainer: BatchTrainer, outcome: training_run.Outcome, recorder
             for i, row in enumerate(rows):
                 log = row["log"]
                 if len(log):
-                    row["figures"] = [str(f) for f in figures.save(
-                        figures.learning_curve(log, title(i)), paths[i])]
+                    row["figures"] = [
+                        str(f)
+                        for f in figures.save(figures.learning_curve(log, title(i)), paths[i])
+                    ]
         if recorder is not None:
             progress.step(steps[-1])
             for path in paths:

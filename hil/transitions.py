@@ -6,6 +6,7 @@ the reward of eq (25) recomputed from the frames. Logs are read one after
 the other and episode by episode (`LogEpisodes`), so a night of logs goes
 through in the memory of one episode.
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterator
@@ -20,22 +21,22 @@ from hil.replay import MALFORMED, EpisodeReader, ReplayedEpisode, malformed
 from hil.rules import TERMINAL_ENDS
 from logs.reader import LogContents, LogError, LogStream
 
-NO_ACTION = -1                 # a frame whose controller logged no discrete action
+NO_ACTION = -1  # a frame whose controller logged no discrete action
 
 
 @dataclass
 class EpisodeTransitions:
     """One episode's transitions."""
 
-    source: str                    # "LOG#run/episode"
+    source: str  # "LOG#run/episode"
     end: str
-    observations: np.ndarray       # (n, count + 4): sensors, 2 markers, error, seen
+    observations: np.ndarray  # (n, count + 4): sensors, 2 markers, error, seen
     next_observations: np.ndarray
-    actions: np.ndarray            # (n, 2): left and right duty
-    rewards: np.ndarray            # (n,)
-    terminations: np.ndarray       # (n,) bool: the episode ended by the rules here
-    truncations: np.ndarray        # (n,) bool: cut here (time limit, link, log end)
-    action_index: np.ndarray       # (n, 2): the learner's action per motor, NO_ACTION if not logged
+    actions: np.ndarray  # (n, 2): left and right duty
+    rewards: np.ndarray  # (n,)
+    terminations: np.ndarray  # (n,) bool: the episode ended by the rules here
+    truncations: np.ndarray  # (n,) bool: cut here (time limit, link, log end)
+    action_index: np.ndarray  # (n, 2): the learner's action per motor, NO_ACTION if not logged
     episode: ReplayedEpisode
 
     def __len__(self) -> int:
@@ -45,12 +46,14 @@ class EpisodeTransitions:
 def observations(ep: ReplayedEpisode) -> np.ndarray:
     """Each judged frame as (sensors, markers, error, seen), float32."""
     a, j, n = ep.arrays, ep.judged, len(ep)
-    return np.concatenate([a.sensors[:n], a.markers[:n], j.error[:, None], j.seen[:, None]],
-                          axis=1).astype(np.float32)
+    return np.concatenate(
+        [a.sensors[:n], a.markers[:n], j.error[:, None], j.seen[:, None]], axis=1
+    ).astype(np.float32)
 
 
-def of_episode(ep: ReplayedEpisode, source: str, telemetry: list[dict] | None = None
-               ) -> EpisodeTransitions | None:
+def of_episode(
+    ep: ReplayedEpisode, source: str, telemetry: list[dict] | None = None
+) -> EpisodeTransitions | None:
     """The episode's transitions; None for one that cannot give true ones (a
     single frame, or frames lost to a damaged chunk: a gap would make false
     transitions)."""
@@ -62,10 +65,17 @@ def of_episode(ep: ReplayedEpisode, source: str, telemetry: list[dict] | None = 
     last = np.zeros(n, bool)
     last[-1] = True
     return EpisodeTransitions(
-        source, ep.end, obs[:-1], obs[1:],
+        source,
+        ep.end,
+        obs[:-1],
+        obs[1:],
         np.stack([ep.arrays.left[:n], ep.arrays.right[:n]], axis=1).astype(np.float32),
-        ep.judged.reward[1:n + 1].copy(), last & terminal, last & (not terminal),
-        action_indexes(telemetry, n), ep)
+        ep.judged.reward[1 : n + 1].copy(),
+        last & terminal,
+        last & (not terminal),
+        action_indexes(telemetry, n),
+        ep,
+    )
 
 
 def action_indexes(telemetry: list[dict] | None, n: int) -> np.ndarray:
@@ -105,16 +115,17 @@ class LogSummary:
     """What one log gave."""
 
     path: Path
-    episodes: int = 0              # episodes with transitions
+    episodes: int = 0  # episodes with transitions
     transitions: int = 0
     problem: str = ""
-    lost: list[str] = field(default_factory=list)   # the episodes damage took, one line each
-    bad: str = ""                  # why the log could not be used (whole, or from some point)
+    lost: list[str] = field(default_factory=list)  # the episodes damage took, one line each
+    bad: str = ""  # why the log could not be used (whole, or from some point)
 
 
 def _used_before(summary: LogSummary) -> str:
-    return (f"; its {summary.episodes} episodes before that point were used"
-            if summary.episodes else "")
+    return (
+        f"; its {summary.episodes} episodes before that point were used" if summary.episodes else ""
+    )
 
 
 @dataclass
@@ -127,19 +138,20 @@ class LogEpisodes:
 
     paths: list[Path]
     quiet: bool = False
-    telemetry: bool = False        # read the learners' actions too (/telemetry)
+    telemetry: bool = False  # read the learners' actions too (/telemetry)
     strict: bool = False
     logs: list[LogSummary] = field(default_factory=list)
-    e_max: float | None = None     # the error with the line under an end sensor
-    count: int | None = None       # sensors
-    ts_s: float | None = None      # the robot's period, from the first log
+    e_max: float | None = None  # the error with the line under an end sensor
+    count: int | None = None  # sensors
+    ts_s: float | None = None  # the robot's period, from the first log
     robot: str = ""
     track: str = ""
-    judge: str | None = None       # the rules' judge (truth, markers, operator), from the first log
+    judge: str | None = None  # the rules' judge (truth, markers, operator), from the first log
 
     def __iter__(self) -> Iterator[EpisodeTransitions]:
-        with ReadingProgress(sum(p.stat().st_size for p in self.paths if p.is_file()),
-                             self.quiet) as progress:
+        with ReadingProgress(
+            sum(p.stat().st_size for p in self.paths if p.is_file()), self.quiet
+        ) as progress:
             yield from self._logs(progress)
         if not any(s.transitions for s in self.logs):
             bad = "".join(f"; {s.bad}" for s in self.bad())
@@ -161,8 +173,9 @@ class LogEpisodes:
                 summary.bad = malformed(path, exc) + _used_before(summary)
             progress.next_file(path.stat().st_size if path.is_file() else 0)
 
-    def _log(self, path: Path, summary: LogSummary, progress: ReadingProgress
-             ) -> Iterator[EpisodeTransitions]:
+    def _log(
+        self, path: Path, summary: LogSummary, progress: ReadingProgress
+    ) -> Iterator[EpisodeTransitions]:
         stream = LogStream(path)
         reader = EpisodeReader(stream, telemetry=self.telemetry)
         for ep in reader:
@@ -172,8 +185,12 @@ class LogEpisodes:
                 summary.episodes += 1
                 summary.transitions += len(t)
                 yield t
-            progress.show(path.name, stream.position, sum(stream.counts.values()),
-                          sum(s.episodes for s in self.logs))
+            progress.show(
+                path.name,
+                stream.position,
+                sum(stream.counts.values()),
+                sum(s.episodes for s in self.logs),
+            )
         summary.problem, summary.lost = stream.problem, reader.damage()
 
     def bad(self) -> list[LogSummary]:
@@ -186,11 +203,16 @@ class LogEpisodes:
             self.count, self.e_max = count, geometry.e_max
             robot = metadata.get("robot", {})
             self.ts_s = float(robot["ts_s"]) if "ts_s" in robot else None
-            self.robot, self.track = robot.get("name", ""), metadata.get("track", {}).get("name", "")
+            self.robot, self.track = (
+                robot.get("name", ""),
+                metadata.get("track", {}).get("name", ""),
+            )
             self.judge = metadata.get("rules", {}).get("judge")
         elif count != self.count:
-            raise LogError(f"{path}: a robot with {count} sensors, the logs before it"
-                           f" {self.count}: one dataset holds one sensor array")
+            raise LogError(
+                f"{path}: a robot with {count} sensors, the logs before it"
+                f" {self.count}: one dataset holds one sensor array"
+            )
 
     def problems(self) -> dict[str, str]:
         """What each log lost (cut short, damaged chunks), by path."""
@@ -207,7 +229,7 @@ class Transitions:
     rewards: np.ndarray
     terminations: np.ndarray
     truncations: np.ndarray
-    episode: np.ndarray            # (N,) int: index into the episode arrays
+    episode: np.ndarray  # (N,) int: index into the episode arrays
     episode_source: list[str]
     episode_end: list[str]
     e_max: float
@@ -228,7 +250,15 @@ def from_logs(logs: list[LogContents]) -> Transitions:
     if not parts:
         raise LogError("no transitions: the logs hold no episode with two frames or more")
     cat = lambda name: np.concatenate([getattr(t, name) for t in parts])  # noqa: E731
-    return Transitions(cat("observations"), cat("next_observations"), cat("actions"),
-                       cat("rewards"), cat("terminations"), cat("truncations"),
-                       np.concatenate([np.full(len(t), k, np.int32) for k, t in enumerate(parts)]),
-                       [t.source for t in parts], [t.end for t in parts], e_max)
+    return Transitions(
+        cat("observations"),
+        cat("next_observations"),
+        cat("actions"),
+        cat("rewards"),
+        cat("terminations"),
+        cat("truncations"),
+        np.concatenate([np.full(len(t), k, np.int32) for k, t in enumerate(parts)]),
+        [t.source for t in parts],
+        [t.end for t in parts],
+        e_max,
+    )

@@ -1,5 +1,6 @@
 """Grid search of P/PD gains on the batched simulator: one robot per
 (gains, direction) pair, all driven in a single batch."""
+
 from __future__ import annotations
 
 import itertools
@@ -24,13 +25,19 @@ class Candidate:
     base: float
     kp: float
     kd: float
-    worst_score: float        # the lower of the two directions' scores
+    worst_score: float  # the lower of the two directions' scores
     scores: tuple[float, float]
     ends: tuple[str, str]
 
     def as_dict(self) -> dict:
-        return {"base": self.base, "kp": self.kp, "kd": self.kd, "worst_score": self.worst_score,
-                "scores": list(self.scores), "ends": list(self.ends)}
+        return {
+            "base": self.base,
+            "kp": self.kp,
+            "kd": self.kd,
+            "worst_score": self.worst_score,
+            "scores": list(self.scores),
+            "ends": list(self.ends),
+        }
 
 
 def grid(controller: str) -> list[tuple[float, float, float]]:
@@ -38,8 +45,9 @@ def grid(controller: str) -> list[tuple[float, float, float]]:
     return [(float(b), float(p), float(d)) for b, p, d in itertools.product(BASES, KPS, kds)]
 
 
-def tune(profile: RobotProfile, track: Track, controller: str, seed: int = 0,
-         progress=None) -> list[Candidate]:
+def tune(
+    profile: RobotProfile, track: Track, controller: str, seed: int = 0, progress=None
+) -> list[Candidate]:
     """Every grid point in both directions; best first (by worst-direction score)."""
     points = grid(controller)
     gains = np.repeat(np.array(points), 2, axis=0)
@@ -50,7 +58,15 @@ def tune(profile: RobotProfile, track: Track, controller: str, seed: int = 0,
     res = run_batch(sim, ctl, EpisodeRules.for_run(track, profile), reverse, progress)
     scores = res.score.reshape(-1, 2)
     ends = res.end.reshape(-1, 2)
-    out = [Candidate(b, p, d, float(scores[i].min()), (float(scores[i, 0]), float(scores[i, 1])),
-                     (END_NAMES[int(ends[i, 0])], END_NAMES[int(ends[i, 1])]))
-           for i, (b, p, d) in enumerate(points)]
+    out = [
+        Candidate(
+            b,
+            p,
+            d,
+            float(scores[i].min()),
+            (float(scores[i, 0]), float(scores[i, 1])),
+            (END_NAMES[int(ends[i, 0])], END_NAMES[int(ends[i, 1])]),
+        )
+        for i, (b, p, d) in enumerate(points)
+    ]
     return sorted(out, key=lambda c: (-c.worst_score, c.kd, c.kp, -c.base))

@@ -15,6 +15,7 @@ may have been in it) are not held against the wire when the wire lacks
 them: they are counted as left out, and the spans are said, instead of a
 false mismatch. The decoders drop the part of a frame cut by the gap.
 """
+
 from __future__ import annotations
 
 import base64
@@ -46,8 +47,7 @@ class WireCheck:
     commands_logged: int
     damaged_frames: int
     mismatches: list[str]
-    left_out: list[str]            # damaged spans, and what was not compared around them
-
+    left_out: list[str]  # damaged spans, and what was not compared around them
 
     @property
     def matches(self) -> bool:
@@ -88,7 +88,9 @@ class _Decoders:
         self.parts = {d: can_codec.Assembler() if on_can else Deframer() for d in ("rx", "tx")}
         self.nbytes = {"rx": 0, "tx": 0}
         self.count = {"rx": 0, "tx": 0}
-        self.after_gap: dict[str, Deframer] = {}   # serial: the bytes up to the first delimiter after a gap
+        self.after_gap: dict[
+            str, Deframer
+        ] = {}  # serial: the bytes up to the first delimiter after a gap
 
     def feed(self, w: dict) -> list[m.Message]:
         data = base64.b64decode(w["data_b64"])
@@ -101,7 +103,7 @@ class _Decoders:
             # the bytes before the first delimiter may be the tail of a frame
             # whose head was lost: a whole frame there counts, a broken one not
             cut = data.find(0)
-            head, data = (data, b"") if cut < 0 else (data[:cut + 1], data[cut + 1:])
+            head, data = (data, b"") if cut < 0 else (data[: cut + 1], data[cut + 1 :])
             out = self.after_gap[d].feed(head)
             if cut >= 0:
                 del self.after_gap[d]
@@ -120,7 +122,7 @@ class _Decoders:
             if self.on_can:
                 part.parts.clear()
             else:
-                part.buffer.clear()            # the head of a frame whose tail was lost
+                part.buffer.clear()  # the head of a frame whose tail was lost
                 part.skipping = False
                 self.after_gap[d] = Deframer()
 
@@ -138,20 +140,20 @@ class _Comparison:
         # the emulator's log sees the link from the robot's end: it sends the frames
         self.from_robot = "tx" if robot_side else "rx"
         self.wire_seq = Unwrapped()
-        self.by_seq: dict[int, m.Sensor] = {}   # the latest WINDOW samples, by unwrapped seq
+        self.by_seq: dict[int, m.Sensor] = {}  # the latest WINDOW samples, by unwrapped seq
         self.order: deque[int] = deque()
         self.samples = 0
-        self.top: int | None = None             # the highest sample number on the wire so far
+        self.top: int | None = None  # the highest sample number on the wire so far
         self.logged_seq: Unwrapped | None = None
         self.frames_waiting: deque[tuple[int, dict]] = deque()
-        self.sent: Counter = Counter()          # the latest WINDOW commands' duties
+        self.sent: Counter = Counter()  # the latest WINDOW commands' duties
         self.sent_order: deque = deque()
         self.commands_on_wire = 0
         self.commands_waiting: deque[tuple[int, dict]] = deque()
         self.frames_logged = self.commands_logged = 0
         self.mismatches: list[str] = []
         self.more_mismatches = 0
-        self.near_gap = False                   # the next chunk's messages follow a damaged one
+        self.near_gap = False  # the next chunk's messages follow a damaged one
         self.frames_left_out = self.commands_left_out = 0
 
     def wire(self, direction: str, msg: m.Message) -> None:
@@ -202,7 +204,7 @@ class _Comparison:
                     break
                 # logged frames count from the wire's first sample
                 self.logged_seq = Unwrapped(self.order[0] if self.order else 0)
-            peek = Unwrapped(self.logged_seq.last).next(f["seq"])   # its number, not yet taken
+            peek = Unwrapped(self.logged_seq.last).next(f["seq"])  # its number, not yet taken
             if not final and (self.top is None or peek > self.top):
                 break
             seq = self.logged_seq.next(f["seq"])
@@ -212,8 +214,11 @@ class _Comparison:
                 self.frames_left_out += 1
             elif s is None:
                 self._say(f"sensor frame seq {f['seq']} is logged but not on the wire")
-            elif (s.sensors, s.markers, s.time_us) != (f["sensors"], f["markers"],
-                                                        round(f["t_s"] * 1e6)):
+            elif (s.sensors, s.markers, s.time_us) != (
+                f["sensors"],
+                f["markers"],
+                round(f["t_s"] * 1e6),
+            ):
                 self._say(f"sensor frame seq {f['seq']} differs from its bytes")
         waiting = deque()
         for since, near, c in self.commands_waiting:
@@ -223,8 +228,7 @@ class _Comparison:
                 if near:
                     self.commands_left_out += 1
                 else:
-                    self._say(f"command {c['seq']} ({c['left']}, {c['right']}) is not on the"
-                              f" wire")
+                    self._say(f"command {c['seq']} ({c['left']}, {c['right']}) is not on the wire")
             else:
                 waiting.append((since, near, c))
         self.commands_waiting = waiting
@@ -245,7 +249,7 @@ def check_wire(log: LogStream | LogContents) -> WireCheck:
     for found in _chunks(log):
         if compare is None:
             compare = _Comparison(log.metadata.get("run", {}).get("perspective") == "robot")
-        if len(log.lost) > gaps:              # damaged chunks were skipped before this one
+        if len(log.lost) > gaps:  # damaged chunks were skipped before this one
             gaps = len(log.lost)
             compare.gap()
             if decoders is not None:
@@ -258,18 +262,29 @@ def check_wire(log: LogStream | LogContents) -> WireCheck:
         compare.logged(found.get("/sensor", []), found.get("/command", []))
         compare.settle()
     if decoders is None:
-        raise LogError(f"{log.path}: no raw traffic in this log (a run on the in-process"
-                       f" simulator has no wire)")
-    if len(log.lost) > gaps:                  # the last chunks were damaged
+        raise LogError(
+            f"{log.path}: no raw traffic in this log (a run on the in-process"
+            f" simulator has no wire)"
+        )
+    if len(log.lost) > gaps:  # the last chunks were damaged
         compare.gap()
     compare.settle(final=True)
     mismatches = compare.mismatches
     if compare.more_mismatches:
         mismatches = [*mismatches, f"... and {compare.more_mismatches} more"]
-    return WireCheck(decoders.nbytes["rx"], decoders.nbytes["tx"], decoders.count["rx"],
-                     decoders.count["tx"], compare.samples, compare.frames_logged,
-                     compare.commands_on_wire, compare.commands_logged, decoders.damaged,
-                     mismatches, left_out(log, compare))
+    return WireCheck(
+        decoders.nbytes["rx"],
+        decoders.nbytes["tx"],
+        decoders.count["rx"],
+        decoders.count["tx"],
+        compare.samples,
+        compare.frames_logged,
+        compare.commands_on_wire,
+        compare.commands_logged,
+        decoders.damaged,
+        mismatches,
+        left_out(log, compare),
+    )
 
 
 def left_out(log: LogStream | LogContents, compare: _Comparison) -> list[str]:
@@ -277,10 +292,12 @@ def left_out(log: LogStream | LogContents, compare: _Comparison) -> list[str]:
     if not log.lost:
         return []
     spans = ", ".join(log.span(a, b) for a, b in log.lost)
-    return [f"{len(log.lost)} damaged chunk{'s' if len(log.lost) > 1 else ''} left out (at"
-            f" {spans} of the log): their traffic and messages are lost; {compare.frames_left_out}"
-            f" sensor frames and {compare.commands_left_out} commands logged beside them whose"
-            f" bytes were in them were not compared"]
+    return [
+        f"{len(log.lost)} damaged chunk{'s' if len(log.lost) > 1 else ''} left out (at"
+        f" {spans} of the log): their traffic and messages are lost; {compare.frames_left_out}"
+        f" sensor frames and {compare.commands_left_out} commands logged beside them whose"
+        f" bytes were in them were not compared"
+    ]
 
 
 def _chunks(log: LogStream | LogContents):

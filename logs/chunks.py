@@ -11,6 +11,7 @@ The kernel calls nothing from another file, so numba's own check of its cache
 (this file's time stamp) is enough: it goes where devices.numba_cache points
 numba when the bench imported `devices` first, beside this file otherwise.
 """
+
 from __future__ import annotations
 
 import struct
@@ -22,7 +23,7 @@ import zstandard
 from numba import njit
 
 OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x03, 0x04, 0x05, 0x06
-MESSAGE_HEAD = 2 + 4 + 8 + 8          # channel id, sequence, log time, publish time
+MESSAGE_HEAD = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start time, end time, uncompressed size, CRC
 _U32, _U64, _U16 = struct.Struct("<I"), struct.Struct("<Q"), struct.Struct("<H")
 # The recorder closes a chunk at 1 MiB (logs/recorder_process.py): one that
@@ -44,7 +45,7 @@ class ChunkHead:
     uncompressed_size: int
     crc: int
     compression: str
-    records: memoryview            # the compressed records
+    records: memoryview  # the compressed records
 
 
 def chunk_head(content: bytes | memoryview) -> ChunkHead:
@@ -53,16 +54,16 @@ def chunk_head(content: bytes | memoryview) -> ChunkHead:
     try:
         start, end, size, crc = _CHUNK_HEAD.unpack_from(view, 0)
         at = _CHUNK_HEAD.size
-        n, = _U32.unpack_from(view, at)
-        compression = bytes(view[at + 4:at + 4 + n]).decode()
+        (n,) = _U32.unpack_from(view, at)
+        compression = bytes(view[at + 4 : at + 4 + n]).decode()
         at += 4 + n
-        length, = _U64.unpack_from(view, at)
+        (length,) = _U64.unpack_from(view, at)
         at += 8
     except (struct.error, UnicodeDecodeError) as exc:
         raise ChunkError(f"its header is damaged ({exc})") from None
     if at + length > len(view):
         raise ChunkError("its records run past its end")
-    return ChunkHead(start, end, size, crc, compression, view[at:at + length])
+    return ChunkHead(start, end, size, crc, compression, view[at : at + length])
 
 
 _zstd = zstandard.ZstdDecompressor()
@@ -71,15 +72,18 @@ _zstd = zstandard.ZstdDecompressor()
 def chunk_records(head: ChunkHead) -> bytes:
     """The chunk's records, decompressed and checked against its CRC."""
     if head.uncompressed_size > MAX_CHUNK_BYTES:
-        raise ChunkError(f"it declares {head.uncompressed_size} bytes uncompressed, more than"
-                         f" {MAX_CHUNK_BYTES >> 20} MiB: its header is damaged")
+        raise ChunkError(
+            f"it declares {head.uncompressed_size} bytes uncompressed, more than"
+            f" {MAX_CHUNK_BYTES >> 20} MiB: its header is damaged"
+        )
     try:
         if head.compression == "zstd":
             data = _zstd.decompress(head.records, max_output_size=head.uncompressed_size)
         elif head.compression == "":
             data = bytes(head.records)
         elif head.compression == "lz4":
-            import lz4.frame          # mcap's other compression; not ours, read if installed
+            import lz4.frame  # mcap's other compression; not ours, read if installed
+
             data = lz4.frame.decompress(bytes(head.records))
         else:
             raise ChunkError(f"unknown compression '{head.compression}'")
@@ -109,7 +113,7 @@ def _record_table(buf):
     the records ran past the buffer (a damaged chunk without a CRC)."""
     n = buf.size
     count, pos = 0, 0
-    while pos + 9 <= n:                    # count first: the arrays are sized once
+    while pos + 9 <= n:  # count first: the arrays are sized once
         length = _u64(buf, pos + 1)
         if length > np.uint64(n - pos - 9):
             break
@@ -144,7 +148,7 @@ class RecordTable:
 
     def contents(self, i: int) -> bytes:
         s = int(self.start[i])
-        return self.data[s:s + int(self.size[i])]
+        return self.data[s : s + int(self.size[i])]
 
 
 def record_table(data: bytes) -> RecordTable:
@@ -159,6 +163,6 @@ def record_table(data: bytes) -> RecordTable:
 def channel_topic(content: bytes | memoryview) -> tuple[int, str]:
     """A Channel record's id and topic."""
     view = memoryview(content)
-    channel_id, = _U16.unpack_from(view, 0)
-    n, = _U32.unpack_from(view, 4)
-    return channel_id, bytes(view[8:8 + n]).decode()
+    (channel_id,) = _U16.unpack_from(view, 0)
+    (n,) = _U32.unpack_from(view, 4)
+    return channel_id, bytes(view[8 : 8 + n]).decode()

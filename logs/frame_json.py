@@ -8,6 +8,7 @@ The bytes are exactly what orjson writes for the same dicts (tests check),
 so readers cannot tell the paths apart. Values must be numbers, booleans or
 None: a string's comma would cut it in two.
 """
+
 from __future__ import annotations
 
 import base64
@@ -23,19 +24,29 @@ from logs.log_clock import episode_times
 NS = 1_000_000_000
 HALF_PI = math.pi / 2
 
-TF = (b'{"timestamp":{"sec":%b,"nsec":%b},"parent_frame_id":"track","child_frame_id":"robot",'
-      b'"translation":{"x":%b,"y":%b,"z":0.0},"rotation":{"x":0.0,"y":0.0,"z":%b,"w":%b}}')
-SENSOR = (b'{"run":%b,"episode":%b,"seq":%b,"t_s":%b,"sensors":%b,"markers":%b,'
-          b'"truth":{"x":%b,"y":%b,"heading":%b,"progress_m":%b,"off_track_m":%b}}')
-SENSOR_NO_TRUTH = b'{"run":%b,"episode":%b,"seq":%b,"t_s":%b,"sensors":%b,"markers":%b,"truth":null}'
+TF = (
+    b'{"timestamp":{"sec":%b,"nsec":%b},"parent_frame_id":"track","child_frame_id":"robot",'
+    b'"translation":{"x":%b,"y":%b,"z":0.0},"rotation":{"x":0.0,"y":0.0,"z":%b,"w":%b}}'
+)
+SENSOR = (
+    b'{"run":%b,"episode":%b,"seq":%b,"t_s":%b,"sensors":%b,"markers":%b,'
+    b'"truth":{"x":%b,"y":%b,"heading":%b,"progress_m":%b,"off_track_m":%b}}'
+)
+SENSOR_NO_TRUTH = (
+    b'{"run":%b,"episode":%b,"seq":%b,"t_s":%b,"sensors":%b,"markers":%b,"truth":null}'
+)
 COMMAND = b'{"run":%b,"episode":%b,"seq":%b,"left":%b,"right":%b}'
 # the bench's controller view; a Q-agent's telemetry adds its choice (see hil.run_log)
-TELEMETRY = (b'{"run":%b,"episode":%b,"error":%b,"seen":%b,"reward":%b,"segments":%b,"t_s":%b,'
-             b'"state":null,"action":null,"explored":false,"exploration":null,"q_value":null}')
+TELEMETRY = (
+    b'{"run":%b,"episode":%b,"error":%b,"seen":%b,"reward":%b,"segments":%b,"t_s":%b,'
+    b'"state":null,"action":null,"explored":false,"exploration":null,"q_value":null}'
+)
 # a training frame: the learner's state, action pair and whether it explored
-TELEMETRY_TRAINING = (b'{"run":%b,"episode":%b,"error":%b,"seen":null,"reward":%b,"segments":null,'
-                      b'"t_s":%b,"state":%b,"action":[%b,%b],"explored":%b,"exploration":null,'
-                      b'"q_value":null}')
+TELEMETRY_TRAINING = (
+    b'{"run":%b,"episode":%b,"error":%b,"seen":null,"reward":%b,"segments":null,'
+    b'"t_s":%b,"state":%b,"action":[%b,%b],"explored":%b,"exploration":null,'
+    b'"q_value":null}'
+)
 
 
 _WIRE_HEAD = {d: b'{"direction":"%s","data_b64":"' % d.encode() for d in ("rx", "tx")}
@@ -78,9 +89,28 @@ def pose(t_ns: int, x: float, y: float, heading: float) -> tuple:
 # -- blocks of frames, rendered in the recorder's process (logs.recorder_process) ----------
 # An evaluation frame as the bench's loop puts it aside: one flat row, None
 # where the frame has no ground truth, and for the first frame (no command)
-ROW = ("t_ns", "episode", "seq", "t_s", "sensors", "markers", "x", "y", "heading", "progress_m",
-       "off_track_m", "command_seq", "left", "right", "reward", "error", "seen", "segments",
-       "time_s", "extra")
+ROW = (
+    "t_ns",
+    "episode",
+    "seq",
+    "t_s",
+    "sensors",
+    "markers",
+    "x",
+    "y",
+    "heading",
+    "progress_m",
+    "off_track_m",
+    "command_seq",
+    "left",
+    "right",
+    "reward",
+    "error",
+    "seen",
+    "segments",
+    "time_s",
+    "extra",
+)
 ROW_AT = positions("RowAt", ROW)
 _TRUTH_FIELDS = ("x", "y", "heading", "progress_m", "off_track_m")
 NO_TRUTH = (None,) * len(_TRUTH_FIELDS)
@@ -113,7 +143,12 @@ def write_frames(add, channels: dict[str, int], block: dict) -> None:
         if f[command] is not None:
             row += commanded(f)
         rows.append(row)
-    tf, sensor, cmd, tel = channels["/tf"], channels["/sensor"], channels["/command"], channels["/telemetry"]
+    tf, sensor, cmd, tel = (
+        channels["/tf"],
+        channels["/sensor"],
+        channels["/command"],
+        channels["/telemetry"],
+    )
     for i, (f, v) in enumerate(zip(frames, rendered(rows))):
         while next_wire <= i:
             _, when, direction, data, can_id = wire[w]
@@ -132,21 +167,55 @@ def write_frames(add, channels: dict[str, int], block: dict) -> None:
             continue
         add(cmd, COMMAND % (v[0], v[1], v[k], v[k + 1], v[k + 2]), now)
         if f[extra] is None:
-            add(tel, TELEMETRY % (v[0], v[1], v[k + 3], v[k + 4], v[k + 5], v[k + 6], v[k + 7]), now)
-        else:                      # a Q-agent's choice: rare enough for the dict path
-            add(tel, orjson.dumps({"run": run, "episode": f[at.episode], "error": f[at.error],
-                                   "seen": f[at.seen], "reward": f[at.reward],
-                                   "segments": f[at.segments], "t_s": f[at.time_s],
-                                   "state": None, "action": None, "explored": False,
-                                   "exploration": None, "q_value": None, **f[extra]}), now)
-    for _, when, direction, data, can_id in wire[w:]:      # after the block's last frame
+            add(
+                tel, TELEMETRY % (v[0], v[1], v[k + 3], v[k + 4], v[k + 5], v[k + 6], v[k + 7]), now
+            )
+        else:  # a Q-agent's choice: rare enough for the dict path
+            add(
+                tel,
+                orjson.dumps(
+                    {
+                        "run": run,
+                        "episode": f[at.episode],
+                        "error": f[at.error],
+                        "seen": f[at.seen],
+                        "reward": f[at.reward],
+                        "segments": f[at.segments],
+                        "t_s": f[at.time_s],
+                        "state": None,
+                        "action": None,
+                        "explored": False,
+                        "exploration": None,
+                        "q_value": None,
+                        **f[extra],
+                    }
+                ),
+                now,
+            )
+    for _, when, direction, data, can_id in wire[w:]:  # after the block's last frame
         add(wire_channel, wire_json(direction, data.encode(), can_id), when)
 
 
 # A captured training episode: float64 rows of these columns (frame 0 has no
 # command), as the trainer's kernel writes them (hil.learning.trainer.Capture)
-TRAINING = ("t_s", "sensors", "markers", "left", "right", "reward", "state", "a0", "a1",
-            "explored", "x", "y", "heading", "progress_m", "off_track_m", "error")
+TRAINING = (
+    "t_s",
+    "sensors",
+    "markers",
+    "left",
+    "right",
+    "reward",
+    "state",
+    "a0",
+    "a1",
+    "explored",
+    "x",
+    "y",
+    "heading",
+    "progress_m",
+    "off_track_m",
+    "error",
+)
 TRAINING_AT = positions("TrainingAt", TRAINING)
 
 
@@ -161,12 +230,34 @@ def write_training(add, channels: dict[str, int], head: dict, data) -> None:
     t_ns = episode_times(head["t_ns"], col("t_s"))
     half_yaw = (col("heading") + HALF_PI) / 2
     columns = (
-        (t_ns // NS).tolist(), (t_ns % NS).tolist(), floats("x"), floats("y"), floats("heading"),
-        np.sin(half_yaw).tolist(), np.cos(half_yaw).tolist(), list(range(len(rows))),
-        floats("t_s"), ints("sensors"), ints("markers"), floats("progress_m"),
-        floats("off_track_m"), floats("left"), floats("right"), floats("error"),
-        floats("reward"), ints("state"), ints("a0"), ints("a1"), (col("explored") != 0).tolist())
-    tf, sensor, cmd, tel = channels["/tf"], channels["/sensor"], channels["/command"], channels["/telemetry"]
+        (t_ns // NS).tolist(),
+        (t_ns % NS).tolist(),
+        floats("x"),
+        floats("y"),
+        floats("heading"),
+        np.sin(half_yaw).tolist(),
+        np.cos(half_yaw).tolist(),
+        list(range(len(rows))),
+        floats("t_s"),
+        ints("sensors"),
+        ints("markers"),
+        floats("progress_m"),
+        floats("off_track_m"),
+        floats("left"),
+        floats("right"),
+        floats("error"),
+        floats("reward"),
+        ints("state"),
+        ints("a0"),
+        ints("a1"),
+        (col("explored") != 0).tolist(),
+    )
+    tf, sensor, cmd, tel = (
+        channels["/tf"],
+        channels["/sensor"],
+        channels["/command"],
+        channels["/telemetry"],
+    )
     r, e = b"%d" % head["run"], b"%d" % head["episode"]
     for k, (now, v) in enumerate(zip(t_ns.tolist(), rendered(list(zip(*columns))))):
         add(tf, TF % (v[0], v[1], v[2], v[3], v[5], v[6]), now)
@@ -184,10 +275,34 @@ def training_events(block: dict) -> list[dict]:
     run, seed, first = block["run"], block["seed"], block["first"]
     labels = block["labels"]
     ends = {int(code): name for code, name in block["end_names"].items()}
-    return [{"run": run, "episode": first + k, "try": None, "event": "end",
-             "direction": labels[rev], "reverse": bool(rev), "seed": seed, "segments": seg,
-             "time_s": time_s, "score": score, "end": ends[end], "steps": steps,
-             "total_reward": reward, "detail": f"explored {explored:.4f}, exploration {param:.6g}"}
-            for k, (rev, seg, time_s, score, end, steps, reward, explored, param) in enumerate(zip(
-                block["reverse"], block["segments"], block["time_s"], block["score"], block["end"],
-                block["steps"], block["reward"], block["explored"], block["exploration"]))]
+    return [
+        {
+            "run": run,
+            "episode": first + k,
+            "try": None,
+            "event": "end",
+            "direction": labels[rev],
+            "reverse": bool(rev),
+            "seed": seed,
+            "segments": seg,
+            "time_s": time_s,
+            "score": score,
+            "end": ends[end],
+            "steps": steps,
+            "total_reward": reward,
+            "detail": f"explored {explored:.4f}, exploration {param:.6g}",
+        }
+        for k, (rev, seg, time_s, score, end, steps, reward, explored, param) in enumerate(
+            zip(
+                block["reverse"],
+                block["segments"],
+                block["time_s"],
+                block["score"],
+                block["end"],
+                block["steps"],
+                block["reward"],
+                block["explored"],
+                block["exploration"],
+            )
+        )
+    ]

@@ -9,14 +9,15 @@ queues each client's messages and drops a slow client's oldest (its message
 backlog): a client never holds up the recorder, so never the bench, and the
 MCAP file still gets everything.
 """
+
 from __future__ import annotations
 
 import time
 
 from logs.schemas import TOPICS, schema_bytes
 
-DEFAULT_PORT = 8765               # Foxglove's default for a WebSocket connection
-DEFAULT_HOST = "127.0.0.1"        # this machine only, unless told otherwise
+DEFAULT_PORT = 8765  # Foxglove's default for a WebSocket connection
+DEFAULT_HOST = "127.0.0.1"  # this machine only, unless told otherwise
 # written once, at a run's start, and drawn for the whole run: a client that
 # connects later would never see the track or the robot's body, so each new
 # subscriber is sent the last of each again (to every subscriber: a repeated
@@ -47,22 +48,23 @@ class LiveServer:
             from foxglove.websocket import ServerListener
         except ImportError:
             raise LiveError(f"--foxglove: the Foxglove SDK is not installed: {INSTALL}") from None
-        self.context = foxglove.Context()      # ours alone: nothing else logs to these sinks
-        self.channels = {}                     # recorder's channel id -> the SDK's channel
+        self.context = foxglove.Context()  # ours alone: nothing else logs to these sinks
+        self.channels = {}  # recorder's channel id -> the SDK's channel
         for topic, channel_id in channels.items():
-            schema = foxglove.Schema(name=TOPICS[topic], encoding="jsonschema",
-                                     data=schema_bytes(TOPICS[topic]))
-            self.channels[channel_id] = foxglove.Channel(topic, schema=schema,
-                                                         message_encoding="json",
-                                                         context=self.context)
+            schema = foxglove.Schema(
+                name=TOPICS[topic], encoding="jsonschema", data=schema_bytes(TOPICS[topic])
+            )
+            self.channels[channel_id] = foxglove.Channel(
+                topic, schema=schema, message_encoding="json", context=self.context
+            )
         # the channel's own log (BaseChannel.log, typed in the SDK's stubs): a
         # fifth of Channel.log's time, whose checks are for dicts and strings,
         # and this is per message (benchmarks/live_overhead.py)
         self.log = {k: c.base.log for k, c in self.channels.items()}
         self.latched = frozenset(channels[t] for t in LATCHED if t in channels)
-        self.latest: dict[int, tuple[bytes, int]] = {}   # latched channel id -> data, log time
+        self.latest: dict[int, tuple[bytes, int]] = {}  # latched channel id -> data, log time
         self.messages = 0
-        self.subscriptions = 0                 # clients' subscriptions now (any channel)
+        self.subscriptions = 0  # clients' subscriptions now (any channel)
         by_sdk_id = {c.id(): k for k, c in self.channels.items() if k in self.latched}
         live = self
 
@@ -73,19 +75,29 @@ class LiveServer:
                 if k is not None and k in live.latest:
                     live.log[k](*live.latest[k])
 
-            def on_unsubscribe(self, client, channel) -> None:   # also at a disconnect
+            def on_unsubscribe(self, client, channel) -> None:  # also at a disconnect
                 live.subscriptions -= 1
 
         try:
-            self.server = foxglove.start_server(name="hil", host=host, port=port,
-                                                context=self.context, server_listener=Subscribers())
-        except RuntimeError as exc:            # the SDK's words: the port is taken, no such host
+            self.server = foxglove.start_server(
+                name="hil",
+                host=host,
+                port=port,
+                context=self.context,
+                server_listener=Subscribers(),
+            )
+        except RuntimeError as exc:  # the SDK's words: the port is taken, no such host
             reason = str(exc).removeprefix("FoxgloveError: ").removeprefix("Failed to bind port: ")
-            advice = ("choose another port (--foxglove PORT; 0: any free one)"
-                      if "in use" in reason else "check --foxglove-host")
-            raise LiveError(f"--foxglove {port}: cannot listen on {host}:{port}:"
-                            f" {reason[:1].lower()}{reason[1:]}; {advice}") from None
-        self.port = self.server.port           # the one bound, when asked for 0 (any)
+            advice = (
+                "choose another port (--foxglove PORT; 0: any free one)"
+                if "in use" in reason
+                else "check --foxglove-host"
+            )
+            raise LiveError(
+                f"--foxglove {port}: cannot listen on {host}:{port}:"
+                f" {reason[:1].lower()}{reason[1:]}; {advice}"
+            ) from None
+        self.port = self.server.port  # the one bound, when asked for 0 (any)
 
     def send(self, channel_id: int, data: bytes, t_ns: int) -> None:
         """One message, as the recorder writes it."""

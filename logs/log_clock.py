@@ -17,6 +17,7 @@ The clock's owner (logs.recorder.Recorder) reads and moves it under its lock,
 together with putting the message aside, so that two threads cannot record
 in an order other than their times'.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,16 +26,18 @@ import time
 import numpy as np
 
 NS = 1_000_000_000
-GAP_NS = NS // 2                  # between two episodes' windows on the simulated clock
+GAP_NS = NS // 2  # between two episodes' windows on the simulated clock
 CLOCKS = ("wall", "simulated")
 
 
 class LogClock:
     def __init__(self) -> None:
         self.kind = "wall"
-        self.t = time.time_ns()        # the newest log time handed out
+        self.t = time.time_ns()  # the newest log time handed out
         self.windows = 0
-        self._origin: tuple[int, float] | None = None   # (log time, device time) of the window's first frame
+        self._origin: tuple[int, float] | None = (
+            None  # (log time, device time) of the window's first frame
+        )
 
     def use(self, kind: str) -> None:
         """Switch to `kind` ("wall" or "simulated"): from now on, never before."""
@@ -47,7 +50,7 @@ class LogClock:
         """The log time of a message recorded now."""
         if self.kind == "wall":
             t = time.time_ns()
-            if t > self.t:             # the wall clock stepped back (NTP): stand still instead
+            if t > self.t:  # the wall clock stepped back (NTP): stand still instead
                 self.t = t
         return self.t
 

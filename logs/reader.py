@@ -8,6 +8,7 @@ up to the point where it breaks off. A damaged chunk in either is skipped
 and the rest read. What was lost is reported in `problem` and `lost`, not
 raised. `read_log` gathers a whole (small) log into memory on top of it.
 """
+
 from __future__ import annotations
 
 import copy
@@ -26,11 +27,26 @@ from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Header, Metadata
 from zstandard import ZstdError
 
-from logs.chunks import (MESSAGE_HEAD, OP_CHANNEL, OP_CHUNK, OP_MESSAGE, ChunkError, chunk_head,
-                         chunk_records, channel_topic, record_table)
+from logs.chunks import (
+    MESSAGE_HEAD,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_MESSAGE,
+    ChunkError,
+    channel_topic,
+    chunk_head,
+    chunk_records,
+    record_table,
+)
 
 MAGIC = b"\x89MCAP0\r\n"
-_OP_HEADER, _OP_FOOTER, _OP_MESSAGE_INDEX, _OP_ATTACHMENT, _OP_METADATA = 0x01, 0x02, 0x07, 0x09, 0x0C
+_OP_HEADER, _OP_FOOTER, _OP_MESSAGE_INDEX, _OP_ATTACHMENT, _OP_METADATA = (
+    0x01,
+    0x02,
+    0x07,
+    0x09,
+    0x0C,
+)
 _RECORD = struct.Struct("<BQ")
 
 
@@ -79,28 +95,29 @@ class LogStream:
             raise LogError(f"{self.path}: is a folder, expected an .mcap log") from None
         if self._file.read(len(MAGIC)) != MAGIC:
             self._file.close()
-            raise LogError(f"{self.path}: not an MCAP file (it does not start with the MCAP"
-                           f" magic bytes)")
+            raise LogError(
+                f"{self.path}: not an MCAP file (it does not start with the MCAP magic bytes)"
+            )
         self.size = os.fstat(self._file.fileno()).st_size
-        self.position = len(MAGIC)          # how far the reading has got, for progress
-        self.chunk_offset = 0               # where the chunk last handed over starts
+        self.position = len(MAGIC)  # how far the reading has got, for progress
+        self.chunk_offset = 0  # where the chunk last handed over starts
         self.metadata: dict[str, dict] = {}
         self.attachment_names: list[str] = []
         self.library = ""
         self.complete = True
-        self.counts: dict[str, int] = {}    # messages read, by topic (all topics)
-        self.lost: list[tuple[int, int]] = []   # log-time spans of skipped chunks
+        self.counts: dict[str, int] = {}  # messages read, by topic (all topics)
+        self.lost: list[tuple[int, int]] = []  # log-time spans of skipped chunks
         self.lost_chunks: list[LostChunk] = []  # the same chunks, with what they held
-        self.origin_ns: int | None = None   # the log's first log time: spans are said from it
+        self.origin_ns: int | None = None  # the log's first log time: spans are said from it
         self._skipped: list[tuple[int, int]] = []
         self._problems: list[str] = []
         self._not_json = ""
         self._channels: dict[int, str] = {}
-        self._attached: dict[str, bytes] = {}   # a file without a summary: as met
+        self._attached: dict[str, bytes] = {}  # a file without a summary: as met
         self._summary = None
         self._reader = None
         try:
-            self._file.seek(0)            # the library checks the magic bytes itself
+            self._file.seek(0)  # the library checks the magic bytes itself
             self._reader = make_reader(self._file)
             summary = self._reader.get_summary()
         except _BROKEN:
@@ -108,19 +125,23 @@ class LogStream:
         if summary is not None and summary.chunk_indexes:
             self._summary = summary
             stats = summary.statistics
-            self.origin_ns = (stats.message_start_time if stats is not None and stats.message_count
-                              else min(c.message_start_time for c in summary.chunk_indexes))
+            self.origin_ns = (
+                stats.message_start_time
+                if stats is not None and stats.message_count
+                else min(c.message_start_time for c in summary.chunk_indexes)
+            )
             self._channels = {cid: c.topic for cid, c in summary.channels.items()}
             try:
                 self.library = self._reader.get_header().library
             except _BROKEN:
-                self.library = ""        # unknown: read it as ours rather than refuse it
+                self.library = ""  # unknown: read it as ours rather than refuse it
             try:
                 self.metadata = {m.name: dict(m.metadata) for m in self._reader.iter_metadata()}
                 self.attachment_names = [a.name for a in summary.attachment_indexes]
             except _BROKEN as exc:
-                self._problems.append(f"its metadata or attachments are damaged"
-                                      f" ({type(exc).__name__}: {exc})")
+                self._problems.append(
+                    f"its metadata or attachments are damaged ({type(exc).__name__}: {exc})"
+                )
         else:
             self.complete = False
             self._peek_header()
@@ -136,9 +157,11 @@ class LogStream:
         if self._skipped:
             n = len(self._skipped)
             spans = ", ".join(self.span(a, b) for a, b in self._skipped[:5])
-            problems.append(f"{n} damaged chunk{'s' if n > 1 else ''} skipped (at {spans}"
-                            f"{', ...' if n > 5 else ''} of the log): their messages are lost,"
-                            f" the rest was read")
+            problems.append(
+                f"{n} damaged chunk{'s' if n > 1 else ''} skipped (at {spans}"
+                f"{', ...' if n > 5 else ''} of the log): their messages are lost,"
+                f" the rest was read"
+            )
         if self._not_json:
             problems.append(self._not_json)
         return "; ".join(problems)
@@ -159,8 +182,9 @@ class LogStream:
                 with open(self.path, "rb") as f:
                     return {a.name: a.data for a in make_reader(f).iter_attachments()}
             except _BROKEN as exc:
-                self._problems.append(f"its metadata or attachments are damaged"
-                                      f" ({type(exc).__name__}: {exc})")
+                self._problems.append(
+                    f"its metadata or attachments are damaged ({type(exc).__name__}: {exc})"
+                )
                 return {}
         return dict(self._attached)
 
@@ -184,8 +208,9 @@ class LogStream:
             return times, payloads
 
     # -- reading ---------------------------------------------------------------------------
-    def chunks(self, topics: set[str] | None = None,
-               between: tuple[int, int] | None = None) -> Iterator[dict[str, Messages]]:
+    def chunks(
+        self, topics: set[str] | None = None, between: tuple[int, int] | None = None
+    ) -> Iterator[dict[str, Messages]]:
         """Each chunk's messages of `topics` (None: all), by topic, front to
         back; once. Chunks that yield none of them are not handed over.
         `between`: only the chunks that start at these file offsets or between
@@ -241,7 +266,7 @@ class LogStream:
                 break
             op, length = _RECORD.unpack(head)
             if length > self.size - f.tell():
-                break                          # it stops in the middle of a record
+                break  # it stops in the middle of a record
             content = f.read(length)
             self.position = f.tell()
             if op == OP_CHUNK:
@@ -261,8 +286,10 @@ class LogStream:
                 try:
                     table = self._loose(op, content)
                 except _BROKEN as exc:
-                    self._problems.append(f"the file breaks off ({type(exc).__name__}: {exc});"
-                                          f" read everything before it")
+                    self._problems.append(
+                        f"the file breaks off ({type(exc).__name__}: {exc});"
+                        f" read everything before it"
+                    )
                     return
                 if table is not None:
                     yield table
@@ -270,8 +297,10 @@ class LogStream:
                 self.complete = True
                 break
         if not self.complete and not self._problems:
-            self._problems.append("the file ends without its summary (the run was cut short,"
-                                  " or the file was not copied whole)")
+            self._problems.append(
+                "the file ends without its summary (the run was cut short,"
+                " or the file was not copied whole)"
+            )
 
     def _peek_header(self) -> None:
         """The library that wrote a file without a summary, from its Header."""
@@ -280,7 +309,9 @@ class LogStream:
         if len(head) == _RECORD.size and head[0] == _OP_HEADER:
             op, length = _RECORD.unpack(head)
             try:
-                self.library = Header.read(ReadDataStream(io.BytesIO(self._file.read(length)))).library
+                self.library = Header.read(
+                    ReadDataStream(io.BytesIO(self._file.read(length)))
+                ).library
             except _BROKEN:
                 self.library = ""
 
@@ -310,7 +341,7 @@ class LogStream:
             return None
 
     def _skip(self, start_ns: int, end_ns: int, held: dict[str, list[int]] | None = None) -> None:
-        if start_ns > end_ns:           # a damaged chunk header (a file without an index)
+        if start_ns > end_ns:  # a damaged chunk header (a file without an index)
             start_ns = end_ns = 0
         if start_ns and (self.origin_ns is None or start_ns < self.origin_ns):
             self.origin_ns = start_ns
@@ -326,8 +357,8 @@ class LogStream:
             for cid, offset in index.message_index_offsets.items():
                 self._file.seek(offset)
                 head = self._file.read(_RECORD.size + 6)
-                op, length = _RECORD.unpack(head[:_RECORD.size])
-                channel, size = struct.unpack("<HI", head[_RECORD.size:])
+                op, length = _RECORD.unpack(head[: _RECORD.size])
+                channel, size = struct.unpack("<HI", head[_RECORD.size :])
                 if op != _OP_MESSAGE_INDEX or channel != cid or size % 16 or size > length:
                     return None
                 pairs = np.frombuffer(self._file.read(size), "<u8")
@@ -339,7 +370,7 @@ class LogStream:
         return held
 
     def _messages(self, table, topics: set[str] | None) -> dict[str, Messages]:
-        for i in (table.op == OP_CHANNEL).nonzero()[0]:      # channels defined in the chunk
+        for i in (table.op == OP_CHANNEL).nonzero()[0]:  # channels defined in the chunk
             cid, topic = channel_topic(table.contents(int(i)))
             self._channels[cid] = topic
         is_message = table.op == OP_MESSAGE
@@ -357,8 +388,9 @@ class LogStream:
             data = table.data
             at = (table.start[picked] + MESSAGE_HEAD).tolist()
             ends = (table.start[picked] + table.size[picked]).tolist()
-            found[topic] = Messages(table.log_time[picked].tolist(),
-                                    [data[a:b] for a, b in zip(at, ends)])
+            found[topic] = Messages(
+                table.log_time[picked].tolist(), [data[a:b] for a, b in zip(at, ends)]
+            )
         return found
 
 
@@ -367,13 +399,15 @@ class LogContents:
     """A whole log in memory: every message by topic (for small logs and tests)."""
 
     path: Path
-    messages: dict[str, list[tuple[int, dict]]] = field(default_factory=dict)   # topic -> (t_ns, payload)
+    messages: dict[str, list[tuple[int, dict]]] = field(
+        default_factory=dict
+    )  # topic -> (t_ns, payload)
     metadata: dict[str, dict] = field(default_factory=dict)
     attachments: dict[str, bytes] = field(default_factory=dict)
     library: str = ""
     complete: bool = True
-    problem: str = ""          # why reading stopped early, if it did
-    lost: list[tuple[int, int]] = field(default_factory=list)    # log-time spans of skipped chunks
+    problem: str = ""  # why reading stopped early, if it did
+    lost: list[tuple[int, int]] = field(default_factory=list)  # log-time spans of skipped chunks
     lost_chunks: list[LostChunk] = field(default_factory=list)
     origin_ns: int | None = None
 
@@ -401,8 +435,13 @@ def read_log(path: str | Path) -> LogContents:
     return out
 
 
-def lost_between(chunks: list[LostChunk], spans: list[tuple[int, int]], first_ns: int,
-                 last_ns: int, topics: set[str] | None) -> bool:
+def lost_between(
+    chunks: list[LostChunk],
+    spans: list[tuple[int, int]],
+    first_ns: int,
+    last_ns: int,
+    topics: set[str] | None,
+) -> bool:
     """Whether a damaged chunk held messages logged in [first_ns, last_ns]: of
     `topics` by the times its index gives, or by its span where the index
     says nothing (or `spans` alone, given by hand)."""

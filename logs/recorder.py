@@ -13,6 +13,7 @@ aside, so the file's messages are in log-time order. With `live`, that
 process also streams every message to Foxglove (logs.live), with or without
 a file.
 """
+
 from __future__ import annotations
 
 import base64
@@ -32,13 +33,14 @@ from logs.frame_json import wire_json
 from logs.log_clock import LogClock
 from logs.scene import stamp
 
-FLUSH_EVERY_S = 0.5           # at most this long between hand-overs (the promise is 1 s)
-try:                                   # Linux: a bigger pipe to the recorder process
+FLUSH_EVERY_S = 0.5  # at most this long between hand-overs (the promise is 1 s)
+try:  # Linux: a bigger pipe to the recorder process
     import fcntl
+
     F_SETPIPE_SZ = getattr(fcntl, "F_SETPIPE_SZ", 1031)
-except ImportError:                    # Windows: the default pipe will do
+except ImportError:  # Windows: the default pipe will do
     fcntl = None
-PIPE_BYTES = 1 << 20          # Linux's default most for a pipe (fs.pipe-max-size)
+PIPE_BYTES = 1 << 20  # Linux's default most for a pipe (fs.pipe-max-size)
 _PACKAGE_ROOT = str(Path(__file__).resolve().parent.parent)
 
 
@@ -55,8 +57,9 @@ class Recorder:
     (host, port) to stream every message to Foxglove too (logs.live; port 0:
     any free one, then `live_port` says which)."""
 
-    def __init__(self, path: str | Path | None, library: str = "hil",
-                 live: tuple[str, int] | None = None) -> None:
+    def __init__(
+        self, path: str | Path | None, library: str = "hil", live: tuple[str, int] | None = None
+    ) -> None:
         if path is None and live is None:
             raise ValueError("a recorder needs a file, a live view or both")
         self.path = None if path is None else Path(path)
@@ -69,10 +72,20 @@ class Recorder:
         # the bench's own order: its PYTHONPATH first, as in the bench's
         # process, then the folder it imported us from (for a checkout that
         # is not installed; an install's site-packages is there anyway)
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-            p for p in (os.environ.get("PYTHONPATH"), _PACKAGE_ROOT) if p)}
-        argv = [sys.executable, "-P", "-m", "logs.recorder_process",
-                "" if self.path is None else str(self.path), library]
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join(
+                p for p in (os.environ.get("PYTHONPATH"), _PACKAGE_ROOT) if p
+            ),
+        }
+        argv = [
+            sys.executable,
+            "-P",
+            "-m",
+            "logs.recorder_process",
+            "" if self.path is None else str(self.path),
+            library,
+        ]
         if live is not None:
             argv += ["--live", live[0], str(live[1])]
         try:
@@ -85,40 +98,42 @@ class Recorder:
             # of its own: a signal to the bench's process group (Ctrl-C, a
             # closing terminal, `timeout`) is the bench's to handle, and the
             # recorder ends when the bench closes the pipe or dies
-            self.process = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                            env=env, start_new_session=True)
+            self.process = subprocess.Popen(
+                argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, start_new_session=True
+            )
         except OSError:
             self._remove_file()
             raise
         self._pipe = self.process.stdin
-        self._cause: str | None = None       # why the recorder process stopped, once known
+        self._cause: str | None = None  # why the recorder process stopped, once known
         if fcntl is not None:
-            try:                      # a big pipe: the bench writes a block without a wait
+            try:  # a big pipe: the bench writes a block without a wait
                 fcntl.fcntl(self._pipe.fileno(), F_SETPIPE_SZ, PIPE_BYTES)
-            except OSError:           # more than this user may have: the default will do
+            except OSError:  # more than this user may have: the default will do
                 pass
         try:
             ready = self._answer()
-        except BaseException:         # it never started (or Ctrl-C): leave no file behind
+        except BaseException:  # it never started (or Ctrl-C): leave no file behind
             self._end_process()
             self._remove_file()
             raise
         self.channels: dict[str, int] = ready["channels"]
         self.live_port: int | None = ready.get("live_port")
-        self.out = bytearray()        # ops not yet handed to the recorder process
+        self.out = bytearray()  # ops not yet handed to the recorder process
         # callables that hand over what their owners have put aside, run first
         # by every flush (so a flush writes everything recorded before it)
         self.before_flush: list = []
         self.last_flush = time.monotonic()
-        self.messages = 0             # recorded so far
-        self.clock = LogClock()       # log times; read and moved under `lock`
+        self.messages = 0  # recorded so far
+        self.clock = LogClock()  # log times; read and moved under `lock`
         self.closed = False
         # a bench blocked in a device read (an operator's start, an idle
         # emulator) still hands over what it recorded: this thread does it
         self.lock = threading.RLock()
         self._stop_timer = threading.Event()
-        threading.Thread(target=self._hand_over_regularly, name="hil-recorder-timer",
-                         daemon=True).start()
+        threading.Thread(
+            target=self._hand_over_regularly, name="hil-recorder-timer", daemon=True
+        ).start()
 
     # -- writing -----------------------------------------------------------------
     def add(self, channel: int, data: bytes, t_ns: int) -> None:
@@ -138,12 +153,16 @@ class Recorder:
     def write(self, topic: str, payload: dict, t_ns: int | None = None) -> None:
         """One message at `t_ns`, by default the clock's now."""
         with self.lock:
-            self.add(self.channels[topic], orjson.dumps(payload),
-                     self.clock.now() if t_ns is None else t_ns)
+            self.add(
+                self.channels[topic],
+                orjson.dumps(payload),
+                self.clock.now() if t_ns is None else t_ns,
+            )
         self.maybe_flush()
 
-    def wire(self, direction: str, data: bytes, can_id: int | None = None,
-             t_ns: int | None = None) -> None:
+    def wire(
+        self, direction: str, data: bytes, can_id: int | None = None, t_ns: int | None = None
+    ) -> None:
         """Raw bytes as hil.Wire, at `t_ns`, by default the clock's now."""
         payload = wire_json(direction, base64.b64encode(data), can_id)
         with self.lock:
@@ -151,13 +170,22 @@ class Recorder:
         self.maybe_flush()
 
     def metadata(self, name: str, values: dict) -> None:
-        if self.path is None:         # only a file keeps metadata (the live protocol has none)
+        if self.path is None:  # only a file keeps metadata (the live protocol has none)
             return
-        self.op(rp.OP_METADATA, orjson.dumps({"name": name, "values": {
-            k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}}))
+        self.op(
+            rp.OP_METADATA,
+            orjson.dumps(
+                {
+                    "name": name,
+                    "values": {
+                        k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()
+                    },
+                }
+            ),
+        )
 
     def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
-        if self.path is None:         # as metadata: a file's alone
+        if self.path is None:  # as metadata: a file's alone
             return
         with self.lock:
             head = orjson.dumps({"t_ns": self.clock.now(), "name": name, "media_type": media_type})
@@ -206,9 +234,11 @@ class Recorder:
                 written = self._answer()["messages"]
             finally:
                 self._end_process()
-        if written != self.messages:        # a bug, not a crash: say so, keep the file
-            print(f"{self.name}: {self.messages} messages recorded, {written} written",
-                  file=sys.stderr)
+        if written != self.messages:  # a bug, not a crash: say so, keep the file
+            print(
+                f"{self.name}: {self.messages} messages recorded, {written} written",
+                file=sys.stderr,
+            )
         self.messages = written
 
     def _remove_file(self) -> None:
@@ -219,7 +249,7 @@ class Recorder:
         for pipe in (self._pipe, self.process.stdout):
             try:
                 pipe.close()
-            except OSError:              # a pipe to a process that died: nothing to flush
+            except OSError:  # a pipe to a process that died: nothing to flush
                 pass
         try:
             self.process.wait(timeout=10)
@@ -234,7 +264,7 @@ class Recorder:
                     if not self.closed:
                         self.hand_over()
                 except RecorderError:
-                    return                   # the bench's next call raises it
+                    return  # the bench's next call raises it
                 finally:
                     self.lock.release()
 
@@ -243,7 +273,7 @@ class Recorder:
         full) keeps what was not sent at the front of `out`, so the ops stay
         whole and close() can still finish the file."""
         with self.lock:
-            data = memoryview(bytes(self.out))     # a copy: `out` may not be resized while viewed
+            data = memoryview(bytes(self.out))  # a copy: `out` may not be resized while viewed
             sent = 0
             try:
                 while sent < len(data):
@@ -256,19 +286,20 @@ class Recorder:
     def _answer(self) -> dict:
         line = self.process.stdout.readline()
         if not line:
-            raise RecorderError(f"{self.name}: the recorder process stopped"
-                                f" (exit status {self.process.wait()})")
+            raise RecorderError(
+                f"{self.name}: the recorder process stopped (exit status {self.process.wait()})"
+            )
         answer = orjson.loads(line)
-        if "error" in answer:                # it could not write: its own words
+        if "error" in answer:  # it could not write: its own words
             raise RecorderError(f"{self.name}: {answer['error']}")
-        if "refused" in answer:              # the live view cannot start: its own words
+        if "refused" in answer:  # the live view cannot start: its own words
             raise LiveError(answer["refused"])
         return answer
 
     def _stopped(self, exc: BaseException) -> str:
         """Why the pipe to the recorder process broke: the cause it wrote on
         its way out (a full disk), else its exit status and the pipe's error."""
-        if self._cause is None:              # found once (the timer's thread may find it)
+        if self._cause is None:  # found once (the timer's thread may find it)
             self._cause = f"{self.name}: the recorder process stopped (exit status"
             try:
                 self.process.wait(timeout=5)
@@ -301,5 +332,11 @@ class Recorder:
 
 def log_line(t_ns: int, message: str, level: int = 2) -> dict:
     """foxglove.Log: level 1 debug, 2 info, 3 warning, 4 error, 5 fatal."""
-    return {"timestamp": stamp(t_ns), "level": level, "message": message, "name": "hil",
-            "file": "", "line": 0}
+    return {
+        "timestamp": stamp(t_ns),
+        "level": level,
+        "message": message,
+        "name": "hil",
+        "file": "",
+        "line": 0,
+    }

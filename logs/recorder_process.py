@@ -15,6 +15,7 @@ killed parent loses nothing it had sent; at its end of file (the parent died
 without CLOSE) we flush what we have and exit without the summary: the file
 then reads as a run cut short, which it was.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,12 +34,20 @@ from logs.live import LiveError, LiveServer
 from logs.mcap_writer import McapWriter
 from logs.schemas import TOPICS, schema_bytes
 
-HEAD = struct.Struct("<BI")        # op, body length
-MESSAGE = struct.Struct("<BIHQ")   # op, body length, then channel id, log time
-(OP_MESSAGE, OP_METADATA, OP_ATTACHMENT, OP_FRAMES, OP_TRAINING, OP_EPISODES, OP_FLUSH,
- OP_CLOSE) = range(1, 9)
-CHUNK_BYTES = 1024 * 1024          # a chunk closes at this size, or at a flush
-ZSTD_LEVEL = 3                     # zstd's default: as fast as level 1 on these messages, 1.5x smaller
+HEAD = struct.Struct("<BI")  # op, body length
+MESSAGE = struct.Struct("<BIHQ")  # op, body length, then channel id, log time
+(
+    OP_MESSAGE,
+    OP_METADATA,
+    OP_ATTACHMENT,
+    OP_FRAMES,
+    OP_TRAINING,
+    OP_EPISODES,
+    OP_FLUSH,
+    OP_CLOSE,
+) = range(1, 9)
+CHUNK_BYTES = 1024 * 1024  # a chunk closes at this size, or at a flush
+ZSTD_LEVEL = 3  # zstd's default: as fast as level 1 on these messages, 1.5x smaller
 # the header's profile: none ("" in the MCAP spec; "ros1" and "ros2" are the
 # registered ones, and ours is neither); readers know our files by the library
 PROFILE = ""
@@ -50,18 +59,21 @@ CHANNELS = {topic: k for k, topic in enumerate(TOPICS, 1)}
 class Session:
     """One log: the ops applied to an McapWriter, to the live view, or to both."""
 
-    def __init__(self, file: BinaryIO | None, library: str,
-                 live: LiveServer | None = None) -> None:
+    def __init__(self, file: BinaryIO | None, library: str, live: LiveServer | None = None) -> None:
         self.file, self.live = file, live
-        self.writer = None if file is None else McapWriter(self.file, CHUNK_BYTES, ZSTD_LEVEL,
-                                                           PROFILE, library)
+        self.writer = (
+            None
+            if file is None
+            else McapWriter(self.file, CHUNK_BYTES, ZSTD_LEVEL, PROFILE, library)
+        )
         self.channels = CHANNELS
         if self.writer is not None:
             schemas = {}
             for topic, schema in TOPICS.items():
-                if schema not in schemas:      # one record per schema, shared by its channels
-                    schemas[schema] = self.writer.register_schema(schema, "jsonschema",
-                                                                  schema_bytes(schema))
+                if schema not in schemas:  # one record per schema, shared by its channels
+                    schemas[schema] = self.writer.register_schema(
+                        schema, "jsonschema", schema_bytes(schema)
+                    )
                 channel = self.writer.register_channel(topic, "json", schemas[schema])
                 assert channel == CHANNELS[topic], (topic, channel)
             self.writer.flush()
@@ -80,6 +92,7 @@ class Session:
         def both(channel: int, data: bytes, t_ns: int) -> None:
             write(channel, data, t_ns)
             send(channel, data, t_ns)
+
         return both
 
     @property
@@ -100,9 +113,9 @@ class Session:
         elif op == OP_FRAMES:
             fj.write_frames(add, self.channels, orjson.loads(body))
         elif op == OP_TRAINING:
-            size, = struct.unpack_from("<I", body)
-            head = orjson.loads(body[4:4 + size])
-            fj.write_training(add, self.channels, head, body[4 + size:])
+            (size,) = struct.unpack_from("<I", body)
+            head = orjson.loads(body[4 : 4 + size])
+            fj.write_training(add, self.channels, head, body[4 + size :])
         elif op == OP_EPISODES:
             doc = orjson.loads(body)
             channel, t_ns = self.channels["/episode"], doc["t_ns"]
@@ -114,10 +127,11 @@ class Session:
                 w.add_metadata(doc["name"], doc["values"])
         elif op == OP_ATTACHMENT:
             if w is not None:
-                size, = struct.unpack_from("<I", body)
-                doc = orjson.loads(body[4:4 + size])
-                w.add_attachment(doc["t_ns"], doc["name"], doc["media_type"],
-                                 bytes(body[4 + size:]))
+                (size,) = struct.unpack_from("<I", body)
+                doc = orjson.loads(body[4 : 4 + size])
+                w.add_attachment(
+                    doc["t_ns"], doc["name"], doc["media_type"], bytes(body[4 + size :])
+                )
         elif op == OP_FLUSH:
             self.flush()
             return orjson.dumps({"messages": self.messages}) + b"\n"
@@ -150,7 +164,7 @@ def serve(session: Session, stdin: int, stdout) -> None:
     while not eof:
         data = chunks.get()
         while True:
-            if not data:               # the parent is gone: keep everything it sent
+            if not data:  # the parent is gone: keep everything it sent
                 eof = True
                 break
             buf += data
@@ -164,12 +178,12 @@ def serve(session: Session, stdin: int, stdout) -> None:
                 end = at + HEAD.size + size
                 if end > len(buf):
                     break
-                if op == OP_MESSAGE:       # the common op, without the dispatch
+                if op == OP_MESSAGE:  # the common op, without the dispatch
                     _, _, channel, t_ns = MESSAGE.unpack_from(buf, at)
-                    add(channel, bytes(view[at + MESSAGE.size:end]), t_ns)
+                    add(channel, bytes(view[at + MESSAGE.size : end]), t_ns)
                     at = end
                     continue
-                answer = session.apply(op, view[at + HEAD.size:end])
+                answer = session.apply(op, view[at + HEAD.size : end])
                 at = end
                 if answer is not None:
                     stdout.write(answer)
@@ -179,7 +193,7 @@ def serve(session: Session, stdin: int, stdout) -> None:
         finally:
             view.release()
         del buf[:at]
-        session.flush()                # everything received is now with the OS
+        session.flush()  # everything received is now with the OS
 
 
 def main() -> None:
@@ -196,10 +210,10 @@ def main() -> None:
     stdin, stdout = sys.stdin.fileno(), sys.stdout.buffer
     live = None
     try:
-        if args.live:                     # first: a port that is taken leaves no file written
+        if args.live:  # first: a port that is taken leaves no file written
             try:
                 live = LiveServer(args.live[0], int(args.live[1]), CHANNELS)
-            except LiveError as exc:      # the bench says it in one line and does not start
+            except LiveError as exc:  # the bench says it in one line and does not start
                 stdout.write(orjson.dumps({"refused": str(exc)}) + b"\n")
                 stdout.flush()
                 sys.exit(1)
@@ -216,15 +230,17 @@ def main() -> None:
         # cause goes to the bench on the answer channel (logs.recorder raises
         # it in one line), and what the OS took stays in the file
         try:
-            stdout.write(orjson.dumps({"error": f"cannot write the log:"
-                                                f" {exc.strerror or exc}"}) + b"\n")
+            stdout.write(
+                orjson.dumps({"error": f"cannot write the log: {exc.strerror or exc}"}) + b"\n"
+            )
             stdout.flush()
-        except OSError:                   # the bench is gone too: no one to tell
+        except OSError:  # the bench is gone too: no one to tell
             pass
         sys.exit(1)
     finally:
-        if live is not None:              # its clients are told the run is over
+        if live is not None:  # its clients are told the run is over
             live.stop()
+
 
 if __name__ == "__main__":
     main()

@@ -4,6 +4,7 @@ On a machine whose numba cache is empty (a fresh clone, CI), the first
 command of a test session that compiles a kernel says so in one line before
 the compile (hil/first_run.py), even when it then stops on a bad option.
 The tests that hold an error to one line allow exactly that line beside it."""
+
 import re
 
 FIRST_RUN = re.compile(r"(hil [\w-]+: )?compiling .+ \(first run, about \d+ s; cached after\)")

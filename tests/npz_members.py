@@ -1,5 +1,6 @@
 """An .npz rewritten with some members changed, added or removed: how the
 agent-file tests build a damaged file from a good one."""
+
 from pathlib import Path
 
 import numpy as np

@@ -6,6 +6,7 @@ that is neither the serial link nor the CAN link.
 
 Importing the module registers it; tests/test_transports.py also reaches it
 through the `hil.transports` entry-point group."""
+
 from __future__ import annotations
 
 import select
@@ -84,7 +85,7 @@ class PairRobot(Served):
             wake = self.robot.next_event(now)
             if select.select([self.far], [], [], max(0.0, wake - time.monotonic()))[0]:
                 data = self.far.recv(4096)
-                if not data:               # the bench closed its end
+                if not data:  # the bench closed its end
                     return
                 self.robot.receive(data, time.monotonic())
 
@@ -107,7 +108,16 @@ class PairDevice(ProtocolDevice):
         self.robot.stop()
 
 
-TRANSPORT = register(Transport(
-    "pair", "pair:MODE", "the emulator's robot on a socketpair (tests only)",
-    lambda mode, profile, track: PairDevice(emulated_robot(profile, track, mode), f"pair:{mode}"),
-    check=check_mode, placeholder="lockstep or realtime", missing="type the mode"))
+TRANSPORT = register(
+    Transport(
+        "pair",
+        "pair:MODE",
+        "the emulator's robot on a socketpair (tests only)",
+        lambda mode, profile, track: PairDevice(
+            emulated_robot(profile, track, mode), f"pair:{mode}"
+        ),
+        check=check_mode,
+        placeholder="lockstep or realtime",
+        missing="type the mode",
+    )
+)

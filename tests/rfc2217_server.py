@@ -2,6 +2,7 @@
 in a thread. One TCP client at a time; its bytes go to a serial port (a pty
 the emulated robot holds the far side of) through serial.rfc2217.PortManager,
 which also applies the client's baud rate and modem lines to the port."""
+
 from __future__ import annotations
 
 import select
@@ -43,7 +44,7 @@ class Rfc2217Server:
         self.manager: serial.rfc2217.PortManager | None = None
         self.thread = threading.Thread(target=self._serve, name="test-rfc2217", daemon=True)
 
-    def start(self) -> "Rfc2217Server":
+    def start(self) -> Rfc2217Server:
         self.thread.start()
         return self
 

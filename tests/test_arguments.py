@@ -1,12 +1,13 @@
 """Bad command-line values: exit status 2 and one line naming the option and the problem."""
+
 import pytest
+from cli_output import error_lines
 
 from devices.robots.emulator import tcp_port
 from devices.transports.mock import scenario_faults
 from devices.transports.serial import MAX_BAUD, parse_port
 from hil.arguments import check_batch
 from hil.cli import build_parser, main
-from cli_output import error_lines
 
 HUGE = "99999999999999999999"
 
@@ -15,7 +16,7 @@ def fails(capsys, argv) -> str:
     """stderr of a run that must exit 2 with one line and no traceback."""
     try:
         code = main(argv)
-    except SystemExit as exc:       # argparse's own checks exit directly
+    except SystemExit as exc:  # argparse's own checks exit directly
         code = exc.code
     out, err = capsys.readouterr()
     assert code == 2 and out == "", err
@@ -23,36 +24,68 @@ def fails(capsys, argv) -> str:
     return err
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["eval", "--tries", HUGE], f"argument --tries: expected at most 100000, got {HUGE}"),
-    (["fil", "--tries", "100001"], "argument --tries: expected at most 100000, got 100001"),
-    (["train", "--controller", "sa-mimo", "--episodes", HUGE],
-     f"argument --episodes: expected at most 1000000, got {HUGE}"),
-    (["tui", "--episodes", "1000001"], "argument --episodes: expected at most 1000000"),
-    (["train", "--controller", "sa-mimo", "--buckets", "100000000000"],
-     "argument --buckets: expected at most 400, got 100000000000"),
-    (["retrain", "a.mcap", "--controller", "sa-mimo", "--out", "a.npz", "--buckets", "401"],
-     "argument --buckets: expected at most 400, got 401"),
-    (["train", "--controller", "sa-mimo", "--seeds", "99999999999"],
-     "argument --seeds: expected at most 1000, got 99999999999"),
-    (["reproduce", "--seeds", "1001"], "argument --seeds: expected at most 1000, got 1001"),
-    (["retrain", "a.mcap", "--controller", "sa-mimo", "--out", "a.npz", "--sweeps", "100001"],
-     "argument --sweeps: expected at most 100000, got 100001"),
-    (["emulate", "--baud", "10000001"], "argument --baud: expected at most 10000000, got 10000001"),
-    (["fil", "--pwm-top", "65535"], "argument --pwm-top: expected at most 65534, got 65535"),
-    # the messages for small and malformed counts are unchanged
-    (["train", "--controller", "sa-mimo", "--seeds", "0"], "argument --seeds: expected at least 1, got 0"),
-    (["fil", "--pwm-top", "-3"], "argument --pwm-top: expected at least 1, got -3"),
-    (["emulate", "--baud", "fast"], "argument --baud: expected a whole number, got 'fast'"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["eval", "--tries", HUGE], f"argument --tries: expected at most 100000, got {HUGE}"),
+        (["fil", "--tries", "100001"], "argument --tries: expected at most 100000, got 100001"),
+        (
+            ["train", "--controller", "sa-mimo", "--episodes", HUGE],
+            f"argument --episodes: expected at most 1000000, got {HUGE}",
+        ),
+        (["tui", "--episodes", "1000001"], "argument --episodes: expected at most 1000000"),
+        (
+            ["train", "--controller", "sa-mimo", "--buckets", "100000000000"],
+            "argument --buckets: expected at most 400, got 100000000000",
+        ),
+        (
+            ["retrain", "a.mcap", "--controller", "sa-mimo", "--out", "a.npz", "--buckets", "401"],
+            "argument --buckets: expected at most 400, got 401",
+        ),
+        (
+            ["train", "--controller", "sa-mimo", "--seeds", "99999999999"],
+            "argument --seeds: expected at most 1000, got 99999999999",
+        ),
+        (["reproduce", "--seeds", "1001"], "argument --seeds: expected at most 1000, got 1001"),
+        (
+            [
+                "retrain",
+                "a.mcap",
+                "--controller",
+                "sa-mimo",
+                "--out",
+                "a.npz",
+                "--sweeps",
+                "100001",
+            ],
+            "argument --sweeps: expected at most 100000, got 100001",
+        ),
+        (
+            ["emulate", "--baud", "10000001"],
+            "argument --baud: expected at most 10000000, got 10000001",
+        ),
+        (["fil", "--pwm-top", "65535"], "argument --pwm-top: expected at most 65534, got 65535"),
+        # the messages for small and malformed counts are unchanged
+        (
+            ["train", "--controller", "sa-mimo", "--seeds", "0"],
+            "argument --seeds: expected at least 1, got 0",
+        ),
+        (["fil", "--pwm-top", "-3"], "argument --pwm-top: expected at least 1, got -3"),
+        (["emulate", "--baud", "fast"], "argument --baud: expected a whole number, got 'fast'"),
+    ],
+)
 def test_counts_have_upper_bounds(capsys, argv, message):
     assert message in fails(capsys, argv)
 
 
 def test_train_refuses_a_batch_whose_curves_would_not_fit(capsys):
-    err = fails(capsys, ["train", "--controller", "sa-mimo", "--seeds", "1000", "--episodes", "10001"])
-    assert "hil train: error: --seeds 1000 x --episodes 10001 = 10,001,000 episodes: expected at most" \
-           " 10,000,000 (the learning curves are held in memory)" in err
+    err = fails(
+        capsys, ["train", "--controller", "sa-mimo", "--seeds", "1000", "--episodes", "10001"]
+    )
+    assert (
+        "hil train: error: --seeds 1000 x --episodes 10001 = 10,001,000 episodes: expected at most"
+        " 10,000,000 (the learning curves are held in memory)" in err
+    )
 
 
 def test_reproduce_counts_every_learner_in_the_batch(capsys):
@@ -62,17 +95,24 @@ def test_reproduce_counts_every_learner_in_the_batch(capsys):
 
 
 def test_train_refuses_a_batch_whose_q_tables_would_not_fit(capsys):
-    err = fails(capsys, ["train", "--controller", "sa-mimo", "--seeds", "15", "--buckets", "400",
-                         "--previous"])
-    assert "--seeds 15 with 400 error buckets + 2 line-lost x previous frame = 161604 states:" \
-           " 101,810,520 Q-values, expected at most 100,000,000 (the Q-tables are held in memory)" in err
+    err = fails(
+        capsys,
+        ["train", "--controller", "sa-mimo", "--seeds", "15", "--buckets", "400", "--previous"],
+    )
+    assert (
+        "--seeds 15 with 400 error buckets + 2 line-lost x previous frame = 161604 states:"
+        " 101,810,520 Q-values, expected at most 100,000,000 (the Q-tables are held in memory)"
+        in err
+    )
 
 
 def test_the_largest_batches_allowed_pass():
     parser = build_parser()
-    for argv in (["train", "--controller", "sa-mimo", "--seeds", "1000", "--episodes", "10000"],
-                 ["train", "--controller", "sa-mimo", "--buckets", "400", "--previous"],
-                 ["reproduce", "--seeds", "1000", "--episodes", "2000"]):
+    for argv in (
+        ["train", "--controller", "sa-mimo", "--seeds", "1000", "--episodes", "10000"],
+        ["train", "--controller", "sa-mimo", "--buckets", "400", "--previous"],
+        ["reproduce", "--seeds", "1000", "--episodes", "2000"],
+    ):
         check_batch(parser.parse_args(argv))
 
 
@@ -83,19 +123,35 @@ def test_a_bad_tcp_port_is_a_usage_error(capsys, transport):
 
 
 def test_tcp_ports_in_range_parse():
-    assert tcp_port("tcp:0") == 0           # any free port
+    assert tcp_port("tcp:0") == 0  # any free port
     assert tcp_port("tcp:65535") == 65535
 
 
-@pytest.mark.parametrize("spec, message", [
-    ("serial:/dev/ptmx@abc", ("bad baud rate 'abc' in serial:/dev/ptmx@abc (expected a whole number"
-                              " of bits per second, e.g. @115200)")),
-    ("serial:/dev/ptmx@-5", "bad baud rate '-5' in serial:/dev/ptmx@-5 (expected a whole number"),
-    ("serial:/dev/ptmx@", "bad baud rate '' in serial:/dev/ptmx@"),
-    ("serial:/dev/ptmx@0", ("bad baud rate '0' in serial:/dev/ptmx@0 (expected 1 to 10000000 bits"
-                            " per second, e.g. @115200)")),
-    ("serial:COM3@20000000", "bad baud rate '20000000' in serial:COM3@20000000"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        (
+            "serial:/dev/ptmx@abc",
+            (
+                "bad baud rate 'abc' in serial:/dev/ptmx@abc (expected a whole number"
+                " of bits per second, e.g. @115200)"
+            ),
+        ),
+        (
+            "serial:/dev/ptmx@-5",
+            "bad baud rate '-5' in serial:/dev/ptmx@-5 (expected a whole number",
+        ),
+        ("serial:/dev/ptmx@", "bad baud rate '' in serial:/dev/ptmx@"),
+        (
+            "serial:/dev/ptmx@0",
+            (
+                "bad baud rate '0' in serial:/dev/ptmx@0 (expected 1 to 10000000 bits"
+                " per second, e.g. @115200)"
+            ),
+        ),
+        ("serial:COM3@20000000", "bad baud rate '20000000' in serial:COM3@20000000"),
+    ],
+)
 def test_a_bad_baud_rate_is_refused(capsys, spec, message):
     assert f"argument --device: {message}" in fails(capsys, ["eval", "--device", spec])
     assert f"argument --device: {message}" in fails(capsys, ["tui", "--device", spec])
@@ -105,24 +161,42 @@ def test_ports_still_parse():
     assert parse_port("COM3") == ("COM3", 115200)
     assert parse_port("COM3@9600") == ("COM3", 9600)
     assert parse_port("socket://127.0.0.1:5000@57600") == ("socket://127.0.0.1:5000", 57600)
-    assert parse_port("rfc2217://host:2217?logging=debug") == ("rfc2217://host:2217?logging=debug",
-                                                               115200)
-    assert parse_port(f"/dev/ttyUSB0@{MAX_BAUD}") == ("/dev/ttyUSB0", MAX_BAUD)   # emulate's top --baud
+    assert parse_port("rfc2217://host:2217?logging=debug") == (
+        "rfc2217://host:2217?logging=debug",
+        115200,
+    )
+    assert parse_port(f"/dev/ttyUSB0@{MAX_BAUD}") == (
+        "/dev/ttyUSB0",
+        MAX_BAUD,
+    )  # emulate's top --baud
     assert parse_port("odd@name@115200") == ("odd@name", 115200)
     with pytest.raises(ValueError):
-        parse_port("/dev/ttyUSB0@１１５２００")       # digits, but not ASCII ones
+        parse_port("/dev/ttyUSB0@１１５２００")  # digits, but not ASCII ones
 
 
-@pytest.mark.parametrize("scenario, message", [
-    ("vanish:-1", ("mock scenario 'vanish:-1': bad parameter '-1' (expected N, a whole number of"
-                   " sensor frames >= 0)")),
-    ("vanish:2.5", "mock scenario 'vanish:2.5': bad parameter '2.5' (expected N"),
-    ("disconnect:-1", ("mock scenario 'disconnect:-1': bad parameter '-1' (expected S, a finite"
-                       " number of seconds >= 0)")),
-    ("disconnect:nan", "mock scenario 'disconnect:nan': bad parameter 'nan' (expected S"),
-    ("disconnect:inf", "mock scenario 'disconnect:inf': bad parameter 'inf' (expected S"),
-    ("disconnect:-inf", "mock scenario 'disconnect:-inf': bad parameter '-inf' (expected S"),
-])
+@pytest.mark.parametrize(
+    "scenario, message",
+    [
+        (
+            "vanish:-1",
+            (
+                "mock scenario 'vanish:-1': bad parameter '-1' (expected N, a whole number of"
+                " sensor frames >= 0)"
+            ),
+        ),
+        ("vanish:2.5", "mock scenario 'vanish:2.5': bad parameter '2.5' (expected N"),
+        (
+            "disconnect:-1",
+            (
+                "mock scenario 'disconnect:-1': bad parameter '-1' (expected S, a finite"
+                " number of seconds >= 0)"
+            ),
+        ),
+        ("disconnect:nan", "mock scenario 'disconnect:nan': bad parameter 'nan' (expected S"),
+        ("disconnect:inf", "mock scenario 'disconnect:inf': bad parameter 'inf' (expected S"),
+        ("disconnect:-inf", "mock scenario 'disconnect:-inf': bad parameter '-inf' (expected S"),
+    ],
+)
 def test_mock_parameters_are_checked(capsys, scenario, message):
     assert f"hil eval: error: {message}" in fails(capsys, ["eval", "--device", f"mock:{scenario}"])
 
@@ -133,31 +207,59 @@ def test_mock_parameters_in_range_parse():
     assert scenario_faults("disconnect:0.25")[0].disconnect_after_s == 0.25
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--latency-ms", "-5"], "argument --latency-ms: expected a finite number >= 0, got -5"),
-    (["--latency-ms", "inf"], "argument --latency-ms: expected a finite number >= 0, got inf"),
-    (["--latency-ms", "soon"], "argument --latency-ms: expected a number, got 'soon'"),
-    (["--disconnect-after", "-1"], "argument --disconnect-after: expected a finite number > 0, got -1"),
-    (["--disconnect-after", "0"], "argument --disconnect-after: expected a finite number > 0, got 0"),
-    (["--disconnect-after", "nan"], "argument --disconnect-after: expected a finite number > 0, got nan"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--latency-ms", "-5"], "argument --latency-ms: expected a finite number >= 0, got -5"),
+        (["--latency-ms", "inf"], "argument --latency-ms: expected a finite number >= 0, got inf"),
+        (["--latency-ms", "soon"], "argument --latency-ms: expected a number, got 'soon'"),
+        (
+            ["--disconnect-after", "-1"],
+            "argument --disconnect-after: expected a finite number > 0, got -1",
+        ),
+        (
+            ["--disconnect-after", "0"],
+            "argument --disconnect-after: expected a finite number > 0, got 0",
+        ),
+        (
+            ["--disconnect-after", "nan"],
+            "argument --disconnect-after: expected a finite number > 0, got nan",
+        ),
+    ],
+)
 def test_emulator_faults_are_checked(capsys, argv, message):
     assert message in fails(capsys, ["emulate", *argv])
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["eval", "--controller", ""], ("argument --controller: expected p, pd or an agent file, got an"
-                                    " empty string")),
-    (["tui", "--controller", ""], "argument --controller: expected p, pd or an agent file"),
-    (["export-policy", "", "--out", "p.h"], "expected p, pd or an agent file, got an empty string"),
-    (["eval", "--track", ""], "argument --track: expected a track name or file, got an empty string"),
-    (["train", "--controller", "sa-mimo", "--track", ""], "argument --track: expected a track name"),
-    (["reproduce", "--eval-track", ""], "argument --eval-track: expected a track name or file"),
-    (["eval", "--robot", ""], ("argument --robot: expected a robot profile name or file, got an"
-                               " empty string")),
-    (["eval", "--log", ""], "argument --log: expected a log file path, got an empty string"),
-    (["emulate", "--log", ""], "argument --log: expected a log file path, got an empty string"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["eval", "--controller", ""],
+            ("argument --controller: expected p, pd or an agent file, got an empty string"),
+        ),
+        (["tui", "--controller", ""], "argument --controller: expected p, pd or an agent file"),
+        (
+            ["export-policy", "", "--out", "p.h"],
+            "expected p, pd or an agent file, got an empty string",
+        ),
+        (
+            ["eval", "--track", ""],
+            "argument --track: expected a track name or file, got an empty string",
+        ),
+        (
+            ["train", "--controller", "sa-mimo", "--track", ""],
+            "argument --track: expected a track name",
+        ),
+        (["reproduce", "--eval-track", ""], "argument --eval-track: expected a track name or file"),
+        (
+            ["eval", "--robot", ""],
+            ("argument --robot: expected a robot profile name or file, got an empty string"),
+        ),
+        (["eval", "--log", ""], "argument --log: expected a log file path, got an empty string"),
+        (["emulate", "--log", ""], "argument --log: expected a log file path, got an empty string"),
+    ],
+)
 def test_empty_names_are_refused(capsys, argv, message):
     assert message in fails(capsys, argv)
 
@@ -167,13 +269,17 @@ def test_a_bad_baud_typed_where_no_parser_checks_it_is_a_usage_error(profile):
     from devices.world.tracks import resolve_track
     from hil import setup
     from hil.errors import UsageError
+
     with pytest.raises(UsageError, match="bad baud rate 'abc' in serial:/dev/ptmx@abc"):
         setup.device("serial:/dev/ptmx@abc", profile, resolve_track("paper-train"))
 
 
-@pytest.mark.parametrize("url", ["socket://nohost:99999", "socket://", "socket://host:abc",
-                                 "socket://:5000"])
+@pytest.mark.parametrize(
+    "url", ["socket://nohost:99999", "socket://", "socket://host:abc", "socket://:5000"]
+)
 def test_a_malformed_socket_url_is_named_before_pyserial_sees_it(url):
-    with pytest.raises(ValueError, match=rf"bad socket URL in serial:{url} \(expected socket://HOST:PORT"):
+    with pytest.raises(
+        ValueError, match=rf"bad socket URL in serial:{url} \(expected socket://HOST:PORT"
+    ):
         parse_port(url)
     assert parse_port("socket://127.0.0.1:5000@9600") == ("socket://127.0.0.1:5000", 9600)

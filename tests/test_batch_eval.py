@@ -1,5 +1,6 @@
 """evaluate_batch against the one-robot loop of `hil eval --device sim`: the
 same tries, number for number."""
+
 import numpy as np
 import pytest
 
@@ -19,7 +20,7 @@ from hil.reproduce import reproduce
 from hil.rules import EpisodeRules
 
 COMPLEX = resolve_track("paper-complex")
-TRIES, SEED = 5, 3          # seed 3's five tries go both ways (checked below)
+TRIES, SEED = 5, 3  # seed 3's five tries go both ways (checked below)
 
 
 def on_device(controller, profile, track, tries=TRIES, seed=SEED, judge=None):
@@ -35,8 +36,12 @@ def on_device(controller, profile, track, tries=TRIES, seed=SEED, judge=None):
 def trained(profile, episodes=150):
     """Agents of four learners, seeds and action sets, trained briefly (the
     batched trainer, as hil reproduce trains them) on paper-train."""
-    configs = [learner("eps-miso"), learner("sa-miso"), learner("sa-mimo"),
-               learner("sa-miso", actions="miso5")]
+    configs = [
+        learner("eps-miso"),
+        learner("sa-miso"),
+        learner("sa-mimo"),
+        learner("sa-miso", actions="miso5"),
+    ]
     seeds = [0, 1, 2, 5]
     enc = StateEncoder.for_profile(profile)
     bt = BatchTrainer(profile, resolve_track("paper-train"), configs, seeds, episodes, enc)
@@ -61,8 +66,10 @@ def test_every_try_equals_hil_eval_on_the_sim_device(robot):
     # the comparison covers driving: laps completed (PD) and episodes that end otherwise
     assert "complete" in ends and len(ends) >= 2
     # and both directions of the course
-    assert {r.direction for b in batch for r in b} == {COMPLEX.direction_label(False),
-                                                         COMPLEX.direction_label(True)}
+    assert {r.direction for b in batch for r in b} == {
+        COMPLEX.direction_label(False),
+        COMPLEX.direction_label(True),
+    }
 
 
 def test_a_try_plan_of_both_directions():
@@ -99,8 +106,12 @@ def test_what_the_batch_cannot_drive_gets_a_clear_error():
     with pytest.raises(TypeError, match="not object: evaluate it with hil.evaluation.evaluate"):
         evaluate_batch([object()], profile, COMPLEX)
     with pytest.raises(ValueError, match="operator judge asks a person"):
-        evaluate_batch([make_p(profile.ts_s)], profile, COMPLEX,
-                       EpisodeRules.for_run(COMPLEX, profile, "operator"))
+        evaluate_batch(
+            [make_p(profile.ts_s)],
+            profile,
+            COMPLEX,
+            EpisodeRules.for_run(COMPLEX, profile, "operator"),
+        )
     with pytest.raises(ValueError, match="holds a grid of gains"):
         evaluate_batch([make_p(profile.ts_s, n=2, kp=np.array([1.0, 2.0]))], profile, COMPLEX)
     with pytest.raises(ValueError, match="made for a 5 ms period"):
@@ -110,8 +121,9 @@ def test_what_the_batch_cannot_drive_gets_a_clear_error():
 
 def test_reproduce_scores_every_controller_as_hil_eval_does():
     profile = default_profile()
-    rep = reproduce(profile, resolve_track("paper-train"), COMPLEX, seeds=[4], episodes=40,
-                    tries=2, eval_seed=9)
+    rep = reproduce(
+        profile, resolve_track("paper-train"), COMPLEX, seeds=[4], episodes=40, tries=2, eval_seed=9
+    )
     for run in rep.runs:
         if run.agent is not None:
             controller = QController(run.agent)

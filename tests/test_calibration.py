@@ -4,6 +4,7 @@ The hidden-robot test is the one that cannot be fooled: its profile is drawn
 at random (fixed seed) within physical ranges, driven through the mock's
 protocol stack blind (no ground truth reaches the log, as from a real
 robot), and the calibrator sees only the logs and paper-real."""
+
 import json
 import random
 from pathlib import Path
@@ -29,16 +30,19 @@ def test_course_stats_are_the_boundary_times_and_the_errors_of_each_segment():
     s = course_stats(segments, t, error, seen, complete=True)
     assert s.segments == 2 and s.complete
     assert s.boundaries == pytest.approx([0.02, 0.04])
-    assert s.mean_error == pytest.approx([-0.1, 0.2])        # frame 3 unseen: only 0.2 counts
+    assert s.mean_error == pytest.approx([-0.1, 0.2])  # frame 3 unseen: only 0.2 counts
     assert s.mean_abs_error == pytest.approx([0.2, 0.2])
     assert s.duration_s == pytest.approx(0.04)
 
 
 def test_a_try_against_itself_leaves_no_residual_and_a_slower_one_its_delay():
-    s = course_stats(np.array([0, 1, 2]), np.array([0.0, 1.0, 2.0]), np.zeros(3), np.ones(3, bool), True)
-    slow = course_stats(np.array([0, 0, 1, 2]), np.array([0.0, 1.0, 1.5, 2.5]), np.zeros(4),
-                        np.ones(4, bool), True)
-    scatter = Scatter([])                  # no tries: the floors (20 ms, 5 mrad)
+    s = course_stats(
+        np.array([0, 1, 2]), np.array([0.0, 1.0, 2.0]), np.zeros(3), np.ones(3, bool), True
+    )
+    slow = course_stats(
+        np.array([0, 0, 1, 2]), np.array([0.0, 1.0, 1.5, 2.5]), np.zeros(4), np.ones(4, bool), True
+    )
+    scatter = Scatter([])  # no tries: the floors (20 ms, 5 mrad)
     assert not scatter.replicated and scatter.time_s == 0.02
     assert np.all(try_residuals(s, [s], scatter, 2) == 0)
     r = try_residuals(s, [slow], scatter, 2)
@@ -47,8 +51,13 @@ def test_a_try_against_itself_leaves_no_residual_and_a_slower_one_its_delay():
 
 
 def test_fit_fields_are_checked_by_name():
-    assert [f.name for f in parse_fields("tyres.mu, motors.max_rpm")] == ["tyres.mu", "motors.max_rpm"]
-    with pytest.raises(ValueError, match="latency: the simulator models no sensor or command latency"):
+    assert [f.name for f in parse_fields("tyres.mu, motors.max_rpm")] == [
+        "tyres.mu",
+        "motors.max_rpm",
+    ]
+    with pytest.raises(
+        ValueError, match="latency: the simulator models no sensor or command latency"
+    ):
         parse_fields("latency")
     with pytest.raises(ValueError, match="not a field hil calibrate fits"):
         parse_fields("motors.rpm")
@@ -60,27 +69,66 @@ def test_the_mock_builds_its_robot_from_another_profile_when_told(tmp_path, caps
     slow = _profile(tmp_path / "slow.toml", {"motors.max_rpm": 450.0})
     times = []
     for device in ("mock:ok", f"mock:ok?robot={slow}"):
-        assert main(["eval", "--device", device, "--robot", "paper-real", "--track", "paper-train",
-                     "--tries", "1", "--no-log", "--json"]) == 0
+        assert (
+            main(
+                [
+                    "eval",
+                    "--device",
+                    device,
+                    "--robot",
+                    "paper-real",
+                    "--track",
+                    "paper-train",
+                    "--tries",
+                    "1",
+                    "--no-log",
+                    "--json",
+                ]
+            )
+            == 0
+        )
         times.append(json.loads(capsys.readouterr().out)["tries"][0]["time_s"])
-    assert times[1] > times[0] * 1.15          # 25% less top speed: a slower lap
+    assert times[1] > times[0] * 1.15  # 25% less top speed: a slower lap
     assert main(["eval", "--device", "mock:ok?speed=2", "--tries", "1", "--no-log"]) == 2
-    assert "mock:ok?speed=2: unknown option 'speed=2' (expected ?robot=PROFILE" in capsys.readouterr().err
+    assert (
+        "mock:ok?speed=2: unknown option 'speed=2' (expected ?robot=PROFILE"
+        in capsys.readouterr().err
+    )
 
 
 def test_calibrate_refuses_a_log_it_cannot_simulate(tmp_path, capsys):
     log = tmp_path / "run.mcap"
-    assert main(["eval", "--device", "sim", "--controller", "pd", "--tries", "1", "--track",
-                 "paper-train", "--log", str(log)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--device",
+                "sim",
+                "--controller",
+                "pd",
+                "--tries",
+                "1",
+                "--track",
+                "paper-train",
+                "--log",
+                str(log),
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     assert main(["calibrate", str(log), "--out", str(tmp_path / "x.toml")]) == 2
-    assert ("run.mcap: its tries were judged by the truth judge; hil calibrate compares tries"
-            " judged by the markers") in capsys.readouterr().err
+    assert (
+        "run.mcap: its tries were judged by the truth judge; hil calibrate compares tries"
+        " judged by the markers"
+    ) in capsys.readouterr().err
     assert main(["calibrate", str(log), "--fit", "latency", "--out", str(tmp_path / "x.toml")]) == 2
     assert "latency: the simulator models no sensor or command latency" in capsys.readouterr().err
     assert main(["calibrate", str(log), "--robot", "paper", "--out", str(tmp_path / "x.toml")]) == 2
-    assert ("the base profile paper has no motors.gain_mismatch to fit from (a field --fit names,"
-            " or fits by default)") in capsys.readouterr().err
+    assert (
+        "the base profile paper has no motors.gain_mismatch to fit from (a field --fit names,"
+        " or fits by default)"
+    ) in capsys.readouterr().err
     assert main(["calibrate", str(tmp_path / "none.mcap"), "--out", str(tmp_path / "x.toml")]) == 2
     assert "none.mcap" in capsys.readouterr().err
     assert not (tmp_path / "x.toml").exists()
@@ -97,17 +145,42 @@ def _profile(path: Path, values: dict[str, float], name: str = "hidden") -> Path
 
 
 def _drive(device: str, log: Path, controller: str, base: float, seed: int) -> None:
-    assert main(["eval", "--device", device, "--robot", "paper-real", "--track", "paper-train",
-                 "--controller", controller, "--base", str(base), "--tries", "3", "--seed",
-                 str(seed), "--log", str(log)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--device",
+                device,
+                "--robot",
+                "paper-real",
+                "--track",
+                "paper-train",
+                "--controller",
+                controller,
+                "--base",
+                str(base),
+                "--tries",
+                "3",
+                "--seed",
+                str(seed),
+                "--log",
+                str(log),
+            ]
+        )
+        == 0
+    )
 
 
 def test_calibrate_finds_a_hidden_robot_from_blind_logs(tmp_path, capsys):
     rng = random.Random(31)
-    truth = {"motors.max_rpm": rng.uniform(450, 700), "tyres.mu": rng.uniform(0.6, 1.0),
-             "motors.gain_mismatch": rng.uniform(-0.05, 0.05),
-             # not fitted by default, and different from paper-real all the same
-             "motors.dead_band": rng.uniform(0.05, 0.15), "motors.current_limit_a": rng.uniform(0.8, 1.2)}
+    truth = {
+        "motors.max_rpm": rng.uniform(450, 700),
+        "tyres.mu": rng.uniform(0.6, 1.0),
+        "motors.gain_mismatch": rng.uniform(-0.05, 0.05),
+        # not fitted by default, and different from paper-real all the same
+        "motors.dead_band": rng.uniform(0.05, 0.15),
+        "motors.current_limit_a": rng.uniform(0.8, 1.2),
+    }
     hidden = _profile(tmp_path / "hidden.toml", truth)
     device = f"mock:blind?robot={hidden}"
     fit_logs = [tmp_path / f"{name}.mcap" for name in ("p50", "p70", "pd")]
@@ -117,16 +190,34 @@ def test_calibrate_finds_a_hidden_robot_from_blind_logs(tmp_path, capsys):
     _drive(device, held_out, "p", 0.6, 7)
     capsys.readouterr()
     out = tmp_path / "calibrated.toml"
-    assert main(["calibrate", *map(str, fit_logs), "--robot", "paper-real", "--replicas", "4",
-                 "--out", str(out), "--json"]) == 0
+    assert (
+        main(
+            [
+                "calibrate",
+                *map(str, fit_logs),
+                "--robot",
+                "paper-real",
+                "--replicas",
+                "4",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
     report = json.loads(capsys.readouterr().out)
     assert report["rms_fit"] < report["rms_base"] and report["replicated"]
     identified = {f["field"]: f for f in report["fields"] if f["identified"]}
-    assert "motors.max_rpm" in identified      # P runs at two speeds time the top speed
-    for name, f in identified.items():         # what the report calls identified is right
-        assert abs(f["value"] - truth[name]) <= FIELDS[name].tolerance(truth[name]), (name, f, truth)
+    assert "motors.max_rpm" in identified  # P runs at two speeds time the top speed
+    for name, f in identified.items():  # what the report calls identified is right
+        assert abs(f["value"] - truth[name]) <= FIELDS[name].tolerance(truth[name]), (
+            name,
+            f,
+            truth,
+        )
     for f in report["fields"]:
-        if not f["identified"]:                # and what it does not is left at the base
+        if not f["identified"]:  # and what it does not is left at the base
             assert f["value"] == f["base"]
     calibrated = load_profile(out)
     assert calibrated.name == "calibrated"

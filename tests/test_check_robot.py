@@ -1,5 +1,6 @@
 """`hil check-robot`: the reference robots keep every clause of
 docs/protocol.md, and scripted mocks break the clauses they should."""
+
 import json
 
 import pytest
@@ -13,8 +14,10 @@ def check(capsys, device: str, *extra: str):
     return code, {c["clause"]: c for c in doc["clauses"]}, doc
 
 
-@pytest.mark.parametrize("device, applicable", [("mock:ok", 9), ("mock:realtime", 7),
-                                                ("emulator", 9), ("emulator:realtime", 7)])
+@pytest.mark.parametrize(
+    "device, applicable",
+    [("mock:ok", 9), ("mock:realtime", 7), ("emulator", 9), ("emulator:realtime", 7)],
+)
 def test_the_reference_robots_keep_every_clause(capsys, device, applicable):
     code, clauses, doc = check(capsys, device)
     assert code == 0 and doc["broken"] == 0 and doc["kept"] == applicable

@@ -3,9 +3,9 @@ import subprocess
 import sys
 
 import pytest
+from cli_output import error_lines
 
 from hil.cli import main
-from cli_output import error_lines
 
 
 def run(capsys, *argv):
@@ -30,7 +30,9 @@ def test_eval_prints_the_five_try_table(capsys):
 
 
 def test_eval_json_has_the_documented_fields_and_is_reproducible(capsys):
-    code, out, _ = run(capsys, "eval", "--tries", "3", "--track", "paper-train", "--json", "--seed", "11")
+    code, out, _ = run(
+        capsys, "eval", "--tries", "3", "--track", "paper-train", "--json", "--seed", "11"
+    )
     assert code == 0
     doc = json.loads(out)
     assert len(doc["tries"]) == 3
@@ -40,61 +42,104 @@ def test_eval_json_has_the_documented_fields_and_is_reproducible(capsys):
         assert t["score"] == pytest.approx(10 * t["segments"] - t["time_s"] / max(t["segments"], 1))
     assert doc["best_score"] == max(t["score"] for t in doc["tries"])
     assert doc["tries"][doc["best_try"] - 1]["score"] == doc["best_score"]
-    _, again, _ = run(capsys, "eval", "--tries", "3", "--track", "paper-train", "--json", "--seed", "11")
+    _, again, _ = run(
+        capsys, "eval", "--tries", "3", "--track", "paper-train", "--json", "--seed", "11"
+    )
     assert again == out
 
 
 def test_directions_vary_with_the_seed(capsys):
     seen = set()
     for seed in range(4):
-        _, out, _ = run(capsys, "eval", "--tries", "5", "--track", "paper-train", "--json",
-                        "--seed", str(seed))
+        _, out, _ = run(
+            capsys, "eval", "--tries", "5", "--track", "paper-train", "--json", "--seed", str(seed)
+        )
         seen |= {t["direction"] for t in json.loads(out)["tries"]}
     assert seen == {"cw", "ccw"}
 
 
 def test_same_seed_same_bytes_in_a_fresh_process():
-    cmd = [sys.executable, "-m", "hil", "eval", "--tries", "2", "--track", "paper-train",
-           "--robot", "paper-real", "--seed", "5"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hil",
+        "eval",
+        "--tries",
+        "2",
+        "--track",
+        "paper-train",
+        "--robot",
+        "paper-real",
+        "--seed",
+        "5",
+    ]
     first = subprocess.run(cmd, capture_output=True, check=True).stdout
     second = subprocess.run(cmd, capture_output=True, check=True).stdout
     assert first == second and b"best score" in first
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["eval", "--tries", "0"], "argument --tries: expected at least 1, got 0"),
-    (["eval", "--tries", "many"], "argument --tries: expected a whole number, got 'many'"),
-    (["eval", "--track", "nope"], "unknown track 'nope'"),
-    (["eval", "--controller", "fuzzy"], "unknown controller 'fuzzy' (expected p, pd or an agent file from hil train)"),
-    (["eval", "--device", "usb"], "unknown device 'usb' (expected sim, serial:PORT[@BAUD]"),
-    (["eval", "--device", "mock:haunted"], "unknown mock scenario 'haunted'"),
-    (["eval", "--robot", "nobody"], "unknown robot profile 'nobody'"),
-    (["eval", "--seed", "-1"], "expected a seed >= 0"),
-    (["fly"], "invalid choice: 'fly'"),
-    (["eval", "--kp", "fast"], "argument --kp: expected a number, got 'fast'"),
-    (["eval", "--base", "1.5"], "--base 1.5: expected a duty between -1 and 1"),
-    (["eval", "--kd", "nan"], "--kd nan: expected a finite number"),
-    (["eval", "--controller", "p", "--kd", "0.01"],
-     "--kd: only the pd controller has a derivative gain (the controller is p)"),
-    (["eval", "--controller", "agent.npz", "--kp", "2"],
-     "--kp: gains are for p and pd, not for an agent file (agent.npz)"),
-    (["tui", "--controller", "p", "--kd", "0.01"], "--kd: only the pd controller"),
-    (["train", "--controller", "eps-miso", "--epsilon", "1.5"], "--epsilon 1.5: expected between 0 and 1"),
-    (["train", "--controller", "eps-miso", "--alpha", "0"],
-     "--alpha 0: expected more than 0 and at most 1"),
-    (["train", "--controller", "sa-miso", "--gamma", "1.01"], "--gamma 1.01: expected between 0 and 1"),
-    (["train", "--controller", "sa-mimo", "--beta", "-1"], "--beta -1: expected more than 0"),
-    (["train", "--controller", "sa-mimo", "--beta", "many"], "argument --beta: expected a number, got 'many'"),
-    (["train", "--controller", "sa-mimo", "--epsilon", "0.2"],
-     "--epsilon: only eps-miso explores with epsilon (sa-mimo anneals; its constant is --beta)"),
-    (["train", "--controller", "eps-miso", "--beta", "0.1"],
-     "--beta: eps-miso does not anneal (its rate is --epsilon)"),
-    (["train", "--controller", "sa-miso", "--q-init", "nan"], "--q-init nan: expected a finite number"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["eval", "--tries", "0"], "argument --tries: expected at least 1, got 0"),
+        (["eval", "--tries", "many"], "argument --tries: expected a whole number, got 'many'"),
+        (["eval", "--track", "nope"], "unknown track 'nope'"),
+        (
+            ["eval", "--controller", "fuzzy"],
+            "unknown controller 'fuzzy' (expected p, pd or an agent file from hil train)",
+        ),
+        (["eval", "--device", "usb"], "unknown device 'usb' (expected sim, serial:PORT[@BAUD]"),
+        (["eval", "--device", "mock:haunted"], "unknown mock scenario 'haunted'"),
+        (["eval", "--robot", "nobody"], "unknown robot profile 'nobody'"),
+        (["eval", "--seed", "-1"], "expected a seed >= 0"),
+        (["fly"], "invalid choice: 'fly'"),
+        (["eval", "--kp", "fast"], "argument --kp: expected a number, got 'fast'"),
+        (["eval", "--base", "1.5"], "--base 1.5: expected a duty between -1 and 1"),
+        (["eval", "--kd", "nan"], "--kd nan: expected a finite number"),
+        (
+            ["eval", "--controller", "p", "--kd", "0.01"],
+            "--kd: only the pd controller has a derivative gain (the controller is p)",
+        ),
+        (
+            ["eval", "--controller", "agent.npz", "--kp", "2"],
+            "--kp: gains are for p and pd, not for an agent file (agent.npz)",
+        ),
+        (["tui", "--controller", "p", "--kd", "0.01"], "--kd: only the pd controller"),
+        (
+            ["train", "--controller", "eps-miso", "--epsilon", "1.5"],
+            "--epsilon 1.5: expected between 0 and 1",
+        ),
+        (
+            ["train", "--controller", "eps-miso", "--alpha", "0"],
+            "--alpha 0: expected more than 0 and at most 1",
+        ),
+        (
+            ["train", "--controller", "sa-miso", "--gamma", "1.01"],
+            "--gamma 1.01: expected between 0 and 1",
+        ),
+        (["train", "--controller", "sa-mimo", "--beta", "-1"], "--beta -1: expected more than 0"),
+        (
+            ["train", "--controller", "sa-mimo", "--beta", "many"],
+            "argument --beta: expected a number, got 'many'",
+        ),
+        (
+            ["train", "--controller", "sa-mimo", "--epsilon", "0.2"],
+            "--epsilon: only eps-miso explores with epsilon (sa-mimo anneals; its constant is --beta)",
+        ),
+        (
+            ["train", "--controller", "eps-miso", "--beta", "0.1"],
+            "--beta: eps-miso does not anneal (its rate is --epsilon)",
+        ),
+        (
+            ["train", "--controller", "sa-miso", "--q-init", "nan"],
+            "--q-init nan: expected a finite number",
+        ),
+    ],
+)
 def test_bad_input_exits_2_with_one_line(capsys, argv, message):
     try:
         code = main(argv)
-    except SystemExit as exc:       # argparse's own checks exit directly
+    except SystemExit as exc:  # argparse's own checks exit directly
         code = exc.code
     out, err = capsys.readouterr()
     assert code == 2 and out == ""
@@ -104,11 +149,17 @@ def test_bad_input_exits_2_with_one_line(capsys, argv, message):
 def test_malformed_track_file_exits_2_naming_file_and_field(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[[segment]]\ntype = "arc"\nradius_m = 0.02\nangle_deg = 90\n')
-    proc = subprocess.run([sys.executable, "-m", "hil", "eval", "--track", str(bad)],
-                          capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "hil", "eval", "--track", str(bad)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.count("\n") == 1
-    assert str(bad) in proc.stderr and "segment[0].radius_m" in proc.stderr and ">= 0.1" in proc.stderr
+    assert (
+        str(bad) in proc.stderr and "segment[0].radius_m" in proc.stderr and ">= 0.1" in proc.stderr
+    )
 
 
 def test_tracks_lists_the_builtins(capsys):
@@ -141,27 +192,31 @@ def test_help_explains_each_command(capsys):
         main(["tui", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "emulator[:realtime]" in text and "--kp KP" in text
-    assert ("Keys: c connect, d disconnect, 1-5 show the Run, Train, Device, Controller and Calibrate tabs,"
-            " t train (on a robot: p pauses and resumes), e evaluate, s stop, space emergency stop,"
-            " escape leave a text field, q quit"
-            in text)
+    assert (
+        "Keys: c connect, d disconnect, 1-5 show the Run, Train, Device, Controller and Calibrate tabs,"
+        " t train (on a robot: p pauses and resumes), e evaluate, s stop, space emergency stop,"
+        " escape leave a text field, q quit" in text
+    )
 
 
 def test_train_then_eval_the_agent(tmp_path, capsys):
     out = tmp_path / "agent.npz"
-    code, stdout, _ = run(capsys, "train", "--controller", "sa-miso", "--episodes", "300",
-                          "--out", str(out), "--json")
+    code, stdout, _ = run(
+        capsys, "train", "--controller", "sa-miso", "--episodes", "300", "--out", str(out), "--json"
+    )
     assert code == 0
     doc = json.loads(stdout)
     assert doc["agents"][0]["episodes"] == 300 and out.exists()
     curve = (tmp_path / "agent.csv").read_text().splitlines()
     assert curve[0].startswith("episode,score,segments,time_s,end") and len(curve) == 301
-    code, stdout, _ = run(capsys, "eval", "--controller", str(out), "--track", "paper-train",
-                          "--json")
+    code, stdout, _ = run(
+        capsys, "eval", "--controller", str(out), "--track", "paper-train", "--json"
+    )
     assert code == 0 and json.loads(stdout)["controller"]["controller"] == "agent.npz"
     # a second run does not overwrite silently
-    code, _, err = run(capsys, "train", "--controller", "sa-miso", "--episodes", "5",
-                       "--out", str(out))
+    code, _, err = run(
+        capsys, "train", "--controller", "sa-miso", "--episodes", "5", "--out", str(out)
+    )
     assert code == 2 and "exists; pass --force" in err
 
 
@@ -183,25 +238,54 @@ def test_gains_set_on_the_command_line_drive_the_run_and_are_reported(capsys):
     base = ["eval", "--track", "paper-train", "--tries", "2", "--json", "--no-log"]
     _, default, _ = run(capsys, *base)
     _, explicit, _ = run(capsys, *base, "--base", "0.6", "--kp", "4", "--kd", "0.01")
-    assert explicit == default                          # the defaults, spelled out
+    assert explicit == default  # the defaults, spelled out
     code, out, _ = run(capsys, *base, "--controller", "p", "--kp", "0")
     doc = json.loads(out)
     assert code == 0 and doc["controller"] == {"controller": "p", "base": 0.6, "kp": 0.0, "kd": 0.0}
     assert doc["best_score"] < json.loads(default)["best_score"]
-    assert all(t["end"] != "complete" for t in doc["tries"])    # no steering: it leaves the line
-    code, out, _ = run(capsys, "eval", "--track", "paper-train", "--tries", "1", "--no-log",
-                       "--base", "0.3", "--kd", "0.02")
-    assert code == 0 and out.startswith("controller pd (base 0.3, kp 4, kd 0.02) | track paper-train")
-    slow = float(out.splitlines()[2].split()[3])          # the try's time [s]
-    assert slow > json.loads(default)["tries"][0]["time_s"]    # half the base duty: a slower lap
+    assert all(t["end"] != "complete" for t in doc["tries"])  # no steering: it leaves the line
+    code, out, _ = run(
+        capsys,
+        "eval",
+        "--track",
+        "paper-train",
+        "--tries",
+        "1",
+        "--no-log",
+        "--base",
+        "0.3",
+        "--kd",
+        "0.02",
+    )
+    assert code == 0 and out.startswith(
+        "controller pd (base 0.3, kp 4, kd 0.02) | track paper-train"
+    )
+    slow = float(out.splitlines()[2].split()[3])  # the try's time [s]
+    assert slow > json.loads(default)["tries"][0]["time_s"]  # half the base duty: a slower lap
 
 
 def test_learning_parameters_at_their_bounds_are_accepted(tmp_path, capsys):
-    code, out, _ = run(capsys, "train", "--controller", "eps-miso", "--episodes", "3",
-                       "--epsilon", "1", "--alpha", "1", "--gamma", "0", "--no-log",
-                       "--out", str(tmp_path / "edge.npz"), "--json")
+    code, out, _ = run(
+        capsys,
+        "train",
+        "--controller",
+        "eps-miso",
+        "--episodes",
+        "3",
+        "--epsilon",
+        "1",
+        "--alpha",
+        "1",
+        "--gamma",
+        "0",
+        "--no-log",
+        "--out",
+        str(tmp_path / "edge.npz"),
+        "--json",
+    )
     assert code == 0 and json.loads(out)["exploration"] == "epsilon 1"
     from hil.learning.agent_file import load_agent
+
     agent = load_agent(tmp_path / "edge.npz")
     assert (agent.config.alpha, agent.config.gamma, agent.config.epsilon) == (1.0, 0.0, 1.0)
     assert agent.meta["from"] == "hil train" and agent.meta["episodes_requested"] == 3
@@ -212,6 +296,7 @@ def test_each_command_registers_its_own_parser_from_the_tables(monkeypatch):
     not typed again as choices: a new entry is accepted by every command."""
     from hil import cli, setup
     from hil.learning import learners
+
     monkeypatch.setitem(learners.LEARNERS, "sa-new", learners.LEARNERS["sa-miso"])
     monkeypatch.setitem(setup.BASELINES, "p2", setup.BASELINES["p"])
     parser = cli.build_parser()
@@ -220,10 +305,28 @@ def test_each_command_registers_its_own_parser_from_the_tables(monkeypatch):
     assert parser.parse_args(["tui", "--learner", "sa-new"]).learner == "sa-new"
     assert parser.parse_args(["tune", "--controller", "p2"]).controller == "p2"
     names = {action.dest: action for action in parser._subparsers._group_actions}["command"].choices
-    assert list(names) == ["eval", "train", "reproduce", "sweep", "emulate", "fil", "export-policy", "flash",
-                           "ports", "replay", "retrain", "export", "tui", "tracks", "tune", "calibrate",
-                           "check-robot"]
-    assert all(names[name].get_default("run").__module__.startswith("hil.commands.") for name in names)
+    assert list(names) == [
+        "eval",
+        "train",
+        "reproduce",
+        "sweep",
+        "emulate",
+        "fil",
+        "export-policy",
+        "flash",
+        "ports",
+        "replay",
+        "retrain",
+        "export",
+        "tui",
+        "tracks",
+        "tune",
+        "calibrate",
+        "check-robot",
+    ]
+    assert all(
+        names[name].get_default("run").__module__.startswith("hil.commands.") for name in names
+    )
 
 
 def test_main_gives_back_the_sigterm_handler_it_found(capsys):
@@ -236,9 +339,9 @@ def test_main_gives_back_the_sigterm_handler_it_found(capsys):
     try:
         assert main(["tracks"]) == 0
         assert signal.getsignal(signal.SIGTERM) is ours
-        assert main(["eval", "--device", "mock:haunted"]) == 2       # and on the error path
+        assert main(["eval", "--device", "mock:haunted"]) == 2  # and on the error path
         assert signal.getsignal(signal.SIGTERM) is ours
-        with pytest.raises(SystemExit):                             # argparse exits before any handler
+        with pytest.raises(SystemExit):  # argparse exits before any handler
             main(["eval", "--tries", "0"])
         assert signal.getsignal(signal.SIGTERM) is ours
     finally:
@@ -250,6 +353,7 @@ def test_every_option_has_help_and_every_command_an_example_that_parses():
     import shlex
 
     from hil import cli
+
     parser = cli.build_parser()
     commands = {a.dest: a for a in parser._subparsers._group_actions}["command"].choices
     for name, sub in commands.items():
@@ -261,11 +365,12 @@ def test_every_option_has_help_and_every_command_an_example_that_parses():
         for line in sub.epilog.splitlines()[1:]:
             words = shlex.split(line)
             assert words[:2] == ["hil", name]
-            assert parser.parse_args(words[1:]).command == name      # the example is valid
+            assert parser.parse_args(words[1:]).command == name  # the example is valid
 
 
 def test_the_tui_refuses_json(capsys):
     from hil.cli import main
+
     assert main(["tui", "--json"]) == 2
     assert "--json: the terminal UI is interactive and prints no JSON" in capsys.readouterr().err
 
@@ -277,6 +382,7 @@ def test_an_unexpected_error_is_called_a_bug_with_its_traceback(capsys, monkeypa
 
     def broken(args):
         raise ZeroDivisionError("a bug planted by the test")
+
     monkeypatch.setattr(ports, "ports_command", broken)
     assert main(["ports"]) == 1
     err = capsys.readouterr().err

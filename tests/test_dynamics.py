@@ -4,17 +4,17 @@ Every expected number is derived in the comments from the profile's values
 and elementary mechanics; tolerances state what the integration (one step
 of h = 10 ms per sample for paper-real) is allowed to add.
 """
+
 import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import straight_track
 
 from devices.world.profiles import GRAVITY_M_S2 as G
 from devices.world.profiles import resolve_profile
 from devices.world.sim.batch import BatchSim
-
-from conftest import straight_track
 
 
 def quiet(profile, **changes):
@@ -26,8 +26,14 @@ def unsupported(profile, **changes):
     """The profile without its front support and load transfer: the wheels
     carry the whole weight (a profile without [support]), for the cases
     that isolate the motors."""
-    return replace(profile, support="none", support_ahead_of_axle_m=0.0, skid_mu=0.0,
-                   com_height_m=0.0, **changes)
+    return replace(
+        profile,
+        support="none",
+        support_ahead_of_axle_m=0.0,
+        skid_mu=0.0,
+        com_height_m=0.0,
+        **changes,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +61,7 @@ def drive_circle(profile, radius: float, speed: float, seconds: float = 2.0):
     assert max(duty_l, duty_r) <= 1.0
     sim = BatchSim(profile, straight_track(20.0), n=1)
     s = sim.state
-    s.x[:], s.y[:], s.heading[:] = 0.0, 0.0, 0.0           # facing +y; centre at (-R, 0)
+    s.x[:], s.y[:], s.heading[:] = 0.0, 0.0, 0.0  # facing +y; centre at (-R, 0)
     s.vx[:], s.vy[:], s.omega[:] = 0.0, speed, omega
     s.w_left[:], s.w_right[:] = duty_l * w_max, duty_r * w_max
     path = []
@@ -75,13 +81,19 @@ def drive_circle(profile, radius: float, speed: float, seconds: float = 2.0):
 # outer wheel's duty stays below 1.
 @pytest.fixture(scope="module")
 def gripping():
-    return quiet(resolve_profile("paper-real"), motor_model="ideal", max_rpm=1200.0,
-                 com_ahead_of_axle_m=0.0, dead_band=0.0, gain_mismatch=0.0)
+    return quiet(
+        resolve_profile("paper-real"),
+        motor_model="ideal",
+        max_rpm=1200.0,
+        com_ahead_of_axle_m=0.0,
+        dead_band=0.0,
+        gain_mismatch=0.0,
+    )
 
 
 def test_below_the_friction_limit_the_robot_holds_its_circle(gripping):
     radius = 0.25
-    v = 0.9 * math.sqrt(gripping.mu * G * radius)       # lateral acceleration 0.81 mu g
+    v = 0.9 * math.sqrt(gripping.mu * G * radius)  # lateral acceleration 0.81 mu g
     path = drive_circle(gripping, radius, v)
     # While the wheels grip, the body velocities and the yaw rate are those of
     # the circle at every kick (the grip's impulse turns the velocity by exactly
@@ -96,7 +108,7 @@ def test_below_the_friction_limit_the_robot_holds_its_circle(gripping):
 
 def test_above_the_friction_limit_the_robot_slides_out(gripping):
     radius = 0.25
-    v = 1.1 * math.sqrt(gripping.mu * G * radius)       # asks for 1.21 mu g
+    v = 1.1 * math.sqrt(gripping.mu * G * radius)  # asks for 1.21 mu g
     path = drive_circle(gripping, radius, v)
     # The wheels can only supply mu g of the 1.21 mu g the circle needs, so the
     # path bends less than the circle: its curvature is at most mu g / v^2, a
@@ -116,13 +128,16 @@ def test_at_the_limit_the_slide_is_sideways_with_the_heading_turning_inwards(gri
     s = sim.state
     s.vx[:], s.vy[:], s.omega[:] = 0.0, v, v / radius
     a, r, w_max = gripping.width_m, gripping.wheel_radius_m, gripping.max_wheel_speed_rad_s
-    dl, dr = (v / radius) * (radius - a / 2) / r / w_max, (v / radius) * (radius + a / 2) / r / w_max
+    dl, dr = (
+        (v / radius) * (radius - a / 2) / r / w_max,
+        (v / radius) * (radius + a / 2) / r / w_max,
+    )
     s.w_left[:], s.w_right[:] = dl * w_max, dr * w_max
     for _ in range(20):
         sim.step(np.full(1, dl), np.full(1, dr))
     h = s.heading[0]
-    sideways = s.vx[0] * math.cos(h) + s.vy[0] * math.sin(h)    # + to the robot's right
-    assert sideways > 0.05          # drifting to the outside (right) of a left turn
+    sideways = s.vx[0] * math.cos(h) + s.vy[0] * math.sin(h)  # + to the robot's right
+    assert sideways > 0.05  # drifting to the outside (right) of a left turn
 
 
 def test_a_standing_start_reaches_the_speed_the_current_limit_allows(real):
@@ -156,7 +171,7 @@ def test_a_standing_start_reaches_the_speed_the_current_limit_allows(real):
     speeds = []
     for _ in range(60):
         sim.step(np.ones(1), np.ones(1))
-        speeds.append(float(sim.state.vy[0]))          # heading 0: forward is +y
+        speeds.append(float(sim.state.vy[0]))  # heading 0: forward is +y
     ts = p.ts_s
     # the acceleration over the first 40 ms, inside phase 1
     assert speeds[3] / (4 * ts) == pytest.approx(r * tau_s * q / j_tot, rel=0.02)
@@ -203,10 +218,16 @@ def test_too_much_torque_spins_the_wheels_and_traction_sets_the_acceleration(rea
         sim.step(np.ones(1), np.ones(1))
     v = float(sim.state.vy[0])
     assert v / (4 * p.ts_s) == pytest.approx(p.mu * G, rel=1e-6)
-    assert sim.w_left[0] * p.wheel_radius_m > v + 0.1          # the rims outrun the body
+    assert sim.w_left[0] * p.wheel_radius_m > v + 0.1  # the rims outrun the body
 
     p = replace(real, dead_band=0.0, gain_mismatch=0.0)
-    mu, mu_s, d, d_s, h = p.mu, p.skid_mu, p.com_ahead_of_axle_m, p.support_ahead_of_axle_m, p.com_height_m
+    mu, mu_s, d, d_s, h = (
+        p.mu,
+        p.skid_mu,
+        p.com_ahead_of_axle_m,
+        p.support_ahead_of_axle_m,
+        p.com_height_m,
+    )
     a = G * (mu - (mu + mu_s) * d / d_s) / (1 - (mu + mu_s) * h / d_s)
     assert a == pytest.approx(2.7838, abs=1e-4)
     sim = BatchSim(p, straight_track(5.0), n=1)
@@ -214,7 +235,7 @@ def test_too_much_torque_spins_the_wheels_and_traction_sets_the_acceleration(rea
     for _ in range(12):
         sim.step(np.ones(1), np.ones(1))
         speeds.append(float(sim.state.vy[0]))
-    assert speeds[0] / p.ts_s == pytest.approx(mu * (1 - d / d_s) * G, rel=1e-9)   # 3.487
+    assert speeds[0] / p.ts_s == pytest.approx(mu * (1 - d / d_s) * G, rel=1e-9)  # 3.487
     # from the 6th kick on the lag's residue is below 0.139^5 = 5e-5 of the first one's
     assert (speeds[11] - speeds[5]) / (6 * p.ts_s) == pytest.approx(a, rel=1e-4)
     assert sim.w_left[0] * p.wheel_radius_m > speeds[-1] + 0.1
@@ -230,7 +251,7 @@ def test_a_duty_inside_the_dead_band_does_not_move_the_robot(real, model):
         sim.step(np.full(1, 0.099), np.full(1, -0.099))
     assert (sim.x[0], sim.y[0], sim.heading[0]) == start
     assert sim.w_left[0] == 0 and sim.w_right[0] == 0
-    sim.step(np.full(1, 0.11), np.full(1, 0.11))            # just outside it moves
+    sim.step(np.full(1, 0.11), np.full(1, 0.11))  # just outside it moves
     assert sim.y[0] > start[1]
 
 
@@ -274,7 +295,7 @@ def test_a_gain_mismatch_curves_the_dc_robot_less_than_the_ideal_one(real):
         if k == 199:
             h0 = sim.heading[0]
     assert sim.state.omega[0] == pytest.approx(omega, rel=1e-3)
-    assert sim.heading[0] - h0 == pytest.approx(omega * 1.0, rel=1e-3)     # over 2 s .. 3 s
+    assert sim.heading[0] - h0 == pytest.approx(omega * 1.0, rel=1e-3)  # over 2 s .. 3 s
 
 
 def test_the_dynamics_are_deterministic_and_batch_independent():
@@ -292,6 +313,7 @@ def test_the_dynamics_are_deterministic_and_batch_independent():
 
 
 # ---- the load split: the wheels, the skid and the load transfer ------------------------------
+
 
 def test_the_normal_loads_split_the_weight_by_the_lever_rule_and_move_with_the_acceleration(real):
     """paper-real: m = 0.4 kg, M d = 0.10 m ahead of the axle and h = 0.025 m
@@ -311,6 +333,7 @@ def test_the_normal_loads_split_the_weight_by_the_lever_rule_and_move_with_the_a
     """
     from devices.world.sim.batch import support_params
     from devices.world.sim.dynamics import normal_loads
+
     c = support_params(real)
     args = (c["weight"], c["support_load"], c["pitch_transfer"], c["roll_transfer"])
     assert c["weight"] == pytest.approx(3.92266, abs=1e-5)
@@ -318,14 +341,21 @@ def test_the_normal_loads_split_the_weight_by_the_lever_rule_and_move_with_the_a
     n_l, n_r, n_s = normal_loads(-3.0, 2.0, *args)
     assert (n_l, n_r, n_s) == pytest.approx((0.80726, 1.04726, 2.06814), abs=1e-5)
     # the invariants: the loads carry the weight, and their moments balance the inertia's
-    m, d, d_s, h, a = real.mass_kg, real.com_ahead_of_axle_m, real.support_ahead_of_axle_m, real.com_height_m, real.width_m
+    m, d, d_s, h, a = (
+        real.mass_kg,
+        real.com_ahead_of_axle_m,
+        real.support_ahead_of_axle_m,
+        real.com_height_m,
+        real.width_m,
+    )
     assert n_l + n_r + n_s == pytest.approx(m * G, rel=1e-12)
     assert n_s * d_s == pytest.approx(m * G * d - m * 2.0 * h, rel=1e-12)
     assert (n_r - n_l) * a / 2 == pytest.approx(-m * -3.0 * h, rel=1e-12)
     # without a [support] the wheels carry it all, as before it existed
     c = support_params(unsupported(real))
-    assert normal_loads(0.0, 0.0, c["weight"], c["support_load"], c["pitch_transfer"],
-                        c["roll_transfer"]) == (m * G / 2, m * G / 2, 0.0)
+    assert normal_loads(
+        0.0, 0.0, c["weight"], c["support_load"], c["pitch_transfer"], c["roll_transfer"]
+    ) == (m * G / 2, m * G / 2, 0.0)
 
 
 def steady_circle(p, radius: float, speed: float):
@@ -352,8 +382,10 @@ def steady_circle(p, radius: float, speed: float):
     f_x, f_y = slide * d_s, -slide * radius
     x_tot, y_tot = m * ax - f_x, m * ay - f_y
     diff = ((d_s - d) * f_x - d * x_tot) / (a / 2)
-    return ((x_tot * n_l / n_w, (y_tot - diff) / 2, n_l),
-            (x_tot * n_r / n_w, (y_tot + diff) / 2, n_r))
+    return (
+        (x_tot * n_l / n_w, (y_tot - diff) / 2, n_l),
+        (x_tot * n_r / n_w, (y_tot + diff) / 2, n_r),
+    )
 
 
 def sliding_speed(p, radius: float) -> float:
@@ -378,7 +410,7 @@ def drive_steady_circle(p, radius: float, speed: float, seconds: float = 2.0):
     s = sim.state
     s.x[:], s.y[:], s.heading[:] = 0.0, 0.0, 0.0
     s.vx[:], s.vy[:], s.omega[:] = -w * d, speed, w
-    s.ax[:], s.ay[:] = -w * w * radius, -w * w * d          # the steady loads from the start
+    s.ax[:], s.ay[:] = -w * w * radius, -w * w * d  # the steady loads from the start
     s.w_left[:], s.w_right[:] = duty_l * w_max, duty_r * w_max
     centre, out = (-radius, -d), []
     for _ in range(int(round(seconds / p.ts_s))):
@@ -395,28 +427,32 @@ def cornering(real):
     return replace(real, motor_model="ideal", max_rpm=1200.0, dead_band=0.0, gain_mismatch=0.0)
 
 
-@pytest.mark.parametrize("support, radius, expected, binding", [
-    # With the skid on R = 0.5 m: 0.9924 m/s (v^2 / R = 0.20 g). There omega =
-    # 1.9848 rad/s and M accelerates (-1.9698, -0.3940) m/s^2, so N_s = 0.4
-    # (0.980665 + 0.025 * 0.3940) / 0.18 = 2.2011 N, and the roll moves
-    # 0.4 * 0.025 * 1.9698 / 0.25 = 0.0788 N outwards: N_l = 0.7820 N, N_r =
-    # 0.9396 N. The skid's 0.2 * 2.2011 = 0.4402 N points along (0.18, -0.5) /
-    # 0.5314: (0.1491, -0.4142) N. The wheels: X = -0.7879 - 0.1491 = -0.9370 N,
-    # F_l + F_r = -0.1576 + 0.4142 = 0.2566 N, F_r - F_l = (0.08 * 0.1491 +
-    # 0.1 * 0.9370) / 0.125 = 0.8451 N. The outer wheel pushes 0.5508 N forward
-    # and takes 0.9370 * 0.9396 / 1.7216 = 0.5114 N sideways: 0.7516 N, which
-    # is 0.8 * 0.9396 N, its friction circle (the inner one: 0.5174 of 0.6256).
-    ("skid", 0.5, 0.9924, "outer"),
-    # A ball caster (no force in the plane) on R = 0.25 m: 0.7147 m/s (0.21 g).
-    # There omega = 2.8587 rad/s, a = (-2.0430, -0.8172) m/s^2; N_s = 0.4
-    # (0.980665 + 0.0204) / 0.18 = 2.2247 N, N_l = 0.7673 N, N_r = 0.9307 N.
-    # X = -0.8172 N, F_l + F_r = -0.3269 N, F_r - F_l = 0.1 * 0.8172 / 0.125 =
-    # 0.6538 N: the inner wheel brakes with 0.4903 N and takes 0.3693 N
-    # sideways: 0.6138 N = 0.8 * 0.7673 N (the outer one: 0.4768 of 0.7446).
-    ("caster", 0.25, 0.7147, "inner"),
-])
+@pytest.mark.parametrize(
+    "support, radius, expected, binding",
+    [
+        # With the skid on R = 0.5 m: 0.9924 m/s (v^2 / R = 0.20 g). There omega =
+        # 1.9848 rad/s and M accelerates (-1.9698, -0.3940) m/s^2, so N_s = 0.4
+        # (0.980665 + 0.025 * 0.3940) / 0.18 = 2.2011 N, and the roll moves
+        # 0.4 * 0.025 * 1.9698 / 0.25 = 0.0788 N outwards: N_l = 0.7820 N, N_r =
+        # 0.9396 N. The skid's 0.2 * 2.2011 = 0.4402 N points along (0.18, -0.5) /
+        # 0.5314: (0.1491, -0.4142) N. The wheels: X = -0.7879 - 0.1491 = -0.9370 N,
+        # F_l + F_r = -0.1576 + 0.4142 = 0.2566 N, F_r - F_l = (0.08 * 0.1491 +
+        # 0.1 * 0.9370) / 0.125 = 0.8451 N. The outer wheel pushes 0.5508 N forward
+        # and takes 0.9370 * 0.9396 / 1.7216 = 0.5114 N sideways: 0.7516 N, which
+        # is 0.8 * 0.9396 N, its friction circle (the inner one: 0.5174 of 0.6256).
+        ("skid", 0.5, 0.9924, "outer"),
+        # A ball caster (no force in the plane) on R = 0.25 m: 0.7147 m/s (0.21 g).
+        # There omega = 2.8587 rad/s, a = (-2.0430, -0.8172) m/s^2; N_s = 0.4
+        # (0.980665 + 0.0204) / 0.18 = 2.2247 N, N_l = 0.7673 N, N_r = 0.9307 N.
+        # X = -0.8172 N, F_l + F_r = -0.3269 N, F_r - F_l = 0.1 * 0.8172 / 0.125 =
+        # 0.6538 N: the inner wheel brakes with 0.4903 N and takes 0.3693 N
+        # sideways: 0.6138 N = 0.8 * 0.7673 N (the outer one: 0.4768 of 0.7446).
+        ("caster", 0.25, 0.7147, "inner"),
+    ],
+)
 def test_a_steady_circle_starts_to_slide_where_the_hand_worked_forces_reach_the_friction_circle(
-        cornering, support, radius, expected, binding):
+    cornering, support, radius, expected, binding
+):
     p = replace(cornering, support=support, skid_mu=cornering.skid_mu if support == "skid" else 0.0)
     v = sliding_speed(p, radius)
     assert v == pytest.approx(expected, abs=1e-4)
@@ -456,7 +492,7 @@ def test_the_skid_decelerates_a_coasting_robot_at_the_hand_worked_rate(real, hei
     """
     p, sim = coasting_start(quiet(replace(real, com_height_m=height)), 1.0)
     m, r, j = p.mass_kg, p.wheel_radius_m, p.wheel_inertia_kg_m2
-    m_eff = m + 2 * j / r ** 2
+    m_eff = m + 2 * j / r**2
     d, d_s, mu_s = p.com_ahead_of_axle_m, p.support_ahead_of_axle_m, p.skid_mu
     rate = mu_s * m * G * d / (d_s * m_eff - mu_s * m * height)
     assert rate == pytest.approx(0.90803 if height == 0 else 0.92954, abs=1e-5)
@@ -467,7 +503,7 @@ def test_the_skid_decelerates_a_coasting_robot_at_the_hand_worked_rate(real, hei
         ys.append(float(sim.y[0]))
     # over 0.1-0.7 s (the load transfer settles within two kicks)
     assert (speeds[9] - speeds[69]) / 0.6 == pytest.approx(rate, rel=1e-6)
-    assert sim.w_left[0] * r == pytest.approx(speeds[-1], rel=1e-9)        # still rolling
+    assert sim.w_left[0] * r == pytest.approx(speeds[-1], rel=1e-9)  # still rolling
     # work and energy: the kinetic energy lost equals the skid's force times the distance
     lost = 0.5 * m_eff * (speeds[9] ** 2 - speeds[69] ** 2)
     assert lost == pytest.approx(m_eff * rate * (ys[69] - ys[9]), rel=1e-6)
@@ -476,13 +512,13 @@ def test_the_skid_decelerates_a_coasting_robot_at_the_hand_worked_rate(real, hei
 
 
 def test_a_coasting_robot_comes_to_rest_and_the_skid_never_pushes_it_back(real):
-    p, sim = coasting_start(quiet(real), 0.5)          # stops after 0.5 / 0.93 = 0.54 s
+    p, sim = coasting_start(quiet(real), 0.5)  # stops after 0.5 / 0.93 = 0.54 s
     speeds = []
     for _ in range(150):
         sim.step(np.zeros(1), np.zeros(1))
         speeds.append(float(sim.state.vy[0]))
     assert min(speeds) >= 0.0
-    assert speeds[-1] < 1e-9                           # at rest, not rocking about it
+    assert speeds[-1] < 1e-9  # at rest, not rocking about it
     assert np.all(np.diff(speeds) <= 0)
 
 

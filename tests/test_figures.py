@@ -1,6 +1,7 @@
 """The figures of `hil reproduce` and `hil train` (hil/figures.py): the data
 each Figure plots, checked on hand-made curves before saving, and the files
 read back as PNG (matplotlib's reader) and SVG (an XML parser)."""
+
 import json
 import subprocess
 import sys
@@ -41,7 +42,7 @@ def assert_png_and_svg(stem, width_px: int, height_px: int) -> None:
     assert image.shape[:2] == (height_px, width_px)
     root = ET.parse(svg).getroot()
     assert root.tag == "{http://www.w3.org/2000/svg}svg"
-    assert "Date" not in svg.read_text()          # no timestamp: same data, same bytes
+    assert "Date" not in svg.read_text()  # no timestamp: same data, same bytes
 
 
 def test_moving_average_by_hand():
@@ -104,12 +105,24 @@ def test_fig6_plots_the_median_and_the_interquartile_band_and_the_last_episodes(
 
 def _summary() -> dict:
     def row(mean, paper, low, high, label):
-        return {"best_of_five_mean": mean, "best_of_five_min": low, "best_of_five_max": high,
-                "paper": paper, "label": label, "tries_complete": 5, "tries": 5}
-    return {"settings": {"tries": 5, "eval_track": "paper-complex", "robot": "paper"},
-            "table2": {"p": row(319.6, 317.72, 319.6, 319.6, "P controlled"),
-                       "sa-mimo": row(290.0, 318.26, 90.0, 319.7, "SA double"),
-                       "pd": row(12.0, None, 10.0, 14.0, "PD (not in the paper)")}}
+        return {
+            "best_of_five_mean": mean,
+            "best_of_five_min": low,
+            "best_of_five_max": high,
+            "paper": paper,
+            "label": label,
+            "tries_complete": 5,
+            "tries": 5,
+        }
+
+    return {
+        "settings": {"tries": 5, "eval_track": "paper-complex", "robot": "paper"},
+        "table2": {
+            "p": row(319.6, 317.72, 319.6, 319.6, "P controlled"),
+            "sa-mimo": row(290.0, 318.26, 90.0, 319.7, "SA double"),
+            "pd": row(12.0, None, 10.0, 14.0, "PD (not in the paper)"),
+        },
+    }
 
 
 def test_table2_puts_ours_beside_the_papers_numbers(tmp_path):
@@ -118,9 +131,12 @@ def test_table2_puts_ours_beside_the_papers_numbers(tmp_path):
     ours = [c for c in ax.containers if c.get_label() == "ours: mean over seeds (min-max)"][0]
     paper = [c for c in ax.containers if c.get_label() == "paper, Table II"][0]
     assert [b.get_width() for b in ours] == [319.6, 290.0, 12.0]
-    assert [b.get_width() for b in paper] == [317.72, 318.26]       # PD is not in the paper
-    assert [t.get_text() for t in ax.get_yticklabels()] == ["P controlled", "SA double",
-                                                            "PD (not in the paper)"]
+    assert [b.get_width() for b in paper] == [317.72, 318.26]  # PD is not in the paper
+    assert [t.get_text() for t in ax.get_yticklabels()] == [
+        "P controlled",
+        "SA double",
+        "PD (not in the paper)",
+    ]
     texts = [t.get_text() for t in ax.texts]
     assert "290.00  (5/5 complete)" in texts and "318.26" in texts
     figures.save(fig, tmp_path / "table2")
@@ -133,10 +149,10 @@ def test_table2_near_the_top_shows_the_differences_and_names_what_is_below_its_a
     assert near.get_xlim() == pytest.approx((309.6, 320.6))
     assert "309.60 to 320.60" in near.get_xlabel()
     ours = [line for line in near.lines if line.get_gid() == "ours-near"][0]
-    assert ours.get_xdata().tolist() == [319.6]          # 290 and 12 are below the axis...
+    assert ours.get_xdata().tolist() == [319.6]  # 290 and 12 are below the axis...
     arrows = [line for line in near.lines if line.get_marker() == "<" and line.get_xdata().size]
     assert [a.get_xdata().tolist() for a in arrows] == [[309.6, 309.6]]
-    assert {"290.00", "12.00"} <= {t.get_text() for t in near.texts}   # ...and said
+    assert {"290.00", "12.00"} <= {t.get_text() for t in near.texts}  # ...and said
     paper = [line for line in near.lines if line.get_gid() == "paper-near"][0]
     assert paper.get_xdata().tolist() == [317.72, 318.26]
 
@@ -154,18 +170,50 @@ def test_hil_train_draws_its_curve_beside_the_csv_and_no_figure_skips_it(tmp_pat
     assert main(argv) == 2
     assert "agent.png exists; pass --force" in capsys.readouterr().err
     other = tmp_path / "other.npz"
-    assert main(["train", "--controller", "sa-miso", "--episodes", "40", "--no-log", "--out",
-                 str(other), "--no-figure"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--controller",
+                "sa-miso",
+                "--episodes",
+                "40",
+                "--no-log",
+                "--out",
+                str(other),
+                "--no-figure",
+            ]
+        )
+        == 0
+    )
     assert other.exists() and not other.with_suffix(".png").exists()
 
 
 def test_hil_reproduce_writes_fig6_and_table2_beside_report_md(tmp_path, capsys):
     out = tmp_path / "rep"
-    assert main(["reproduce", "--seeds", "2", "--episodes", "30", "--tries", "1", "--out",
-                 str(out), "--json", "--eval-track", "paper-train"]) == 0
+    assert (
+        main(
+            [
+                "reproduce",
+                "--seeds",
+                "2",
+                "--episodes",
+                "30",
+                "--tries",
+                "1",
+                "--out",
+                str(out),
+                "--json",
+                "--eval-track",
+                "paper-train",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(capsys.readouterr().out)
-    assert doc["figures"] == [str(out / f) for f in ("fig6.png", "fig6.svg", "table2.png",
-                                                     "table2.svg")]
+    assert doc["figures"] == [
+        str(out / f) for f in ("fig6.png", "fig6.svg", "table2.png", "table2.svg")
+    ]
     assert_png_and_svg(out / "fig6", 1000, 420)
     assert_png_and_svg(out / "table2", 1200, int(100 * (0.55 * 7 + 1.8)))
     report = (out / "report.md").read_text()
@@ -174,16 +222,35 @@ def test_hil_reproduce_writes_fig6_and_table2_beside_report_md(tmp_path, capsys)
 
 def test_hil_train_on_a_device_draws_its_curve_too(tmp_path, capsys):
     out = tmp_path / "robot.npz"
-    assert main(["train", "--controller", "sa-miso", "--device", "sim", "--episodes", "3",
-                 "--no-log", "--out", str(out), "--json"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--controller",
+                "sa-miso",
+                "--device",
+                "sim",
+                "--episodes",
+                "3",
+                "--no-log",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     assert doc["figures"] == [str(tmp_path / "robot.png"), str(tmp_path / "robot.svg")]
     assert_png_and_svg(tmp_path / "robot", 800, 400)
 
 
 def test_a_command_that_draws_nothing_does_not_import_matplotlib():
-    code = ("import sys; from hil.cli import main; main(['tracks', '--json']);"
-            " print('matplotlib' in sys.modules, file=sys.stderr)")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True, timeout=300)
+    code = (
+        "import sys; from hil.cli import main; main(['tracks', '--json']);"
+        " print('matplotlib' in sys.modules, file=sys.stderr)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
+    )
     assert done.stderr.strip().splitlines()[-1] == "False"

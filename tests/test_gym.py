@@ -1,4 +1,5 @@
 """hil.gym: the line follower as a Gymnasium environment, single and vector."""
+
 import json
 import subprocess
 import sys
@@ -31,13 +32,16 @@ def make_env():
         env = LineFollowerEnv(**{"track": TRACK, **kwargs})
         made.append(env)
         return env
+
     yield make
     for env in made:
         env.close()
 
 
-@pytest.mark.parametrize("observation, actions", [("bits", "duties"), ("dict", "miso9"),
-                                                  ("bits", "mimo21"), ("dict", "miso5")])
+@pytest.mark.parametrize(
+    "observation, actions",
+    [("bits", "duties"), ("dict", "miso9"), ("bits", "mimo21"), ("dict", "miso5")],
+)
 def test_gymnasiums_checker_passes(make_env, observation, actions):
     env = make_env(observation=observation, actions=actions)
     check_env(env, skip_render_check=True)
@@ -45,7 +49,7 @@ def test_gymnasiums_checker_passes(make_env, observation, actions):
 
 def test_the_spaces_are_the_frames_bits_and_the_duties(make_env):
     env = make_env()
-    assert env.observation_space == gymnasium.spaces.MultiBinary(34)      # 32 sensors, 2 markers
+    assert env.observation_space == gymnasium.spaces.MultiBinary(34)  # 32 sensors, 2 markers
     assert env.action_space == gymnasium.spaces.Box(-1, 1, (2,), np.float64)
     obs, info = env.reset(seed=1)
     j = env.judge
@@ -106,9 +110,14 @@ def drive_pd(env, seed: int, tries: int) -> list[dict]:
         obs, _ = env.reset(seed=seed) if k == 0 else env.reset()
         controller.reset(ONE)
         while True:
-            left, right = controller.act(Observation(
-                obs["sensors"][None].astype(bool), obs["markers"][None].astype(bool),
-                obs["error"], np.array([obs["seen"] == 1])))
+            left, right = controller.act(
+                Observation(
+                    obs["sensors"][None].astype(bool),
+                    obs["markers"][None].astype(bool),
+                    obs["error"],
+                    np.array([obs["seen"] == 1]),
+                )
+            )
             obs, _, terminated, truncated, info = env.step([left[0], right[0]])
             if terminated or truncated:
                 assert terminated == (info["end"] in TERMINAL_ENDS)
@@ -122,12 +131,13 @@ def test_pd_through_the_env_scores_as_hil_eval(make_env, robot):
     env = make_env(robot=robot, observation="dict")
     profile, track = setup.robot(robot, None), setup.track(TRACK)
     with setup.device("sim", profile, track) as device:
-        _, results = evaluate_on_device(device, setup.controller("pd", profile), profile, track,
-                                        3, 11)
+        _, results = evaluate_on_device(
+            device, setup.controller("pd", profile), profile, track, 3, 11
+        )
     finals = drive_pd(env, 11, 3)
     for final, result in zip(finals, results):
         assert {k: final[k] for k in result.as_dict()} == result.as_dict()
-    assert any(r.end == "complete" for r in results)      # the comparison covers a real lap
+    assert any(r.end == "complete" for r in results)  # the comparison covers a real lap
 
 
 def test_the_same_env_on_the_emulator_over_a_pty(make_env):
@@ -163,8 +173,13 @@ def test_a_robot_without_truth_is_judged_by_its_markers(make_env):
 
 def test_the_vector_env_is_n_single_envs_with_next_step_autoreset():
     n, seed = 3, 5
-    venv = gymnasium.make_vec("hil/LineFollower-v0", num_envs=n, robot="paper-real",
-                              track=TRACK, vectorization_mode="vector_entry_point")
+    venv = gymnasium.make_vec(
+        "hil/LineFollower-v0",
+        num_envs=n,
+        robot="paper-real",
+        track=TRACK,
+        vectorization_mode="vector_entry_point",
+    )
     assert isinstance(venv, LineFollowerVectorEnv)
     assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     singles = [LineFollowerEnv(robot="paper-real", track=TRACK) for _ in range(n)]
@@ -181,7 +196,7 @@ def test_the_vector_env_is_n_single_envs_with_next_step_autoreset():
         obs, rewards, terminated, truncated, infos = venv.step(actions)
         assert venv.observation_space.contains(obs)
         for i, env in enumerate(singles):
-            if done[i]:                     # the vector env restarts it, ignoring its action
+            if done[i]:  # the vector env restarts it, ignoring its action
                 expected, reward, term, trunc = env.reset()[0], 0.0, False, False
                 assert infos["_device_seed"][i] and infos["time_s"][i] == 0.0
                 restarts += 1
@@ -201,11 +216,12 @@ def test_the_vector_env_is_n_single_envs_with_next_step_autoreset():
 
 
 def test_the_vector_env_takes_discrete_actions_and_refuses_devices():
-    venv = LineFollowerVectorEnv(2, track=TRACK, robot="paper", actions="mimo21",
-                                 observation="dict")
+    venv = LineFollowerVectorEnv(
+        2, track=TRACK, robot="paper", actions="mimo21", observation="dict"
+    )
     obs, _ = venv.reset(seed=0)
     assert venv.observation_space.contains(obs)
-    obs, rewards, *_ = venv.step(np.array([[0, 0], [20, 20]]))      # full ahead, full back
+    obs, rewards, *_ = venv.step(np.array([[0, 0], [20, 20]]))  # full ahead, full back
     assert rewards[0] > rewards[1]
     with pytest.raises(ValueError, match="runs the batched simulator"):
         LineFollowerVectorEnv(2, device="emulator")
@@ -224,8 +240,9 @@ print(json.dumps({"obs": obs.tolist(), "vobs": vobs[0].tolist(), "spec": env.spe
 
 
 def test_registered_for_a_fresh_interpreter():
-    out = subprocess.run([sys.executable, "-c", FRESH], capture_output=True, text=True,
-                         check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", FRESH], capture_output=True, text=True, check=True
+    ).stdout
     doc = json.loads(out)
     assert doc["spec"] == hil.gym.ENV_ID and doc["vector"] == "LineFollowerVectorEnv"
     assert doc["obs"] == doc["vobs"] and len(doc["obs"]) == 34

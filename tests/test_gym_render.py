@@ -1,4 +1,5 @@
 """hil.gym's rgb_array frames: the track, the robot's pose, the sensor array."""
+
 import gymnasium
 import numpy as np
 import pytest
@@ -48,9 +49,9 @@ def test_a_straight_track_is_a_column_of_the_frame_at_a_hand_worked_place():
     assert frame.shape == (240, 240, 3) and frame.dtype == np.uint8
     rows, cols = colour_pixels(frame, render.LINE)
     assert sorted(set(cols.tolist())) == [119, 120, 121]
-    assert rows.min() == 12 - 1 and rows.max() == 228 + 1     # the line's round ends, 1 px
+    assert rows.min() == 12 - 1 and rows.max() == 228 + 1  # the line's round ends, 1 px
     for col in (119, 120, 121):
-        assert set(rows[cols == col].tolist()) >= set(range(12, 229))   # no gap
+        assert set(rows[cols == col].tolist()) >= set(range(12, 229))  # no gap
     floor = np.ones((240, 240), bool)
     floor[rows, cols] = False
     assert np.all(frame[floor] == render.FLOOR)
@@ -60,14 +61,16 @@ def test_the_robot_is_drawn_at_its_pose_with_its_array_ahead():
     picture = straight_picture()
     frame = picture.frame((0.0, 0.5, 0.0), np.array([False, True, False]))
     rows, cols = colour_pixels(frame, render.BODY)
-    row_m, col_m = picture.pixel(0.0, 0.5)                  # (120, 120)
+    row_m, col_m = picture.pixel(0.0, 0.5)  # (120, 120)
     assert (int(row_m), int(col_m)) == (120, 120)
-    assert rows.max() == 120 + render.BODY_RADIUS_PX and rows.min() < 120 - 20   # the spoke ahead (+y: up)
+    assert (
+        rows.max() == 120 + render.BODY_RADIUS_PX and rows.min() < 120 - 20
+    )  # the spoke ahead (+y: up)
     # the sensors 0.2 m ahead (29 px up), 0.05 m to each side (7 px); sensor 0 is
     # the leftmost (-x), and only the middle one, on the line, sees it
     assert pixel_set(frame, render.SENSOR_ON) == {(91, 120)}
     assert pixel_set(frame, render.SENSOR_OFF) == {(91, 112), (91, 127)}
-    turned = picture.frame((0.0, 0.5, np.pi / 2), None)     # facing -x: the array to the left
+    turned = picture.frame((0.0, 0.5, np.pi / 2), None)  # facing -x: the array to the left
     rows, cols = colour_pixels(turned, render.SENSOR_OFF)
     assert set(cols.tolist()) == {91} and rows.size == 3
 
@@ -82,7 +85,7 @@ def env():
 def test_the_env_draws_the_robot_where_the_simulator_puts_it(env):
     assert env.metadata["render_modes"] == ["rgb_array"]
     assert env.metadata["render_fps"] == pytest.approx(1 / env.profile.ts_s)
-    empty = env.render()                                     # before reset: the track alone
+    empty = env.render()  # before reset: the track alone
     assert empty.shape == (240, 240, 3) and empty.dtype == np.uint8
     assert colour_pixels(empty, render.BODY)[0].size == 0
     env.reset(seed=0, options={"reverse": False})
@@ -106,16 +109,19 @@ def test_the_env_draws_the_robot_where_the_simulator_puts_it(env):
 def test_gymnasiums_checker_passes_with_rgb_array():
     env = gymnasium.make("hil/LineFollower-v0", track=TRACK, render_mode="rgb_array")
     try:
-        check_env(env.unwrapped)              # made through its spec: render is checked too
+        check_env(env.unwrapped)  # made through its spec: render is checked too
     finally:
         env.close()
 
 
 def test_other_render_modes_are_refused_in_one_line():
-    for make in (lambda: LineFollowerEnv(track=TRACK, render_mode="human"),
-                 lambda: LineFollowerVectorEnv(2, track=TRACK, render_mode="human")):
-        with pytest.raises(ValueError, match="render_mode 'human': the line follower draws"
-                                             " 'rgb_array' frames only"):
+    for make in (
+        lambda: LineFollowerEnv(track=TRACK, render_mode="human"),
+        lambda: LineFollowerVectorEnv(2, track=TRACK, render_mode="human"),
+    ):
+        with pytest.raises(
+            ValueError, match="render_mode 'human': the line follower draws 'rgb_array' frames only"
+        ):
             make()
 
 
@@ -129,4 +135,4 @@ def test_the_vector_env_draws_each_robot():
     s = venv.sim.state
     for i, frame in enumerate(frames):
         assert body_at(frame, venv.picture, s.x[i], s.y[i])
-    assert not np.array_equal(frames[0], frames[1])          # one went each way
+    assert not np.array_equal(frames[0], frames[1])  # one went each way

@@ -1,5 +1,6 @@
 """hil.gym.sb3: the native vector environment as a Stable-Baselines3 VecEnv,
 held to SB3's own DummyVecEnv over make_vec_env's single environments."""
+
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
@@ -11,8 +12,18 @@ from hil.gym.sb3 import LineFollowerSB3VecEnv
 
 TRACK = "paper-train"
 ID = "hil.gym:hil/LineFollower-v0"
-KEYS = ("time_s", "segments", "error", "seen", "score", "end", "steps", "total_reward",
-        "direction", "TimeLimit.truncated")
+KEYS = (
+    "time_s",
+    "segments",
+    "error",
+    "seen",
+    "score",
+    "end",
+    "steps",
+    "total_reward",
+    "direction",
+    "TimeLimit.truncated",
+)
 
 
 def test_make_vec_env_makes_the_env_with_sb3s_render_mode():
@@ -20,7 +31,7 @@ def test_make_vec_env_makes_the_env_with_sb3s_render_mode():
     try:
         assert isinstance(venv, DummyVecEnv) and venv.render_mode == "rgb_array"
         venv.reset()
-        assert venv.render().shape == (2 * 240, 240, 3)       # SB3 tiles the two frames
+        assert venv.render().shape == (2 * 240, 240, 3)  # SB3 tiles the two frames
     finally:
         venv.close()
 
@@ -37,7 +48,8 @@ def test_the_adapter_runs_the_episodes_of_make_vec_env_step_for_step():
     obs = ours.reset()
     assert np.array_equal(obs, theirs.reset()) and obs.shape == (n, 34) and obs.dtype == np.int8
     assert [r["device_seed"] for r in ours.reset_infos] == [
-        r["device_seed"] for r in theirs.reset_infos]
+        r["device_seed"] for r in theirs.reset_infos
+    ]
     rng = np.random.default_rng(1)
     ends = 0
     for _ in range(1200):
@@ -63,8 +75,9 @@ def test_the_adapter_runs_the_episodes_of_make_vec_env_step_for_step():
 
 
 def test_seeds_options_attributes_and_frames():
-    env = LineFollowerSB3VecEnv(2, track=TRACK, observation="dict", actions="miso9",
-                                render_mode="rgb_array")
+    env = LineFollowerSB3VecEnv(
+        2, track=TRACK, observation="dict", actions="miso9", render_mode="rgb_array"
+    )
     assert env.seed(3) == [3, 4]
     env.set_options({"reverse": True, "device_seed": 9})
     obs = env.reset()
@@ -76,7 +89,7 @@ def test_seeds_options_attributes_and_frames():
     assert env.get_attr("spare") == [1, 1]
     with pytest.raises(ValueError, match="for some robots only: the 2 robots are one simulator"):
         env.set_attr("spare", 2, indices=[0])
-    obs, rewards, dones, infos = env.step(np.array([0, 8]))     # full ahead, full back
+    obs, rewards, dones, infos = env.step(np.array([0, 8]))  # full ahead, full back
     assert rewards[0] > rewards[1] and obs["error"].shape == (2, 1)
     assert env.render().shape == (2 * 240, 240, 3)
     with pytest.raises(RuntimeError, match="without step_async"):
@@ -86,12 +99,20 @@ def test_seeds_options_attributes_and_frames():
 
 def test_ppo_trains_through_the_adapter():
     env = VecMonitor(LineFollowerSB3VecEnv(8, seed=0, track=TRACK, actions="miso9"))
-    model = PPO("MlpPolicy", env, n_steps=256, batch_size=256, n_epochs=2, seed=0,
-                device="cpu", policy_kwargs={"net_arch": [32]})
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=256,
+        batch_size=256,
+        n_epochs=2,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": [32]},
+    )
     model.learn(2048)
     assert model.num_timesteps == 2048
     lengths = [e["l"] for e in model.ep_info_buffer]
-    assert lengths and all(0 < n <= 2048 for n in lengths)      # VecMonitor saw whole episodes
+    assert lengths and all(0 < n <= 2048 for n in lengths)  # VecMonitor saw whole episodes
     action, _ = model.predict(env.reset(), deterministic=True)
     assert action.shape == (8,) and env.action_space.contains(int(action[0]))
     env.close()

@@ -9,6 +9,7 @@ exception, ever. (The damaged MCAP logs' properties are in the logs' tests.)
 
 Examples are few (the suite must stay fast on two cores); Hypothesis draws
 new ones each run, and prints the failing file's content when one breaks."""
+
 from __future__ import annotations
 
 import io
@@ -17,7 +18,6 @@ import math
 import os
 import tempfile
 import tomllib
-import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -34,8 +34,9 @@ from hil.learning.agent_file import AgentFileError, load_agent
 from hil.sweep_spec import load_spec
 
 ROOT = Path(__file__).parents[1]
-PROPERTY = settings(max_examples=30, deadline=None, database=None,
-                    suppress_health_check=[HealthCheck.too_slow])
+PROPERTY = settings(
+    max_examples=30, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow]
+)
 
 # ---- TOML documents, damaged -------------------------------------------------------------
 
@@ -57,7 +58,9 @@ def toml_value(value: Any) -> str:
         return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(value, list):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    return "{" + ", ".join(f"{toml_value(str(k))} = {toml_value(v)}" for k, v in value.items()) + "}"
+    return (
+        "{" + ", ".join(f"{toml_value(str(k))} = {toml_value(v)}" for k, v in value.items()) + "}"
+    )
 
 
 def toml_document(doc: dict) -> str:
@@ -66,17 +69,39 @@ def toml_document(doc: dict) -> str:
 
 scalars = st.one_of(
     st.booleans(),
-    st.integers(min_value=-2**63, max_value=2**63 - 1),
+    st.integers(min_value=-(2**63), max_value=2**63 - 1),
     st.sampled_from([0, 1, -1, 2, 1000, 10**6, 10**9, 2**31, 2**63 - 1]),
     st.floats(allow_nan=True, allow_infinity=True),
     st.sampled_from([0.0, -0.0, 1e-300, 1e300, 0.1, 0.5, 1.0, 100.0, math.nan, math.inf]),
     st.text(st.characters(exclude_categories=("Cs",)), max_size=30),
-    st.sampled_from(["", "\0", "x" * 5000, "paper", "paper-train", "straight", "arc", "../x.toml",
-                     "eps-miso", "sa-mimo", "p", "grid", "random", "a/b.toml"]),
+    st.sampled_from(
+        [
+            "",
+            "\0",
+            "x" * 5000,
+            "paper",
+            "paper-train",
+            "straight",
+            "arc",
+            "../x.toml",
+            "eps-miso",
+            "sa-mimo",
+            "p",
+            "grid",
+            "random",
+            "a/b.toml",
+        ]
+    ),
 )
-toml_values = st.recursive(scalars, lambda inner: st.one_of(
-    st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=4)),
-    max_leaves=12)
+toml_values = st.recursive(
+    scalars,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=4)
+    ),
+    max_leaves=12,
+)
+
+
 class Deep(int):
     """An array nested this deep, written as text (a Python list that deep
     would be too deep for this file's own recursion)."""
@@ -89,7 +114,13 @@ deep = st.integers(min_value=1, max_value=5000).map(Deep)
 def _paths(value: Any, prefix: tuple = ()) -> list[tuple]:
     """Every place in a document: keys of tables, indices of arrays."""
     out = []
-    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    items = (
+        value.items()
+        if isinstance(value, dict)
+        else enumerate(value)
+        if isinstance(value, list)
+        else ()
+    )
     for k, v in items:
         out.append(prefix + (k,))
         out += _paths(v, prefix + (k,))
@@ -99,7 +130,7 @@ def _paths(value: Any, prefix: tuple = ()) -> list[tuple]:
 @st.composite
 def damaged_documents(draw, base: dict) -> dict:
     """`base` with one to four places replaced, removed or given a new key."""
-    doc = json.loads(json.dumps(base))              # a deep copy, of TOML's types
+    doc = json.loads(json.dumps(base))  # a deep copy, of TOML's types
     for _ in range(draw(st.integers(1, 4))):
         places = _paths(doc)
         if not places:
@@ -134,7 +165,7 @@ def damaged_bytes(draw, data: bytes) -> bytes:
         elif action == "insert":
             data[at:at] = draw(st.binary(min_size=1, max_size=8))
         elif action == "cut":
-            del data[at:at + draw(st.integers(1, 16))]
+            del data[at : at + draw(st.integers(1, 16))]
         else:
             del data[at:]
     return bytes(data)
@@ -143,8 +174,10 @@ def damaged_bytes(draw, data: bytes) -> bytes:
 def toml_inputs(base_file: Path):
     """A damaged copy of `base_file`: by document, or by bytes."""
     base = tomllib.loads(base_file.read_text())
-    return st.one_of(damaged_documents(base).map(lambda d: toml_document(d).encode()),
-                     damaged_bytes(base_file.read_bytes()))
+    return st.one_of(
+        damaged_documents(base).map(lambda d: toml_document(d).encode()),
+        damaged_bytes(base_file.read_bytes()),
+    )
 
 
 @contextmanager
@@ -192,8 +225,6 @@ def test_a_damaged_sweep_spec_loads_or_is_one_line(data):
     loads_or_one_line_error(load_spec, data, "spec.toml", ConfigError)
 
 
-
-
 def _load_config(path: Path) -> None:
     """The config file as the command line reads it: every command's options
     given its values (hil.cli.build_parser, which raises ConfigError)."""
@@ -209,12 +240,16 @@ def _load_config(path: Path) -> None:
 
 
 def _config_inputs():
-    text = ('device = "sim"\nrobot = "paper-real"\ntrack = "paper-train"\nlog-dir = "runs"\n'
-            'judge = "truth"\n[eval]\njudge = "markers"\ntrack = "paper-complex"\n'
-            '[train]\nrobot = "paper"\n')
+    text = (
+        'device = "sim"\nrobot = "paper-real"\ntrack = "paper-train"\nlog-dir = "runs"\n'
+        'judge = "truth"\n[eval]\njudge = "markers"\ntrack = "paper-complex"\n'
+        '[train]\nrobot = "paper"\n'
+    )
     base = tomllib.loads(text)
-    return st.one_of(damaged_documents(base).map(lambda d: toml_document(d).encode()),
-                     damaged_bytes(text.encode()))
+    return st.one_of(
+        damaged_documents(base).map(lambda d: toml_document(d).encode()),
+        damaged_bytes(text.encode()),
+    )
 
 
 @PROPERTY
@@ -232,11 +267,21 @@ def _agent_members() -> dict[str, np.ndarray]:
     from hil.learning.curves import EpisodeLog
     from hil.learning.encoding import StateEncoder
     from hil.learning.learners import learner
+
     curve = EpisodeLog(**{name: np.arange(3.0) for name in EpisodeLog.__dataclass_fields__})
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "a.npz"
-        save_agent(Agent(learner("sa-mimo"), StateEncoder(11, False, 0.66), np.full((2, 13, 21), 5.0),
-                         3, {"track": "paper-train"}, TrainingState(3, 99, 0, curve)), path)
+        save_agent(
+            Agent(
+                learner("sa-mimo"),
+                StateEncoder(11, False, 0.66),
+                np.full((2, 13, 21), 5.0),
+                3,
+                {"track": "paper-train"},
+                TrainingState(3, 99, 0, curve),
+            ),
+            path,
+        )
         with np.load(path) as z:
             return {k: z[k] for k in z.files}
 
@@ -244,11 +289,24 @@ def _agent_members() -> dict[str, np.ndarray]:
 MEMBERS = _agent_members()
 arrays = st.one_of(
     st.builds(np.array, scalars.filter(lambda v: not isinstance(v, str) or "\0" not in v)),
-    st.builds(lambda shape, v: np.full(shape, v), st.lists(st.integers(0, 4), max_size=3).map(tuple),
-              st.floats(allow_nan=True)),
-    st.builds(lambda shape: np.zeros(shape, np.int64), st.lists(st.integers(0, 30), max_size=3).map(tuple)),
-    st.sampled_from([np.array("x" * 1000), np.array([1, 2, 3], np.uint8), np.array(2**64 - 1, np.uint64),
-                     np.array([{"a": 1}], dtype=object), np.array(1 + 2j), np.zeros((2, 13, 21), np.float32)]),
+    st.builds(
+        lambda shape, v: np.full(shape, v),
+        st.lists(st.integers(0, 4), max_size=3).map(tuple),
+        st.floats(allow_nan=True),
+    ),
+    st.builds(
+        lambda shape: np.zeros(shape, np.int64), st.lists(st.integers(0, 30), max_size=3).map(tuple)
+    ),
+    st.sampled_from(
+        [
+            np.array("x" * 1000),
+            np.array([1, 2, 3], np.uint8),
+            np.array(2**64 - 1, np.uint64),
+            np.array([{"a": 1}], dtype=object),
+            np.array(1 + 2j),
+            np.zeros((2, 13, 21), np.float32),
+        ]
+    ),
 )
 
 
@@ -279,9 +337,16 @@ def test_the_strategies_start_from_files_that_load():
     load_track(ROOT / "tests" / "tracks" / "open-course.toml")
     load_profile(ROOT / "devices" / "world" / "profiles" / "builtin" / "paper-real.toml")
     load_spec(ROOT / "docs" / "examples" / "sweep-small.toml")
-    with written(toml_document(tomllib.loads(
-            (ROOT / "tests" / "tracks" / "open-course.toml").read_text())).encode(), "t.toml") as path:
-        assert load_track(path).segments == load_track(ROOT / "tests" / "tracks" / "open-course.toml").segments
+    with written(
+        toml_document(
+            tomllib.loads((ROOT / "tests" / "tracks" / "open-course.toml").read_text())
+        ).encode(),
+        "t.toml",
+    ) as path:
+        assert (
+            load_track(path).segments
+            == load_track(ROOT / "tests" / "tracks" / "open-course.toml").segments
+        )
     buf = io.BytesIO()
     np.savez(buf, **MEMBERS)
     with written(buf.getvalue(), "a.npz") as path:

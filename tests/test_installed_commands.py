@@ -5,6 +5,7 @@ The terminal UI runs under a real pseudo-terminal: Textual's run_test would
 run the app in this process, where a stylesheet missing from the install
 never gets read from the install's own folder.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,20 +35,25 @@ SLOW_S = 600
 
 def hil() -> str:
     if not HIL.is_file():
-        pytest.fail(f"no {HIL}: the tests run against an install of hil, as the README's test"
-                    " command makes", pytrace=False)
+        pytest.fail(
+            f"no {HIL}: the tests run against an install of hil, as the README's test"
+            " command makes",
+            pytrace=False,
+        )
     return str(HIL)
 
 
 def subcommands() -> list[str]:
     from hil.cli import build_parser
+
     (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
     return list(sub.choices)
 
 
 def test_the_installed_script_starts(tmp_path):
-    done = subprocess.run([hil(), "--help"], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=SLOW_S, check=False)
+    done = subprocess.run(
+        [hil(), "--help"], cwd=tmp_path, capture_output=True, text=True, timeout=SLOW_S, check=False
+    )
     assert done.returncode == 0 and done.stderr == "", done.stderr
     assert done.stdout.startswith("usage: hil "), done.stdout
 
@@ -63,13 +69,21 @@ def test_every_command_helps_through_the_installed_script(monkeypatch, capsys):
         with pytest.raises(SystemExit) as exited:
             runpy.run_path(hil(), run_name="__main__")
         out, err = capsys.readouterr()
-        assert exited.value.code == 0 and err == "", f"hil {name} --help: {exited.value.code}\n{err}"
+        assert exited.value.code == 0 and err == "", (
+            f"hil {name} --help: {exited.value.code}\n{err}"
+        )
         assert out.startswith(f"usage: hil {name} "), f"hil {name} --help:\n{out}"
 
 
 def test_eval_runs_a_try_from_the_installed_script(tmp_path):
-    done = subprocess.run([hil(), "eval", "--tries", "1"], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=SLOW_S, check=False)
+    done = subprocess.run(
+        [hil(), "eval", "--tries", "1"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=SLOW_S,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr, done.stderr
     lines = done.stdout.splitlines()
@@ -79,7 +93,7 @@ def test_eval_runs_a_try_from_the_installed_script(tmp_path):
     assert row[0] == "1" and len(row) == len(lines[header[0]].split()) - 1, done.stdout
     # the table's score is the best of one try (the header's "time [s]" is two words)
     assert f"best score {row[4]} (try 1 of 1)" in done.stdout, done.stdout
-    assert len(list((tmp_path / "runs").glob("*.mcap"))) == 1     # and it recorded the try
+    assert len(list((tmp_path / "runs").glob("*.mcap"))) == 1  # and it recorded the try
 
 
 class Terminal:
@@ -100,7 +114,7 @@ class Terminal:
             return
         try:
             chunk = os.read(self.master, 65536)
-        except OSError:                   # EIO: every process holding the terminal has ended
+        except OSError:  # EIO: every process holding the terminal has ended
             chunk = b""
         self.written += chunk
         self.closed = not chunk
@@ -117,19 +131,28 @@ class Terminal:
 def test_tui_shows_its_main_screen_and_quits_from_the_installed_script(tmp_path):
     terminal = Terminal()
     env = {**os.environ, "TERM": "xterm-256color", "COLUMNS": str(COLUMNS), "LINES": str(ROWS)}
-    tui = subprocess.Popen([hil(), "tui", "--no-log"], cwd=tmp_path, env=env,
-                           stdin=terminal.slave, stdout=terminal.slave, stderr=terminal.slave,
-                           start_new_session=True)
-    os.close(terminal.slave)                    # the child's only: EIO once it has gone
+    tui = subprocess.Popen(
+        [hil(), "tui", "--no-log"],
+        cwd=tmp_path,
+        env=env,
+        stdin=terminal.slave,
+        stdout=terminal.slave,
+        stderr=terminal.slave,
+        start_new_session=True,
+    )
+    os.close(terminal.slave)  # the child's only: EIO once it has gone
     try:
-        shown = terminal.wait_for(lambda: all(t in terminal.text for t in MAIN_SCREEN)
-                                  or tui.poll() is not None, SLOW_S)
+        shown = terminal.wait_for(
+            lambda: all(t in terminal.text for t in MAIN_SCREEN) or tui.poll() is not None, SLOW_S
+        )
         assert shown and tui.poll() is None, (
-            f"hil tui did not show its main screen (status {tui.poll()}):\n{terminal.text[-3000:]}")
+            f"hil tui did not show its main screen (status {tui.poll()}):\n{terminal.text[-3000:]}"
+        )
         os.write(terminal.master, b"q")
-        assert terminal.wait_for(lambda: tui.poll() is not None, 60), \
+        assert terminal.wait_for(lambda: tui.poll() is not None, 60), (
             f"hil tui did not quit on q:\n{terminal.text[-3000:]}"
-        terminal.wait_for(lambda: terminal.closed, 10)   # what it wrote on its way out
+        )
+        terminal.wait_for(lambda: terminal.closed, 10)  # what it wrote on its way out
     finally:
         if tui.poll() is None:
             tui.kill()

@@ -9,6 +9,7 @@ file, the firmware's sources and Makefile), so a file added later is checked
 without anyone remembering to list it. Only what a build or a run leaves
 beside the sources (caches, build folders, hidden files) is left out.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -46,8 +47,9 @@ def package_files() -> list[str]:
     for package in PACKAGES:
         for folder, subfolders, files in os.walk(ROOT / package):
             subfolders[:] = [d for d in subfolders if not is_artefact(d)]
-            found += [(Path(folder) / f).relative_to(ROOT).as_posix()
-                      for f in files if not is_artefact(f)]
+            found += [
+                (Path(folder) / f).relative_to(ROOT).as_posix() for f in files if not is_artefact(f)
+            ]
     return sorted(found)
 
 
@@ -62,11 +64,30 @@ def wheel(tmp_path_factory) -> Iterator[zipfile.ZipFile]:
     for name in ("pyproject.toml", PYPROJECT["project"]["readme"]):
         shutil.copy2(ROOT / name, source / name)
     for package in PACKAGES:
-        shutil.copytree(ROOT / package, source / package,
-                        ignore=lambda _, names: [n for n in names if is_artefact(n)])
-    done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
-                           "--no-index", "-q", "-w", str(top / "dist"), str(source)],
-                          capture_output=True, text=True, timeout=600, check=False)
+        shutil.copytree(
+            ROOT / package,
+            source / package,
+            ignore=lambda _, names: [n for n in names if is_artefact(n)],
+        )
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "-q",
+            "-w",
+            str(top / "dist"),
+            str(source),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
     assert done.returncode == 0, f"pip wheel failed:\n{done.stdout}{done.stderr}"
     (built,) = (top / "dist").glob("hil-*.whl")
     with zipfile.ZipFile(built) as archive:
@@ -77,6 +98,7 @@ def test_the_walk_finds_the_data_files_the_code_reads():
     # the two kinds the walk must not lose: the TUI's stylesheet (the file
     # issue 27 found missing) as the app names it, and the firmware's sources
     from tui.app import ViewsApp
+
     files = package_files()
     assert f"tui/{ViewsApp.CSS_PATH}" in files
     assert "devices/firmware/Makefile" in files and "devices/firmware/src/main.c" in files
@@ -87,10 +109,13 @@ def test_the_wheel_holds_every_file_of_the_packages(wheel):
     shipped = set(wheel.namelist())
     missing = [f for f in package_files() if f not in shipped]
     data = [f for f in missing if not f.endswith(".py")]
-    assert not data, (f"the wheel lacks {', '.join(data)}: list them in pyproject.toml's"
-                      " [tool.setuptools.package-data]")
-    assert not missing, (f"the wheel lacks {', '.join(missing)}: is their folder a package"
-                         " (an __init__.py)?")
+    assert not data, (
+        f"the wheel lacks {', '.join(data)}: list them in pyproject.toml's"
+        " [tool.setuptools.package-data]"
+    )
+    assert not missing, (
+        f"the wheel lacks {', '.join(missing)}: is their folder a package (an __init__.py)?"
+    )
 
 
 def installed_from() -> tuple[bool, Path | None]:
@@ -98,8 +123,11 @@ def installed_from() -> tuple[bool, Path | None]:
     try:
         dist = distribution("hil")
     except PackageNotFoundError:
-        pytest.fail("hil is not installed: the README's test command installs it"
-                    " (pip install '.[test]') and tests that install", pytrace=False)
+        pytest.fail(
+            "hil is not installed: the README's test command installs it"
+            " (pip install '.[test]') and tests that install",
+            pytrace=False,
+        )
     direct = json.loads(dist.read_text("direct_url.json") or "{}")
     if not direct.get("dir_info", {}).get("editable", False):
         return False, None
@@ -113,7 +141,8 @@ def imported_from(package: str) -> Path:
     module = importlib.import_module(package)
     assert module.__file__ is not None, (
         f"{package} is a namespace package from {list(module.__path__)}: a folder named"
-        f" {package} shadows the installed package; rename it")
+        f" {package} shadows the installed package; rename it"
+    )
     return Path(module.__file__).resolve().parent
 
 
@@ -122,32 +151,41 @@ def test_the_packages_under_test_are_the_installed_ones():
     if editable:
         assert os.environ.get(REQUIRE_WHEEL) != "1", (
             f"{REQUIRE_WHEEL}=1 and hil is an editable install of {source}: CI tests the wheel,"
-            " installed with pip install '.[test]' (not -e)")
+            " installed with pip install '.[test]' (not -e)"
+        )
         for package in PACKAGES:
             where = imported_from(package)
             assert where == ROOT / package, (
                 f"{package} imported from {where}, not this checkout's {ROOT / package}"
-                f" (hil is an editable install of {source})")
+                f" (hil is an editable install of {source})"
+            )
         return
     site = Path(distribution("hil").locate_file("")).resolve()
     # pip's build leaves hil.egg-info in the checkout: with the checkout on
     # sys.path, that is the distribution found, and the checkout its folder
     assert site != ROOT, (
         "hil's metadata was found in the checkout itself (hil.egg-info), so the checkout is on"
-        " sys.path: run the tests as the README does, `python -P -m pytest`")
+        " sys.path: run the tests as the README does, `python -P -m pytest`"
+    )
     for package in PACKAGES:
         where = imported_from(package)
         assert where == site / package, (
             f"{package} imported from {where}, not from the installed {site / package}: run"
             " the tests as the README does, `python -P -m pytest` (-P keeps the checkout off"
-            " sys.path)")
+            " sys.path)"
+        )
     # and the install is this checkout's, not an older one: else the suite
     # would test code that is not the code beside it
-    differ = [f for f in package_files()
-              if not (site / f).is_file() or (site / f).read_bytes() != (ROOT / f).read_bytes()]
-    assert not differ, (f"the installed hil ({site}) differs from this checkout in"
-                        f" {', '.join(differ[:5])}{' ...' if len(differ) > 5 else ''}:"
-                        " reinstall it, pip install '.[test]'")
+    differ = [
+        f
+        for f in package_files()
+        if not (site / f).is_file() or (site / f).read_bytes() != (ROOT / f).read_bytes()
+    ]
+    assert not differ, (
+        f"the installed hil ({site}) differs from this checkout in"
+        f" {', '.join(differ[:5])}{' ...' if len(differ) > 5 else ''}:"
+        " reinstall it, pip install '.[test]'"
+    )
 
 
 def test_ci_requires_the_wheel_for_the_readmes_test_command():
@@ -155,4 +193,4 @@ def test_ci_requires_the_wheel_for_the_readmes_test_command():
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     (runs,) = [i for i, line in enumerate(ci) if "-m pytest" in line and not line.startswith("#")]
     assert ci.index(f"export {REQUIRE_WHEEL}=1") < runs
-    assert ci.index("python3 -m venv --clear .venv") < runs      # a fresh venv
+    assert ci.index("python3 -m venv --clear .venv") < runs  # a fresh venv

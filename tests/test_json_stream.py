@@ -1,15 +1,16 @@
 """hil.json_stream: a document written field by field, its long lists item by
 item; and `hil replay --json` on a training log, which lists every episode
 logged without frames through it."""
+
 import io
 import json
 import math
 
 import numpy as np
+from test_log_streaming import train_log
 
 from hil.cli import main
 from hil.json_stream import Streamed, write_document
-from test_log_streaming import train_log
 
 
 def written(fields) -> str:
@@ -20,9 +21,15 @@ def written(fields) -> str:
 
 def test_the_document_is_the_fields_in_order_with_the_streamed_lists_as_lists():
     items = ({"episode": k, "score": k / 3} for k in range(5))
-    text = written([("log", "a.mcap"), ("metadata", {"run": {"seed": 1}, "tags": [1, 2]}),
-                    ("episodes", Streamed(items)), ("empty", Streamed(iter(()))),
-                    ("all_match", True)])
+    text = written(
+        [
+            ("log", "a.mcap"),
+            ("metadata", {"run": {"seed": 1}, "tags": [1, 2]}),
+            ("episodes", Streamed(items)),
+            ("empty", Streamed(iter(()))),
+            ("all_match", True),
+        ]
+    )
     doc = json.loads(text)
     assert list(doc) == ["log", "metadata", "episodes", "empty", "all_match"]
     assert doc["episodes"] == [{"episode": k, "score": k / 3} for k in range(5)]
@@ -34,8 +41,12 @@ def test_the_document_is_the_fields_in_order_with_the_streamed_lists_as_lists():
 
 
 def test_it_writes_what_json_dumps_writes_for_the_same_values():
-    values = {"nan": math.nan, "text": "vitesse \u00e9lev\u00e9e", "nested": [[1.5, None]],
-              "big": 1e16}
+    values = {
+        "nan": math.nan,
+        "text": "vitesse \u00e9lev\u00e9e",
+        "nested": [[1.5, None]],
+        "big": 1e16,
+    }
     fields = [(k, v) for k, v in values.items()] + [("list", Streamed([values]))]
     doc = json.loads(written(fields))
     reference = json.loads(json.dumps({**values, "list": [values]}, indent=2))
@@ -60,4 +71,7 @@ def test_replay_json_lists_every_episode_logged_without_frames(tmp_path, capsys)
     assert not with_frames & set(without)
     assert sorted(with_frames | set(without)) == list(range(1, 61))
     assert len(without) == len(set(without))
-    assert doc["all_match"] is True and np.isfinite([e["score"] for e in doc["episodes_without_frames"]]).all()
+    assert (
+        doc["all_match"] is True
+        and np.isfinite([e["score"] for e in doc["episodes_without_frames"]]).all()
+    )

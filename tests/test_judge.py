@@ -2,6 +2,7 @@
 markers as an observation, the off-course and stall ends, the operator's
 verdict. Frames are made by hand, so every number here is worked out in the
 comments."""
+
 import io
 import json
 import math
@@ -9,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from gates import gates_crossed
 
 from devices.device import MARKER_LEFT, GroundTruth, SensorFrame
 from devices.world.profiles import default_profile
@@ -22,24 +24,30 @@ from hil.referee import ask_segments
 from hil.replay import rules_of
 from hil.rules import STALL_AFTER_S, ArrayGeometry, EpisodeRules
 from logs.reader import LogContents
-from gates import gates_crossed
 
 # an array of 3 sensors 10 mm apart, 0.10 m ahead of M: reach = hypot(0.10, 0.01)
 GEOMETRY = ArrayGeometry(np.array([0.01, 0.0, -0.01]), 0.10)
-CENTRE = 0b010                         # the middle sensor on the line: e = 0
+CENTRE = 0b010  # the middle sensor on the line: e = 0
 TS = 0.01
 
 
 def rules(judge="truth", **kw) -> EpisodeRules:
-    values = dict(segments=3, time_limit_s=60.0, max_speed_m_s=1.0, judge=judge,
-                  boundaries_m=((1.0, 2.0, 3.0), (0.5, 2.5, 3.0)), off_course_m=0.2,
-                  stall_after_s=STALL_AFTER_S)
+    values = dict(
+        segments=3,
+        time_limit_s=60.0,
+        max_speed_m_s=1.0,
+        judge=judge,
+        boundaries_m=((1.0, 2.0, 3.0), (0.5, 2.5, 3.0)),
+        off_course_m=0.2,
+        stall_after_s=STALL_AFTER_S,
+    )
     values.update(kw)
     return EpisodeRules.make(**values)
 
 
-def frame(k: int, progress: float, off: float = 0.0, markers: int = 0,
-          truth: bool = True) -> SensorFrame:
+def frame(
+    k: int, progress: float, off: float = 0.0, markers: int = 0, truth: bool = True
+) -> SensorFrame:
     gt = GroundTruth(0.0, 0.0, 0.0, progress, off) if truth else None
     return SensorFrame(k, k * TS, CENTRE, markers, gt)
 
@@ -65,7 +73,7 @@ def test_truth_credits_a_segment_when_the_array_passes_its_end():
 
 
 def test_a_lap_is_complete_when_the_array_passes_the_goal_and_the_markers_are_only_observed():
-    progress = [0.1 * k for k in range(40)]          # 0.1 m per 10 ms
+    progress = [0.1 * k for k in range(40)]  # 0.1 m per 10 ms
     j = drive(Judge(rules(), GEOMETRY), progress)
     r = j.result("ccw")
     # the array reaches 3.0 at frame 30, t = 0.30 s
@@ -109,7 +117,7 @@ def test_without_ground_truth_the_truth_judge_falls_back_to_the_markers():
 
 def test_leaving_the_course_ends_the_try():
     j = drive(Judge(rules(), GEOMETRY), [0.0, 0.1, 0.2, 0.3], off=[0.0, 0.1, 0.2, 0.21])
-    assert j.end == "off-course" and j.steps == 3          # 0.20 is on, 0.21 is off
+    assert j.end == "off-course" and j.steps == 3  # 0.20 is on, 0.21 is off
 
 
 def test_the_off_course_distance_is_beyond_the_farthest_an_array_seeing_its_line_can_be():
@@ -133,27 +141,40 @@ def _logged(rules_values: dict, geometry: ArrayGeometry) -> LogContents:
     """A log holding these rules' metadata, as the recorder stores it: text as
     it is, everything else as JSON."""
     values = {**rules_values, "lateral_m": geometry.lateral_m.tolist(), "ahead_m": geometry.ahead_m}
-    return LogContents(Path("run.mcap"), metadata={"rules": {
-        k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}})
+    return LogContents(
+        Path("run.mcap"),
+        metadata={
+            "rules": {k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}
+        },
+    )
 
 
 def test_rules_come_back_from_a_logs_metadata_as_they_were_recorded():
-    track = Track("two", "", (Segment("straight", 1.0), Segment("straight", 0.5)), Pose(0, 0, 0),
-                  closed=False)
+    track = Track(
+        "two", "", (Segment("straight", 1.0), Segment("straight", 0.5)), Pose(0, 0, 0), closed=False
+    )
     recorded = EpisodeRules.for_run(track, default_profile(), judge="truth")
     rules, geometry = rules_of(_logged(recorded.as_dict(), GEOMETRY))
     assert rules == recorded and rules.judge == "truth" and rules.credits_truth
     assert rules.boundaries_m.shape == (2, 2)
-    assert rules.boundaries_m.tolist() == [list(track.boundaries_m(False)),
-                                           list(track.boundaries_m(True))]
+    assert rules.boundaries_m.tolist() == [
+        list(track.boundaries_m(False)),
+        list(track.boundaries_m(True)),
+    ]
     assert geometry.lateral_m.tolist() == [0.01, 0.0, -0.01] and geometry.ahead_m == 0.10
     operator = rules_of(_logged(recorded.judged_by("operator").as_dict(), GEOMETRY))[0]
     assert operator.judge == "operator" and not operator.credits_truth and operator != recorded
 
 
 def test_a_log_from_before_the_judge_and_the_newer_ends_restores_with_them_off():
-    old = {"segments": 3, "time_limit_s": 60.0, "max_speed_m_s": 1.0, "line_lost_after_s": 0.05,
-           "wrong_way_m": 0.1, "marker_spacing_m": 0.05}
+    old = {
+        "segments": 3,
+        "time_limit_s": 60.0,
+        "max_speed_m_s": 1.0,
+        "line_lost_after_s": 0.05,
+        "wrong_way_m": 0.1,
+        "marker_spacing_m": 0.05,
+    }
     rules, _ = rules_of(_logged(old, GEOMETRY))
     assert (rules.judge, rules.off_course_m, rules.stall_after_s) == ("markers", 0.0, 0.0)
     assert rules.boundaries_m.shape == (2, 0) and not rules.credits_truth
@@ -187,6 +208,7 @@ def test_the_terminal_referee_asks_until_it_gets_a_count():
 
 def test_truth_needs_a_device_that_sends_it():
     from devices.device import DeviceInfo
+
     real = DeviceInfo("serial", "robot", 32, 0.01, ground_truth=False)
     assert choose_judge(None, real) == "markers"
     with pytest.raises(JudgeError, match="sends none"):
@@ -203,9 +225,16 @@ def test_pd_on_a_square_with_tight_corners_is_credited_its_true_segments(profile
     dev = SimDevice(profile, track)
     dev.open()
     seen = []
-    r = run_episode(dev, make_pd(profile.ts_s, base=0.3), EpisodeRules.for_run(track, profile),
-                    ArrayGeometry.of(profile), False, 0, "ccw",
-                    lambda f, c, s, rew: seen.append(f.truth.progress_m))
+    r = run_episode(
+        dev,
+        make_pd(profile.ts_s, base=0.3),
+        EpisodeRules.for_run(track, profile),
+        ArrayGeometry.of(profile),
+        False,
+        0,
+        "ccw",
+        lambda f, c, s, rew: seen.append(f.truth.progress_m),
+    )
     front = np.maximum.accumulate(np.array(seen))
     assert (r.end, r.truth_segments, r.segments) == ("complete", 8, 8)
     # it ended on the first frame whose array passed the goal line, and each
@@ -218,9 +247,16 @@ def run_with_poses(profile, track, controller, reverse: bool):
     dev = SimDevice(profile, track)
     dev.open()
     poses = []
-    r = run_episode(dev, controller, EpisodeRules.for_run(track, profile),
-                    ArrayGeometry.of(profile), reverse, 0, track.direction_label(reverse),
-                    lambda f, c, s, rew: poses.append((f.truth.x, f.truth.y, f.truth.heading)))
+    r = run_episode(
+        dev,
+        controller,
+        EpisodeRules.for_run(track, profile),
+        ArrayGeometry.of(profile),
+        reverse,
+        0,
+        track.direction_label(reverse),
+        lambda f, c, s, rew: poses.append((f.truth.x, f.truth.y, f.truth.heading)),
+    )
     return r, poses
 
 
@@ -228,12 +264,17 @@ def run_with_poses(profile, track, controller, reverse: bool):
 @pytest.mark.parametrize("base", [0.3, 1.0])
 def test_the_credited_segments_are_the_gates_a_referee_would_see_crossed(profile, reverse, base):
     # an open course: a 10 cm corner, an S of 15 cm, a 20 cm hairpin, a straight
-    seg = (Segment("straight", 0.8), Segment("arc", math.pi * 0.1 / 2, 0.1, math.pi / 2),
-           Segment("straight", 0.3), Segment("arc", math.pi * 0.15 / 2, 0.15, -math.pi / 2),
-           Segment("straight", 0.3), Segment("arc", math.pi * 0.2, 0.2, math.pi),
-           Segment("straight", 0.5))
+    seg = (
+        Segment("straight", 0.8),
+        Segment("arc", math.pi * 0.1 / 2, 0.1, math.pi / 2),
+        Segment("straight", 0.3),
+        Segment("arc", math.pi * 0.15 / 2, 0.15, -math.pi / 2),
+        Segment("straight", 0.3),
+        Segment("arc", math.pi * 0.2, 0.2, math.pi),
+        Segment("straight", 0.5),
+    )
     track = Track("s-hairpin", "", seg, Pose(0, 0, 0), closed=False, time_limit_s=30)
-    assert track.boundary_poses()[-1].heading == pytest.approx(math.pi)   # +90 - 90 + 180 degrees
+    assert track.boundary_poses()[-1].heading == pytest.approx(math.pi)  # +90 - 90 + 180 degrees
     r, poses = run_with_poses(profile, track, make_pd(profile.ts_s, base=base), reverse)
     assert r.segments == gates_crossed(track, reverse, poses, profile.array_ahead_of_com_m)
     assert r.end == "complete"
@@ -242,6 +283,7 @@ def test_the_credited_segments_are_the_gates_a_referee_would_see_crossed(profile
 
 def test_hil_eval_judges_a_robot_without_ground_truth_by_its_markers(capsys):
     from hil.cli import main
+
     argv = ["eval", "--track", "paper-train", "--tries", "1", "--no-log"]
     assert main(argv + ["--device", "mock:blind", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
@@ -253,27 +295,54 @@ def test_hil_eval_judges_a_robot_without_ground_truth_by_its_markers(capsys):
 
 def test_hil_eval_asks_the_operator_on_its_terminal(capsys, monkeypatch):
     from hil.cli import main
+
     monkeypatch.setattr("sys.stdin", io.StringIO("3\n8\n"))
-    argv = ["eval", "--track", "paper-train", "--tries", "2", "--no-log", "--judge", "operator",
-            "--json"]
+    argv = [
+        "eval",
+        "--track",
+        "paper-train",
+        "--tries",
+        "2",
+        "--no-log",
+        "--judge",
+        "operator",
+        "--json",
+    ]
     assert main(argv) == 0
     out = capsys.readouterr()
     tries = json.loads(out.out)["tries"]
     assert [(t["judge"], t["segments"]) for t in tries] == [("operator", 3), ("operator", 8)]
     assert tries[1]["end"] == "complete"
     assert out.err.count("Segments completed, 0-8") == 2
-    monkeypatch.setattr("sys.stdin", io.StringIO(""))         # nobody there: no verdict
+    monkeypatch.setattr("sys.stdin", io.StringIO(""))  # nobody there: no verdict
     assert main(argv) == 2
     assert "no answer for try 1" in capsys.readouterr().err
 
 
-def test_a_log_judged_by_an_operator_replays_with_the_operators_counts(capsys, monkeypatch,
-                                                                     tmp_path):
+def test_a_log_judged_by_an_operator_replays_with_the_operators_counts(
+    capsys, monkeypatch, tmp_path
+):
     from hil.cli import main
+
     monkeypatch.setattr("sys.stdin", io.StringIO("5\n"))
     log = tmp_path / "op.mcap"
-    assert main(["eval", "--track", "paper-train", "--tries", "1", "--judge", "operator",
-                 "--log", str(log), "--json"]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--track",
+                "paper-train",
+                "--tries",
+                "1",
+                "--judge",
+                "operator",
+                "--log",
+                str(log),
+                "--json",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     assert main(["replay", str(log), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
@@ -288,10 +357,13 @@ def test_a_log_recorded_before_the_judge_replays_as_it_was_judged(capsys):
     progress: its rules restore with the markers judge and without those
     ends, so every episode recomputes to what was recorded."""
     from hil.cli import main
+
     log = Path(__file__).parent / "recorded" / "before-the-judge.mcap"
     assert main(["replay", str(log), "--json"]) == 0
     episodes = json.loads(capsys.readouterr().out)["episodes"]
-    assert [(e["segments"], e["end"], e["matches"]) for e in episodes] == [(8, "complete", True)] * 2
+    assert [(e["segments"], e["end"], e["matches"]) for e in episodes] == [
+        (8, "complete", True)
+    ] * 2
 
 
 # Run in a fresh interpreter: there nothing has loaded the compiled kernels yet.
@@ -330,8 +402,14 @@ def test_the_kernels_are_loaded_before_the_robot_sends_its_first_frame():
     # watchdog: the first command must follow the first frame within a sample.
     import subprocess
     import sys
+
     # -P: from the checkout's folder, the installed packages all the same (the README's way)
-    out = subprocess.run([sys.executable, "-P", "-c", FIRST_FRAME_CHECK], capture_output=True,
-                         text=True, timeout=300, cwd=Path(__file__).parent.parent)
+    out = subprocess.run(
+        [sys.executable, "-P", "-c", FIRST_FRAME_CHECK],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=Path(__file__).parent.parent,
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["[True,", "True,", "True,", "True,", "True]", "True"]

@@ -14,6 +14,7 @@ Default geometry (devices/world/profiles/builtin/paper.toml), used throughout:
     w_max = 600 RPM = 10 rev/s = 20 pi rad/s = 62.8319 rad/s,
     v_max = r w_max = 0.5 pi m/s = 1.5708 m/s, v_max Ts = 5 pi mm = 15.708 mm.
 """
+
 import math
 
 import numpy as np
@@ -23,15 +24,22 @@ from devices.world.profiles import default_profile
 from devices.world.sim.kinematics import Geometry, exact_step, paper_step
 
 A, D, R, TS = 0.25, 0.10, 0.025, 0.01
-W = 20 * math.pi                      # 600 RPM in rad/s
+W = 20 * math.pi  # 600 RPM in rad/s
 G = Geometry(track_m=A, com_ahead_m=D, wheel_radius_m=R)
 MODELS = [exact_step, paper_step]
 
 
 def step(model, x, y, delta, wl, wr, ts=TS):
     """One step of one robot, as floats."""
-    out = model(np.array([x], float), np.array([y], float), np.array([delta], float),
-                np.array([wl], float), np.array([wr], float), G, ts)
+    out = model(
+        np.array([x], float),
+        np.array([y], float),
+        np.array([delta], float),
+        np.array([wl], float),
+        np.array([wr], float),
+        G,
+        ts,
+    )
     return tuple(float(v[0]) for v in out)
 
 
@@ -66,11 +74,13 @@ def rotate_about(p, centre, angle):
 def test_hand_numbers_are_the_default_profile():
     p = default_profile()
     assert (p.width_m, p.com_ahead_of_axle_m, p.wheel_radius_m, p.ts_s) == pytest.approx(
-        (A, D, R, TS), abs=1e-12)
+        (A, D, R, TS), abs=1e-12
+    )
     assert p.max_wheel_speed_rad_s == pytest.approx(W, abs=1e-12)
 
 
 # -- straight line ---------------------------------------------------------
+
 
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("delta", [0.0, math.pi / 6, math.pi / 2, -2.0, math.pi])
@@ -171,12 +181,15 @@ def test_exact_pivot_turns_about_the_stopped_wheel():
     poses = run(exact_step, x0, y0, d0, 0.0, W, 100)
     for k, (x, y, h) in enumerate(poses):
         assert h == pytest.approx(d0 + k * PIVOT, abs=1e-13)
-        np.testing.assert_allclose([x, y], rotate_about([x0, y0], lw, k * PIVOT), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(
+            [x, y], rotate_about([x0, y0], lw, k * PIVOT), rtol=0, atol=1e-14
+        )
         np.testing.assert_allclose(left_wheel(x, y, h), lw, rtol=0, atol=1e-14)
     assert C == pytest.approx(0.16007810593582122, abs=1e-15)
-    assert math.hypot(poses[1, 0] - x0, poses[1, 1] - y0) == pytest.approx(0.010056349638466357,
-                                                                           abs=1e-15)
-    assert np.allclose(poses[100, :2], [x0, y0], rtol=0, atol=1e-13)     # one full turn
+    assert math.hypot(poses[1, 0] - x0, poses[1, 1] - y0) == pytest.approx(
+        0.010056349638466357, abs=1e-15
+    )
+    assert np.allclose(poses[100, :2], [x0, y0], rtol=0, atol=1e-13)  # one full turn
 
 
 def test_exact_pivot_about_the_right_wheel_turns_clockwise():
@@ -197,7 +210,7 @@ def exact_pivot_error(w_fast, ts):
     """
     alpha = R * w_fast * ts / A
     gamma = math.atan2(2 * D, A)
-    tx, ty = -A / 2 + C * math.cos(gamma + alpha), C * math.sin(gamma + alpha)   # M' - P
+    tx, ty = -A / 2 + C * math.cos(gamma + alpha), C * math.sin(gamma + alpha)  # M' - P
     beta = math.atan2(-tx, ty)
     return 2 * math.hypot(tx, ty) * math.sin(abs(beta - alpha) / 2)
 
@@ -246,10 +259,19 @@ def lateral_error(wl, wr, ts=TS):
     return e if abs(wr) >= abs(wl) else -e
 
 
-@pytest.mark.parametrize("wl, wr, mm", [
-    (0.0, W, -0.24674), (0.5 * W, W, 0.061685), (0.75 * W, W, 0.077106),
-    (W, 0.5 * W, -0.061685), (W, 0.0, 0.24674),
-    (-0.5 * W, -W, 0.061685), (0.0, -W, -0.24674), (-W, 0.0, 0.24674)])
+@pytest.mark.parametrize(
+    "wl, wr, mm",
+    [
+        (0.0, W, -0.24674),
+        (0.5 * W, W, 0.061685),
+        (0.75 * W, W, 0.077106),
+        (W, 0.5 * W, -0.061685),
+        (W, 0.0, 0.24674),
+        (-0.5 * W, -W, 0.061685),
+        (0.0, -W, -0.24674),
+        (-W, 0.0, 0.24674),
+    ],
+)
 def test_paper_forward_and_backward_error_is_the_hand_derived_sideways_drift(wl, wr, mm):
     assert lateral_error(wl, wr) * 1e3 == pytest.approx(mm, abs=1e-6)
     delta = 0.6
@@ -269,8 +291,8 @@ def test_paper_error_cancels_at_second_order_when_w_r_is_three_w_l():
         xe, ye, _ = step(exact_step, 0.0, 0.0, 0.0, W / 3, W, ts)
         xp, yp, _ = step(paper_step, 0.0, 0.0, 0.0, W / 3, W, ts)
         errors.append(math.hypot(xp - xe, yp - ye))
-    assert errors[0] < 0.02 * 0.24674e-3          # far under the pivot's 0.247 mm
-    assert errors[0] / errors[1] == pytest.approx(8.0, abs=0.3)   # third order
+    assert errors[0] < 0.02 * 0.24674e-3  # far under the pivot's 0.247 mm
+    assert errors[0] / errors[1] == pytest.approx(8.0, abs=0.3)  # third order
 
 
 # -- constant-radius arc -----------------------------------------------------
@@ -325,10 +347,11 @@ def test_paper_arc_drift_from_the_circle():
     gap = np.hypot(paper[:, 0] - exact[:, 0], paper[:, 1] - exact[:, 1])
     assert gap[100] == pytest.approx(2 * shift, rel=0.02)
     assert gap.max() == pytest.approx(2 * shift, rel=0.02)
-    assert gap[200] < 0.02 * shift                  # a full turn: back together
+    assert gap[200] < 0.02 * shift  # a full turn: back together
 
 
 # -- arrays, symmetry, reversal ----------------------------------------------
+
 
 def random_batch(n=64, seed=7):
     rng = np.random.default_rng(seed)
@@ -348,7 +371,9 @@ def test_a_batch_equals_single_calls(model):
     bx, by, bh = model(x, y, delta, wl, wr, G, TS)
     assert bx.shape == by.shape == bh.shape == (64,)
     for i in range(64):
-        sx, sy, sh = model(x[i:i + 1], y[i:i + 1], delta[i:i + 1], wl[i:i + 1], wr[i:i + 1], G, TS)
+        sx, sy, sh = model(
+            x[i : i + 1], y[i : i + 1], delta[i : i + 1], wl[i : i + 1], wr[i : i + 1], G, TS
+        )
         assert (bx[i], by[i], bh[i]) == pytest.approx((sx[0], sy[0], sh[0]), rel=0, abs=1e-15)
 
 
@@ -375,7 +400,7 @@ def test_swapping_the_wheels_mirrors_the_motion(model):
 def test_exact_is_time_reversible():
     x, y, delta, wl, wr = random_batch()
     x1, y1, h1 = exact_step(x, y, delta, wl, wr, G, TS)
-    assert np.abs(np.hypot(x1 - x, y1 - y)).max() > 0.005        # it did move
+    assert np.abs(np.hypot(x1 - x, y1 - y)).max() > 0.005  # it did move
     x2, y2, h2 = exact_step(x1, y1, h1, -wl, -wr, G, TS)
     np.testing.assert_allclose(x2, x, rtol=0, atol=1e-14)
     np.testing.assert_allclose(y2, y, rtol=0, atol=1e-14)

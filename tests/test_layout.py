@@ -1,5 +1,6 @@
 """The rooms of docs/architecture.md import only what the table there allows:
 the dependencies point one way."""
+
 import ast
 from pathlib import Path
 
@@ -9,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # room -> the rooms of ours it may import (besides itself)
 MAY_IMPORT = {
-    "devices": set(),                  # the package's face
+    "devices": set(),  # the package's face
     "devices.device": set(),
     "devices.protocol": {"devices.device"},
     "devices.world": {"devices.device"},
@@ -48,6 +49,5 @@ def test_a_module_imports_only_the_rooms_below_its_own(path):
     module = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
     room = room_of(module)
     allowed = MAY_IMPORT[room] | {room}
-    wrong = [m for m in imports(path)
-             if not any(m == a or m.startswith(a + ".") for a in allowed)]
+    wrong = [m for m in imports(path) if not any(m == a or m.startswith(a + ".") for a in allowed)]
     assert not wrong, f"{module} (room {room}) imports {wrong}"

@@ -1,6 +1,7 @@
 """The learner's choices beyond the paper's text (docs/learning.md): the
 decision interval, the MIMO learner's shared update and joint table, the
 chosen defaults beside the paper's, and their files."""
+
 import numpy as np
 import pytest
 
@@ -8,7 +9,7 @@ from devices.world.profiles import resolve_profile
 from devices.world.tracks import resolve_track
 from hil.controllers.base import Observation
 from hil.controllers.q_agent import QController
-from hil.learning.actions import MIMO441, LEVELS21
+from hil.learning.actions import LEVELS21, MIMO441
 from hil.learning.agent_file import Agent, AgentFileError, load_agent, save_agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LEARNERS, PAPER_LEARNERS, learner
@@ -52,8 +53,13 @@ def test_bad_choices_are_refused():
 
 def test_the_paper_defaults_are_table_i():
     for name, c in PAPER_LEARNERS.items():
-        assert (c.alpha, c.gamma, c.q_init, c.hold, c.mimo_update) == (0.01, 0.99, 50.0, 1,
-                                                                         "independent")
+        assert (c.alpha, c.gamma, c.q_init, c.hold, c.mimo_update) == (
+            0.01,
+            0.99,
+            50.0,
+            1,
+            "independent",
+        )
         assert learner(name, paper=True) == c
         assert learner(name) == LEARNERS[name]
     assert PAPER_LEARNERS["eps-miso"].epsilon == 0.1 and PAPER_LEARNERS["sa-mimo"].beta == 0.05
@@ -61,8 +67,9 @@ def test_the_paper_defaults_are_table_i():
 
 def _trained(configs, episodes=40):
     track = resolve_track("paper-train")
-    bt = BatchTrainer(PROFILE, track, configs, [3] * len(configs), episodes,
-                      StateEncoder.for_profile(PROFILE))
+    bt = BatchTrainer(
+        PROFILE, track, configs, [3] * len(configs), episodes, StateEncoder.for_profile(PROFILE)
+    )
     bt.run()
     return bt
 
@@ -88,34 +95,58 @@ def test_a_hold_updates_once_with_the_discounted_rewards_of_its_frames():
     target is 1 + 0.5 * 2 + 0.25 * 3 + 0.125 * max Q(s')."""
     from hil.learning.trainer import _learn
     from hil.rules import RUNNING
+
     q = np.zeros((2, 13, 9))
-    q[0, 6] = 8.0                      # max Q(s') = 8 in the state the frames lead to
+    q[0, 6] = 8.0  # max Q(s') = 8 in the state the frames lead to
     held_left = np.array([2])
     held_state, ret, disc = np.array([4]), np.zeros(1), np.ones(1)
     e_max = 0.66
-    e6 = (6.5 / 11 * 2 - 1) * e_max     # the middle of bucket 6
+    e6 = (6.5 / 11 * 2 - 1) * e_max  # the middle of bucket 6
     for r in (1.0, 2.0, 3.0):
-        _learn(q, 0, 6, 0, 0, r, 9, False, False, 1.0, 0.5, e6, True, RUNNING, 11, e_max, False,
-               held_left, held_state, ret, disc)
+        _learn(
+            q,
+            0,
+            6,
+            0,
+            0,
+            r,
+            9,
+            False,
+            False,
+            1.0,
+            0.5,
+            e6,
+            True,
+            RUNNING,
+            11,
+            e_max,
+            False,
+            held_left,
+            held_state,
+            ret,
+            disc,
+        )
         if held_left[0] > 0:
-            assert q[0, 4, 0] == 0.0    # nothing learned mid-hold
-            held_left[0] -= 1           # what _choose does on the next held frame
+            assert q[0, 4, 0] == 0.0  # nothing learned mid-hold
+            held_left[0] -= 1  # what _choose does on the next held frame
     assert q[0, 4, 0] == pytest.approx(1 + 0.5 * 2 + 0.25 * 3 + 0.125 * 8)
     assert (ret[0], disc[0]) == (0.0, 1.0)
 
 
 def test_the_greedy_controller_holds_as_trained():
     q = np.zeros((1, 13, 9))
-    q[0, 5, 1] = 1.0                   # centred: action 1
-    q[0, 10, 2] = 1.0                  # line far left: action 2
+    q[0, 5, 1] = 1.0  # centred: action 1
+    q[0, 10, 2] = 1.0  # line far left: action 2
     agent = Agent(learner("sa-miso", paper=True, hold=2), StateEncoder(11, False, 0.66), q, 0, {})
     ctl = QController(agent)
 
     def act(e):
-        obs = Observation(np.zeros((1, 3), bool), np.zeros((1, 2), bool), np.array([e]),
-                          np.ones(1, bool))
+        obs = Observation(
+            np.zeros((1, 3), bool), np.zeros((1, 2), bool), np.array([e]), np.ones(1, bool)
+        )
         ctl.act(obs)
         return list(ctl.last[1:])
+
     # a decision at frames 1 and 3: frame 2 keeps frame 1's action whatever it sees
     assert [act(0.0), act(0.6), act(0.6), act(0.0)] == [[1, 1], [1, 1], [2, 2], [2, 2]]
 
@@ -139,7 +170,12 @@ def test_agent_files_keep_the_choices_and_old_files_load_with_the_papers(tmp_pat
 
 
 def test_a_held_agent_is_not_exported_to_the_firmware():
-    agent = Agent(learner("sa-miso", paper=True, hold=2), StateEncoder.for_profile(PROFILE),
-                  np.zeros((1, 13, 9)), 0, {})
+    agent = Agent(
+        learner("sa-miso", paper=True, hold=2),
+        StateEncoder.for_profile(PROFILE),
+        np.zeros((1, 13, 9)),
+        0,
+        {},
+    )
     with pytest.raises(ExportError, match="holds each action for 2 samples"):
         q_policy(agent, PROFILE, "test")

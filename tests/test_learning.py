@@ -2,10 +2,11 @@ import math
 
 import numpy as np
 import pytest
-
+from cli_output import error_lines
 from npz_members import rewritten
 
 from devices.world.sim.rng import seed_states
+from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil.controllers.base import Observation
 from hil.controllers.q_agent import QController
@@ -17,13 +18,12 @@ from hil.learning.learners import learner
 from hil.learning.qlearning import annealing_accepts, choose, greedy, q_update, temperature
 from hil.learning.trainer import BatchTrainer
 from hil.rules import COMPLETE, ArrayGeometry, EpisodeRules
-from devices.world.sim_device import SimDevice
-from cli_output import error_lines
 
 
 def test_action_sets_are_the_papers():
     assert {(l, r) for l, r in zip(MISO9.left, MISO9.right)} == {
-        (a, b) for a in (-1, 0, 1) for b in (-1, 0, 1)}
+        (a, b) for a in (-1, 0, 1) for b in (-1, 0, 1)
+    }
     assert MISO5.size == 5 and (MISO5.left[0], MISO5.right[0]) == (1, 1)
     assert MIMO21.size == 21 and MIMO21.mimo
     assert sorted(MIMO21.left) == pytest.approx([k / 10 for k in range(-10, 11)])
@@ -71,7 +71,7 @@ def test_annealing_acceptance_is_algorithm_2_and_safe_at_tiny_t():
     # T -> 0: never explore, and no overflow or NaN
     assert not annealing_accepts(1.0, 2.0, 1e-300, 0.0)
     assert not annealing_accepts(1.0, 2.0, 0.0, 0.0)
-    assert annealing_accepts(2.0, 2.0, 1e-300, 0.99)    # equal values: exp(0) = 1
+    assert annealing_accepts(2.0, 2.0, 1e-300, 0.99)  # equal values: exp(0) = 1
     assert temperature(0.05, 1) == pytest.approx(20.0)
     assert temperature(0.05, 2000) == pytest.approx(0.01)
 
@@ -111,7 +111,7 @@ def test_training_learns_to_complete_the_track_and_annealing_stops_exploring(pro
     for i in range(3):
         log = bt.curve(i)
         assert len(log) == 600
-        assert log.score[:5].mean() < log.score[-50:].mean() - 30   # poor at first
+        assert log.score[:5].mean() < log.score[-50:].mean() - 30  # poor at first
         assert (log.end[-50:] == COMPLETE).mean() >= 0.9
         assert log.score[-50:].mean() > 75
         # eq (28) on every logged episode
@@ -133,8 +133,9 @@ def test_agent_file_round_trip_and_greedy_eval(profile, tmp_path):
     dev = SimDevice(profile, track)
     dev.open()
     rules = EpisodeRules.for_run(track, profile)
-    results = evaluate(on_device(dev, QController(agent), rules, ArrayGeometry.of(profile)),
-                       track, rules, 5, 0)
+    results = evaluate(
+        on_device(dev, QController(agent), rules, ArrayGeometry.of(profile)), track, rules, 5, 0
+    )
     assert all(r.end == "complete" for r in results)
 
 
@@ -151,13 +152,27 @@ def test_an_agent_file_as_version_1_wrote_it_loads_with_its_encoder(tmp_path):
     aset = MISO9
     q = np.arange(169 * 9, dtype=float).reshape(1, 169, 9)
     path = tmp_path / "v1.npz"
-    np.savez_compressed(path, format=np.array("hil-agent"), version=np.array(1),
-                        controller=np.array("eps-miso"), actions=np.array("miso9"),
-                        annealing=np.array(False), alpha=np.array(0.1), gamma=np.array(0.9),
-                        epsilon=np.array(0.1), beta=np.array(0.01), q_init=np.array(50.0),
-                        buckets=np.array(11), previous=np.array(True), e_max=np.array(0.66),
-                        q=q, act_left=aset.left, act_right=aset.right, seed=np.array(7),
-                        meta_json=np.array('{"track": "paper-train"}'))
+    np.savez_compressed(
+        path,
+        format=np.array("hil-agent"),
+        version=np.array(1),
+        controller=np.array("eps-miso"),
+        actions=np.array("miso9"),
+        annealing=np.array(False),
+        alpha=np.array(0.1),
+        gamma=np.array(0.9),
+        epsilon=np.array(0.1),
+        beta=np.array(0.01),
+        q_init=np.array(50.0),
+        buckets=np.array(11),
+        previous=np.array(True),
+        e_max=np.array(0.66),
+        q=q,
+        act_left=aset.left,
+        act_right=aset.right,
+        seed=np.array(7),
+        meta_json=np.array('{"track": "paper-train"}'),
+    )
     agent = load_agent(path)
     assert agent.encoder == StateEncoder(11, True, 0.66) and agent.encoder.states == 13 * 13
     assert np.array_equal(agent.q, q) and agent.seed == 7 and agent.meta == {"track": "paper-train"}
@@ -170,13 +185,22 @@ def test_an_agent_file_as_version_1_wrote_it_loads_with_its_encoder(tmp_path):
 
 def test_bad_agent_files_get_clear_errors(tmp_path):
     cases = [
-        (_corrupt(tmp_path, "shape.npz", q=np.zeros((1, 13, 8))), r"Q-table has shape \(1, 13, 8\).*needs \(1, 13, 9\)"),
-        (_corrupt(tmp_path, "version.npz", version=np.array(7)), "agent file version 7; this hil reads version 1"),
+        (
+            _corrupt(tmp_path, "shape.npz", q=np.zeros((1, 13, 8))),
+            r"Q-table has shape \(1, 13, 8\).*needs \(1, 13, 9\)",
+        ),
+        (
+            _corrupt(tmp_path, "version.npz", version=np.array(7)),
+            "agent file version 7; this hil reads version 1",
+        ),
         (_corrupt(tmp_path, "kind.npz", format=np.array("something")), "not a hil agent file"),
         (_corrupt(tmp_path, "nan.npz", q=np.full((1, 13, 9), np.nan)), "NaN"),
         (_corrupt(tmp_path, "lack.npz", seed=None), "lacks 'seed'"),
         (_corrupt(tmp_path, "who.npz", controller=np.array("dqn")), "unknown learner 'dqn'"),
-        (_corrupt(tmp_path, "obj.npz", q=np.array([{"a": 1}], dtype=object)), "holds Python objects"),
+        (
+            _corrupt(tmp_path, "obj.npz", q=np.array([{"a": 1}], dtype=object)),
+            "holds Python objects",
+        ),
     ]
     for path, message in cases:
         with pytest.raises(AgentFileError, match=message):
@@ -189,11 +213,14 @@ def test_bad_agent_files_get_clear_errors(tmp_path):
         load_agent(tmp_path / "absent.npz")
 
 
-@pytest.mark.parametrize("content", [b"a text file\n", b"\x89MCAP0\r\n" + b"\0" * 32,
-                                     b"\x93NUMPY\x01\x00", b""])
-def test_a_file_that_is_not_a_zip_is_named_as_such_not_offered_to_unpickle(tmp_path, capsys,
-                                                                             content):
+@pytest.mark.parametrize(
+    "content", [b"a text file\n", b"\x89MCAP0\r\n" + b"\0" * 32, b"\x93NUMPY\x01\x00", b""]
+)
+def test_a_file_that_is_not_a_zip_is_named_as_such_not_offered_to_unpickle(
+    tmp_path, capsys, content
+):
     from hil.cli import main
+
     path = tmp_path / "some.txt"
     path.write_bytes(content)
     with pytest.raises(AgentFileError) as caught:
@@ -207,6 +234,7 @@ def test_a_file_that_is_not_a_zip_is_named_as_such_not_offered_to_unpickle(tmp_p
 
 def test_a_folder_is_not_an_agent_file(tmp_path, capsys):
     from hil.cli import main
+
     assert main(["eval", "--controller", str(tmp_path), "--no-log"]) == 2
     err = capsys.readouterr().err
     assert f"{tmp_path}: is a folder, not an agent file (.npz)" in err

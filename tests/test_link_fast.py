@@ -1,6 +1,7 @@
 """The lean paths of the link loop behave exactly as the plain ones: the
 simulator device's own buffers, the serial link's direct reads and writes,
 deadline waits, and the emulator's paced lockstep line."""
+
 import os
 import threading
 import time
@@ -10,13 +11,13 @@ import numpy as np
 import pytest
 import serial
 
-from devices.robots.deadline import wait_readable
 from devices.device import LinkLost, MotorCommand, pack_sensors
-from devices.robots.emulator import BITS_PER_BYTE, Emulator
-from devices.transports.mock import InMemoryPort
 from devices.protocol import messages as m
 from devices.protocol.framing import Deframer, frame
+from devices.robots.deadline import wait_readable
+from devices.robots.emulator import BITS_PER_BYTE, Emulator
 from devices.robots.endpoint import RobotEndpoint
+from devices.transports.mock import InMemoryPort
 from devices.transports.serial import SerialDevice
 from devices.transports.serial_link import SerialLink, port_fd
 from devices.world.sim.batch import BatchSim
@@ -42,8 +43,13 @@ def test_sim_device_steps_like_batch_sim(profile, reverse):
     ref.reseed(0, 11)
     first = dev.start_episode(reverse, 11)
     r = ref.reset(np.ones(1, bool), np.array([reverse]))
-    got = lambda f: (f.seq, f.t_s, f.sensors, f.markers, (f.truth.x, f.truth.y, f.truth.heading,
-                                                           f.truth.progress_m, f.truth.off_track_m))
+    got = lambda f: (
+        f.seq,
+        f.t_s,
+        f.sensors,
+        f.markers,
+        (f.truth.x, f.truth.y, f.truth.heading, f.truth.progress_m, f.truth.off_track_m),
+    )
     assert got(first) == reference_frame(r, 0)
     rng = np.random.default_rng(3)
     seen_line = 0
@@ -53,7 +59,7 @@ def test_sim_device_steps_like_batch_sim(profile, reverse):
         r = ref.step(np.array([left]), np.array([right]))
         assert got(f) == reference_frame(r, k)
         seen_line += f.sensors != 0
-    assert seen_line > 0          # the comparison covered frames that see the line
+    assert seen_line > 0  # the comparison covered frames that see the line
 
 
 def pty_pair():
@@ -72,7 +78,7 @@ def test_serial_link_reads_and_writes_a_pty_through_its_descriptor():
         assert os.read(master, 100) == frame(m.Command(1, 10000, 7000, 1))
         sensor = m.Sensor(1, 10000, 0x3C000, 0, 1, 1, (1.0, 2.0, 3.0, 4.0, 5.0))
         wire = frame(sensor) + frame(m.Heartbeat(2, 5, 0, 0, 0))
-        os.write(master, wire[:7])                   # a frame split across reads
+        os.write(master, wire[:7])  # a frame split across reads
         assert link.receive(0.05) == []
         os.write(master, wire[7:])
         got = link.receive(0.5)
@@ -89,7 +95,7 @@ def test_serial_link_reports_a_vanished_pty_as_link_lost():
     master, slave, port = pty_pair()
     link = SerialLink(port, "pty")
     os.close(slave)
-    os.close(master)                                  # the far end is gone
+    os.close(master)  # the far end is gone
     try:
         with pytest.raises(LinkLost):
             link.receive(0.5)
@@ -108,7 +114,7 @@ def test_wait_readable_returns_at_data_or_at_the_deadline():
         deadline = time.monotonic() + 0.02
         assert wait_readable(r, deadline) is False
         assert time.monotonic() >= deadline
-        assert wait_readable(r, time.monotonic() - 1.0) is False     # past: checks once
+        assert wait_readable(r, time.monotonic() - 1.0) is False  # past: checks once
         os.write(w, b"x")
         assert wait_readable(r, time.monotonic() + 10.0) is True
         assert wait_readable(r, time.monotonic() - 1.0) is True
@@ -118,11 +124,11 @@ def test_wait_readable_returns_at_data_or_at_the_deadline():
 
 
 def test_paced_lockstep_holds_each_answer_for_both_frames_line_time(profile):
-    baud = 38400                      # slow: the line time (14 ms) dwarfs everything else,
-                                      # and stays under the bench's 30 ms resend time
+    baud = 38400  # slow: the line time (14 ms) dwarfs everything else,
+    # and stays under the bench's 30 ms resend time
     emu = Emulator(RobotEndpoint(SimDevice(profile, TRACK)), "pty", baud)
     name = emu.start()
-    dev = SerialDevice(name[len("serial:"):])
+    dev = SerialDevice(name[len("serial:") :])
     try:
         dev.open()
         dev.start_episode(False, 5)
@@ -146,7 +152,7 @@ def test_emulator_never_blocks_on_a_bench_that_stopped_reading(profile):
     writer.start()
     writer.join(timeout=10)
     try:
-        assert not writer.is_alive()    # 256 KiB into a pty nobody reads: dropped, not waited on
+        assert not writer.is_alive()  # 256 KiB into a pty nobody reads: dropped, not waited on
         # and the robot still hears the bench
         os.write(emu._slave, frame(m.Hello(1)))
         assert wait_readable(emu.fd, time.monotonic() + 1.0)

@@ -1,6 +1,7 @@
 """Logs read episode by episode (issue 17): the streamed reading gives what
 reading the whole log gives, whatever the order of its events and frames in
 the file, in memory that does not grow with the log."""
+
 import io
 import json
 import tracemalloc
@@ -21,17 +22,37 @@ from tui.playback import Timeline, moments
 @pytest.fixture(scope="module")
 def eval_log(tmp_path_factory):
     path = tmp_path_factory.mktemp("eval") / "eval.mcap"
-    assert main(["eval", "--track", "paper-train", "--tries", "3", "--log", str(path),
-                 "--json"]) == 0
+    assert (
+        main(["eval", "--track", "paper-train", "--tries", "3", "--log", str(path), "--json"]) == 0
+    )
     return path
 
 
 def train_log(folder, episodes: int, frames: str = "every:10", name: str = "train"):
     path = folder / f"{name}.mcap"
     # the paper's settings: the episodes these tests name (the best is episode 2) are theirs
-    assert main(["train", "--controller", "sa-mimo", "--paper-defaults", "--episodes", str(episodes),
-                 "--track", "paper-train", "--log", str(path), "--log-frames", frames,
-                 "--out", str(folder / f"{name}.npz"), "--json"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--controller",
+                "sa-mimo",
+                "--paper-defaults",
+                "--episodes",
+                str(episodes),
+                "--track",
+                "paper-train",
+                "--log",
+                str(path),
+                "--log-frames",
+                frames,
+                "--out",
+                str(folder / f"{name}.npz"),
+                "--json",
+            ]
+        )
+        == 0
+    )
     return path
 
 
@@ -93,19 +114,23 @@ def test_the_best_episode_logged_after_every_event_keeps_its_recorded_end(tmp_pa
     # multiple of both 7 and 9, so one of the two samplings leaves it to log last.
     for every in (7, 9):
         path = train_log(tmp_path, 30, f"every:{every}", f"every{every}")
-        starts = [(e["episode"], e["detail"]) for e in read_log(path).topic("/episode")
-                  if e["event"] == "start"]
+        starts = [
+            (e["episode"], e["detail"])
+            for e in read_log(path).topic("/episode")
+            if e["event"] == "start"
+        ]
         if starts[-1][1] == "best":
             break
     assert starts[-1][1] == "best" and len(starts) > 2
-    monkeypatch.setattr(EpisodeReader, "WAITING", 2)     # ends let go of long before the best
+    monkeypatch.setattr(EpisodeReader, "WAITING", 2)  # ends let go of long before the best
     reader = EpisodeReader(LogStream(path), keep_events=True)
     checks = {c.episode: c for c in map(check_episode, reader)}
     assert sorted(checks) == sorted(e for e, _ in starts)
     assert all(c.matches for c in checks.values())
     assert reader.events_only.count == 30 - len(starts)
     assert sorted(e["episode"] for e in reader.events_only.all()) == sorted(
-        set(range(1, 31)) - set(checks))
+        set(range(1, 31)) - set(checks)
+    )
 
 
 def test_streamed_replay_equals_the_whole_log_replay(eval_log):
@@ -131,7 +156,7 @@ def test_memory_does_not_grow_with_the_log(tmp_path):
     small = train_log(tmp_path, 100, "all", "small")
     large = train_log(tmp_path, 400, "all", "large")
     assert large.stat().st_size > 2 * small.stat().st_size
-    for _ in EpisodeReader(LogStream(small)):     # compiled kernels loaded before measuring
+    for _ in EpisodeReader(LogStream(small)):  # compiled kernels loaded before measuring
         pass
     # the whole log in memory would grow 2x and more with the file
     assert peak_bytes(large) < 1.5 * peak_bytes(small)
@@ -140,11 +165,12 @@ def test_memory_does_not_grow_with_the_log(tmp_path):
 def test_a_timeline_plays_every_frame_holding_a_few_episodes(eval_log, monkeypatch):
     monkeypatch.setattr(Timeline, "CACHED", 1)
     timeline = Timeline(eval_log)
-    expected = [m for n, ep in enumerate(replay_episodes(read_log(eval_log)), 1)
-                for m in moments(ep, n)]
+    expected = [
+        m for n, ep in enumerate(replay_episodes(read_log(eval_log)), 1) for m in moments(ep, n)
+    ]
     assert len(timeline) == len(expected)
     for i in (0, len(expected) - 1, 1, len(expected) // 2, 3, len(expected) - 2):
-        assert timeline[i] == expected[i]                   # back and forth between episodes
+        assert timeline[i] == expected[i]  # back and forth between episodes
         assert len(timeline._held) == 1
     with pytest.raises(IndexError):
         timeline[len(expected)]
@@ -185,9 +211,23 @@ def test_a_folder_of_logs_is_read_log_by_log(tmp_path, capsys):
     assert f"{a}: 20 episodes" in out and f"{b}: 10 episodes" in out
     x, y = np.load(tmp_path / "folder.npz"), np.load(tmp_path / "files.npz")
     assert all(np.array_equal(x[k], y[k]) for k in x.files)
-    assert list(x["episode_source"][:1]) == ["a.mcap#1/1"] and x["episode_source"][-1] == "b.mcap#1/10"
-    assert main(["retrain", str(runs), str(a), "--controller", "sa-mimo",
-                 "--out", str(tmp_path / "r.npz")]) == 2
+    assert (
+        list(x["episode_source"][:1]) == ["a.mcap#1/1"] and x["episode_source"][-1] == "b.mcap#1/10"
+    )
+    assert (
+        main(
+            [
+                "retrain",
+                str(runs),
+                str(a),
+                "--controller",
+                "sa-mimo",
+                "--out",
+                str(tmp_path / "r.npz"),
+            ]
+        )
+        == 2
+    )
     assert "given twice" in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
     assert main(["export", str(tmp_path / "empty"), "--out", str(tmp_path / "e.npz")]) == 2
@@ -201,9 +241,10 @@ class Piped(io.StringIO):
 
 def test_reading_progress_says_messages_episodes_and_time_left():
     stream = Piped()
-    console = Console(file=stream)                  # not a terminal: plain lines
-    progress = ReadingProgress(int(4 * MB), delay_s=0.0, console=console, every_s=0.0,
-                               refresh_s=0.0)
+    console = Console(file=stream)  # not a terminal: plain lines
+    progress = ReadingProgress(
+        int(4 * MB), delay_s=0.0, console=console, every_s=0.0, refresh_s=0.0
+    )
     progress.show("a.mcap", int(MB), 12_345, 7)
     progress.next_file(int(2 * MB))
     progress.show("b.mcap", int(MB), 20_000, 9)
@@ -214,14 +255,30 @@ def test_reading_progress_says_messages_episodes_and_time_left():
     assert "MB/s" in lines[0] and "3/4 MB (75%)" in lines[1]
     quiet = Piped()
     ReadingProgress(int(4 * MB), console=Console(file=quiet)).show("a.mcap", int(3 * MB), 1, 1)
-    assert quiet.getvalue() == ""           # a read of less than a second says nothing
+    assert quiet.getvalue() == ""  # a read of less than a second says nothing
 
 
 def test_the_wire_check_is_the_same_in_small_chunks(tmp_path, capsys):
     from hil.wire_check import check_wire
+
     path = tmp_path / "wire.mcap"
-    assert main(["eval", "--device", "mock:ok", "--track", "paper-train", "--tries", "2",
-                 "--log", str(path), "--json"]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--device",
+                "mock:ok",
+                "--track",
+                "paper-train",
+                "--tries",
+                "2",
+                "--log",
+                str(path),
+                "--json",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     whole = read_log(path)
     assert check_wire(whole).matches and check_wire(whole).sensor_frames_logged > 500
@@ -237,20 +294,24 @@ class Terminal(Piped):
 def test_a_progress_line_fits_an_80_column_terminal_so_it_updates_in_place(monkeypatch):
     import os
     import re
+
     monkeypatch.delenv("COLUMNS", raising=False)
     columns = [80]
     monkeypatch.setattr("os.get_terminal_size", lambda fd=1: os.terminal_size((columns[0], 24)))
     stream = Terminal()
-    console = Console(file=stream)                  # a terminal: rich reads its size as it draws
+    console = Console(file=stream)  # a terminal: rich reads its size as it draws
     assert console.is_terminal
     progress = ReadingProgress(int(100 * MB), delay_s=0.0, console=console, refresh_s=0.0)
-    progress.show("x" * 150 + ".mcap", int(MB), 1, 1)   # longer than the terminal: cut, not wrapped
+    progress.show("x" * 150 + ".mcap", int(MB), 1, 1)  # longer than the terminal: cut, not wrapped
     columns[0] = 120
-    progress.show("y" * 150 + ".mcap", int(2 * MB), 2, 1)   # a resized terminal is read again
+    progress.show("y" * 150 + ".mcap", int(2 * MB), 2, 1)  # a resized terminal is read again
     drawn = stream.getvalue()
-    assert "\n" not in drawn                        # updated in place
-    lines = [part for part in re.split(r"\r|\x1b\[[0-9;?]*[A-Za-z]",
-                                       re.sub(r"\x1b\[[0-9;]*m", "", drawn)) if part.strip()]
-    assert [len(line) for line in lines] == [80, 120]      # drawn once each, as wide as the terminal
+    assert "\n" not in drawn  # updated in place
+    lines = [
+        part
+        for part in re.split(r"\r|\x1b\[[0-9;?]*[A-Za-z]", re.sub(r"\x1b\[[0-9;]*m", "", drawn))
+        if part.strip()
+    ]
+    assert [len(line) for line in lines] == [80, 120]  # drawn once each, as wide as the terminal
     assert lines[0].startswith("reading") and "…" in lines[0]
     progress.close()

@@ -8,12 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import eventually
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from devices.robots.emulator import Emulator
 from devices.protocol import messages as m
 from devices.protocol.framing import Deframer
+from devices.robots.emulator import Emulator
 from devices.robots.endpoint import RobotEndpoint
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
@@ -21,8 +22,6 @@ from hil import training_run
 from hil.cli import main
 from hil.replay import check_episodes
 from logs.reader import LogError, read_log
-
-from conftest import eventually
 
 
 def run_eval(capsys, *argv):
@@ -83,17 +82,27 @@ def test_raw_wire_bytes_decode_to_the_logged_frames(capsys, profile):
     finally:
         emu.stop()
     log = read_log(doc["log"])
-    rx = b"".join(base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "rx")
-    tx = b"".join(base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "tx")
+    rx = b"".join(
+        base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "rx"
+    )
+    tx = b"".join(
+        base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "tx"
+    )
     # every logged frame is on the wire, byte for byte (the wire may carry more:
     # a sample sent again after a resent command)
     sensors = {x.seq: x for x in Deframer().feed(rx) if isinstance(x, m.Sensor)}
     logged = log.topic("/sensor")
-    assert len(sensors) >= len(logged) > 900          # two laps of about 5 s at Ts = 10 ms
-    assert all((sensors[f["seq"]].sensors, sensors[f["seq"]].markers, sensors[f["seq"]].time_us)
-               == (f["sensors"], f["markers"], round(f["t_s"] * 1e6)) for f in logged)
-    sent = [(m.duty_from_wire(c.left), m.duty_from_wire(c.right))
-            for c in Deframer().feed(tx) if isinstance(c, m.Command)]
+    assert len(sensors) >= len(logged) > 900  # two laps of about 5 s at Ts = 10 ms
+    assert all(
+        (sensors[f["seq"]].sensors, sensors[f["seq"]].markers, sensors[f["seq"]].time_us)
+        == (f["sensors"], f["markers"], round(f["t_s"] * 1e6))
+        for f in logged
+    )
+    sent = [
+        (m.duty_from_wire(c.left), m.duty_from_wire(c.right))
+        for c in Deframer().feed(tx)
+        if isinstance(c, m.Command)
+    ]
     assert {(c["left"], c["right"]) for c in log.topic("/command")} <= set(sent)
 
 
@@ -102,8 +111,11 @@ def test_a_killed_run_leaves_a_readable_log(tmp_path, profile):
     emu = Emulator(robot, "pty")
     name = emu.start()
     path = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "hil", "eval", "--device", name, "--log",
-                             str(path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil", "eval", "--device", name, "--log", str(path)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     seen_before_kill = 0
     try:
         # wait until the running process has flushed at least 150 frames to disk
@@ -138,8 +150,11 @@ def test_bad_logs_get_clear_errors(tmp_path, capsys):
         w = Writer(f)
         w.start(profile="", library="someone-else 1.0")
         w.finish()
-    for path, message in ((text, "not an MCAP file"), (other, "written by 'someone-else 1.0', not by hil"),
-                          (tmp_path / "none.mcap", "no such log file")):
+    for path, message in (
+        (text, "not an MCAP file"),
+        (other, "written by 'someone-else 1.0', not by hil"),
+        (tmp_path / "none.mcap", "no such log file"),
+    ):
         with pytest.raises(LogError, match=message):
             read_log(path)
         assert main(["replay", str(path)]) == 2
@@ -171,7 +186,7 @@ def test_a_damaged_chunk_costs_that_chunk_and_no_more(capsys, p_log, tmp_path):
     whole = read_log(p_log)
     with open(p_log, "rb") as f:
         chunks = make_reader(f).get_summary().chunk_indexes
-    assert len(chunks) >= 3                # a chunk at least each episode end
+    assert len(chunks) >= 3  # a chunk at least each episode end
     damaged = tmp_path / "damaged.mcap"
     _flip_bytes_in_chunk(p_log, 1, damaged)
     log = read_log(damaged)
@@ -180,12 +195,12 @@ def test_a_damaged_chunk_costs_that_chunk_and_no_more(capsys, p_log, tmp_path):
     kept = sum(len(v) for v in log.messages.values())
     total = sum(len(v) for v in whole.messages.values())
     in_span = sum(a <= t <= b for v in whole.messages.values() for t, _ in v)
-    assert total - in_span <= kept < total      # what lay in that chunk's time span, no more
+    assert total - in_span <= kept < total  # what lay in that chunk's time span, no more
     # the chunks after the damaged one are read: the last episode's end is there
     assert log.topic("/episode")[-1] == whole.topic("/episode")[-1]
     assert log.lost == [(chunks[1].message_start_time, chunks[1].message_end_time)]
-    cut = tmp_path / "damaged-and-cut.mcap"         # no summary: read record by record
-    cut.write_bytes(damaged.read_bytes()[:chunks[-1].chunk_start_offset])
+    cut = tmp_path / "damaged-and-cut.mcap"  # no summary: read record by record
+    cut.write_bytes(damaged.read_bytes()[: chunks[-1].chunk_start_offset])
     log_cut = read_log(cut)
     assert not log_cut.complete and log_cut.lost == log.lost
     assert "1 damaged chunk skipped" in log_cut.problem and "cut short" in log_cut.problem
@@ -199,10 +214,11 @@ def test_a_damaged_chunk_costs_that_chunk_and_no_more(capsys, p_log, tmp_path):
 
 def test_an_episode_that_lost_frames_to_a_damaged_chunk_is_not_replayed_as_whole(p_log):
     from hil.transitions import from_logs
+
     log = read_log(p_log)
     frames = log.messages["/sensor"]
     second = [t for t, f in frames if f["episode"] == 2]
-    a, b = second[100], second[200]            # a chunk's worth from the middle of episode 2
+    a, b = second[100], second[200]  # a chunk's worth from the middle of episode 2
     for topic, items in log.messages.items():
         log.messages[topic] = [(t, p) for t, p in items if not a <= t <= b]
     log.lost = [(a, b)]
@@ -233,19 +249,30 @@ def test_a_log_edited_out_of_shape_or_cut_before_its_rules_is_named(capsys, p_lo
     log = read_log(p_log)
 
     def no_episode_field(topic, payload):
-        return {k: v for k, v in payload.items() if k != "episode"} if topic == "/sensor" else payload
+        return (
+            {k: v for k, v in payload.items() if k != "episode"} if topic == "/sensor" else payload
+        )
+
     edited = _rewritten(log, tmp_path / "edited.mcap", no_episode_field)
     assert len(read_log(edited).topic("/sensor")) == len(log.topic("/sensor"))
-    for argv in (["replay", str(edited)], ["export", str(edited), "--out", str(tmp_path / "x.npz")],
-                 ["retrain", str(edited), "--controller", "sa-miso", "--out", str(tmp_path / "y.npz")],
-                 ["tui", "--replay", str(edited)]):
+    for argv in (
+        ["replay", str(edited)],
+        ["export", str(edited), "--out", str(tmp_path / "x.npz")],
+        ["retrain", str(edited), "--controller", "sa-miso", "--out", str(tmp_path / "y.npz")],
+        ["tui", "--replay", str(edited)],
+    ):
         assert main(argv) == 2
         err = capsys.readouterr().err
-        assert f"{edited}: its messages are not in the shape hil writes (KeyError: 'episode')" in err
+        assert (
+            f"{edited}: its messages are not in the shape hil writes (KeyError: 'episode')" in err
+        )
     early = tmp_path / "early.mcap"
     early.write_bytes(p_log.read_bytes()[:100])
     assert main(["replay", str(early)]) == 2
-    assert "cut short before its run's rules were recorded: nothing to replay" in capsys.readouterr().err
+    assert (
+        "cut short before its run's rules were recorded: nothing to replay"
+        in capsys.readouterr().err
+    )
 
 
 def test_log_options(capsys, tmp_path):
@@ -262,9 +289,14 @@ def test_log_options(capsys, tmp_path):
 def test_replay_wire_re_decodes_the_raw_bytes(capsys, profile, transport):
     from devices.robots.can_emulator import CanEmulator
     from devices.robots.endpoint import Faults
-    robot = RobotEndpoint(SimDevice(profile, resolve_track("paper-train")),
-                          faults=Faults(duplicate=0.02, drop=0.01, seed=1))
-    emu = Emulator(robot, "pty") if transport == "pty" else CanEmulator(robot, "virtual", "wire-test")
+
+    robot = RobotEndpoint(
+        SimDevice(profile, resolve_track("paper-train")),
+        faults=Faults(duplicate=0.02, drop=0.01, seed=1),
+    )
+    emu = (
+        Emulator(robot, "pty") if transport == "pty" else CanEmulator(robot, "virtual", "wire-test")
+    )
     name = emu.start()
     try:
         _, doc = run_eval(capsys, "--device", name)
@@ -273,7 +305,7 @@ def test_replay_wire_re_decodes_the_raw_bytes(capsys, profile, transport):
     assert main(["replay", doc["log"], "--wire", "--json"]) == 0
     w = json.loads(capsys.readouterr().out)
     assert w["matches"] and w["sensor_frames_on_wire"] >= w["sensor_frames_logged"]
-    assert w["commands_on_wire"] >= w["commands_logged"]          # resends repeat commands
+    assert w["commands_on_wire"] >= w["commands_logged"]  # resends repeat commands
     assert main(["replay", doc["log"]]) == 0
     assert "matches" in capsys.readouterr().out
 
@@ -288,27 +320,67 @@ def test_replay_wire_needs_a_wire(capsys):
 def p_log(capsys, tmp_path):
     path = tmp_path / "p.mcap"
     # P at full base duty, whose commands lie on the learners' action grids
-    assert main(["eval", "--controller", "p", "--base", "1", "--kp", "3", "--track", "paper-train",
-                 "--tries", "6", "--robot", "paper", "--log", str(path), "--json"]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--controller",
+                "p",
+                "--base",
+                "1",
+                "--kp",
+                "3",
+                "--track",
+                "paper-train",
+                "--tries",
+                "6",
+                "--robot",
+                "paper",
+                "--log",
+                str(path),
+                "--json",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     return path
 
 
 @pytest.mark.parametrize("controller", ["sa-miso", "sa-mimo"])
-def test_an_agent_retrained_from_a_p_controllers_log_completes_the_track(capsys, p_log, tmp_path, controller):
+def test_an_agent_retrained_from_a_p_controllers_log_completes_the_track(
+    capsys, p_log, tmp_path, controller
+):
     out = tmp_path / f"{controller}.npz"
-    assert main(["retrain", str(p_log), "--controller", controller, "--out", str(out), "--json"]) == 0
+    assert (
+        main(["retrain", str(p_log), "--controller", controller, "--out", str(out), "--json"]) == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     steps = [e["steps"] for e in read_log(p_log).topic("/episode") if e["event"] == "end"]
     assert doc["transitions"] == sum(steps) and doc["episodes"] == 6
-    assert main(["eval", "--controller", str(out), "--track", "paper-train", "--json", "--no-log",
-                 "--robot", "paper"]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--controller",
+                str(out),
+                "--track",
+                "paper-train",
+                "--json",
+                "--no-log",
+                "--robot",
+                "paper",
+            ]
+        )
+        == 0
+    )
     tries = json.loads(capsys.readouterr().out)["tries"]
     assert all(t["end"] == "complete" for t in tries)
 
 
 def test_transitions_carry_the_recomputed_rewards(p_log):
     from hil.transitions import from_logs
+
     log = read_log(p_log)
     t = from_logs([log])
     ends = [e for e in log.topic("/episode") if e["event"] == "end"]
@@ -316,9 +388,9 @@ def test_transitions_carry_the_recomputed_rewards(p_log):
         mine = t.episode == i
         assert t.rewards[mine].sum() == pytest.approx(e["total_reward"], rel=1e-12)
         assert mine.sum() == e["steps"]
-    assert t.terminations.sum() == 6 and not t.truncations.any()      # six complete laps
+    assert t.terminations.sum() == 6 and not t.truncations.any()  # six complete laps
     first = ends[0]["steps"]
-    assert np.array_equal(t.observations[1:first], t.next_observations[:first - 1])
+    assert np.array_equal(t.observations[1:first], t.next_observations[: first - 1])
 
 
 def test_export_writes_the_offline_rl_layout(capsys, p_log, tmp_path):
@@ -331,7 +403,7 @@ def test_export_writes_the_offline_rl_layout(capsys, p_log, tmp_path):
         assert z["rewards"].shape == z["terminations"].shape == z["truncations"].shape == (n,)
         assert z["episode_lengths"].tolist() == steps
         assert str(z["format"]) == "hil-transitions"
-    assert main(["export", str(p_log), "--out", str(out)]) == 2          # no silent overwrite
+    assert main(["export", str(p_log), "--out", str(out)]) == 2  # no silent overwrite
     assert "exists" in capsys.readouterr().err
     assert main(["export", str(p_log), str(p_log), "--out", str(tmp_path / "twice.npz")]) == 2
     assert f"{p_log}: given twice; its episodes would count twice" in capsys.readouterr().err
@@ -339,8 +411,25 @@ def test_export_writes_the_offline_rl_layout(capsys, p_log, tmp_path):
 
 def test_training_records_every_episode_and_the_agents(capsys, tmp_path):
     log_path = tmp_path / "train.mcap"
-    assert main(["train", "--controller", "eps-miso", "--seeds", "2", "--episodes", "40",
-                 "--out", str(tmp_path / "a.npz"), "--log", str(log_path), "--json"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--controller",
+                "eps-miso",
+                "--seeds",
+                "2",
+                "--episodes",
+                "40",
+                "--out",
+                str(tmp_path / "a.npz"),
+                "--log",
+                str(log_path),
+                "--json",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     assert [a["episodes"] for a in doc["agents"]] == [40, 40]
     log = read_log(log_path)
@@ -364,30 +453,54 @@ def test_a_q_agents_telemetry_is_logged(capsys, p_log, tmp_path):
     assert code == 0
     log = read_log(doc["log"])
     tel = log.topic("/telemetry")
-    assert all(t["state"] is not None and len(t["action"]) == 2 and t["explored"] is False for t in tel)
+    assert all(
+        t["state"] is not None and len(t["action"]) == 2 and t["explored"] is False for t in tel
+    )
     assert agent.name in log.attachments
     from hil.learning.agent_file import load_agent
+
     q = load_agent(agent).q
     t = tel[10]
-    assert t["q_value"] == pytest.approx((q[0, t["state"], t["action"][0]] + q[1, t["state"], t["action"][1]]) / 2)
+    assert t["q_value"] == pytest.approx(
+        (q[0, t["state"], t["action"][0]] + q[1, t["state"], t["action"][1]]) / 2
+    )
 
 
 def test_the_emulator_records_its_side_of_the_wire(tmp_path, capsys):
     path = tmp_path / "emu.mcap"
-    emu = subprocess.Popen([sys.executable, "-m", "hil", "emulate", "--track", "paper-train",
-                            "--log", str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
+    emu = subprocess.Popen(
+        [sys.executable, "-m", "hil", "emulate", "--track", "paper-train", "--log", str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         device = emu.stdout.readline().strip()
-        assert main(["eval", "--device", device, "--track", "paper-train", "--tries", "2",
-                     "--no-log", "--json"]) == 0
+        assert (
+            main(
+                [
+                    "eval",
+                    "--device",
+                    device,
+                    "--track",
+                    "paper-train",
+                    "--tries",
+                    "2",
+                    "--no-log",
+                    "--json",
+                ]
+            )
+            == 0
+        )
         tries = json.loads(capsys.readouterr().out)["tries"]
     finally:
         emu.send_signal(signal.SIGTERM)
         emu.wait(timeout=10)
     log = read_log(path)
     assert log.complete and log.metadata["run"]["perspective"] == "robot"
-    sent = b"".join(base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "tx")
+    sent = b"".join(
+        base64.b64decode(w["data_b64"]) for w in log.topic("/wire") if w["direction"] == "tx"
+    )
     frames = [x for x in Deframer().feed(sent) if isinstance(x, m.Sensor)]
     assert len(frames) >= sum(t["steps"] + 1 for t in tries)
     assert "robot_report" in log.metadata
@@ -395,9 +508,9 @@ def test_the_emulator_records_its_side_of_the_wire(tmp_path, capsys):
 
 def test_the_default_keeps_about_twenty_episodes_frame_by_frame_however_long_the_run():
     rule = training_run.log_frames_rule
-    assert rule("auto", 2000) == (100, True)            # every 100th, as before, up to 2000
+    assert rule("auto", 2000) == (100, True)  # every 100th, as before, up to 2000
     assert rule("auto", 200) == (100, True)
-    assert rule("auto", 100_000) == (5000, True)        # 20 samples, not 1000 (some 100 MB)
+    assert rule("auto", 100_000) == (5000, True)  # 20 samples, not 1000 (some 100 MB)
     assert rule("auto", 100_001) == (5001, True)
     every, _ = rule("auto", 1_000_000)
     assert 1_000_000 // every == 20
@@ -406,28 +519,78 @@ def test_the_default_keeps_about_twenty_episodes_frame_by_frame_however_long_the
 
 def test_sampled_training_episodes_are_logged_frame_by_frame(capsys, tmp_path):
     log_path = tmp_path / "t.mcap"
-    assert main(["train", "--controller", "sa-miso", "--episodes", "60", "--log-frames", "every:20",
-                 "--out", str(tmp_path / "a.npz"), "--log", str(log_path), "--json"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--controller",
+                "sa-miso",
+                "--episodes",
+                "60",
+                "--log-frames",
+                "every:20",
+                "--out",
+                str(tmp_path / "a.npz"),
+                "--log",
+                str(log_path),
+                "--json",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     log = read_log(log_path)
     checks = check_episodes(log)
     kept = sorted(c.episode for c in checks)
-    assert {20, 40, 60} <= set(kept) and len(kept) <= 4          # and the best, if another
-    assert all(c.matches for c in checks)                        # replayed from frames alone
-    assert main(["train", "--controller", "sa-miso", "--episodes", "5", "--log-frames", "most",
-                 "--out", str(tmp_path / "b.npz")]) == 2
+    assert {20, 40, 60} <= set(kept) and len(kept) <= 4  # and the best, if another
+    assert all(c.matches for c in checks)  # replayed from frames alone
+    assert (
+        main(
+            [
+                "train",
+                "--controller",
+                "sa-miso",
+                "--episodes",
+                "5",
+                "--log-frames",
+                "most",
+                "--out",
+                str(tmp_path / "b.npz"),
+            ]
+        )
+        == 2
+    )
     assert "--log-frames most: expected auto, all, every:N" in capsys.readouterr().err
 
 
 def test_the_recorder_flushes_within_a_second(tmp_path):
     from logs.recorder import FLUSH_EVERY_S, Recorder
+
     path = tmp_path / "r.mcap"
     rec = Recorder(path)
-    rec.write("/log", {"timestamp": {"sec": 0, "nsec": 0}, "level": 2, "message": "one",
-                       "name": "t", "file": "", "line": 0})
+    rec.write(
+        "/log",
+        {
+            "timestamp": {"sec": 0, "nsec": 0},
+            "level": 2,
+            "message": "one",
+            "name": "t",
+            "file": "",
+            "line": 0,
+        },
+    )
     time.sleep(FLUSH_EVERY_S + 0.1)
-    rec.write("/log", {"timestamp": {"sec": 0, "nsec": 0}, "level": 2, "message": "two",
-                       "name": "t", "file": "", "line": 0})
+    rec.write(
+        "/log",
+        {
+            "timestamp": {"sec": 0, "nsec": 0},
+            "level": 2,
+            "message": "two",
+            "name": "t",
+            "file": "",
+            "line": 0,
+        },
+    )
     # not closed: what a killed process leaves behind, on disk within the promised second
     # (the hand-over happened at the second write; the wait is for the recorder process)
     assert eventually(lambda: len(read_log(path).topic("/log")) == 2)
@@ -438,22 +601,41 @@ def test_the_recorder_flushes_within_a_second(tmp_path):
 
 
 def test_a_ctrl_c_as_training_returns_from_its_loop_keeps_those_episodes_in_the_log(
-        capsys, tmp_path, monkeypatch):
+    capsys, tmp_path, monkeypatch
+):
     """Ctrl-C is seen when the compiled loop returns: the episodes it just
     trained are in the agent, and must be in the log too."""
     import hil.learning.trainer as trainer_module
+
     real = trainer_module._train_until
 
     def interrupted_once_past_100_episodes(*args):
         real(*args)
-        agents = args[8]         # after the world (5 parts) and the judging (3)
+        agents = args[8]  # after the world (5 parts) and the judging (3)
         if agents.episode.min() >= 100:
             raise KeyboardInterrupt
+
     monkeypatch.setattr(trainer_module, "_train_until", interrupted_once_past_100_episodes)
     log_path, out = tmp_path / "t.mcap", tmp_path / "a.npz"
-    assert main(["train", "--controller", "eps-miso", "--episodes", "2000", "--log", str(log_path),
-                 "--log-frames", "none", "--out", str(out)]) == 130
-    err = capsys.readouterr().err        # stderr: after --json's document, stdout stays JSON
+    assert (
+        main(
+            [
+                "train",
+                "--controller",
+                "eps-miso",
+                "--episodes",
+                "2000",
+                "--log",
+                str(log_path),
+                "--log-frames",
+                "none",
+                "--out",
+                str(out),
+            ]
+        )
+        == 130
+    )
+    err = capsys.readouterr().err  # stderr: after --json's document, stdout stays JSON
     assert "hil train: interrupted; saving the agent, the curve, the figures and the log (" in err
     assert "interrupted; the agents trained so far were saved" in err
     trained = len(out.with_suffix(".csv").read_text().splitlines()) - 1

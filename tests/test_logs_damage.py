@@ -1,24 +1,23 @@
 """Damaged logs (issue 28): real logs written by the bench, a byte flipped in
 a chunk or the file cut short, read back; what each chunk held is taken from
 the mcap library (tests/damaged_logs.py), not from the bench's reader."""
+
 import json
 import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from conftest import eventually
+from damaged_logs import flip_in_chunk, log_facts, one_message_a_chunk, session_p_log
 from mcap.writer import Writer
 
 from hil.cli import main
 from hil.device_training import TryAborted
 from hil.replay import EpisodeReader, check_episode
 from logs.reader import LogStream, read_log
-
-from conftest import eventually
-from damaged_logs import flip_in_chunk, log_facts, one_message_a_chunk, session_p_log
 
 
 @pytest.fixture(scope="session")
@@ -34,7 +33,7 @@ def replayed(path: Path):
 
 
 def test_an_episode_a_damaged_chunk_took_whole_is_named_with_its_span(p_facts, tmp_path, capsys):
-    i, key = p_facts.whole()            # an episode's start, frames and end: one chunk
+    i, key = p_facts.whole()  # an episode's start, frames and end: one chunk
     damaged = flip_in_chunk(p_facts, i, tmp_path / "d.mcap")
     line = f"episode {key[1]}: lost (chunk at {p_facts.span(i)} damaged)"
     assert main(["replay", str(damaged)]) == 0
@@ -48,8 +47,22 @@ def test_an_episode_a_damaged_chunk_took_whole_is_named_with_its_span(p_facts, t
     assert main(["export", str(damaged), "--out", str(tmp_path / "d.npz")]) == 0
     out = capsys.readouterr().out
     assert "5 episodes" in out and f"    {line}; left out" in out
-    assert main(["retrain", str(damaged), "--controller", "sa-miso", "--sweeps", "1", "--out",
-                 str(tmp_path / "r.npz"), "--json"]) == 0
+    assert (
+        main(
+            [
+                "retrain",
+                str(damaged),
+                "--controller",
+                "sa-miso",
+                "--sweeps",
+                "1",
+                "--out",
+                str(tmp_path / "r.npz"),
+                "--json",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     assert doc["episodes"] == 5 and doc["logs"][0]["lost"] == [line]
 
@@ -66,11 +79,13 @@ def test_every_chunk_damaged_in_turn_costs_exactly_its_episodes(p_facts, tmp_pat
         for key in chunk.episodes:
             assert key in lost, (i, key, reader.damage())
             assert [(c.start_ns, c.end_ns) for c in lost[key].chunks] == [
-                (chunk.start_ns, chunk.end_ns)]
+                (chunk.start_ns, chunk.end_ns)
+            ]
             assert checks.get(key) is None or checks[key].matches is None
         # a chunk with none of an episode's events, frames or commands (its /tf, say)
         assert [(c.start_ns, c.end_ns) for c in reader.unexplained] == (
-            [] if chunk.episodes else [(chunk.start_ns, chunk.end_ns)])
+            [] if chunk.episodes else [(chunk.start_ns, chunk.end_ns)]
+        )
 
 
 def test_a_damaged_log_cut_short_names_the_lost_episode_without_an_index(p_facts, tmp_path):
@@ -78,8 +93,8 @@ def test_a_damaged_log_cut_short_names_the_lost_episode_without_an_index(p_facts
     damaged = flip_in_chunk(p_facts, i, tmp_path / "d.mcap")
     last = p_facts.chunks[-1]
     assert i < len(p_facts.chunks) - 1 and (1, 6) in last.episodes
-    cut = tmp_path / "cut.mcap"                  # no summary: read record by record
-    cut.write_bytes(damaged.read_bytes()[:last.start_offset])
+    cut = tmp_path / "cut.mcap"  # no summary: read record by record
+    cut.write_bytes(damaged.read_bytes()[: last.start_offset])
     checks, lost, reader = replayed(cut)
     assert not reader.source.complete
     assert list(lost) == [key] and lost[key].what == "lost"
@@ -95,29 +110,32 @@ def test_an_episode_whose_frames_alone_were_lost_is_named(p_facts, tmp_path):
     assert len(frames) > 400 and not set(frames) & set(small.holding(key, "start"))
     checks, lost, reader = replayed(flip_in_chunk(small, frames, tmp_path / "d.mcap"))
     assert key not in checks and lost[key].what == "its frames lost"
-    assert reader.damage()[0].startswith(f"episode 3: its frames lost (chunks at"
-                                         f" {small.span(frames[0])}, ")
+    assert reader.damage()[0].startswith(
+        f"episode 3: its frames lost (chunks at {small.span(frames[0])}, "
+    )
     assert all(checks[k].matches for k in small.episodes - {key})
-    some = frames[100:200]                       # a stretch from its middle
+    some = frames[100:200]  # a stretch from its middle
     checks, lost, reader = replayed(flip_in_chunk(small, some, tmp_path / "d2.mcap"))
     assert checks[key].damaged and checks[key].matches is None
     assert lost[key].what == "some of its frames lost" and len(lost[key].chunks) == len(some)
 
 
 def test_a_chunk_that_declares_gigabytes_is_skipped_before_anything_is_allocated(
-        p_facts, tmp_path, monkeypatch):
+    p_facts, tmp_path, monkeypatch
+):
     """A damaged chunk header and zstd frame that both declare 4 GB: refused
     by the declared size, zstd is never asked to decompress it."""
     import struct
 
     import logs.chunks
+
     i, key = p_facts.whole()
     data = bytearray(p_facts.path.read_bytes())
-    at = p_facts.chunks[i].start_offset + 9         # past the chunk record's opcode and length
+    at = p_facts.chunks[i].start_offset + 9  # past the chunk record's opcode and length
     struct.pack_into("<Q", data, at + 16, 4 << 30)  # after its start and end times
     zstd = at + 8 + 8 + 8 + 4 + 4 + len("zstd") + 8
-    assert data[zstd:zstd + 4] == bytes.fromhex("28b52ffd")       # the zstd frame's magic
-    struct.pack_into("<I", data, zstd + 5, (4 << 30) - 1)         # its content size
+    assert data[zstd : zstd + 4] == bytes.fromhex("28b52ffd")  # the zstd frame's magic
+    struct.pack_into("<I", data, zstd + 5, (4 << 30) - 1)  # its content size
     damaged = tmp_path / "big.mcap"
     damaged.write_bytes(data)
     real = logs.chunks._zstd
@@ -126,6 +144,7 @@ def test_a_chunk_that_declares_gigabytes_is_skipped_before_anything_is_allocated
         def decompress(self, records, max_output_size):
             assert max_output_size <= logs.chunks.MAX_CHUNK_BYTES, "asked to allocate 4 GB"
             return real.decompress(records, max_output_size=max_output_size)
+
     monkeypatch.setattr(logs.chunks, "_zstd", Watched())
     checks, lost, reader = replayed(damaged)
     assert list(lost) == [key] and all(c.matches for c in checks.values())
@@ -139,7 +158,7 @@ def test_the_first_episode_lost_whole_is_named_without_an_index(p_facts, tmp_pat
     first = [i for i, c in enumerate(small.chunks) if (1, 1) in c.episodes]
     damaged = flip_in_chunk(small, first, tmp_path / "d.mcap")
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(damaged.read_bytes()[:small.chunks[-1].start_offset])
+    cut.write_bytes(damaged.read_bytes()[: small.chunks[-1].start_offset])
     checks, lost, reader = replayed(cut)
     assert not reader.source.complete and list(lost) == [(1, 1)] and lost[(1, 1)].what == "lost"
     assert all(checks[(1, n)].matches for n in (2, 3, 4, 5))
@@ -166,20 +185,32 @@ def folder(p_facts, tmp_path):
     return runs
 
 
-@pytest.mark.parametrize("command", [
-    ["export", "--out", "x.npz"],
-    ["retrain", "--controller", "sa-miso", "--sweeps", "1", "--out", "x.npz"]])
-def test_a_folder_with_bad_logs_uses_the_good_ones_and_names_each_bad_one(folder, command, capsys,
-                                                                          p_facts):
-    steps = {e["episode"]: e["steps"] for e in read_log(folder / "a-good.mcap").topic("/episode")
-             if e["event"] == "end"}
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["export", "--out", "x.npz"],
+        ["retrain", "--controller", "sa-miso", "--sweeps", "1", "--out", "x.npz"],
+    ],
+)
+def test_a_folder_with_bad_logs_uses_the_good_ones_and_names_each_bad_one(
+    folder, command, capsys, p_facts
+):
+    steps = {
+        e["episode"]: e["steps"]
+        for e in read_log(folder / "a-good.mcap").topic("/episode")
+        if e["event"] == "end"
+    }
     assert main([command[0], str(folder), *command[1:], "--json"]) == 1
     doc = json.loads(capsys.readouterr().out)
     logs = {Path(s["log"]).name: s for s in doc["logs"]}
     # the good logs' laps, and the damaged log's but the one it lost
     lost = p_facts.whole()[1][1]
     assert doc["transitions"] == 3 * sum(steps.values()) - steps[lost]
-    assert [logs[n]["episodes"] for n in ("a-good.mcap", "b-good.mcap", "c-damaged.mcap")] == [6, 6, 5]
+    assert [logs[n]["episodes"] for n in ("a-good.mcap", "b-good.mcap", "c-damaged.mcap")] == [
+        6,
+        6,
+        5,
+    ]
     assert logs["c-damaged.mcap"]["lost"][0].startswith(f"episode {lost}: lost (chunk at")
     assert "not an MCAP file" in logs["d-notes.mcap"]["bad"]
     assert "written by 'someone-else 1.0', not by hil" in logs["e-other.mcap"]["bad"]
@@ -190,8 +221,9 @@ def test_a_folder_with_bad_logs_uses_the_good_ones_and_names_each_bad_one(folder
     # --strict: refused at the first bad one, as one line
     assert main([command[0], str(folder), *command[1:], "--force", "--strict"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].endswith("d-notes.mcap: not an MCAP file (it does not start with the MCAP"
-                            " magic bytes)")
+    assert err[-1].endswith(
+        "d-notes.mcap: not an MCAP file (it does not start with the MCAP magic bytes)"
+    )
 
 
 def test_replay_of_a_folder_replays_each_log_and_names_each_bad_one(folder, p_facts, capsys):
@@ -202,12 +234,16 @@ def test_replay_of_a_folder_replays_each_log_and_names_each_bad_one(folder, p_fa
     assert f"  episode {lost}: lost (chunk at" in out
     assert "NOT USED: " + str(folder / "d-notes.mcap") + ": not an MCAP file" in out
     assert "NOT USED: " + str(folder / "e-other.mcap") + ": an MCAP file written by" in out
-    assert out.rstrip().endswith("hil replay: 5 logs: 3 replayed, 2 could not be read (named"
-                                 " above; --strict refuses them)")
+    assert out.rstrip().endswith(
+        "hil replay: 5 logs: 3 replayed, 2 could not be read (named above; --strict refuses them)"
+    )
     assert main(["replay", str(folder), "--json"]) == 1
     doc = json.loads(capsys.readouterr().out)
-    assert [Path(d["log"]).name for d in doc["logs"]] == ["a-good.mcap", "b-good.mcap",
-                                                         "c-damaged.mcap"]
+    assert [Path(d["log"]).name for d in doc["logs"]] == [
+        "a-good.mcap",
+        "b-good.mcap",
+        "c-damaged.mcap",
+    ]
     assert all(d["all_match"] for d in doc["logs"]) and len(doc["logs"][2]["lost_episodes"]) == 1
     assert sorted(Path(p).name for p in doc["bad_logs"]) == ["d-notes.mcap", "e-other.mcap"]
     assert main(["replay", str(folder), "--strict"]) == 2
@@ -238,6 +274,7 @@ def _trained_with_a_stop(path: Path, stop: BaseException, at_try: int, episodes:
     from hil.learning.learners import learner
     from hil.run_log import RunLog
     from logs.recorder import Recorder
+
     profile, track = resolve_profile("paper-real"), resolve_track("paper-train")
     recorder = Recorder(path)
     run_log = RunLog(recorder)
@@ -248,20 +285,33 @@ def _trained_with_a_stop(path: Path, stop: BaseException, at_try: int, episodes:
         if run_log.episode == at_try and frame.seq == 20 and not stopped:
             stopped.append(frame.seq)
             raise stop
+
     with device:
-        training = begin_training(device, "sim", profile, track, learner("eps-miso"),
-                                  StateEncoder.for_profile(profile), 3, episodes, None,
-                                  run_log=run_log)
+        training = begin_training(
+            device,
+            "sim",
+            profile,
+            track,
+            learner("eps-miso"),
+            StateEncoder.for_profile(profile),
+            3,
+            episodes,
+            None,
+            run_log=run_log,
+        )
         train_on_device(training, lambda: None, run_log, on_frame=person)
     recorder.close()
     assert stopped
     return path
 
 
-@pytest.mark.parametrize("stop, detail, tries", [(KeyboardInterrupt(), "Ctrl-C", 3),
-                                                 (TryAborted(), "stopped by a person", 5)])
-def test_a_try_a_person_stopped_in_training_on_a_device_replays_as_aborted(tmp_path, capsys, stop,
-                                                                           detail, tries):
+@pytest.mark.parametrize(
+    "stop, detail, tries",
+    [(KeyboardInterrupt(), "Ctrl-C", 3), (TryAborted(), "stopped by a person", 5)],
+)
+def test_a_try_a_person_stopped_in_training_on_a_device_replays_as_aborted(
+    tmp_path, capsys, stop, detail, tries
+):
     log = _trained_with_a_stop(tmp_path / "run.mcap", stop, 3, 4)
     ends = [e for e in read_log(log).topic("/episode") if e["event"] == "end"]
     assert len(ends) == tries and ends[2]["end"] == "aborted" and ends[2]["detail"] == detail
@@ -278,15 +328,32 @@ def stopped_eval(tmp_path_factory) -> Path:
     the recorder's hand-overs (at least every 0.5 s), closed whole."""
     folder = tmp_path_factory.mktemp("stopped-eval")
     log = folder / "eval.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "hil", "eval", "--device", "emulator:realtime",
-                             "--tries", "2", "--track", "paper-train", "--log", str(log)],
-                            cwd=folder, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hil",
+            "eval",
+            "--device",
+            "emulator:realtime",
+            "--tries",
+            "2",
+            "--track",
+            "paper-train",
+            "--log",
+            str(log),
+        ],
+        cwd=folder,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
-    def in_the_second_try():          # a lap takes 8.6 s; the log is handed over every 0.5 s
+    def in_the_second_try():  # a lap takes 8.6 s; the log is handed over every 0.5 s
         if not log.exists() or log.stat().st_size == 0:
             return False
         frames = read_log(log).topic("/sensor")
         return sum(f["episode"] == 2 for f in frames) >= 50
+
     try:
         assert eventually(in_the_second_try, timeout_s=300, every_s=0.1)
     finally:

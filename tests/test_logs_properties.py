@@ -9,12 +9,14 @@ The properties:
   record), and each episode the damage touched is named, with the time span
   of the chunk that took it.
 """
+
 import contextlib
 import io
 import tempfile
 from pathlib import Path
 
 import pytest
+from damaged_logs import flip_in_chunk, session_p_log
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -22,12 +24,11 @@ from hil.cli import main
 from hil.replay import EpisodeReader, check_episode
 from logs.reader import LogError, LogStream, read_log
 
-from damaged_logs import flip_in_chunk, session_p_log
-
 # modest: each example reads a 600 KB log (5-200 ms once compiled); the autouse fixture
 # (a scratch folder, no user config) holds for every example alike
-FAST = settings(max_examples=60, deadline=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture])
+FAST = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 
 
 @pytest.fixture(scope="session")
@@ -54,11 +55,12 @@ def damage(data: bytes, flips: list[tuple[float, int]], cut: float | None) -> by
     out = bytearray(data)
     for at, mask in flips:
         out[min(int(at * len(out)), len(out) - 1)] ^= mask
-    return bytes(out[:int(cut * len(out))] if cut is not None else out)
+    return bytes(out[: int(cut * len(out))] if cut is not None else out)
 
 
-flips = st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(1, 255)),
-                 min_size=0, max_size=4)
+flips = st.lists(
+    st.tuples(st.floats(0, 1, exclude_max=True), st.integers(1, 255)), min_size=0, max_size=4
+)
 cuts = st.none() | st.floats(0, 1)
 
 
@@ -71,7 +73,7 @@ def test_any_damage_loads_or_fails_in_one_line_never_otherwise(p_facts, flips, c
         except LogError as exc:
             assert "\n" not in str(exc) and str(path) in str(exc)
         else:
-            assert log.complete or log.problem       # a cut file says so
+            assert log.complete or log.problem  # a cut file says so
         code, out, err = run(["replay", str(path)])
         assert code in (0, 1, 2), (code, err)
         errors = [line for line in err.splitlines() if "error" in line]
@@ -90,8 +92,9 @@ def recovered(path: Path):
 @given(data=st.data())
 def test_every_intact_episode_is_recovered_and_every_lost_one_named(p_facts, data):
     n = len(p_facts.chunks)
-    chosen = sorted(data.draw(st.sets(st.integers(0, n - 1), min_size=1, max_size=n),
-                              label="damaged chunks"))
+    chosen = sorted(
+        data.draw(st.sets(st.integers(0, n - 1), min_size=1, max_size=n), label="damaged chunks")
+    )
     at = data.draw(st.floats(0, 1, exclude_max=True), label="where in each chunk")
     mask = data.draw(st.integers(1, 255), label="bits flipped")
     with tempfile.TemporaryDirectory() as folder:
@@ -132,7 +135,7 @@ def test_a_log_cut_anywhere_keeps_every_episode_before_the_cut(p_facts, cut, dam
         path.write_bytes(source.read_bytes()[:cut])
         try:
             checks, lost, reader = recovered(path)
-        except LogError as exc:                     # too little left to be a log of a run
+        except LogError as exc:  # too little left to be a log of a run
             assert "\n" not in str(exc)
             assert cut <= p_facts.chunks[1].start_offset, (cut, exc)
             return
@@ -143,13 +146,18 @@ def test_a_log_cut_anywhere_keeps_every_episode_before_the_cut(p_facts, cut, dam
         if bad is not None and p_facts.chunks[bad] in before:
             assert reader.damage() and lost.keys() <= touched
             later = {k for k in kept if k[1] > max(e for _, e in touched)} if touched else set()
-            if later:                               # the numbering names what it took
+            if later:  # the numbering names what it took
                 assert touched <= lost.keys()
         # without an index a damaged chunk is judged by its time span, so an
         # episode beside it (one whose /tf it held, say) may be set aside as
         # damaged too: never a false difference, and those further off match
-        near = set().union(*(p_facts.chunks[k].episodes for k in (bad - 1, bad, bad + 1)
-                             if 0 <= k < n)) if bad is not None else set()
+        near = (
+            set().union(
+                *(p_facts.chunks[k].episodes for k in (bad - 1, bad, bad + 1) if 0 <= k < n)
+            )
+            if bad is not None
+            else set()
+        )
         for key in kept - touched:
             assert checks[key].matches is not False, key
             assert key in near or checks[key].matches, key

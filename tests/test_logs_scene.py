@@ -1,6 +1,7 @@
 """The robot in the Foxglove 3D panel (a scene entity locked to the `robot`
 frame), every message valid under its channel's schema as the file carries
 it, and the file header's profile."""
+
 import json
 
 import orjson
@@ -17,13 +18,28 @@ from logs.schemas import SCHEMAS
 @pytest.fixture(scope="module")
 def eval_log(tmp_path_factory):
     path = tmp_path_factory.mktemp("scene") / "eval.mcap"
-    assert main(["eval", "--device", "mock:ok", "--tries", "1", "--track", "paper-train",
-                 "--log", str(path), "--json"]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--device",
+                "mock:ok",
+                "--tries",
+                "1",
+                "--track",
+                "paper-train",
+                "--log",
+                str(path),
+                "--json",
+            ]
+        )
+        == 0
+    )
     return path
 
 
 def test_every_schema_is_a_valid_draft_7_schema():
-    for name, schema in SCHEMAS.items():
+    for schema in SCHEMAS.values():
         Draft7Validator.check_schema(schema)
 
 
@@ -49,13 +65,17 @@ def test_a_schema_violation_is_caught():
     del scene["entities"][0]["spheres"][0]["size"]
     scene["entities"][0]["cubes"][0]["color"] = "blue"
     assert sorted(e.message for e in validator.iter_errors(scene)) == [
-        "'blue' is not of type 'object'", "'size' is a required property"]
-    assert not list(validator.iter_errors(track_scene(0, "t", [(0.0, 0.0), (1.0, 0.0)], 0.019,
-                                                      False)))
+        "'blue' is not of type 'object'",
+        "'size' is a required property",
+    ]
+    assert not list(
+        validator.iter_errors(track_scene(0, "t", [(0.0, 0.0), (1.0, 0.0)], 0.019, False))
+    )
 
 
 def _paper():
     from devices.world.profiles import resolve_profile
+
     return resolve_profile("paper")
 
 
@@ -69,7 +89,7 @@ def test_the_robots_body_and_sensors_are_where_the_profile_puts_them():
     robot = update["entities"][0]
     assert (robot["frame_id"], robot["id"], robot["frame_locked"]) == ("robot", "robot/paper", True)
     assert robot["timestamp"] == {"sec": 1500, "nsec": 250}
-    assert robot["lifetime"] == {"sec": 0, "nsec": 0}          # until replaced
+    assert robot["lifetime"] == {"sec": 0, "nsec": 0}  # until replaced
     at = lambda p: tuple(round(p["pose"]["position"][k], 6) for k in "xyz")
     size = lambda p: tuple(round(p["size"][k], 6) for k in "xyz")
     body, left, right = robot["cubes"]
@@ -90,13 +110,15 @@ def test_the_robot_scene_is_written_once_at_the_runs_start_on_its_own_topic(eval
         header = reader.get_header()
         summary = reader.get_summary()
         topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
-        scenes = [(c.topic, m.log_time, orjson.loads(m.data))
-                  for _, c, m in reader.iter_messages(topics=["/robot", "/track", "/episode"])]
-    assert (header.profile, header.library) == ("", "hil")   # no profile: ours is not ros1/ros2
+        scenes = [
+            (c.topic, m.log_time, orjson.loads(m.data))
+            for _, c, m in reader.iter_messages(topics=["/robot", "/track", "/episode"])
+        ]
+    assert (header.profile, header.library) == ("", "hil")  # no profile: ours is not ros1/ros2
     assert topics["/robot"] == topics["/track"] == "foxglove.SceneUpdate"
     robot = [(t, p) for topic, t, p in scenes if topic == "/robot"]
     track = [t for topic, t, _ in scenes if topic == "/track"]
     first_start = min(t for topic, t, p in scenes if topic == "/episode")
     assert len(robot) == 1 and robot[0][0] == track[0] <= first_start
     assert robot[0][1]["entities"][0]["frame_id"] == "robot"
-    assert read_log(eval_log).library == "hil"               # still read as ours
+    assert read_log(eval_log).library == "hil"  # still read as ours

@@ -1,4 +1,5 @@
 """`hil replay --wire` across the 16-bit sequence number's wrap."""
+
 import json
 
 from devices.protocol import messages as m
@@ -7,12 +8,13 @@ from hil.cli import main
 from hil.wire_check import unwrap_seq
 from logs.recorder import Recorder
 
-FRAMES = 66_000            # more than 65536: raw seqs repeat with other content
+FRAMES = 66_000  # more than 65536: raw seqs repeat with other content
 
 
 def _sensor(k: int) -> m.Sensor:
-    return m.Sensor((60_000 + k) & 0xFFFF, k * 10_000, (k * 2_654_435_761) & 0xFFFFFFFF, k % 4,
-                    0, k & 0xFFFF)
+    return m.Sensor(
+        (60_000 + k) & 0xFFFF, k * 10_000, (k * 2_654_435_761) & 0xFFFFFFFF, k % 4, 0, k & 0xFFFF
+    )
 
 
 def _log(path, tamper_at: int | None = None) -> None:
@@ -21,13 +23,31 @@ def _log(path, tamper_at: int | None = None) -> None:
         for k in range(FRAMES):
             s = _sensor(k)
             sensors = s.sensors ^ 1 if k == tamper_at else s.sensors
-            rec.write("/sensor", {"run": 1, "episode": 1, "seq": s.seq, "t_s": s.time_us / 1e6,
-                                  "sensors": sensors, "markers": s.markers, "truth": None}, k)
+            rec.write(
+                "/sensor",
+                {
+                    "run": 1,
+                    "episode": 1,
+                    "seq": s.seq,
+                    "t_s": s.time_us / 1e6,
+                    "sensors": sensors,
+                    "markers": s.markers,
+                    "truth": None,
+                },
+                k,
+            )
 
 
 def test_unwrap_counts_on_through_the_wrap():
-    assert unwrap_seq([65534, 65535, 0, 0, 1, 65535, 2]) == [65534, 65535, 65536, 65536, 65537,
-                                                              65535, 65538]
+    assert unwrap_seq([65534, 65535, 0, 0, 1, 65535, 2]) == [
+        65534,
+        65535,
+        65536,
+        65536,
+        65537,
+        65535,
+        65538,
+    ]
     assert unwrap_seq([3, 4], near=65535) == [65539, 65540]
     assert unwrap_seq([]) == []
 
@@ -55,7 +75,18 @@ def test_a_reused_seq_the_bench_dropped_is_no_mismatch(tmp_path, capsys):
     path = tmp_path / "reused.mcap"
     with Recorder(path) as rec:
         rec.wire("rx", frame(first) + frame(reused))
-        rec.write("/sensor", {"run": 1, "episode": 1, "seq": 8, "t_s": 0.07, "sensors": 0x3C000,
-                              "markers": 0, "truth": None}, 0)
+        rec.write(
+            "/sensor",
+            {
+                "run": 1,
+                "episode": 1,
+                "seq": 8,
+                "t_s": 0.07,
+                "sensors": 0x3C000,
+                "markers": 0,
+                "truth": None,
+            },
+            0,
+        )
     assert main(["replay", str(path), "--wire", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["matches"]

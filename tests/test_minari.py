@@ -1,4 +1,5 @@
 """hil.gym.minari_dataset: episodes written as a Minari dataset, read back with Minari."""
+
 import json
 
 import gymnasium
@@ -14,9 +15,13 @@ ENDS = ["complete", "timeout", "line-lost", "link-lost", None]
 
 def frames(seed: int, n: int) -> dict:
     rng = np.random.default_rng(seed)
-    return {"sensors": rng.random((n + 1, COUNT)) < 0.2, "markers": rng.random((n + 1, 2)) < 0.1,
-            "duties": np.round(rng.uniform(-1, 1, (n, 2)), 4), "rewards": rng.normal(size=n),
-            "action_index": rng.integers(-1, 9, (n, 2))}
+    return {
+        "sensors": rng.random((n + 1, COUNT)) < 0.2,
+        "markers": rng.random((n + 1, 2)) < 0.1,
+        "duties": np.round(rng.uniform(-1, 1, (n, 2)), 4),
+        "rewards": rng.normal(size=n),
+        "action_index": rng.integers(-1, 9, (n, 2)),
+    }
 
 
 def synthetic(k: int) -> list[dict]:
@@ -24,9 +29,16 @@ def synthetic(k: int) -> list[dict]:
 
 
 def as_episode(f: dict, i: int):
-    return episode_from_frames(f["sensors"], f["markers"], f["duties"], f["rewards"], f["end"],
-                               f["action_index"], options={"reverse": i % 2 == 1, "device_seed": i},
-                               metadata={"score": 10.0 * i, "source": f"log{i}.mcap", "truth": None})
+    return episode_from_frames(
+        f["sensors"],
+        f["markers"],
+        f["duties"],
+        f["rewards"],
+        f["end"],
+        f["action_index"],
+        options={"reverse": i % 2 == 1, "device_seed": i},
+        metadata={"score": 10.0 * i, "source": f"log{i}.mcap", "truth": None},
+    )
 
 
 @pytest.fixture
@@ -37,9 +49,14 @@ def datasets(tmp_path, monkeypatch):
 
 def test_a_written_dataset_loads_in_minari_with_every_array(datasets):
     episodes = synthetic(7)
-    path = write_dataset("hil/pd-paper-train-v0", (as_episode(f, i) for i, f in enumerate(episodes)),
-                         sensor_count=COUNT, ts_s=0.01, batch_episodes=3,
-                         metadata={"source_logs": ["runs/a.mcap", "runs/b.mcap"], "track": "t"})
+    path = write_dataset(
+        "hil/pd-paper-train-v0",
+        (as_episode(f, i) for i, f in enumerate(episodes)),
+        sensor_count=COUNT,
+        ts_s=0.01,
+        batch_episodes=3,
+        metadata={"source_logs": ["runs/a.mcap", "runs/b.mcap"], "track": "t"},
+    )
     assert path == datasets / "hil" / "pd-paper-train-v0"
     dataset = minari.load_dataset("hil/pd-paper-train-v0")
     assert dataset.total_episodes == 7
@@ -53,7 +70,9 @@ def test_a_written_dataset_loads_in_minari_with_every_array(datasets):
         n = len(f["rewards"])
         bits = np.concatenate([f["sensors"], f["markers"]], axis=1)
         assert got.observations.dtype == np.int8 and np.array_equal(got.observations, bits)
-        assert np.array_equal(got.actions, f["duties"]) and np.array_equal(got.rewards, f["rewards"])
+        assert np.array_equal(got.actions, f["duties"]) and np.array_equal(
+            got.rewards, f["rewards"]
+        )
         terminal = f["end"] in ("complete", "line-lost")
         assert got.terminations.tolist() == [False] * (n - 1) + [terminal]
         assert got.truncations.tolist() == [False] * (n - 1) + [not terminal]
@@ -76,14 +95,20 @@ def test_episodes_are_written_a_batch_at_a_time(datasets):
             found = list(datasets.glob("hil/.stream-v0.partial-*/data/metadata.json"))
             on_disk.append(json.loads(found[0].read_text())["total_episodes"] if found else 0)
             yield as_episode(f, i)
+
     write_dataset("hil/stream-v0", stream(), sensor_count=COUNT, ts_s=0.01, batch_episodes=2)
     assert on_disk == [0, 0, 2, 2, 4, 4, 6]
     assert minari.load_dataset("hil/stream-v0").total_episodes == 7
 
 
 def test_a_dataset_knows_its_environment(datasets):
-    write_dataset("line-v0", [as_episode(f, i) for i, f in enumerate(synthetic(1))],
-                  sensor_count=COUNT, ts_s=0.01, env_kwargs={"device": "sim", "track": "paper-train"})
+    write_dataset(
+        "line-v0",
+        [as_episode(f, i) for i, f in enumerate(synthetic(1))],
+        sensor_count=COUNT,
+        ts_s=0.01,
+        env_kwargs={"device": "sim", "track": "paper-train"},
+    )
     env = minari.load_dataset("line-v0").recover_environment()
     try:
         assert env.unwrapped.track.name == "paper-train"
@@ -101,11 +126,23 @@ def test_an_existing_dataset_is_never_overwritten_and_a_failed_write_leaves_noth
 
     def broken():
         yield good[0]
-        yield episode_from_frames(np.zeros((3, 16), bool), np.zeros((3, 2), bool),
-                                  np.zeros((2, 2)), np.zeros(2), "timeout")
+        yield episode_from_frames(
+            np.zeros((3, 16), bool),
+            np.zeros((3, 2), bool),
+            np.zeros((2, 2)),
+            np.zeros(2),
+            "timeout",
+        )
+
     with pytest.raises(EpisodeError, match=r"observations: shape \(3, 18\), expected \(3, 34\)"):
-        write_dataset("broken-v0", broken(), sensor_count=COUNT, ts_s=0.01, datasets_path=tmp_path,
-                      batch_episodes=1)
+        write_dataset(
+            "broken-v0",
+            broken(),
+            sensor_count=COUNT,
+            ts_s=0.01,
+            datasets_path=tmp_path,
+            batch_episodes=1,
+        )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["kept-v0"]
 
 
@@ -118,8 +155,9 @@ def test_bad_input_is_named():
     with pytest.raises(EpisodeError, match=r"actions: shape \(3, 2\), expected \(4, 2\)"):
         episode_from_frames(f["sensors"], f["markers"], f["duties"][:3], f["rewards"], "timeout")
     with pytest.raises(ValueError, match="metadata total_steps, ts_s: set by the writer"):
-        write_dataset("x-v0", [], sensor_count=COUNT, ts_s=0.01,
-                      metadata={"total_steps": 1, "ts_s": 2})
+        write_dataset(
+            "x-v0", [], sensor_count=COUNT, ts_s=0.01, metadata={"total_steps": 1, "ts_s": 2}
+        )
     with pytest.raises(ValueError, match="Malformed dataset ID"):
         write_dataset("no version", [], sensor_count=COUNT, ts_s=0.01)
     unlogged = episode_from_frames(f["sensors"], f["markers"], f["duties"], f["rewards"], None)
@@ -131,23 +169,44 @@ def test_bad_input_is_named():
 def training_log(tmp_path_factory):
     """A training run's log, every fourth episode frame by frame (made once)."""
     from hil.cli import main
+
     folder = tmp_path_factory.mktemp("train")
     log = folder / "train.mcap"
-    assert main(["train", "--controller", "sa-mimo", "--episodes", "12", "--track", "paper-train",
-                 "--log", str(log), "--log-frames", "every:4", "--out", str(folder / "a.npz"),
-                 "--no-figure", "--json"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--controller",
+                "sa-mimo",
+                "--episodes",
+                "12",
+                "--track",
+                "paper-train",
+                "--log",
+                str(log),
+                "--log-frames",
+                "every:4",
+                "--out",
+                str(folder / "a.npz"),
+                "--no-figure",
+                "--json",
+            ]
+        )
+        == 0
+    )
     return log
 
 
-def test_hil_export_writes_a_training_logs_episodes_with_the_learners_actions(datasets, capsys,
-                                                                               training_log):
+def test_hil_export_writes_a_training_logs_episodes_with_the_learners_actions(
+    datasets, capsys, training_log
+):
     from hil.cli import main
     from hil.learning.learners import learner
     from hil.transitions import LogEpisodes, log_paths
+
     log = training_log
     capsys.readouterr()
-    assert main(["export", str(log), "--format", "minari", "--out", "hil/train-v0",
-                 "--json"]) == 0
+    assert main(["export", str(log), "--format", "minari", "--out", "hil/train-v0", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     expected = list(LogEpisodes(log_paths([str(log)]), quiet=True, telemetry=True))
     assert doc["episodes"] == len(expected) >= 3 and doc["logs"][0]["log"] == str(log)
@@ -199,22 +258,43 @@ def replay_every_episode(dataset_id: str) -> int:
 
 
 @pytest.mark.parametrize("kind", ["train", "eval"])
-def test_an_exported_log_replays_exactly_on_the_recovered_env(datasets, tmp_path, capsys, kind,
-                                                              training_log):
+def test_an_exported_log_replays_exactly_on_the_recovered_env(
+    datasets, tmp_path, capsys, kind, training_log
+):
     """The noisy paper-real robot: without its device seed an episode
     diverges within a few dozen steps (issue 29)."""
     from hil.cli import main
+
     log = training_log
     if kind == "eval":
         log = tmp_path / "eval.mcap"
-        assert main(["eval", "--tries", "2", "--track", "paper-train", "--seed", "3",
-                     "--log", str(log), "--json"]) == 0
+        assert (
+            main(
+                [
+                    "eval",
+                    "--tries",
+                    "2",
+                    "--track",
+                    "paper-train",
+                    "--seed",
+                    "3",
+                    "--log",
+                    str(log),
+                    "--json",
+                ]
+            )
+            == 0
+        )
     assert main(["export", str(log), "--format", "minari", "--out", f"hil/{kind}-v0"]) == 0
     capsys.readouterr()
     spec = minari.load_dataset(f"hil/{kind}-v0").env_spec
     assert spec.id == "hil/LineFollower-v0"
-    assert spec.kwargs == {"device": "sim", "robot": "paper-real", "track": "paper-train",
-                           "judge": "truth"}
+    assert spec.kwargs == {
+        "device": "sim",
+        "robot": "paper-real",
+        "track": "paper-train",
+        "judge": "truth",
+    }
     assert replay_every_episode(f"hil/{kind}-v0") > 500
     # the same actions from the same direction, on another noise stream, drive elsewhere
     dataset = minari.load_dataset(f"hil/{kind}-v0")

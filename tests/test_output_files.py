@@ -1,5 +1,6 @@
 """hil/files.py: output files are checked before the work starts, written
 atomically with the usual mode, and every failure is a one-line usage error."""
+
 import errno
 import os
 import stat
@@ -78,8 +79,16 @@ def test_train_into_an_unwritable_folder_stops_before_training(unwritable, capsy
         raise AssertionError("training started")
 
     monkeypatch.setattr(training_run, "make_trainer", no_training)
-    code, out, err = run(capsys, "train", "--controller", "sa-miso", "--episodes", "5",
-                         "--out", str(unwritable / "agent.npz"))
+    code, out, err = run(
+        capsys,
+        "train",
+        "--controller",
+        "sa-miso",
+        "--episodes",
+        "5",
+        "--out",
+        str(unwritable / "agent.npz"),
+    )
     assert (code, out) == (2, "")
     assert err == f"hil train: error: cannot write in {unwritable}: Permission denied\n"
 
@@ -106,7 +115,7 @@ def test_atomic_write_failing_while_writing_names_the_path_and_removes_the_temp(
 
 def test_atomic_write_failing_at_the_rename_names_the_path_and_removes_the_temp(tmp_path):
     path = tmp_path / "out" / "results.json"
-    path.mkdir(parents=True)                     # the rename cannot replace a folder
+    path.mkdir(parents=True)  # the rename cannot replace a folder
     with pytest.raises(OutputError) as caught:
         with atomic_write(path, "w") as f:
             f.write("{}")
@@ -151,8 +160,17 @@ def test_train_force_out_a_folder_stops_before_training(tmp_path, capsys, monkey
     monkeypatch.setattr(training_run, "make_trainer", no_training)
     folder = tmp_path / "agent.npz"
     folder.mkdir()
-    code, out, err = run(capsys, "train", "--controller", "sa-miso", "--episodes", "5",
-                         "--out", str(folder), "--force")
+    code, out, err = run(
+        capsys,
+        "train",
+        "--controller",
+        "sa-miso",
+        "--episodes",
+        "5",
+        "--out",
+        str(folder),
+        "--force",
+    )
     assert (code, out) == (2, "")
     assert err == f"hil train: error: {folder} is a folder; give a file name\n"
 
@@ -168,7 +186,7 @@ def test_atomic_write_gives_the_mode_the_umask_asks_for(tmp_path, umask, mask, e
         f.write("episode\n")
     assert stat.S_IMODE(path.stat().st_mode) == expected
     assert path.read_text() == "episode\n"
-    assert os.umask(mask) == mask                 # the umask is left as it was
+    assert os.umask(mask) == mask  # the umask is left as it was
 
 
 @pytest.mark.parametrize("mask, expected", [(0o022, 0o644), (0o077, 0o600)])
@@ -211,6 +229,17 @@ def test_the_library_raises_its_own_errors_and_the_cli_maps_them_to_exit_2(tmp_p
     with pytest.raises(training_run.LogFramesError) as caught:
         training_run.log_frames_rule("every:0")
     assert not isinstance(caught.value, UsageError)
-    code, out, err = run(capsys, "train", "--controller", "sa-miso", "--episodes", "5",
-                         "--out", str(tmp_path / "missing" / "agent.npz"))
-    assert (code, out) == (2, "") and err == f"hil train: error: {tmp_path / 'missing'}: no such folder\n"
+    code, out, err = run(
+        capsys,
+        "train",
+        "--controller",
+        "sa-miso",
+        "--episodes",
+        "5",
+        "--out",
+        str(tmp_path / "missing" / "agent.npz"),
+    )
+    assert (code, out) == (
+        2,
+        "",
+    ) and err == f"hil train: error: {tmp_path / 'missing'}: no such folder\n"

@@ -1,5 +1,6 @@
 """per_step: kernels compiled without numba's reference counts. They must
 compute what plain njit computes, and refuse what they cannot do safely."""
+
 import types
 
 import numpy as np
@@ -37,7 +38,7 @@ def test_an_allocation_in_a_per_step_function_is_refused_at_compile_time():
         return np.zeros(n).sum()
 
     @per_step
-    def copies_a_slice(dst, src):       # numba's slice assignment may allocate a copy
+    def copies_a_slice(dst, src):  # numba's slice assignment may allocate a copy
         dst[0, :2] = src[0, :2]
 
     with pytest.raises(NumbaError):
@@ -70,10 +71,12 @@ def test_a_per_step_caller_and_a_counted_caller_share_a_per_step_callee():
 
 # ---- the project's own per_step functions hold to the rules ----------------------------------
 
+
 def _dispatchers_called_by(kernel) -> set:
     """The numba functions `kernel`'s body names, directly (f(...)) or
     through a module (physics.step_robot(...))."""
     from numba.core.registry import CPUDispatcher
+
     code, scope = kernel.py_func.__code__, kernel.py_func.__globals__
     names = set(code.co_names)
     found = set()
@@ -82,14 +85,19 @@ def _dispatchers_called_by(kernel) -> set:
         if isinstance(value, CPUDispatcher):
             found.add(value)
         elif isinstance(value, types.ModuleType):
-            found.update(v for v in (getattr(value, n, None) for n in names)
-                         if isinstance(v, CPUDispatcher))
+            found.update(
+                v for v in (getattr(value, n, None) for n in names) if isinstance(v, CPUDispatcher)
+            )
     return found
 
 
 def _ours(kernels) -> list:
     """The project's per_step functions (not this file's examples)."""
-    return [k for k in kernels if k.py_func.__module__.split(".")[0] in ("devices", "hil", "logs", "tui")]
+    return [
+        k
+        for k in kernels
+        if k.py_func.__module__.split(".")[0] in ("devices", "hil", "logs", "tui")
+    ]
 
 
 def _is_inlined(dispatcher) -> bool:
@@ -97,19 +105,22 @@ def _is_inlined(dispatcher) -> bool:
 
 
 def test_every_function_a_per_step_function_calls_is_per_step_or_inlined():
-    import hil.batch_eval, hil.judge, hil.learning.trainer  # noqa: E401,F401  (their kernels)
+    import hil.batch_eval  # noqa: E401,F401  (their kernels)
     from devices.world.sim.per_step import KERNELS
+
     kernels = set(KERNELS)
     wrong = []
     for kernel in _ours(KERNELS):
         seen, todo = set(), [kernel]
-        while todo:                      # through inlined functions, whose bodies are the kernel's
+        while todo:  # through inlined functions, whose bodies are the kernel's
             for callee in _dispatchers_called_by(todo.pop()):
                 if callee in kernels or callee in seen:
                     continue
                 if not _is_inlined(callee):
-                    wrong.append(f"{kernel.py_func.__qualname__} calls {callee.py_func.__module__}."
-                                 f"{callee.py_func.__qualname__}")
+                    wrong.append(
+                        f"{kernel.py_func.__qualname__} calls {callee.py_func.__module__}."
+                        f"{callee.py_func.__qualname__}"
+                    )
                 seen.add(callee)
                 todo.append(callee)
     assert not wrong, wrong
@@ -119,6 +130,7 @@ def test_a_per_step_function_that_returns_an_array_is_refused_at_compile_time():
     """A counted caller takes a returned array as its own reference and frees
     it early (the process aborts); numba refuses a new array or a view, and
     per_step refuses an argument handed back."""
+
     @per_step
     def row(a, i):
         return a[i]
@@ -133,7 +145,9 @@ def test_a_per_step_function_that_returns_an_array_is_refused_at_compile_time():
 
     with pytest.raises(NumbaError):
         row(np.zeros((2, 2)), 0)
-    with pytest.raises(ReturnsAnArray, match="same returns array.*a per_step function returns no array"):
+    with pytest.raises(
+        ReturnsAnArray, match="same returns array.*a per_step function returns no array"
+    ):
         same(np.zeros(2))
     with pytest.raises(ReturnsAnArray, match="pair returns"):
         pair(np.zeros(2))

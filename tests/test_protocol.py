@@ -26,10 +26,18 @@ def test_crc_is_ccitt_false():
     assert crc16(b"") == 0xFFFF
 
 
-ALL = [m.Hello(1), m.Info(2, 1, 32, 10000, 3, "robot é"), m.EpisodeStart(3, True, 2**32 - 1),
-       m.EpisodeReady(4), m.Sensor(5, 123456, 0xF000000F, 3, 7, 9),
-       m.Sensor(6, 1, 1, 0, 0, 0, (1.5, -2.25, 3.0, 10.5, 0.125)), m.Command(7, -10000, 9000, 12),
-       m.Stop(8), m.Heartbeat(9, 5, 1, 2, 3), m.Error(10, m.ERR_WATCHDOG, "motors at zero")]
+ALL = [
+    m.Hello(1),
+    m.Info(2, 1, 32, 10000, 3, "robot é"),
+    m.EpisodeStart(3, True, 2**32 - 1),
+    m.EpisodeReady(4),
+    m.Sensor(5, 123456, 0xF000000F, 3, 7, 9),
+    m.Sensor(6, 1, 1, 0, 0, 0, (1.5, -2.25, 3.0, 10.5, 0.125)),
+    m.Command(7, -10000, 9000, 12),
+    m.Stop(8),
+    m.Heartbeat(9, 5, 1, 2, 3),
+    m.Error(10, m.ERR_WATCHDOG, "motors at zero"),
+]
 
 
 @pytest.mark.parametrize("msg", ALL, ids=lambda x: type(x).__name__)
@@ -51,15 +59,19 @@ def test_sensor_frame_layout_byte_for_byte():
 def test_resynchronises_after_garbage_and_counts_damage():
     bad_crc = bytearray(frame(m.Stop(3)))
     bad_crc[2] ^= 0x40
-    stream = (b"\x13\x37garbage" + frame(m.Stop(1))    # garbage ruins the frame it runs into
-              + frame(m.Stop(2))                          # the next delimiter resynchronises
-              + bytes(bad_crc)
-              + b"\xff" * (MAX_FRAME + 10) + b"\x00"      # a runaway frame
-              + frame(m.Stop(4)))
+    stream = (
+        b"\x13\x37garbage"
+        + frame(m.Stop(1))  # garbage ruins the frame it runs into
+        + frame(m.Stop(2))  # the next delimiter resynchronises
+        + bytes(bad_crc)
+        + b"\xff" * (MAX_FRAME + 10)
+        + b"\x00"  # a runaway frame
+        + frame(m.Stop(4))
+    )
     d = Deframer()
     got = []
-    for i in range(0, len(stream), 7):          # in arbitrary slices, as a port delivers them
-        got += d.feed(stream[i:i + 7])
+    for i in range(0, len(stream), 7):  # in arbitrary slices, as a port delivers them
+        got += d.feed(stream[i : i + 7])
     assert got == [m.Stop(2), m.Stop(4)]
     assert d.stats.crc_errors + d.stats.cobs_errors == 2 and d.stats.overruns == 1
     assert "CRC mismatch" in d.last_error or "bytes without" in d.last_error
@@ -68,7 +80,14 @@ def test_resynchronises_after_garbage_and_counts_damage():
 def test_sequence_gaps_and_duplicates():
     stats = LinkStats()
     seq = SequenceCheck(stats)
-    assert [seq.accept(s) for s in (1, 2, 2, 5, 4, 65535 & 6)] == [True, True, False, True, False, True]
+    assert [seq.accept(s) for s in (1, 2, 2, 5, 4, 65535 & 6)] == [
+        True,
+        True,
+        False,
+        True,
+        False,
+        True,
+    ]
     assert stats.gaps == 2 and stats.duplicates == 2
     seq.reset()
     assert seq.accept(1)
@@ -88,7 +107,7 @@ def test_malformed_messages_name_the_problem():
 def test_deframer_never_raises_on_arbitrary_bytes(data):
     d = Deframer()
     msgs = d.feed(data) + d.feed(b"\x00")
-    for msg in msgs:                     # anything it lets through is a valid message
+    for msg in msgs:  # anything it lets through is a valid message
         assert m.decode(m.encode(msg)) == msg
 
 
@@ -105,7 +124,7 @@ def test_decode_raises_only_protocol_errors(data):
 @given(st.sampled_from(ALL), st.integers(0, 200), st.integers(0, 7))
 def test_a_flipped_bit_is_caught_not_delivered(msg, where, bit):
     wire = bytearray(frame(msg))
-    wire[where % (len(wire) - 1)] ^= 1 << bit     # any byte but the final delimiter
+    wire[where % (len(wire) - 1)] ^= 1 << bit  # any byte but the final delimiter
     d = Deframer()
     assert d.feed(bytes(wire)) + d.feed(b"\x00") == []
     assert d.stats.errors >= 1

@@ -1,6 +1,7 @@
 """A Ray worker may run a sweep's tasks only with the driver's hil
 (hil.ray_workers): the same code anywhere, the same files on the driver's
 machine. (Ray itself: tests/test_sweep_ray.py.)"""
+
 from __future__ import annotations
 
 import os
@@ -25,10 +26,12 @@ def test_the_same_hil_may_run_and_the_cache_folder_is_not_asked():
 def test_other_files_on_this_machine_or_other_code_anywhere_are_refused():
     assert mismatch(DRIVER, Origin("bench", "/work/checkout/hil", "c0de", "")) == (
         "the Ray workers import hil from /work/checkout/hil, the driver from"
-        " /venv/site-packages/hil: start Ray (ray start) from the driver's environment")
+        " /venv/site-packages/hil: start Ray (ray start) from the driver's environment"
+    )
     assert mismatch(DRIVER, Origin("node2", "/opt/env/hil", "beef", "")) == (
         "the Ray worker on node2 runs other code than the driver: hil from /opt/env/hil, the"
-        " driver's from /venv/site-packages/hil on bench; install the same hil on every node")
+        " driver's from /venv/site-packages/hil on bench; install the same hil on every node"
+    )
 
 
 def test_a_task_runs_only_on_a_worker_that_matches():
@@ -66,12 +69,14 @@ def test_a_worker_that_cannot_run_the_drivers_hil_is_said_in_one_line():
         return RayTaskError("run_checked", "Traceback ...", cause)
 
     assert ray_workers.refusal(failed(WrongWorker("the Ray workers import hil from /a"))) == (
-        "the Ray workers import hil from /a")
+        "the Ray workers import hil from /a"
+    )
     # as Ray reports a worker whose hil failed to import (tests/test_sweep_ray.py before the fix)
     decoy = RaySystemError("the decoy hil in /w was imported\ntraceback: Traceback ...")
     assert ray_workers.refusal(failed(decoy)) == (
         "a Ray worker could not load the sweep's task: System error: the decoy hil in /w was"
-        " imported (do the workers import the driver's hil? docs/sweep.md, Engines)")
+        " imported (do the workers import the driver's hil? docs/sweep.md, Engines)"
+    )
     # any other failure is the task's own: not ours to rename
     assert ray_workers.refusal(failed(ValueError("bad"))) is None
     assert ray_workers.refusal(ValueError("bad")) is None
@@ -79,21 +84,25 @@ def test_a_worker_that_cannot_run_the_drivers_hil_is_said_in_one_line():
 
 def test_an_empty_cache_is_one_without_any_kernel(tmp_path, monkeypatch):
     import numba
+
     monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
-    (tmp_path / "hil_0123").mkdir()                        # numba makes the folders first
+    (tmp_path / "hil_0123").mkdir()  # numba makes the folders first
     assert ray_workers.cache_is_empty()
     (tmp_path / "hil_0123" / "trainer._train_agent-371.py311.nbi").write_bytes(b"")
     assert not ray_workers.cache_is_empty()
-    monkeypatch.setattr(numba.config, "CACHE_DIR", "")    # numba's default, beside the source:
-    assert not ray_workers.cache_is_empty()               # not ours to judge
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")  # numba's default, beside the source:
+    assert not ray_workers.cache_is_empty()  # not ours to judge
 
 
 def test_the_warm_up_takes_the_first_point_of_each_kind(write):
-    from hil.sweep_spec import load_spec, points
     from test_sweep import TINY
+
+    from hil.sweep_spec import load_spec, points
+
     spec = load_spec(write("kinds.toml", TINY + '[[learner]]\nname = "p"\nkp = [2.0, 4.0]\n'))
     todo = points(spec)
     firsts = [next(p for p in todo if p.learner == name) for name in ("eps-miso", "sa-mimo", "p")]
     assert ray_workers.warm_up_points(todo) == firsts
     assert ray_workers.warm_up_points(todo[::-1]) == [
-        next(p for p in todo[::-1] if p.learner == name) for name in ("p", "sa-mimo", "eps-miso")]
+        next(p for p in todo[::-1] if p.learner == name) for name in ("p", "sa-mimo", "eps-miso")
+    ]

@@ -11,13 +11,20 @@ from hil.reproduce import LEARNER_ORDER, PAPER_TABLE_II, reproduce
 
 @pytest.fixture(scope="module")
 def small(profile_module):
-    return reproduce(profile_module, resolve_track("paper-train"), resolve_track("paper-train"),
-                     seeds=[0, 1], episodes=120, tries=2)
+    return reproduce(
+        profile_module,
+        resolve_track("paper-train"),
+        resolve_track("paper-train"),
+        seeds=[0, 1],
+        episodes=120,
+        tries=2,
+    )
 
 
 @pytest.fixture(scope="module")
 def profile_module():
     from devices.world.profiles import default_profile
+
     return default_profile()
 
 
@@ -35,7 +42,8 @@ def test_summary_numbers_follow_from_the_runs(small):
     s = summarise(small)
     eps = [r for r in small.runs if r.name == "eps-miso"]
     assert s["fig6"]["eps-miso"]["last100_mean"] == pytest.approx(
-        np.mean([r.curve[-100:].mean() for r in eps]))
+        np.mean([r.curve[-100:].mean() for r in eps])
+    )
     t = s["table2"]["sa-mimo"]
     assert t["paper"] == 318.26 and t["tries"] == 4
     best = [r.best_of_five for r in small.runs if r.name == "sa-mimo"]
@@ -68,8 +76,20 @@ def test_ranking_marks_ties():
 
 def test_reproduce_command_writes_report_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "rep"
-    argv = ["reproduce", "--seeds", "1", "--episodes", "30", "--tries", "1", "--out", str(out),
-            "--json", "--eval-track", "paper-train"]
+    argv = [
+        "reproduce",
+        "--seeds",
+        "1",
+        "--episodes",
+        "30",
+        "--tries",
+        "1",
+        "--out",
+        str(out),
+        "--json",
+        "--eval-track",
+        "paper-train",
+    ]
     assert main(argv) == 0
     doc = json.loads(capsys.readouterr().out)
     assert (out / "report.md").exists() and (out / "fig6.csv").exists()

@@ -7,6 +7,7 @@ block that follows it. The blocks drive the firmware on simavr
 
 `python tests/test_robot_guide.py` runs the blocks and prints what each
 printed, to paste into the guide when its outputs change."""
+
 import os
 import re
 import shlex
@@ -20,33 +21,52 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 GUIDE = REPO / "docs" / "robot.md"
 MARK = "<!-- runs-in-test -->"
-BLOCK = re.compile(r"^" + re.escape(MARK) + r"\n```sh\n(.*?)```\n\n```\n(.*?)```", re.DOTALL | re.MULTILINE)
+BLOCK = re.compile(
+    r"^" + re.escape(MARK) + r"\n```sh\n(.*?)```\n\n```\n(.*?)```", re.DOTALL | re.MULTILINE
+)
 # the lines of an output block that a run must print verbatim: results, not
 # timings, sizes, dates or paths
-RESULT = re.compile(r"^(\s*\d+(\s+\d+)*\s+(cw|ccw)\s|episode\s+\d+/\d+\s|best score |kept\s|broken\s"
-                    r"|not applicable\s|\d+ clauses kept|\s+\S+\.npz: seed |avrdude -p m64 )")
+RESULT = re.compile(
+    r"^(\s*\d+(\s+\d+)*\s+(cw|ccw)\s|episode\s+\d+/\d+\s|best score |kept\s|broken\s"
+    r"|not applicable\s|\d+ clauses kept|\s+\S+\.npz: seed |avrdude -p m64 )"
+)
 # the guide's path, in this order: build, flash, check, a baseline, training in
 # simulation then on the device (from the simulated agent), the trained agent, replay
-STEPS = ("make -C devices/firmware hex", "hil flash ", "hil check-robot ", "hil eval ",
-         "hil train ", "hil train ", "hil eval --controller", "hil replay ")
+STEPS = (
+    "make -C devices/firmware hex",
+    "hil flash ",
+    "hil check-robot ",
+    "hil eval ",
+    "hil train ",
+    "hil train ",
+    "hil eval --controller",
+    "hil replay ",
+)
 
 
 def runnable_blocks(text: str) -> list[tuple[str, str]]:
     """(commands, the output shown) of each runnable block, in order."""
     blocks = BLOCK.findall(text)
     marks = re.findall(r"^" + re.escape(MARK) + "$", text, re.MULTILINE)
-    assert len(blocks) == len(marks), f"a {MARK} block in {GUIDE.name} is not a ```sh block" \
-                                            " followed by its output block"
+    assert len(blocks) == len(marks), (
+        f"a {MARK} block in {GUIDE.name} is not a ```sh block followed by its output block"
+    )
     return blocks
 
 
 def run_block(commands: str, folder: Path, timeout_s: float = 900) -> subprocess.CompletedProcess:
-    bin_folder = str(Path(sys.executable).parent)              # where this venv's `hil` is
+    bin_folder = str(Path(sys.executable).parent)  # where this venv's `hil` is
     environment = dict(os.environ)
     environment["PATH"] = bin_folder + ":" + environment.get("PATH", "")
-    return subprocess.run(["bash", "-e", "-o", "pipefail", "-c", commands], cwd=folder,
-                          env=environment, capture_output=True, text=True, timeout=timeout_s,
-                          check=False)
+    return subprocess.run(
+        ["bash", "-e", "-o", "pipefail", "-c", commands],
+        cwd=folder,
+        env=environment,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        check=False,
+    )
 
 
 def scratch_folder(folder: Path) -> Path:
@@ -60,15 +80,17 @@ def test_the_guide_has_a_runnable_block_for_each_step_and_each_parses():
     blocks = runnable_blocks(GUIDE.read_text())
     lines = [line for commands, _ in blocks for line in commands.splitlines() if line.strip()]
     at = -1
-    for step in STEPS:                      # each after the one before
+    for step in STEPS:  # each after the one before
         at = next((i for i in range(at + 1, len(lines)) if lines[i].startswith(step)), None)
         assert at is not None, f"no runnable '{step.strip()}' in its place in the guide"
-    assert any(line.startswith("hil train ") and "--device firmware" in line and "--init" in line
-               for line in lines), "no runnable training on the device from a simulated agent"
+    assert any(
+        line.startswith("hil train ") and "--device firmware" in line and "--init" in line
+        for line in lines
+    ), "no runnable training on the device from a simulated agent"
     parser = build_parser()
     for line in lines:
         if line.startswith("hil "):
-            parser.parse_args(shlex.split(line)[1:])            # an unknown option exits here
+            parser.parse_args(shlex.split(line)[1:])  # an unknown option exits here
     for _, shown in blocks:
         assert shown.strip(), "a runnable block without the output it printed"
 
@@ -82,8 +104,9 @@ def test_every_runnable_block_of_the_guide_runs_and_prints_what_it_shows(tmp_pat
         assert done.returncode == 0, f"{commands.strip()}: exit status {done.returncode}\n{printed}"
         for line in shown.splitlines():
             if RESULT.match(line):
-                assert line in printed.splitlines(), \
+                assert line in printed.splitlines(), (
                     f"{commands.strip()}: the guide shows\n{line}\nbut it printed\n{printed}"
+                )
 
 
 if __name__ == "__main__":
@@ -91,5 +114,7 @@ if __name__ == "__main__":
         folder = scratch_folder(Path(scratch))
         for commands, _ in runnable_blocks(GUIDE.read_text()):
             done = run_block(commands, folder)
-            print(f"$ {commands.strip()}\n{done.stdout}{done.stderr}(exit status {done.returncode})\n",
-                  flush=True)
+            print(
+                f"$ {commands.strip()}\n{done.stdout}{done.stderr}(exit status {done.returncode})\n",
+                flush=True,
+            )

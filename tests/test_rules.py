@@ -3,8 +3,20 @@ import math
 import numpy as np
 import pytest
 
-from hil.rules import (COMPLETE, LINE_LOST, RUNNING, TIMEOUT, WRONG_WAY, ArrayGeometry,
-                       JUDGES, EpisodeRules, EpisodeState, line_error, reward, score)
+from hil.rules import (
+    COMPLETE,
+    JUDGES,
+    LINE_LOST,
+    RUNNING,
+    TIMEOUT,
+    WRONG_WAY,
+    ArrayGeometry,
+    EpisodeRules,
+    EpisodeState,
+    line_error,
+    reward,
+    score,
+)
 
 GEOM = ArrayGeometry(np.array([(15.5 - i) * 0.005 for i in range(32)]), 0.10)
 
@@ -31,8 +43,9 @@ def test_error_is_the_angle_at_m_to_the_mean_active_sensor():
 def test_reward_eq25_hand_worked():
     # |e| drops 0.3 -> 0.1, duties 0.8 and 0.4, off-centre for 0.5 s:
     # 0.2 + 0.6 - 0.5 * 0.1 = 0.75
-    assert reward(np.array([-0.3]), np.array([0.1]), np.array([0.8]), np.array([0.4]),
-                  np.array([0.5]))[0] == pytest.approx(0.75)
+    assert reward(
+        np.array([-0.3]), np.array([0.1]), np.array([0.8]), np.array([0.4]), np.array([0.5])
+    )[0] == pytest.approx(0.75)
     # on the line, full speed, error unchanged: the speed term only
     assert reward(np.zeros(1), np.zeros(1), np.ones(1), np.ones(1), np.zeros(1))[0] == 1.0
 
@@ -48,23 +61,33 @@ RULES = EpisodeRules.make(segments=2, time_limit_s=1.0, max_speed_m_s=1.0)
 def begin(n=1, progress=None, rules=RULES):
     st = EpisodeState(rules, GEOM, n)
     ones = np.ones(n, bool)
-    st.begin(ones, np.repeat(row(15, 16), n, 0), np.zeros((n, 2), bool), np.zeros(n),
-             None if progress is None else np.zeros(n))
+    st.begin(
+        ones,
+        np.repeat(row(15, 16), n, 0),
+        np.zeros((n, 2), bool),
+        np.zeros(n),
+        None if progress is None else np.zeros(n),
+    )
     return st
 
 
 def frame(st, t, sensors=None, marker=False, duty=1.0, progress=None):
     markers = np.array([[marker, False]])
-    return st.update(row(15, 16) if sensors is None else sensors, markers, np.array([t]),
-                     np.array([duty]), np.array([duty]),
-                     None if progress is None else np.array([progress]))
+    return st.update(
+        row(15, 16) if sensors is None else sensors,
+        markers,
+        np.array([t]),
+        np.array([duty]),
+        np.array([duty]),
+        None if progress is None else np.array([progress]),
+    )
 
 
 def test_markers_count_segments_and_completion_ends_the_episode():
     st = begin()
     frame(st, 0.01)
-    frame(st, 0.10, marker=True)        # 0.1 m of commanded travel: counts
-    frame(st, 0.11, marker=True)        # still on the same marker: no new edge
+    frame(st, 0.10, marker=True)  # 0.1 m of commanded travel: counts
+    frame(st, 0.11, marker=True)  # still on the same marker: no new edge
     assert st.segments[0] == 1 and st.end[0] == RUNNING
     frame(st, 0.12)
     frame(st, 0.20, marker=True)
@@ -78,7 +101,7 @@ def test_markers_count_segments_and_completion_ends_the_episode():
 def test_a_robot_wiggling_over_one_marker_counts_it_once():
     st = begin()
     frame(st, 0.10, marker=True)
-    for k in range(10):                 # off and on again without driving forward
+    for k in range(10):  # off and on again without driving forward
         frame(st, 0.11 + 0.02 * k, marker=False, duty=0.0)
         frame(st, 0.12 + 0.02 * k, marker=True, duty=0.0)
     assert st.segments[0] == 1
@@ -91,7 +114,7 @@ def test_line_lost_after_the_grace_period_and_error_is_held():
     frame(st, 0.02, sensors=row())
     frame(st, 0.05, sensors=row())
     assert st.end[0] == RUNNING and st.error[0] == held and not st.seen[0]
-    frame(st, 0.06, sensors=row())      # 0.05 s since the line was last seen
+    frame(st, 0.06, sensors=row())  # 0.05 s since the line was last seen
     assert st.end[0] == LINE_LOST
 
 
@@ -125,10 +148,15 @@ def test_off_centre_time_accumulates_and_resets():
 
 def test_a_rise_on_either_marker_bit_counts():
     st = begin()
-    both = lambda st, t, l, r: st.update(row(15, 16), np.array([[l, r]]), np.array([t]),  # noqa: E731
-                                          np.ones(1), np.ones(1))
-    both(st, 0.08, True, False)            # left rises after 8 cm: counts
-    both(st, 0.16, True, True)             # right rises 8 cm later while left is still on
+    both = lambda st, t, l, r: st.update(
+        row(15, 16),
+        np.array([[l, r]]),
+        np.array([t]),  # noqa: E731
+        np.ones(1),
+        np.ones(1),
+    )
+    both(st, 0.08, True, False)  # left rises after 8 cm: counts
+    both(st, 0.16, True, True)  # right rises 8 cm later while left is still on
     assert st.segments[0] == 2
 
 
@@ -136,7 +164,7 @@ def test_timeout_at_exactly_the_limit_despite_summed_periods():
     st = EpisodeState(EpisodeRules.make(segments=2, time_limit_s=0.6, max_speed_m_s=1.0), GEOM, 1)
     st.begin(np.ones(1, bool), row(15, 16), np.zeros((1, 2), bool), np.zeros(1))
     t = 0.0
-    for k in range(60):
-        t += 0.01                          # 60 x 0.01 sums to 0.5999999999999999
+    for _ in range(60):
+        t += 0.01  # 60 x 0.01 sums to 0.5999999999999999
         st.update(row(15, 16), np.zeros((1, 2), bool), np.array([t]), np.zeros(1), np.zeros(1))
     assert st.end[0] == TIMEOUT

@@ -3,6 +3,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import straight_track
 
 from devices.device import MotorCommand
 from devices.world.profiles import resolve_profile
@@ -14,8 +15,6 @@ from hil.batch_runner import run_batch
 from hil.controllers.pd import make_p, make_pd
 from hil.episode import run_episode
 from hil.rules import COMPLETE, ArrayGeometry, EpisodeRules
-
-from conftest import straight_track
 
 
 def test_array_reads_the_line_where_it_is(profile):
@@ -47,10 +46,10 @@ def test_every_sensor_reads_the_rasters_own_bit(profile):
     sim = BatchSim(profile, track, n=n)
     sim.x[:-2] = pick[:, 0] + rng.uniform(-0.12, 0.12, len(pick))
     sim.y[:-2] = pick[:, 1] + rng.uniform(-0.12, 0.12, len(pick))
-    sim.x[-2:], sim.y[-2:] = (raster.x0 - 0.01, 50.0), (raster.y0 + 0.5, -50.0)   # off the grid
+    sim.x[-2:], sim.y[-2:] = (raster.x0 - 0.01, 50.0), (raster.y0 + 0.5, -50.0)  # off the grid
     sim.heading[:] = rng.uniform(-math.pi, math.pi, n)
     r = sim.read()
-    hx, hy = -np.sin(sim.heading), np.cos(sim.heading)       # ahead; the left is (-hy, hx)
+    hx, hy = -np.sin(sim.heading), np.cos(sim.heading)  # ahead; the left is (-hy, hx)
 
     def bits_at(ahead, lateral):
         x = sim.x[:, None] + ahead * hx[:, None] - hy[:, None] * lateral
@@ -61,7 +60,7 @@ def test_every_sensor_reads_the_rasters_own_bit(profile):
     line = bits_at(profile.array_ahead_of_com_m, lateral) & LINE != 0
     offset = profile.marker_sensor_offset_m
     marker = bits_at(profile.marker_ahead_of_com_m, np.array([offset, -offset])) & MARKER != 0
-    assert line.any() and (~line).any() and marker.any()      # the test sees both values
+    assert line.any() and (~line).any() and marker.any()  # the test sees both values
     assert (r.sensors == line).all()
     assert (r.markers == marker).all()
     assert not r.sensors[-2:].any() and not r.markers[-2:].any()
@@ -70,7 +69,7 @@ def test_every_sensor_reads_the_rasters_own_bit(profile):
 def test_heading_turns_the_line_across_the_array(profile):
     sim = BatchSim(profile, straight_track(), n=1)
     sim.x[:], sim.y[:] = 0.0, 0.5
-    sim.heading[:] = math.radians(10)   # turned left: the line runs to the right of the array
+    sim.heading[:] = math.radians(10)  # turned left: the line runs to the right of the array
     r = sim.read()
     on = np.nonzero(r.sensors[0])[0]
     # the array centre is 0.1 m ahead of M: 17.4 mm left of the line
@@ -91,8 +90,10 @@ def test_start_places_the_array_just_past_the_start_marker(profile):
 # paper-real slides out of paper-complex's 0.25-0.3 m curves at full base duty
 # (docs/model.md), so there it drives at the default 0.6; its kinematics
 # field is unused (the dynamics move it), so it runs once per direction.
-@pytest.mark.parametrize("robot, model, base", [("paper", "exact", 1.0), ("paper", "paper", 1.0),
-                                                ("paper-real", "exact", 0.6)])
+@pytest.mark.parametrize(
+    "robot, model, base",
+    [("paper", "exact", 1.0), ("paper", "paper", 1.0), ("paper-real", "exact", 0.6)],
+)
 @pytest.mark.parametrize("reverse", [False, True])
 def test_run_counts_every_marker_and_agrees_with_ground_truth(robot, model, base, reverse):
     profile = replace(resolve_profile(robot), kinematics=model)
@@ -101,14 +102,22 @@ def test_run_counts_every_marker_and_agrees_with_ground_truth(robot, model, base
     device.open()
     rules = EpisodeRules.for_run(track, profile, judge="markers")
     trail = []
-    result = run_episode(device, make_pd(profile.ts_s, base=base), rules, ArrayGeometry.of(profile),
-                         reverse, 3, "", on_frame=lambda f, c, s, r: c is not None and trail.append(f.truth.progress_m))
+    result = run_episode(
+        device,
+        make_pd(profile.ts_s, base=base),
+        rules,
+        ArrayGeometry.of(profile),
+        reverse,
+        3,
+        "",
+        on_frame=lambda f, c, s, r: c is not None and trail.append(f.truth.progress_m),
+    )
     assert result.end == "complete" and result.segments == 32
     # completion is declared from markers alone; the true progress agrees:
     # the array has just reached the start line again (the marker's rising
     # edge comes half a marker, 20 mm, before the line itself)
     assert trail[-1] == pytest.approx(track.length_m, abs=0.03)
-    assert np.all(np.diff(trail) > -1e-9)     # never drove backwards
+    assert np.all(np.diff(trail) > -1e-9)  # never drove backwards
     assert result.time_s == pytest.approx(result.steps * profile.ts_s)
 
 
@@ -121,8 +130,9 @@ def test_batch_runner_matches_the_device_loop(profile):
     device = SimDevice(profile, track)
     device.open()
     for i, reverse in enumerate([False, True]):
-        one = run_episode(device, make_p(profile.ts_s), rules, ArrayGeometry.of(profile),
-                          reverse, 0, "")
+        one = run_episode(
+            device, make_p(profile.ts_s), rules, ArrayGeometry.of(profile), reverse, 0, ""
+        )
         assert one.segments == batch.segments[i] == 8
         assert one.time_s == pytest.approx(batch.time_s[i], abs=1e-12)
         assert one.total_reward == pytest.approx(batch.total_reward[i], rel=1e-9)
@@ -147,7 +157,7 @@ def test_noise_is_seeded(profile):
 def test_motor_lag_is_first_order(profile):
     lagged = replace(profile, motor_lag_s=0.05)
     sim = BatchSim(lagged, straight_track(), n=1)
-    for _ in range(5):                     # 5 Ts = 0.05 s = one time constant
+    for _ in range(5):  # 5 Ts = 0.05 s = one time constant
         sim.step(np.ones(1), np.ones(1))
     assert sim.w_left[0] / profile.max_wheel_speed_rad_s == pytest.approx(1 - math.exp(-1))
 
@@ -169,9 +179,17 @@ def test_stop_zeroes_the_wheels(robot):
 
 def test_an_open_track_is_driven_end_to_end(profile):
     from devices.world.tracks.geometry import Pose, Segment, Track
-    track = Track("open", "", (Segment("straight", 2.0), Segment("straight", 1.0)),
-                  Pose(0.0, 0.0, 0.0), closed=False, time_limit_s=10.0)
+
+    track = Track(
+        "open",
+        "",
+        (Segment("straight", 2.0), Segment("straight", 1.0)),
+        Pose(0.0, 0.0, 0.0),
+        closed=False,
+        time_limit_s=10.0,
+    )
     rules = EpisodeRules.for_run(track, profile)
-    res = run_batch(BatchSim(profile, track, n=2), make_pd(profile.ts_s, n=2), rules,
-                    np.array([False, True]))
+    res = run_batch(
+        BatchSim(profile, track, n=2), make_pd(profile.ts_s, n=2), rules, np.array([False, True])
+    )
     assert res.end.tolist() == [COMPLETE, COMPLETE] and res.segments.tolist() == [2, 2]

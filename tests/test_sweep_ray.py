@@ -3,19 +3,20 @@ local engine's table, byte for byte, started from a folder that holds another
 `hil`, its workers running the driver's hil with the driver's numba cache; a
 worker that runs another hil stops the sweep in one line; without Ray
 installed, a clear message. One Ray for all (its start takes seconds)."""
+
 from __future__ import annotations
 
 import builtins
 from pathlib import Path
 
 import pytest
+from test_sweep import TINY
 
 import hil
 from hil import ray_workers
 from hil.errors import UsageError
 from hil.sweep_engines import ray_session, run_sweep
 from hil.sweep_spec import load_spec
-from test_sweep import TINY
 
 
 def decoy_checkout(folder: Path) -> Path:
@@ -24,14 +25,17 @@ def decoy_checkout(folder: Path) -> Path:
     for package in ("hil", "devices"):
         (folder / package).mkdir(parents=True)
         (folder / package / "__init__.py").write_text(
-            f"raise ImportError('the decoy {package} in {folder} was imported')\n")
+            f"raise ImportError('the decoy {package} in {folder} was imported')\n"
+        )
     return folder
 
 
 def test_ray_from_another_checkout_runs_the_drivers_hil_and_gives_the_local_table(
-        write, tmp_path, monkeypatch):
+    write, tmp_path, monkeypatch
+):
     import numba
     import ray
+
     assert not ray.is_initialized()
     spec = load_spec(write("tiny.toml", TINY))
     local = run_sweep(spec, tmp_path / "local", workers=1)
@@ -39,17 +43,17 @@ def test_ray_from_another_checkout_runs_the_drivers_hil_and_gives_the_local_tabl
     with ray_session(2, None) as cpus:
         assert cpus == 2
         on_ray = run_sweep(spec, tmp_path / "ray", engine="ray", workers=2, batch_size=3)
-        assert ray.is_initialized()               # a Ray the sweep did not start, it leaves
+        assert ray.is_initialized()  # a Ray the sweep did not start, it leaves
         workers = ray.get([ray.remote(ray_workers.here).remote() for _ in range(4)])
 
         # a worker that runs another hil than the driver refuses the sweep
         driver = ray_workers.here()
         elsewhere = ray_workers.Origin(driver.host, "/elsewhere/hil", driver.code, driver.cache)
-        monkeypatch.setattr(ray_workers, "here", lambda: elsewhere)    # the driver's only
+        monkeypatch.setattr(ray_workers, "here", lambda: elsewhere)  # the driver's only
         with pytest.raises(UsageError) as refused:
             run_sweep(spec, tmp_path / "refused", engine="ray", workers=2)
-    assert not ray.is_initialized()               # the session stops the Ray it started
-    assert Path.cwd() == tmp_path / "checkout"    # the working folder, as it was
+    assert not ray.is_initialized()  # the session stops the Ray it started
+    assert Path.cwd() == tmp_path / "checkout"  # the working folder, as it was
 
     for name in ("table.csv", "table.json"):
         assert (tmp_path / "ray" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
@@ -58,9 +62,11 @@ def test_ray_from_another_checkout_runs_the_drivers_hil_and_gives_the_local_tabl
     assert set(workers) == {driver}
     assert driver.package == str(Path(hil.__file__).resolve().parent)
     assert driver.cache == numba.config.CACHE_DIR and Path(driver.cache).is_dir()
-    assert str(refused.value) == (f"the Ray workers import hil from {driver.package}, the driver"
-                                  f" from /elsewhere/hil: start Ray (ray start) from the driver's"
-                                  f" environment")
+    assert str(refused.value) == (
+        f"the Ray workers import hil from {driver.package}, the driver"
+        f" from /elsewhere/hil: start Ray (ray start) from the driver's"
+        f" environment"
+    )
 
 
 def test_without_ray_the_engine_says_how_to_install_it(write, tmp_path, monkeypatch):
@@ -73,6 +79,9 @@ def test_without_ray_the_engine_says_how_to_install_it(write, tmp_path, monkeypa
 
     monkeypatch.setattr(builtins, "__import__", no_ray)
     spec = load_spec(write("tiny.toml", TINY))
-    with pytest.raises(UsageError, match=r"--engine ray needs Ray, which is not installed: pip"
-                                         r" install 'hil\[ray\]'"):
+    with pytest.raises(
+        UsageError,
+        match=r"--engine ray needs Ray, which is not installed: pip"
+        r" install 'hil\[ray\]'",
+    ):
         run_sweep(spec, tmp_path / "x", engine="ray", workers=2)

@@ -2,21 +2,22 @@ import math
 
 import numpy as np
 import pytest
+from conftest import oval_track
 
 from devices.world.config import ConfigError
 from devices.world.tracks import builtin_names, load_track, resolve_track
 from devices.world.tracks.raster import LINE, MARKER, raster_for
 
-from conftest import oval_track
-
-GOOD = """
+GOOD = (
+    """
 name = "square-ish"
 closed = true
 [start]
 x_m = 0.0
 y_m = 0.0
 heading_deg = 0.0
-""" + """
+"""
+    + """
 [[segment]]
 type = "straight"
 length_m = 1.0
@@ -24,7 +25,9 @@ length_m = 1.0
 type = "arc"
 radius_m = 0.3
 angle_deg = 90
-""" * 4
+"""
+    * 4
+)
 
 
 def test_builtins_are_listed_and_load():
@@ -64,31 +67,61 @@ def test_track_by_path_and_unknown_name(write):
         resolve_track("nope")
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda s: s.replace("radius_m = 0.3", "radius_m = 0.05", 1),
-     r"field 'segment\[1\]\.radius_m': expected a number >= 0\.1, got 0\.05"),
-    (lambda s: s.replace('type = "arc"', 'type = "spiral"', 1),
-     r"field 'segment\[1\]\.type': expected one of 'straight', 'arc', got 'spiral'"),
-    (lambda s: s.replace("length_m = 1.0", "length_m = \"long\"", 1),
-     r"field 'segment\[0\]\.length_m': expected a finite number, got 'long'"),
-    (lambda s: s.replace("length_m = 1.0", "lenght_m = 1.0", 1),
-     r"field 'segment\[0\]\.length_m': expected a number \(field is missing; found 'lenght_m' instead\)"),
-    (lambda s: s.replace("length_m = 1.0", "length_m = 1.2", 1),
-     r"expected a closed loop .* ends 200\.0 mm"),
-    (lambda s: s.replace("angle_deg = 90", "angle_deg = 0", 1),
-     r"field 'segment\[1\]\.angle_deg': expected a non-zero angle"),
-    (lambda s: s + "\n[[segment]\n", r"not valid TOML"),
-    # sizes that would hang the sampler or blur the sensor grid: refused at load
-    (lambda s: s.replace("closed = true", "closed = false").replace("length_m = 1.0", "length_m = 1e6", 1),
-     r"field 'segment': expected at most 1000 m of track in all, got 1e\+06 m"),
-    (lambda s: s.replace("closed = true", "closed = false").replace("length_m = 1.0", "length_m = 40", 2),
-     r"field 'segment': the track spans .* m x .* m, more than the sensor grid holds at 4 mm cells"),
-    (lambda s: s.replace("x_m = 0.0", "x_m = 1e300", 1),
-     r"field 'start\.x_m': expected a number >= -1000 and <= 1000, got 1e\+300"),
-    (lambda s: s + "\n[markers]\nwidth_mm = 1e9\n",
-     r"field 'markers\.width_mm': expected a number > 0 and <= 1000"),
-    (lambda s: s.split("[[segment]]")[0], r"field 'segment': expected one or more \[\[segment\]\]"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (
+            lambda s: s.replace("radius_m = 0.3", "radius_m = 0.05", 1),
+            r"field 'segment\[1\]\.radius_m': expected a number >= 0\.1, got 0\.05",
+        ),
+        (
+            lambda s: s.replace('type = "arc"', 'type = "spiral"', 1),
+            r"field 'segment\[1\]\.type': expected one of 'straight', 'arc', got 'spiral'",
+        ),
+        (
+            lambda s: s.replace("length_m = 1.0", 'length_m = "long"', 1),
+            r"field 'segment\[0\]\.length_m': expected a finite number, got 'long'",
+        ),
+        (
+            lambda s: s.replace("length_m = 1.0", "lenght_m = 1.0", 1),
+            r"field 'segment\[0\]\.length_m': expected a number \(field is missing; found 'lenght_m' instead\)",
+        ),
+        (
+            lambda s: s.replace("length_m = 1.0", "length_m = 1.2", 1),
+            r"expected a closed loop .* ends 200\.0 mm",
+        ),
+        (
+            lambda s: s.replace("angle_deg = 90", "angle_deg = 0", 1),
+            r"field 'segment\[1\]\.angle_deg': expected a non-zero angle",
+        ),
+        (lambda s: s + "\n[[segment]\n", r"not valid TOML"),
+        # sizes that would hang the sampler or blur the sensor grid: refused at load
+        (
+            lambda s: s.replace("closed = true", "closed = false").replace(
+                "length_m = 1.0", "length_m = 1e6", 1
+            ),
+            r"field 'segment': expected at most 1000 m of track in all, got 1e\+06 m",
+        ),
+        (
+            lambda s: s.replace("closed = true", "closed = false").replace(
+                "length_m = 1.0", "length_m = 40", 2
+            ),
+            r"field 'segment': the track spans .* m x .* m, more than the sensor grid holds at 4 mm cells",
+        ),
+        (
+            lambda s: s.replace("x_m = 0.0", "x_m = 1e300", 1),
+            r"field 'start\.x_m': expected a number >= -1000 and <= 1000, got 1e\+300",
+        ),
+        (
+            lambda s: s + "\n[markers]\nwidth_mm = 1e9\n",
+            r"field 'markers\.width_mm': expected a number > 0 and <= 1000",
+        ),
+        (
+            lambda s: s.split("[[segment]]")[0],
+            r"field 'segment': expected one or more \[\[segment\]\]",
+        ),
+    ],
+)
 def test_malformed_track_names_file_field_and_expectation(write, edit, message):
     path = write("bad.toml", edit(GOOD))
     with pytest.raises(ConfigError, match=message) as info:
@@ -117,7 +150,7 @@ def test_raster_paints_the_line_and_markers():
     r = raster_for(t)
     # on the first straight (x = 0, heading +y): the line is 19 mm wide
     y = np.full(5, 0.5)
-    x = np.array([-0.0105, -0.0085, 0.0, 0.0085, 0.0105])   # cells are 1 mm
+    x = np.array([-0.0105, -0.0085, 0.0, 0.0085, 0.0105])  # cells are 1 mm
     assert list(r.read(x, y) & LINE) == [0, 1, 1, 1, 0]
     # the start/goal marker spans 40-80 mm to the right of the start line,
     # 20 mm along it; a corner marker the same to the left of each boundary
@@ -129,7 +162,9 @@ def test_raster_paints_the_line_and_markers():
     assert not at(0.06, 0.5)
     # on the half circle about (-0.4, 1.0): a point at radius 0.4 is on the line
     a = np.radians(60)
-    assert r.read(np.array([-0.4 + 0.4 * math.cos(a)]), np.array([1.0 + 0.4 * math.sin(a)]))[0] & LINE
+    assert (
+        r.read(np.array([-0.4 + 0.4 * math.cos(a)]), np.array([1.0 + 0.4 * math.sin(a)]))[0] & LINE
+    )
     # far off the grid reads nothing rather than failing
     assert r.read(np.array([100.0]), np.array([-100.0]))[0] == 0
 

@@ -1,14 +1,16 @@
 """The table of transports: every --device kind comes from it, a new kind is
 one module that registers itself (tests/pair_transport.py), and installed
 packages add kinds through the hil.transports entry-point group."""
+
 import json
 import re
 import threading
 
 import can
-import pytest
-
 import pair_transport
+import pytest
+from cli_output import error_lines
+
 from devices.transports import registry
 from devices.transports.can_link import CanLink
 from devices.transports.link import Link
@@ -19,12 +21,24 @@ from hil import setup
 from hil.cli import build_parser, main
 from hil.errors import UsageError
 from tui.connection import Connection, device_spec, kind_options, split_spec
-from cli_output import error_lines
 
 
 def eval_json(capsys, device: str) -> dict:
-    code = main(["eval", "--device", device, "--tries", "3", "--track", "paper-train", "--seed", "4",
-                 "--json", "--no-log"])
+    code = main(
+        [
+            "eval",
+            "--device",
+            device,
+            "--tries",
+            "3",
+            "--track",
+            "paper-train",
+            "--seed",
+            "4",
+            "--json",
+            "--no-log",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0, err
     return json.loads(out)
@@ -50,7 +64,7 @@ def test_the_new_kind_is_in_the_help_the_errors_and_the_device_panel(capsys):
     assert device_spec("pair", None, "realtime") == "pair:realtime"
     assert split_spec("pair:lockstep") == ("pair", "lockstep")
     with pytest.raises(UsageError, match="type the mode"):
-        device_spec("pair", "/dev/ttyUSB0")        # the serial list is not its address
+        device_spec("pair", "/dev/ttyUSB0")  # the serial list is not its address
 
 
 def test_its_parse_time_check_names_the_option(capsys):
@@ -59,7 +73,9 @@ def test_its_parse_time_check_names_the_option(capsys):
     except SystemExit as exc:
         assert exc.code == 2
     err = capsys.readouterr().err
-    assert "argument --device: unknown emulator mode 'sideways' (expected lockstep or realtime)" in err
+    assert (
+        "argument --device: unknown emulator mode 'sideways' (expected lockstep or realtime)" in err
+    )
 
 
 def test_the_tui_connects_through_it(profile):
@@ -73,15 +89,21 @@ def test_the_tui_connects_through_it(profile):
     assert pair_transport.PairRobot.thread_name not in {t.name for t in threading.enumerate()}
 
 
-@pytest.mark.parametrize("spec, message", [
-    ("usb", "unknown device 'usb' (expected sim, serial:PORT[@BAUD], can:INTERFACE:CHANNEL,"
-            " emulator[:realtime], firmware, mock:SCENARIO"),
-    ("serial", "device 'serial': expected serial:PORT[@BAUD]"),
-    ("sim:fast", "device 'sim:fast': sim takes nothing after it (expected sim)"),
-    ("firmware:v2", "device 'firmware:v2': firmware takes nothing after it"),
-    ("can:socketcan", "can:socketcan: expected can:INTERFACE:CHANNEL"),
-    ("emulator:sideways", "unknown emulator mode 'sideways'"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        (
+            "usb",
+            "unknown device 'usb' (expected sim, serial:PORT[@BAUD], can:INTERFACE:CHANNEL,"
+            " emulator[:realtime], firmware, mock:SCENARIO",
+        ),
+        ("serial", "device 'serial': expected serial:PORT[@BAUD]"),
+        ("sim:fast", "device 'sim:fast': sim takes nothing after it (expected sim)"),
+        ("firmware:v2", "device 'firmware:v2': firmware takes nothing after it"),
+        ("can:socketcan", "can:socketcan: expected can:INTERFACE:CHANNEL"),
+        ("emulator:sideways", "unknown emulator mode 'sideways'"),
+    ],
+)
 def test_spec_errors_are_the_devices_own_and_setup_makes_them_usage_errors(profile, spec, message):
     with pytest.raises(DeviceSpecError, match=re.escape(message)):
         registry.resolve(spec)
@@ -99,6 +121,7 @@ def test_each_built_in_kind_is_one_registered_module():
 
 def test_the_links_declare_the_link_protocol(profile):
     import socket
+
     a, b = socket.socketpair()
     try:
         assert isinstance(pair_transport.SocketLink(a, "pair:x"), Link)
@@ -125,25 +148,36 @@ def _install(tmp_path, monkeypatch, entry_points: str) -> None:
 
 
 def test_an_installed_transport_is_loaded_when_named(tmp_path, monkeypatch, capsys, profile):
-    monkeypatch.delitem(registry._table, "pair")     # as if never imported: only the entry point
+    monkeypatch.delitem(registry._table, "pair")  # as if never imported: only the entry point
     _install(tmp_path, monkeypatch, "pair = pair_transport:TRANSPORT\n")
-    assert registry.plugin_names() == ["pair"]       # named, not loaded, by the help text
+    assert registry.plugin_names() == ["pair"]  # named, not loaded, by the help text
     assert "pair" not in registry._table
-    assert build_parser().parse_args(["eval", "--device", "pair:lockstep"]).device == "pair:lockstep"
+    assert (
+        build_parser().parse_args(["eval", "--device", "pair:lockstep"]).device == "pair:lockstep"
+    )
     assert registry._table["pair"] is pair_transport.TRANSPORT
     assert eval_json(capsys, "pair:lockstep")["tries"][0]["end"] == "complete"
 
 
-@pytest.mark.parametrize("entry, message", [
-    ("broken = no_such_module_for_hil:TRANSPORT",
-     "transport 'broken' (no_such_module_for_hil:TRANSPORT, entry point group hil.transports)"
-     " failed to load: ModuleNotFoundError: No module named 'no_such_module_for_hil'"),
-    ("broken = os:sep", "transport 'broken' (os:sep, entry point group hil.transports) is a str,"
-                        " expected a devices.transports.registry.Transport"),
-    ("broken = pair_transport:TRANSPORT", "registers the name 'pair'"),
-])
-def test_an_installed_transport_that_fails_to_load_is_one_clear_line(tmp_path, monkeypatch, capsys,
-                                                                   entry, message):
+@pytest.mark.parametrize(
+    "entry, message",
+    [
+        (
+            "broken = no_such_module_for_hil:TRANSPORT",
+            "transport 'broken' (no_such_module_for_hil:TRANSPORT, entry point group hil.transports)"
+            " failed to load: ModuleNotFoundError: No module named 'no_such_module_for_hil'",
+        ),
+        (
+            "broken = os:sep",
+            "transport 'broken' (os:sep, entry point group hil.transports) is a str,"
+            " expected a devices.transports.registry.Transport",
+        ),
+        ("broken = pair_transport:TRANSPORT", "registers the name 'pair'"),
+    ],
+)
+def test_an_installed_transport_that_fails_to_load_is_one_clear_line(
+    tmp_path, monkeypatch, capsys, entry, message
+):
     _install(tmp_path, monkeypatch, entry + "\n")
     try:
         code = main(["eval", "--device", "broken:x", "--no-log"])

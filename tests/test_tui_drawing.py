@@ -16,7 +16,7 @@ def test_duty_bar_grows_from_the_centre():
 
 def test_heading_arrows_follow_the_papers_angle():
     assert heading_arrow(0.0) == "↑"
-    assert heading_arrow(math.pi / 2) == "←"         # counter-clockwise from +y
+    assert heading_arrow(math.pi / 2) == "←"  # counter-clockwise from +y
     assert heading_arrow(-math.pi / 2) == "→"
     assert heading_arrow(math.pi) == "↓"
 
@@ -28,7 +28,7 @@ def test_track_canvas_draws_the_line_and_places_the_robot():
     art = canvas.render()
     lines = art.splitlines()
     assert len(lines) == 12 and all(len(line) == 40 for line in lines)
-    assert sum(ch != " " for ch in art) > 40           # the loop is drawn
+    assert sum(ch != " " for ch in art) > 40  # the loop is drawn
     # the start point is on the drawn line, and the robot there shows as an arrow
     r, c = canvas.cell_of(0.0, 0.5)
     assert lines[r][c] != " "

@@ -1,5 +1,6 @@
 """The terminal UI's pieces that need no screen: device strings from the
 device panel, the controller choice, and the one-line readouts."""
+
 from pathlib import Path
 
 import pytest
@@ -35,6 +36,7 @@ def test_a_device_string_splits_back_into_the_panels_fields():
 
 def test_a_connection_that_fails_says_why_and_can_connect_again(profile):
     from devices.world.tracks import resolve_track
+
     conn = Connection(profile, resolve_track("paper-train"))
     assert not conn.connect("serial:/dev/ttyNOPE9")
     assert conn.state == "failed" and "cannot open the port" in conn.message
@@ -49,6 +51,7 @@ def test_the_tap_sees_the_wire_of_an_open_link_until_it_is_removed(profile):
     from devices.protocol import messages as m
     from devices.protocol.framing import Deframer
     from devices.world.tracks import resolve_track
+
     track = resolve_track("paper-train")
     conn = Connection(profile, track)
     assert conn.connect("mock:ok")
@@ -61,10 +64,10 @@ def test_the_tap_sees_the_wire_of_an_open_link_until_it_is_removed(profile):
     conn.set_tap(None)
     count = len(seen)
     conn.device.stop()
-    assert len(seen) == count                          # the tap is off
+    assert len(seen) == count  # the tap is off
     conn.disconnect()
     assert conn.connect("sim")
-    conn.set_tap(seen.append)                          # no wire: nothing to see, no error
+    conn.set_tap(seen.append)  # no wire: nothing to see, no error
     conn.device.start_episode(False, 0)
     assert len(seen) == count
     conn.disconnect()
@@ -82,8 +85,12 @@ def test_numbers_typed_into_fields():
 def test_the_controller_choice_builds_what_the_cli_builds(profile):
     choice = ControllerChoice("pd")
     choice.gains = {"base": 0.8, "kp": 2.0, "kd": 0.01}
-    assert choice.controller(profile).config() == {"controller": "pd", "base": 0.8,
-                                                        "kp": 2.0, "kd": 0.01}
+    assert choice.controller(profile).config() == {
+        "controller": "pd",
+        "base": 0.8,
+        "kp": 2.0,
+        "kd": 0.01,
+    }
     choice.choose("p")
     assert choice.controller(profile).config()["kd"] == 0.0
     choice.choose("sa-mimo")
@@ -98,15 +105,28 @@ def test_the_controller_choice_builds_what_the_cli_builds(profile):
 
 
 def test_readouts():
-    summary = {"crc_errors": 2, "cobs_errors": 1, "malformed": 0, "overruns": 0, "gaps": 3,
-               "duplicates": 4, "resends": 5, "watchdog_trips": 1, "rtt_p50_ms": 0.4,
-               "rtt_p99_ms": 1.25}
-    assert link_lines(summary, 99.6) == ("crc 2 (3 damaged)  gaps 3  dups 4  resent 5"
-                                         "  watchdog 1\n"
-                                         "loop   100 Hz  rtt 0.40/1.25 ms p50/p99")
+    summary = {
+        "crc_errors": 2,
+        "cobs_errors": 1,
+        "malformed": 0,
+        "overruns": 0,
+        "gaps": 3,
+        "duplicates": 4,
+        "resends": 5,
+        "watchdog_trips": 1,
+        "rtt_p50_ms": 0.4,
+        "rtt_p99_ms": 1.25,
+    }
+    assert link_lines(summary, 99.6) == (
+        "crc 2 (3 damaged)  gaps 3  dups 4  resent 5"
+        "  watchdog 1\n"
+        "loop   100 Hz  rtt 0.40/1.25 ms p50/p99"
+    )
     assert link_lines(None, None).startswith("link  in-process")
-    assert recording_line(Path("logs/a.mcap"), 20480, 1234, True) == \
-        "recording a.mcap  20 KiB  1,234 msgs"
+    assert (
+        recording_line(Path("logs/a.mcap"), 20480, 1234, True)
+        == "recording a.mcap  20 KiB  1,234 msgs"
+    )
     assert recording_line(None, None, 0, False) == "not recording"
 
 
@@ -116,5 +136,5 @@ def test_the_rate_meter_counts_over_its_window():
     assert meter.update(0) is None
     for k in range(1, 31):
         now[0] = k * 0.1
-        rate = meter.update(k * 50)                 # 50 frames every 0.1 s
+        rate = meter.update(k * 50)  # 50 frames every 0.1 s
     assert rate == pytest.approx(500.0)

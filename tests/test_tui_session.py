@@ -1,5 +1,6 @@
 """The terminal UI's device and controller panels, driven with Textual's pilot:
 a whole session on the simulator, failing devices, agent files, the emulator."""
+
 import asyncio
 import json
 
@@ -27,7 +28,7 @@ async def _type(pilot, selector, text):
     field.value = ""
     await pilot.click(selector)
     await pilot.press(*text)
-    await pilot.press("escape")                 # leave the field: letters are keys again
+    await pilot.press("escape")  # leave the field: letters are keys again
 
 
 def _recorder_in(folder):
@@ -36,21 +37,29 @@ def _recorder_in(folder):
     def factory(what):
         made.append(folder / f"run{len(made) + 1}-{what}.mcap")
         return Recorder(made[-1])
+
     return factory
 
 
 def test_a_whole_session_connect_train_evaluate_replay(profile, tmp_path):
-    app = BenchApp(profile, resolve_track("paper-train"), "pd", "sim", tries=5,
-                   speed=float("inf"), recorder_factory=_recorder_in(tmp_path))
+    app = BenchApp(
+        profile,
+        resolve_track("paper-train"),
+        "pd",
+        "sim",
+        tries=5,
+        speed=float("inf"),
+        recorder_factory=_recorder_in(tmp_path),
+    )
 
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
-            await pilot.press("3")                                     # the device tab
+            await pilot.press("3")  # the device tab
             await pilot.press("c")
             assert await wait_for(pilot, lambda: app.connection.connected)
             await pilot.pause(0.2)
             assert "sim — connected: simulator" in _text(app, "#connection")
-            await pilot.press("4")                                     # the controller tab
+            await pilot.press("4")  # the controller tab
             app.query_one("#controller-kind", Select).value = "sa-miso"
             await _type(pilot, "#episodes", "150")
             await pilot.press("t")
@@ -64,12 +73,13 @@ def test_a_whole_session_connect_train_evaluate_replay(profile, tmp_path):
             table = app.query_one("#results", DataTable)
             assert table.row_count == 5
             assert [table.get_row_at(i)[5] for i in range(5)] == [r.end for r in app.results]
-            assert [table.get_row_at(i)[4] for i in range(5)] == [f"{r.score:.2f}"
-                                                                  for r in app.results]
+            assert [table.get_row_at(i)[4] for i in range(5)] == [
+                f"{r.score:.2f}" for r in app.results
+            ]
             recording = _text(app, "#recording")
             assert app.recorder.path.name in recording and "msgs" in recording
             assert f"{app.recorder.messages:,} msgs" in recording
-            assert app.connection.connected                            # still, for the next run
+            assert app.connection.connected  # still, for the next run
 
     asyncio.run(session())
     log = read_log(app.recorder.path)
@@ -91,8 +101,7 @@ def test_a_whole_session_connect_train_evaluate_replay(profile, tmp_path):
 
 
 def test_a_serial_port_that_does_not_exist_fails_and_the_app_stays_usable(profile):
-    app = BenchApp(profile, resolve_track("paper-train"), "pd", "sim", tries=1,
-                   speed=float("inf"))
+    app = BenchApp(profile, resolve_track("paper-train"), "pd", "sim", tries=1, speed=float("inf"))
 
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
@@ -104,7 +113,7 @@ def test_a_serial_port_that_does_not_exist_fails_and_the_app_stays_usable(profil
             await pilot.pause(0.2)
             line = _text(app, "#connection-detail")
             assert "serial:/dev/ttyNOPE7 — failed: " in line and "cannot open the port" in line
-            app.query_one("#device-kind", Select).value = "sim"        # and on with the simulator
+            app.query_one("#device-kind", Select).value = "sim"  # and on with the simulator
             await pilot.press("e")
             assert await wait_for(pilot, lambda: app.state == "done")
             assert [r.end for r in app.results] == ["complete"]
@@ -127,15 +136,17 @@ def test_typing_no_port_and_bad_gains_name_the_problem(profile):
             await pilot.press("e")
             assert app.state == "error" and "kp 'fast': expected a number" in app.message
             await _type(pilot, "#kp", "3")
-            await _type(pilot, "#base", "2")                   # hil eval --base's check
+            await _type(pilot, "#base", "2")  # hil eval --base's check
             await pilot.press("e")
-            assert app.state == "error" and "base 2: expected a duty between -1 and 1" in app.message
+            assert (
+                app.state == "error" and "base 2: expected a duty between -1 and 1" in app.message
+            )
             await _type(pilot, "#base", "1")
             await _type(pilot, "#epsilon", "2")
             await pilot.press("t")
             assert "epsilon 2: expected between 0 and 1" in app.message
             await _type(pilot, "#epsilon", "")
-            await _type(pilot, "#beta", "0")                   # hil train --beta's check
+            await _type(pilot, "#beta", "0")  # hil train --beta's check
             await pilot.press("t")
             assert app.state == "error" and "beta 0: expected more than 0" in app.message
 
@@ -149,7 +160,7 @@ def test_gains_typed_in_drive_the_evaluation(profile):
         async with app.run_test(size=(80, 24)) as pilot:
             await pilot.press("4")
             app.query_one("#controller-kind", Select).value = "p"
-            await _type(pilot, "#kp", "0")                   # no steering: it leaves the line
+            await _type(pilot, "#kp", "0")  # no steering: it leaves the line
             await pilot.press("e")
             assert await wait_for(pilot, lambda: app.state == "done")
             assert app.results[0].end != "complete"
@@ -158,8 +169,16 @@ def test_gains_typed_in_drive_the_evaluation(profile):
 
 
 def test_gains_given_on_the_command_line_are_the_starting_values(profile, tmp_path):
-    app = BenchApp(profile, resolve_track("paper-train"), "p", "sim", tries=1, speed=float("inf"),
-                   recorder_factory=_recorder_in(tmp_path), gains={"base": 0.7, "kp": 0.0})
+    app = BenchApp(
+        profile,
+        resolve_track("paper-train"),
+        "p",
+        "sim",
+        tries=1,
+        speed=float("inf"),
+        recorder_factory=_recorder_in(tmp_path),
+        gains={"base": 0.7, "kp": 0.0},
+    )
 
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
@@ -170,14 +189,26 @@ def test_gains_given_on_the_command_line_are_the_starting_values(profile, tmp_pa
             assert app.results[0].end != "complete"
 
     asyncio.run(session())
-    logged = read_log(app.recorder.path).metadata["controller"]      # MCAP metadata: strings
+    logged = read_log(app.recorder.path).metadata["controller"]  # MCAP metadata: strings
     assert logged["controller"] == "p"
-    assert {k: float(logged[k]) for k in ("base", "kp", "kd")} == {"base": 0.7, "kp": 0.0, "kd": 0.0}
+    assert {k: float(logged[k]) for k in ("base", "kp", "kd")} == {
+        "base": 0.7,
+        "kp": 0.0,
+        "kd": 0.0,
+    }
 
 
 def test_training_in_the_ui_is_recorded_as_hil_train_records_it(profile, tmp_path):
-    app = BenchApp(profile, resolve_track("paper-complex"), "pd", "sim", tries=1,
-                   learner="sa-miso", episodes=40, recorder_factory=_recorder_in(tmp_path))
+    app = BenchApp(
+        profile,
+        resolve_track("paper-complex"),
+        "pd",
+        "sim",
+        tries=1,
+        learner="sa-miso",
+        episodes=40,
+        recorder_factory=_recorder_in(tmp_path),
+    )
 
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
@@ -195,7 +226,7 @@ def test_training_in_the_ui_is_recorded_as_hil_train_records_it(profile, tmp_pat
     ends = [e for e in log.topic("/episode") if e["event"] == "end"]
     assert [e["episode"] for e in ends] == list(range(1, 41))
     assert [e["score"] for e in ends] == app.choice.curve.score.tolist()
-    checks = check_episodes(log)                 # the best episode, kept frame by frame
+    checks = check_episodes(log)  # the best episode, kept frame by frame
     assert len(checks) == 1 and checks[0].matches
     assert checks[0].score == pytest.approx(max(app.choice.curve.score))
     assert sorted(log.attachments) == ["sa-miso-trained.npz"]
@@ -207,7 +238,7 @@ def test_training_in_the_ui_is_recorded_as_hil_train_records_it(profile, tmp_pat
 
 
 def test_loading_a_malformed_agent_file_shows_the_error(profile, tmp_path):
-    bad = tmp_path / "broken.npz"               # the tests run in tmp_path: typed as broken.npz
+    bad = tmp_path / "broken.npz"  # the tests run in tmp_path: typed as broken.npz
     bad.write_bytes(b"this is not a zip file")
     app = BenchApp(profile, resolve_track("paper-train"), "pd", "sim", tries=1, speed=float("inf"))
 
@@ -221,7 +252,7 @@ def test_loading_a_malformed_agent_file_shows_the_error(profile, tmp_path):
             await pilot.pause(0.2)
             assert "not an agent file" in _text(app, "#status")
             assert app.choice.kind == "pd" and app.choice.agent is None
-            await pilot.press("e")                              # still usable
+            await pilot.press("e")  # still usable
             assert await wait_for(pilot, lambda: app.state == "done")
 
     asyncio.run(session())
@@ -229,8 +260,9 @@ def test_loading_a_malformed_agent_file_shows_the_error(profile, tmp_path):
 
 def test_a_saved_agent_is_one_hil_eval_accepts(profile, tmp_path):
     path = tmp_path / "mine.npz"
-    app = BenchApp(profile, resolve_track("paper-train"), "pd", "sim", tries=1,
-                   learner="eps-miso", episodes=60)
+    app = BenchApp(
+        profile, resolve_track("paper-train"), "pd", "sim", tries=1, learner="eps-miso", episodes=60
+    )
 
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
@@ -244,7 +276,7 @@ def test_a_saved_agent_is_one_hil_eval_accepts(profile, tmp_path):
             await pilot.click("#save")
             assert path.exists() and path.with_suffix(".csv").exists()
             await pilot.pause(0.3)
-            await pilot.click("#save")                           # never over a file unasked
+            await pilot.click("#save")  # never over a file unasked
             assert "exists; tick 'overwrite'" in app.message
             app.query_one("#overwrite", Checkbox).value = True
             await pilot.pause(0.3)
@@ -252,7 +284,7 @@ def test_a_saved_agent_is_one_hil_eval_accepts(profile, tmp_path):
             assert app.message.startswith("saved ")
 
     asyncio.run(session())
-    loaded = setup.controller(str(path), profile)            # what hil eval --controller FILE does
+    loaded = setup.controller(str(path), profile)  # what hil eval --controller FILE does
     assert loaded.agent.config == app.choice.agent.config
     assert (loaded.agent.q == app.choice.agent.q).all()
     assert loaded.agent.meta["episodes_requested"] == 60
@@ -265,7 +297,7 @@ def test_evaluate_through_the_emulator_shows_the_link(profile):
 
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
-            await pilot.press("e")                                 # connects first
+            await pilot.press("e")  # connects first
             assert await wait_for(pilot, lambda: app.state == "done")
             await pilot.pause(0.2)
             detail = _text(app, "#connection-detail")
@@ -288,7 +320,7 @@ def test_evaluate_through_the_robot_firmware_on_simavr(profile):
 
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
-            await pilot.press("e")                                 # builds, starts, connects
+            await pilot.press("e")  # builds, starts, connects
             assert await wait_for(pilot, lambda: app.state == "done", 120)
             await pilot.pause(0.2)
             detail = _text(app, "#connection-detail")
@@ -306,6 +338,7 @@ def test_each_evaluation_gets_its_own_log(tmp_path):
     from argparse import Namespace
 
     from hil.commands.tui import numbered_logs
+
     factory = numbered_logs(Namespace(log=str(tmp_path / "bench.mcap"), no_log=False))
     first, second = factory("pd-paper-train"), factory("pd-paper-train")
     assert [first.path.name, second.path.name] == ["bench.mcap", "bench-2.mcap"]

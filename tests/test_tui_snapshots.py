@@ -1,6 +1,7 @@
 """Snapshot tests of the terminal UI (pytest-textual-snapshot). After a
 deliberate change to the screens, refresh them with
 `pytest tests/test_tui_snapshots.py --snapshot-update` and review the SVGs."""
+
 from devices.world.profiles import default_profile
 from devices.world.tracks import resolve_track
 from tui.app import BenchApp
@@ -22,8 +23,9 @@ def test_controller_tab_at_80x24(snap_compare):
 
 
 def test_main_screen_after_five_tries(snap_compare):
-    app = BenchApp(default_profile(), resolve_track("paper-train"), "pd", "sim", tries=5,
-                   speed=float("inf"))
+    app = BenchApp(
+        default_profile(), resolve_track("paper-train"), "pd", "sim", tries=5, speed=float("inf")
+    )
 
     async def run_five(pilot):
         await pilot.press("e")
@@ -40,8 +42,11 @@ def test_replay_screen(snap_compare, tmp_path, capsys):
     from hil.cli import main
     from tui.app import ReplayApp
     from tui.playback import Timeline
+
     path = tmp_path / "run.mcap"
-    assert main(["eval", "--track", "paper-train", "--tries", "2", "--log", str(path), "--json"]) == 0
+    assert (
+        main(["eval", "--track", "paper-train", "--tries", "2", "--log", str(path), "--json"]) == 0
+    )
     capsys.readouterr()
     app = ReplayApp(default_profile(), resolve_track("paper-train"), Timeline(path))
 

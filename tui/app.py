@@ -6,6 +6,7 @@ hil.training_run, as for `hil eval` and `hil train` (and recorded as they
 record), each run in a worker thread; the screen shows what the frames carry.
 It holds no logic of its own beyond presentation.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -40,23 +41,23 @@ from devices.world.tracks import resolve_track
 from hil import first_run, training_run
 from hil.arguments import TRAINING_TRACK
 from hil.device_training import ABORTED
-from hil.evaluation import JudgeError, evaluate_on_device
 from hil.errors import UsageError
+from hil.evaluation import JudgeError, evaluate_on_device
 from hil.learning.encoding import StateEncoder
 from hil.logging_options import close_log
-from hil.run_log import DEFAULT_FOLDER, RunLog, default_log_path
 from hil.rules import DEVICE_ENDS
+from hil.run_log import DEFAULT_FOLDER, RunLog, default_log_path
 from logs.recorder import RecorderError
+from tui.calibration_panel import CalibrationPanel
 from tui.connection import CONNECTING, Connection
 from tui.controller_choice import ControllerChoice
-from tui.calibration_panel import CalibrationPanel
 from tui.controller_panel import ControllerPanel
 from tui.device_panel import DevicePanel
 from tui.device_status import device_status
 from tui.drawing import TrackCanvas, duty_bar, sensor_row
 from tui.playback import Player, Timeline
-from tui.referee_dialog import SegmentsDialog
 from tui.readouts import RateMeter, escape, link_lines, recording_line
+from tui.referee_dialog import SegmentsDialog
 from tui.start_dialog import StartDialog
 from tui.training_on_device import DeviceTrainingRun, describe
 
@@ -111,7 +112,7 @@ class ViewsApp(App):
         table.border_title = "tries"
         table.add_columns("try", "dir", "seg", "time", "score", "end")
         self.mounted()
-        self.set_interval(0.1, self.refresh_views)       # 10 times a second, whatever runs
+        self.set_interval(0.1, self.refresh_views)  # 10 times a second, whatever runs
         self.refresh_views()
 
     def mounted(self) -> None:
@@ -128,27 +129,32 @@ class ViewsApp(App):
     def refresh_views(self) -> None:
         try:
             self.draw()
-        except NoMatches:           # the timer can fire once more while the app closes
+        except NoMatches:  # the timer can fire once more while the app closes
             return
 
     def draw(self) -> None:
         track_view = self.query_one("#track", Static)
         size = track_view.content_size
-        if size.width and size.height:          # a hidden tab has no size: keep the last picture
+        if size.width and size.height:  # a hidden tab has no size: keep the last picture
             if self.canvas is None or (self.canvas.width, self.canvas.height) != tuple(size):
                 self.canvas = TrackCanvas(self.track.centreline(False).xy, size.width, size.height)
             f = self.latest.frame
             pose = (f.truth.x, f.truth.y, f.truth.heading) if f is not None and f.truth else None
             self.show("#track", self.canvas.render(pose))
         f, c = self.latest.frame, self.latest.command
-        markers = (f"{'L' if f and f.markers & 1 else '-'}{'R' if f and f.markers & 2 else '-'}")
+        markers = f"{'L' if f and f.markers & 1 else '-'}{'R' if f and f.markers & 2 else '-'}"
         sensors = sensor_row(f.sensors, self.profile.sensor_count) if f else "·" * 32
         self.show("#sensors", f"IR {sensors} {markers}")
         left, right = (c.left, c.right) if c else (0.0, 0.0)
-        self.show("#motors", f"L {duty_bar(left, 10)}{left:+.2f}  R {duty_bar(right, 10)}{right:+.2f}")
-        self.show("#episode", f"try {self.latest.episode}/{self.tries}  t {self.latest.t:6.2f} s"
-                              f"  seg {self.latest.segments}/{len(self.track.segments)}"
-                              f"  r {self.latest.reward:+.3f}")
+        self.show(
+            "#motors", f"L {duty_bar(left, 10)}{left:+.2f}  R {duty_bar(right, 10)}{right:+.2f}"
+        )
+        self.show(
+            "#episode",
+            f"try {self.latest.episode}/{self.tries}  t {self.latest.t:6.2f} s"
+            f"  seg {self.latest.segments}/{len(self.track.segments)}"
+            f"  r {self.latest.reward:+.3f}",
+        )
 
 
 class BenchApp(ViewsApp):
@@ -156,53 +162,71 @@ class BenchApp(ViewsApp):
     protocol and watch it."""
 
     TITLE = "hil bench"
-    BINDINGS: ClassVar[list[Binding]] = [Binding("t", "train", "Train"), Binding("e", "evaluate", "Evaluate"),
-                Binding("s", "stop", "Stop"),
-                # the emergency stop wins over whatever widget has the focus while a run goes
-                Binding("space", "emergency_stop", "E-stop", priority=True),
-                Binding("c", "connect", "Connect"), Binding("d", "disconnect", "Disconnect"),
-                Binding("q", "quit", "Quit"),
-                # pause and resume a training on a robot (the Train tab says so)
-                Binding("p", "pause", "Pause", show=False),
-                Binding("1", "show_tab('run')", "Run", show=False),
-                Binding("2", "show_tab('train')", "Train", show=False),
-                Binding("3", "show_tab('device')", "Device", show=False),
-                Binding("4", "show_tab('controller')", "Controller", show=False),
-                Binding("5", "show_tab('calibrate')", "Calibrate", show=False),
-                Binding("escape", "leave_field", "Leave field", show=False)]
+    BINDINGS: ClassVar[list[Binding]] = [
+        Binding("t", "train", "Train"),
+        Binding("e", "evaluate", "Evaluate"),
+        Binding("s", "stop", "Stop"),
+        # the emergency stop wins over whatever widget has the focus while a run goes
+        Binding("space", "emergency_stop", "E-stop", priority=True),
+        Binding("c", "connect", "Connect"),
+        Binding("d", "disconnect", "Disconnect"),
+        Binding("q", "quit", "Quit"),
+        # pause and resume a training on a robot (the Train tab says so)
+        Binding("p", "pause", "Pause", show=False),
+        Binding("1", "show_tab('run')", "Run", show=False),
+        Binding("2", "show_tab('train')", "Train", show=False),
+        Binding("3", "show_tab('device')", "Device", show=False),
+        Binding("4", "show_tab('controller')", "Controller", show=False),
+        Binding("5", "show_tab('calibrate')", "Calibrate", show=False),
+        Binding("escape", "leave_field", "Leave field", show=False),
+    ]
 
-    def __init__(self, profile, track, controller: str = "pd", device: str = "sim", seed: int = 0,
-                 tries: int = 5, recorder_factory=None, speed: float = 1.0,
-                 learner: str = "sa-mimo", episodes: int = 2000, train_track=None,
-                 gains: dict | None = None, judge: str | None = None,
-                 checkpoints: Path = DEFAULT_FOLDER, robot_spec: str | None = None) -> None:
+    def __init__(
+        self,
+        profile,
+        track,
+        controller: str = "pd",
+        device: str = "sim",
+        seed: int = 0,
+        tries: int = 5,
+        recorder_factory=None,
+        speed: float = 1.0,
+        learner: str = "sa-mimo",
+        episodes: int = 2000,
+        train_track=None,
+        gains: dict | None = None,
+        judge: str | None = None,
+        checkpoints: Path = DEFAULT_FOLDER,
+        robot_spec: str | None = None,
+    ) -> None:
         super().__init__(profile, track, tries)
         # what the calibration starts from: the --robot given (a built-in's name by default)
         self.robot_spec = robot_spec or profile.name
-        self.judge = judge              # None: truth where the device sends it, else markers
+        self.judge = judge  # None: truth where the device sends it, else markers
         self.train_track = train_track or resolve_track(TRAINING_TRACK)
         self.curve: list[float] = []
-        self.train_progress = None      # hil.learning.trainer.Progress
+        self.train_progress = None  # hil.learning.trainer.Progress
         self.checkpoints = checkpoints  # where a training on a robot keeps its agent
-        self.device_run: DeviceTrainingRun | None = None   # the training on a robot, if any
+        self.device_run: DeviceTrainingRun | None = None  # the training on a robot, if any
         self.training_on = "the batched simulator"
-        self.speed = speed              # simulated seconds per wall second (inf: flat out)
+        self.speed = speed  # simulated seconds per wall second (inf: flat out)
         self.device_spec, self.seed = device, seed
-        self.choice = ControllerChoice(controller if controller in ("p", "pd") else "pd",
-                                       learner, episodes, gains)
+        self.choice = ControllerChoice(
+            controller if controller in ("p", "pd") else "pd", learner, episodes, gains
+        )
         if controller not in ("p", "pd"):
             self.choice.load(controller)
         self.connection = Connection(profile, track)
-        self.recorder_factory = recorder_factory      # (what) -> Recorder | None
-        self.recorder = None                          # the current or last run's log
+        self.recorder_factory = recorder_factory  # (what) -> Recorder | None
+        self.recorder = None  # the current or last run's log
         self.stop_event = threading.Event()
         self.results: list = []
         self.frames_seen = 0
         self.rate = RateMeter()
         self._curve_shown: list[float] | None = None
-        self._selection: tuple[str | None, str] | None = None    # the device panel's choice
+        self._selection: tuple[str | None, str] | None = None  # the device panel's choice
         self._curve_at = 0.0
-        self._note = ""                 # the first run's compile line, while it is the message
+        self._note = ""  # the first run's compile line, while it is the message
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -212,7 +236,7 @@ class BenchApp(ViewsApp):
             with TabPane("Train [2]", id="train"):
                 yield Sparkline([], id="curve")
                 yield Static(id="training")
-                yield ProgressBar(id="progress", total=1)      # determinate: no idle animation
+                yield ProgressBar(id="progress", total=1)  # determinate: no idle animation
             with TabPane("Device [3]", id="device"):
                 yield DevicePanel(self.device_spec, id="device-panel")
             with TabPane("Controller [4]", id="controller"):
@@ -223,7 +247,7 @@ class BenchApp(ViewsApp):
         with Horizontal(id="info"):
             yield Static(id="connection")
             yield Static(id="recording")
-        yield Footer(show_command_palette=False)     # ctrl+p still opens it; 80 columns are few
+        yield Footer(show_command_palette=False)  # ctrl+p still opens it; 80 columns are few
 
     def mounted(self) -> None:
         self.query_one("#curve").border_title = "learning curve: score per episode"
@@ -302,11 +326,16 @@ class BenchApp(ViewsApp):
             self._start_training()
             self.run_training(config, self.choice.episodes)
             return
-        path = default_log_path("tui", f"{config.name}-{self.track.name}", ".npz",
-                                self.checkpoints)
-        self.device_run = DeviceTrainingRun(config, StateEncoder.for_profile(self.profile),
-                                            self.seed, self.choice.episodes, path, self.track,
-                                            self.profile)
+        path = default_log_path("tui", f"{config.name}-{self.track.name}", ".npz", self.checkpoints)
+        self.device_run = DeviceTrainingRun(
+            config,
+            StateEncoder.for_profile(self.profile),
+            self.seed,
+            self.choice.episodes,
+            path,
+            self.track,
+            self.profile,
+        )
         self._resume(None if self.connection.connected else target)
 
     def action_pause(self) -> None:
@@ -343,8 +372,11 @@ class BenchApp(ViewsApp):
     def action_stop(self) -> None:
         if self.state in BUSY:
             self.stop_event.set()
-            self.message = "stopping at the next frame" if self.state == "running" else \
-                "stopping the training at the next report"
+            self.message = (
+                "stopping at the next frame"
+                if self.state == "running"
+                else "stopping the training at the next report"
+            )
 
     def action_emergency_stop(self) -> None:
         """Zero duty now: the run ends at the next frame and the device is
@@ -436,7 +468,7 @@ class BenchApp(ViewsApp):
         try:
             with first_run.announcing(first_run.TRAINER, self._compiling):
                 self._train(config, episodes)
-        except RecorderError as exc:          # the log failed (disk full, ...): say so, stay up
+        except RecorderError as exc:  # the log failed (disk full, ...): say so, stay up
             self.fail(exc)
 
     @work(thread=True, exclusive=True, group="run")
@@ -460,14 +492,23 @@ class BenchApp(ViewsApp):
         recorded as hil train records it."""
         encoder = StateEncoder.for_profile(self.profile)
         try:
-            recorder = self.recorder = (self.recorder_factory(f"{config.name}-{self.train_track.name}")
-                                        if self.recorder_factory else None)
-        except UsageError as exc:             # the log cannot be written (--log exists, ...)
+            recorder = self.recorder = (
+                self.recorder_factory(f"{config.name}-{self.train_track.name}")
+                if self.recorder_factory
+                else None
+            )
+        except UsageError as exc:  # the log cannot be written (--log exists, ...)
             self.fail(exc)
             return
         trainer = training_run.make_trainer(
-            self.profile, self.train_track, [config], [self.seed], episodes, encoder,
-            training_run.DEFAULT_LOG_FRAMES if recorder is not None else None)
+            self.profile,
+            self.train_track,
+            [config],
+            [self.seed],
+            episodes,
+            encoder,
+            training_run.DEFAULT_LOG_FRAMES if recorder is not None else None,
+        )
 
         def progress(p) -> None:
             if self.stop_event.is_set():
@@ -477,10 +518,17 @@ class BenchApp(ViewsApp):
             self.curve = trainer.curve(0).score.tolist()
 
         try:
-            outcome = training_run.train(trainer, recorder, progress, report_every_s=0.1,
-                                         stop=(StopRun,), say=self._compiling)
-            meta = training_run.agent_meta(self.profile, self.train_track, encoder, episodes,
-                                           outcome.interrupted, "hil tui")
+            outcome = training_run.train(
+                trainer,
+                recorder,
+                progress,
+                report_every_s=0.1,
+                stop=(StopRun,),
+                say=self._compiling,
+            )
+            meta = training_run.agent_meta(
+                self.profile, self.train_track, encoder, episodes, outcome.interrupted, "hil tui"
+            )
             label = f"{config.name}-trained"
             agent = trainer.agent(0, meta)
             if recorder is not None:
@@ -492,9 +540,10 @@ class BenchApp(ViewsApp):
         labels = (self.train_track.direction_label(False), self.train_track.direction_label(True))
         self.choice.adopt(agent, label, trainer.curve(0), labels)
         self.call_from_thread(self.controller_panel.show_kind, config.name)
-        self.message = (f"{config.name}: {done} episodes on {self.train_track.name};"
-                        f" e evaluates it, save writes it"
-                        + "".join(f"; {w}" for w in outcome.warnings))
+        self.message = (
+            f"{config.name}: {done} episodes on {self.train_track.name};"
+            f" e evaluates it, save writes it" + "".join(f"; {w}" for w in outcome.warnings)
+        )
 
     def _train_on_device(self, spec: str | None) -> None:
         """hil train --device's run on the connected device (connecting to
@@ -507,38 +556,63 @@ class BenchApp(ViewsApp):
         recorder = run_log = None
         done = False
         try:
-            recorder = self.recorder = (self.recorder_factory(f"{run.config.name}-{self.track.name}")
-                                        if self.recorder_factory else None)
+            recorder = self.recorder = (
+                self.recorder_factory(f"{run.config.name}-{self.track.name}")
+                if self.recorder_factory
+                else None
+            )
             if recorder is not None:
                 run_log = RunLog(recorder)
                 conn.set_tap(run_log.wire)
             ask = self._ask_start if conn.info.operator else None
-            done = run.run(conn.device, conn.spec, self.judge, run_log, ask, self._on_frame_trained,
-                           self.stop_event, self._on_attempt)
+            done = run.run(
+                conn.device,
+                conn.spec,
+                self.judge,
+                run_log,
+                ask,
+                self._on_frame_trained,
+                self.stop_event,
+                self._on_attempt,
+            )
         except (DeviceError, UsageError, JudgeError, ValueError) as exc:
             self.fail(exc)
             return
         finally:
             self._close_log(recorder, run_log)
         if run.training.done:
-            self.choice.adopt(run.agent(), f"{run.config.name}-on-device", run.training.curve(),
-                              run.training.labels)
+            self.choice.adopt(
+                run.agent(),
+                f"{run.config.name}-on-device",
+                run.training.curve(),
+                run.training.labels,
+            )
             self.call_from_thread(self.controller_panel.show_kind, run.config.name)
         last = run.last
         if last is not None and not last.learned and last.result.end != ABORTED:
             conn.lost(last.result.detail)
             self.state, self.message = "error", f"link lost: {last.result.detail}"
         elif done:
-            self.state, self.message = "trained", (f"{run.config.name}: {run.training.done}"
-                                                   f" episodes on {conn.spec}; agent"
-                                                   f" {run.checkpoint}; e evaluates it")
+            self.state, self.message = (
+                "trained",
+                (
+                    f"{run.config.name}: {run.training.done}"
+                    f" episodes on {conn.spec}; agent"
+                    f" {run.checkpoint}; e evaluates it"
+                ),
+            )
         elif self.stop_event.is_set():
             self.state = "stopped"
-            self.message = (f"{self.message}; p resumes from {run.checkpoint}"
-                            if run.resumable else self.message)
+            self.message = (
+                f"{self.message}; p resumes from {run.checkpoint}"
+                if run.resumable
+                else self.message
+            )
         else:
-            self.state, self.message = "paused", (f"paused after {run.training.done} episodes;"
-                                                  f" p resumes from {run.checkpoint}")
+            self.state, self.message = (
+                "paused",
+                (f"paused after {run.training.done} episodes; p resumes from {run.checkpoint}"),
+            )
 
     def _close_log(self, recorder, run_log) -> None:
         """Untap the link and close the run's log; a log of no episode is removed."""
@@ -553,8 +627,9 @@ class BenchApp(ViewsApp):
         if self._note:
             self._compiled()
         run = self.device_run
-        self.latest = Latest(frame, command, int(state.segments[0]), float(state.t[0]), reward,
-                             run.training.done + 1)
+        self.latest = Latest(
+            frame, command, int(state.segments[0]), float(state.t[0]), reward, run.training.done + 1
+        )
 
     def _on_attempt(self, attempt) -> None:
         run = self.device_run
@@ -578,17 +653,32 @@ class BenchApp(ViewsApp):
         recorder = run_log = None
         device = conn.device
         if conn.spec == "sim" and self.speed != float("inf"):
-            device = Paced(device, self.speed)    # the simulator at a pace to be watched
+            device = Paced(device, self.speed)  # the simulator at a pace to be watched
         try:
-            recorder = self.recorder = (self.recorder_factory(f"{controller.name}-{self.track.name}")
-                                        if self.recorder_factory else None)
+            recorder = self.recorder = (
+                self.recorder_factory(f"{controller.name}-{self.track.name}")
+                if self.recorder_factory
+                else None
+            )
             run_log = None
             if recorder is not None:
                 run_log = RunLog(recorder)
                 conn.set_tap(run_log.wire)
-            evaluate_on_device(device, controller, self.profile, self.track, self.tries, self.seed,
-                               self.judge, run_log, conn.spec, agent_file, self._on_try,
-                               self._on_frame, self._ask_segments)
+            evaluate_on_device(
+                device,
+                controller,
+                self.profile,
+                self.track,
+                self.tries,
+                self.seed,
+                self.judge,
+                run_log,
+                conn.spec,
+                agent_file,
+                self._on_try,
+                self._on_frame,
+                self._ask_segments,
+            )
             finished = "done"
         except StopRun:
             finished = "stopped"
@@ -597,10 +687,14 @@ class BenchApp(ViewsApp):
             finished = None
         finally:
             self._close_log(recorder, run_log)
-        if finished is not None:             # only once the log is closed and whole
+        if finished is not None:  # only once the log is closed and whole
             self.state = finished
-        if finished == "done" and recorder is not None and conn.spec != "sim" \
-                and getattr(controller, "name", "") in ("p", "pd"):
+        if (
+            finished == "done"
+            and recorder is not None
+            and conn.spec != "sim"
+            and getattr(controller, "name", "") in ("p", "pd")
+        ):
             # a P or PD run on the robot: what the calibration panel fits to
             self.call_from_thread(self.query_one(CalibrationPanel).add_log, recorder.path)
         lost = [r for r in self.results if r.end in DEVICE_ENDS]
@@ -616,8 +710,9 @@ class BenchApp(ViewsApp):
             self._compiled()
         if command is None:
             self.latest.episode += 1
-        self.latest = Latest(frame, command, int(state.segments[0]), float(state.t[0]), reward,
-                             self.latest.episode)
+        self.latest = Latest(
+            frame, command, int(state.segments[0]), float(state.t[0]), reward, self.latest.episode
+        )
 
     def _ask_segments(self, k: int, result) -> int:
         """The operator judge's question, as a dialog; the evaluation's thread
@@ -647,12 +742,13 @@ class BenchApp(ViewsApp):
     def _on_try(self, k: int, result) -> None:
         self.results.append(result)
         self.call_from_thread(self._add_result, k, result)
-        if result.end in DEVICE_ENDS:         # the next tries would only wait for a dead link
+        if result.end in DEVICE_ENDS:  # the next tries would only wait for a dead link
             raise StopRun
 
     def _add_result(self, k: int, r) -> None:
         self.query_one("#results", DataTable).add_row(
-            str(k), r.direction, f"{r.segments}", f"{r.time_s:.2f}", f"{r.score:.2f}", r.end)
+            str(k), r.direction, f"{r.segments}", f"{r.time_s:.2f}", f"{r.score:.2f}", r.end
+        )
         if len(self.results) == self.tries:
             best = max(range(len(self.results)), key=lambda i: self.results[i].score)
             self.message = f"best score {self.results[best].score:.2f} (try {best + 1}) ★"
@@ -685,20 +781,29 @@ class BenchApp(ViewsApp):
     def training_line(self, p) -> str:
         """What trains where, and how far it is."""
         on_device = self.device_run is not None
-        where = (f"on the robot ({escape(self.training_on)}), track {self.track.name}"
-                 if on_device else f"on the batched simulator, track {self.train_track.name}")
+        where = (
+            f"on the robot ({escape(self.training_on)}), track {self.track.name}"
+            if on_device
+            else f"on the batched simulator, track {self.train_track.name}"
+        )
         if p is None:
             target = self.train_target()
             if target not in (None, "sim") and not on_device:
                 where = f"on the robot ({escape(target)}), track {self.track.name}"
-            return (f"t trains {self.choice.learner_name} for {self.choice.episodes} episodes"
-                    f" {where}")
+            return (
+                f"t trains {self.choice.learner_name} for {self.choice.episodes} episodes {where}"
+            )
         done = f"{p.episodes_done}/{p.episodes_total} episodes {where}"
         if p.episodes_done:
             done += f"\nmean({min(p.episodes_done, 100)}) {p.recent_mean:6.2f}  best {p.best:6.2f}"
         if on_device:
-            left = (f"  about {p.eta_s / 60:.0f} min left" if p.eta_s == p.eta_s and p.eta_s >= 60
-                    else f"  about {p.eta_s:.0f} s left" if p.eta_s == p.eta_s else "")
+            left = (
+                f"  about {p.eta_s / 60:.0f} min left"
+                if p.eta_s == p.eta_s and p.eta_s >= 60
+                else f"  about {p.eta_s:.0f} s left"
+                if p.eta_s == p.eta_s
+                else ""
+            )
             return done + left + "\np pauses and resumes, space stops the motors"
         return done + f"  {p.steps_per_s / 1e3:,.0f}k steps/s"
 
@@ -709,19 +814,21 @@ class BenchApp(ViewsApp):
         link = link_lines(conn.link_summary(), rate)
         self.show("#link", link)
         identity = conn.info.identity if conn.info else None
-        if self._selection is None:             # the device panel's choice changed
+        if self._selection is None:  # the device panel's choice changed
             self._selection = self._selected_device()
         # one line for the device, on the main screen and in the Device tab alike
-        status = device_status(*self._selection, conn.state, conn.spec, conn.where, identity,
-                               conn.message)
+        status = device_status(
+            *self._selection, conn.state, conn.spec, conn.where, identity, conn.message
+        )
         self.show("#connection", status)
         self.show("#connection-detail", status)
         self.show("#link-detail", link)
         # a new list each report; twice a second is enough for a curve, and
         # drawing it costs the training thread the interpreter lock
         now = time.monotonic()
-        if self.curve is not self._curve_shown and (now - self._curve_at >= 0.5
-                                                    or self.state not in BUSY):
+        if self.curve is not self._curve_shown and (
+            now - self._curve_at >= 0.5 or self.state not in BUSY
+        ):
             self._curve_shown, self._curve_at = self.curve, now
             self.query_one("#curve", Sparkline).data = self.curve[-400:]
         p = self.train_progress
@@ -729,8 +836,11 @@ class BenchApp(ViewsApp):
         if p is not None:
             self.query_one("#progress", ProgressBar).update(progress=p.episodes_done)
         c = self.choice
-        agent = (f"agent: {c.agent.config.name} ({c.agent_label}, seed {c.agent.seed})"
-                 if c.agent is not None else f"no agent yet: t trains {c.learner_name}")
+        agent = (
+            f"agent: {c.agent.config.name} ({c.agent_label}, seed {c.agent.seed})"
+            if c.agent is not None
+            else f"no agent yet: t trains {c.learner_name}"
+        )
         what = f"e evaluates {c.kind}{' (its agent)' if c.evaluates_agent else ''}"
         self.show("#agent-status", f"{what}\n{escape(agent)}")
         rec = self.recorder
@@ -738,7 +848,9 @@ class BenchApp(ViewsApp):
             size = rec.size if rec.path is not None and rec.path.exists() else None
             self.show("#recording", recording_line(rec.path, size, rec.messages, not rec.closed))
         else:
-            self.show("#recording", "not recording" if self.recorder_factory is None else "no log yet")
+            self.show(
+                "#recording", "not recording" if self.recorder_factory is None else "no log yet"
+            )
         self.show("#status", f"{self.state}  {escape(self.message)}")
 
 
@@ -746,17 +858,21 @@ class ReplayApp(ViewsApp):
     """A log played back in the bench's views: pause, step, seek, speed."""
 
     TITLE = "hil bench"
-    BINDINGS: ClassVar[list[Binding]] = [Binding("p", "pause", "Pause"), Binding("full_stop", "step", "Step"),
-                Binding("left_square_bracket", "seek(-5)", "-5 s"),
-                Binding("right_square_bracket", "seek(5)", "+5 s"),
-                Binding("plus", "speed(2)", "Faster"), Binding("minus", "speed(0.5)", "Slower"),
-                Binding("q", "quit", "Quit")]
+    BINDINGS: ClassVar[list[Binding]] = [
+        Binding("p", "pause", "Pause"),
+        Binding("full_stop", "step", "Step"),
+        Binding("left_square_bracket", "seek(-5)", "-5 s"),
+        Binding("right_square_bracket", "seek(5)", "+5 s"),
+        Binding("plus", "speed(2)", "Faster"),
+        Binding("minus", "speed(0.5)", "Slower"),
+        Binding("q", "quit", "Quit"),
+    ]
 
     def __init__(self, profile, track, timeline: Timeline) -> None:
         super().__init__(profile, track, tries=0)
         self.replay_log = timeline
         self.player = Player(timeline, profile.ts_s)
-        self.links = timeline.links                  # one per evaluated episode, as logged
+        self.links = timeline.links  # one per evaluated episode, as logged
         # the played episodes' recorded ends (training's episodes without frames are not played)
         ends = [e.end for e in timeline.episodes if e.end is not None]
         self.tries = len(ends)
@@ -773,22 +889,31 @@ class ReplayApp(ViewsApp):
         self.sub_title = f"replay of {self.replay_log.path.name}"
         table = self.query_one("#results", DataTable)
         for e in self.ends:
-            table.add_row(str(e["try"] if e["try"] is not None else e["episode"]),
-                          e["direction"], str(e["segments"]), f"{e['time_s']:.2f}",
-                          f"{e['score']:.2f}", e["end"])
+            table.add_row(
+                str(e["try"] if e["try"] is not None else e["episode"]),
+                e["direction"],
+                str(e["segments"]),
+                f"{e['time_s']:.2f}",
+                f"{e['score']:.2f}",
+                e["end"],
+            )
 
     def draw(self) -> None:
         self.player.tick(0.1)
         m = self.player.current
         if m is not None:
             self.latest = Latest(m.frame, m.command, m.segments, m.t, m.reward, m.episode)
-            self.message = (f"frame {self.player.position + 1}/{len(self.player.moments)}"
-                            f"  x{self.player.speed:g}" + ("  paused" if self.player.paused else ""))
+            self.message = (
+                f"frame {self.player.position + 1}/{len(self.player.moments)}"
+                f"  x{self.player.speed:g}" + ("  paused" if self.player.paused else "")
+            )
         super().draw()
         episode = max(self.latest.episode, 1)
         link = self.links[min(episode, len(self.links)) - 1] if self.links else None
-        self.show("#link", link_lines(link, None) if link is not None
-                  else "link  none logged (in-process)")
+        self.show(
+            "#link",
+            link_lines(link, None) if link is not None else "link  none logged (in-process)",
+        )
         self.show("#status", f"{self.state}  {self.message}")
 
     def action_pause(self) -> None:

@@ -1,6 +1,7 @@
 """The calibration panel: `hil calibrate` on the logs of the P and PD runs
 this session recorded on the connected robot (and any others typed in), the
 fit's progress while it runs, then its report and the profile it wrote."""
+
 from __future__ import annotations
 
 import glob
@@ -48,7 +49,9 @@ class CalibrationPanel(VerticalScroll):
         yield Static(id="calibration-logs", classes="detail")
         with Horizontal(classes="row"):
             yield Label("more logs", classes="label")
-            yield Input(placeholder="LOG.mcap ... (globs too)", compact=True, id="calibration-extra")
+            yield Input(
+                placeholder="LOG.mcap ... (globs too)", compact=True, id="calibration-extra"
+            )
         with Horizontal(classes="row"):
             yield Label("fit", classes="label")
             yield Input(placeholder=",".join(DEFAULT_FIT), compact=True, id="calibration-fit")
@@ -63,9 +66,13 @@ class CalibrationPanel(VerticalScroll):
         names = ", ".join(p.name for p in logs[-3:])
         self.query_one("#calibration-logs", Static).update(
             f"P and PD runs recorded on the robot this session: {len(logs)}"
-            + (f" ({'..., ' if len(logs) > 3 else ''}{names})" if logs else
-               " (evaluate P or PD on the robot with e, at two or three base duties)")
-            + f"; fitted from {self.robot}")
+            + (
+                f" ({'..., ' if len(logs) > 3 else ''}{names})"
+                if logs
+                else " (evaluate P or PD on the robot with e, at two or three base duties)"
+            )
+            + f"; fitted from {self.robot}"
+        )
 
     def watch_status(self, text: str) -> None:
         self.query_one("#calibration-status", Static).update(text)
@@ -92,8 +99,10 @@ class CalibrationPanel(VerticalScroll):
             self.status = f"cannot calibrate: {exc}"
             return
         if not logs:
-            self.status = ("cannot calibrate: no logs yet: evaluate P or PD on the robot (e), or"
-                           " type the logs of such runs")
+            self.status = (
+                "cannot calibrate: no logs yet: evaluate P or PD on the robot (e), or"
+                " type the logs of such runs"
+            )
             return
         fit = self.query_one("#calibration-fit", Input).value.strip() or None
         self.running, self.report = True, ""
@@ -106,15 +115,27 @@ class CalibrationPanel(VerticalScroll):
         try:
             prepared = prepare(self.robot, logs, fit)
             self.folder.mkdir(parents=True, exist_ok=True)
-            out = self.folder / f"{datetime.now():%Y%m%d-%H%M%S}-calibrated-{prepared.base.profile.name}.toml"
-            cal = fit_and_write(prepared, out, progress=lambda n, rms: set_status(
-                f"calibrating: simulation {n}, residual RMS {rms:.2f}"))
+            out = (
+                self.folder
+                / f"{datetime.now():%Y%m%d-%H%M%S}-calibrated-{prepared.base.profile.name}.toml"
+            )
+            cal = fit_and_write(
+                prepared,
+                out,
+                progress=lambda n, rms: set_status(
+                    f"calibrating: simulation {n}, residual RMS {rms:.2f}"
+                ),
+            )
         except (UsageError, LogError, ConfigError, OutputError) as exc:
             set_status(f"cannot calibrate: {exc}")
         else:
             self.written = out
-            self.app.call_from_thread(setattr, self, "report",
-                                      f"{report_text(cal)}\nprofile: {out}\nuse it: hil tui --robot {out}")
+            self.app.call_from_thread(
+                setattr,
+                self,
+                "report",
+                f"{report_text(cal)}\nprofile: {out}\nuse it: hil tui --robot {out}",
+            )
             set_status(f"calibrated from {cal.tries} tries")
         finally:
             self.app.call_from_thread(setattr, self, "running", False)

@@ -6,15 +6,16 @@ Devices come from hil.setup.device, as for the command line. The emulator is
 firmware on simavr, each served by a thread of this process; the bench reaches
 either over its pty like any serial robot.
 """
+
 from __future__ import annotations
 
 from devices.device import Device, DeviceError, DeviceInfo
+from devices.transports import registry as transports
 from devices.world.profiles import RobotProfile
 from devices.world.tracks import Track
-from devices.transports import registry as transports
 from hil import first_run, setup
-from hil.evaluation import check_fits_profile
 from hil.errors import UsageError
+from hil.evaluation import check_fits_profile
 from hil.run_log import link_summary
 
 DISCONNECTED, CONNECTING, CONNECTED, FAILED = "disconnected", "connecting", "connected", "failed"
@@ -46,7 +47,7 @@ def device_spec(kind: str, port: str | None = None, typed: str = "") -> str:
         raise UsageError(f"unknown device kind '{kind}' (expected one of {', '.join(kinds)})")
     found = transports.transport(kind.partition(":")[0])
     if kind != found.name or found.argument == "none":
-        return kind                       # a whole device string: sim, emulator:realtime
+        return kind  # a whole device string: sim, emulator:realtime
     chosen = typed.strip().removeprefix(f"{kind}:") or (port if found.lists_ports else None)
     if chosen:
         return f"{kind}:{chosen}"
@@ -74,7 +75,7 @@ class Connection:
         self.profile, self.track = profile, track
         self.state = DISCONNECTED
         self.spec: str | None = None
-        self.wire: str | None = None      # what the bench opened (the emulator's pty)
+        self.wire: str | None = None  # what the bench opened (the emulator's pty)
         self.device: Device | None = None
         self.info: DeviceInfo | None = None
         self.message = ""
@@ -95,7 +96,7 @@ class Connection:
             # the simulator's kernels load (or, the first time, compile) as it opens
             with first_run.announcing(first_run.SIMULATOR, self._note):
                 device = setup.device(spec, self.profile, self.track)
-                self.wire = getattr(device, "wire", spec)     # a served robot's pty
+                self.wire = getattr(device, "wire", spec)  # a served robot's pty
                 self.info = device.open()
             self.device = device
             # a robot made for another track or profile is refused here, as hil eval does
@@ -150,4 +151,4 @@ class Connection:
             except DeviceError:
                 pass
             finally:
-                device.close()             # a served robot's server stops with it
+                device.close()  # a served robot's server stops with it

@@ -1,6 +1,7 @@
 """What the controller panel chooses: P or PD with its gains, or a learner
 with its training parameters and its agent (trained here or loaded from a
 file). Everything is built by the functions the command line uses."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -18,8 +19,9 @@ BASELINE_KINDS = ("p", "pd")
 KINDS = BASELINE_KINDS + tuple(LEARNERS)
 
 
-def parse_number(text: str, what: str, low: float | None = None,
-                 whole: bool = False) -> float | int:
+def parse_number(
+    text: str, what: str, low: float | None = None, whole: bool = False
+) -> float | int:
     """A number typed into a field, or a UsageError naming the field."""
     try:
         value = int(text) if whole else float(text)
@@ -35,20 +37,25 @@ class ControllerChoice:
     """`kind` is what `e` evaluates; `learner_name` what `t` trains (the
     chosen learner, or --learner while P or PD is chosen)."""
 
-    def __init__(self, kind: str = "pd", learner_name: str = "sa-mimo", episodes: int = 2000,
-                 gains: dict | None = None) -> None:
+    def __init__(
+        self,
+        kind: str = "pd",
+        learner_name: str = "sa-mimo",
+        episodes: int = 2000,
+        gains: dict | None = None,
+    ) -> None:
         if kind not in KINDS:
             raise UsageError(f"unknown controller '{kind}' (expected one of {', '.join(KINDS)})")
         self.kind = kind
         self.learner_name = kind if kind in LEARNERS else learner_name
-        self.gains = {**PD_DEFAULTS, **(gains or {})}       # base, kp, kd
+        self.gains = {**PD_DEFAULTS, **(gains or {})}  # base, kp, kd
         self.episodes = episodes
-        self.epsilon: float | None = None           # None: the learner's default
+        self.epsilon: float | None = None  # None: the learner's default
         self.beta: float | None = None
         self.agent: Agent | None = None
-        self.agent_label = ""                       # where the agent came from
-        self.agent_path: Path | None = None         # its file, once loaded or saved
-        self.curve: EpisodeLog | None = None        # its learning curve, when trained here
+        self.agent_label = ""  # where the agent came from
+        self.agent_path: Path | None = None  # its file, once loaded or saved
+        self.curve: EpisodeLog | None = None  # its learning curve, when trained here
         self.curve_directions = ("", "")
 
     def choose(self, kind: str) -> None:
@@ -81,8 +88,13 @@ class ControllerChoice:
         return setup.learner(self.learner_name, prefix="", beta=self.beta)
 
     # -- agent files -----------------------------------------------------------
-    def adopt(self, agent: Agent, label: str, curve: EpisodeLog | None = None,
-              directions: tuple[str, str] = ("", "")) -> None:
+    def adopt(
+        self,
+        agent: Agent,
+        label: str,
+        curve: EpisodeLog | None = None,
+        directions: tuple[str, str] = ("", ""),
+    ) -> None:
         """Take an agent as the chosen controller; `curve` and `directions`
         (the track's two direction labels) when it was trained here."""
         self.agent, self.agent_label, self.curve = agent, label, curve
@@ -118,4 +130,3 @@ class ControllerChoice:
             write_curve(self.curve, paths[1], self.curve_directions)
         self.agent_path, self.agent_label = path, path.name
         return paths
-

@@ -1,6 +1,7 @@
 """The controller panel: P, PD or a learner, its parameters, and the agent
 file to load or save. The fields are read into a ControllerChoice when an
 action needs them, so a bad field is reported by the action that used it."""
+
 from __future__ import annotations
 
 from textual.app import ComposeResult
@@ -11,8 +12,13 @@ from hil.learning.learners import LEARNERS
 from hil.setup import check_learning
 from tui.controller_choice import KINDS, ControllerChoice, parse_number
 
-KIND_LABELS = {"p": "P (proportional)", "pd": "PD", "eps-miso": "eps-miso (learner)",
-               "sa-miso": "sa-miso (learner)", "sa-mimo": "sa-mimo (learner)"}
+KIND_LABELS = {
+    "p": "P (proportional)",
+    "pd": "PD",
+    "eps-miso": "eps-miso (learner)",
+    "sa-miso": "sa-miso (learner)",
+    "sa-mimo": "sa-mimo (learner)",
+}
 
 
 def _field(label: str, value: str, field_id: str, placeholder: str = "") -> ComposeResult:
@@ -30,8 +36,14 @@ class ControllerPanel(VerticalScroll):
         defaults = LEARNERS[c.learner_name]
         with Horizontal(classes="row"):
             yield Label("controller", classes="label")
-            yield Select([(KIND_LABELS[k], k) for k in KINDS], value=c.kind, allow_blank=False,
-                         type_to_search=False, compact=True, id="controller-kind")
+            yield Select(
+                [(KIND_LABELS[k], k) for k in KINDS],
+                value=c.kind,
+                allow_blank=False,
+                type_to_search=False,
+                compact=True,
+                id="controller-kind",
+            )
         with Horizontal(classes="row"):
             yield from _field("base", f"{c.gains['base']:g}", "base")
             yield from _field("kp", f"{c.gains['kp']:g}", "kp")
@@ -42,7 +54,9 @@ class ControllerPanel(VerticalScroll):
             yield from _field("beta (SA)", "", "beta", f"{defaults.beta:g}")
         with Horizontal(classes="row"):
             yield Label("agent file", classes="label")
-            yield Input(str(c.agent_path or ""), placeholder="AGENT.npz", compact=True, id="agent-path")
+            yield Input(
+                str(c.agent_path or ""), placeholder="AGENT.npz", compact=True, id="agent-path"
+            )
             yield Button("load", id="load", compact=True)
             yield Button("save", id="save", compact=True)
             yield Checkbox("overwrite", id="overwrite", compact=True)
@@ -58,7 +72,7 @@ class ControllerPanel(VerticalScroll):
         choice.choose(str(self.query_one("#controller-kind", Select).value))
         choice.gains = {name: parse_number(value[name], name) for name in ("base", "kp", "kd")}
         choice.episodes = parse_number(value["episodes"], "episodes", low=1, whole=True)
-        for name in ("epsilon", "beta"):         # empty: the learner's default
+        for name in ("epsilon", "beta"):  # empty: the learner's default
             number = parse_number(value[name], name) if value[name] else None
             check_learning(name, number, prefix="")  # the ranges of hil train's options
             setattr(choice, name, number)

@@ -2,6 +2,7 @@
 transports: the simulator, a serial port pyserial lists or one typed in, a
 CAN bus, the emulator, a mock, ...), connect and disconnect buttons, and the
 connection's state and link counters."""
+
 from __future__ import annotations
 
 from serial.tools import list_ports
@@ -11,10 +12,13 @@ from textual.widgets import Button, Input, Label, Select, Static
 
 from tui.connection import device_spec, kind_options, placeholder, split_spec
 
+
 def serial_ports() -> list[tuple[str, str]]:
     """(label, port) for every serial port pyserial finds, as `hil ports` lists them."""
-    return [(f"{p.device}  {p.description}", p.device)
-            for p in sorted(list_ports.comports(), key=lambda p: p.device)]
+    return [
+        (f"{p.device}  {p.description}", p.device)
+        for p in sorted(list_ports.comports(), key=lambda p: p.device)
+    ]
 
 
 class DevicePanel(VerticalScroll):
@@ -25,17 +29,28 @@ class DevicePanel(VerticalScroll):
     def compose(self) -> ComposeResult:
         with Horizontal(classes="row"):
             yield Label("device", classes="label")
-            yield Select(kind_options(), value=self.initial_kind, allow_blank=False,
-                         type_to_search=False, compact=True, id="device-kind")
+            yield Select(
+                kind_options(),
+                value=self.initial_kind,
+                allow_blank=False,
+                type_to_search=False,
+                compact=True,
+                id="device-kind",
+            )
         with Horizontal(classes="row"):
             yield Label("port", classes="label")
-            yield Select([], prompt="no serial ports found", type_to_search=False, compact=True,
-                         id="port")
+            yield Select(
+                [], prompt="no serial ports found", type_to_search=False, compact=True, id="port"
+            )
             yield Button("rescan", id="rescan", compact=True)
         with Horizontal(classes="row"):
             yield Label("address", classes="label")
-            yield Input(self.initial_text, placeholder=placeholder(self.initial_kind),
-                        compact=True, id="address")
+            yield Input(
+                self.initial_text,
+                placeholder=placeholder(self.initial_kind),
+                compact=True,
+                id="address",
+            )
         with Horizontal(classes="row"):
             yield Button("connect (c)", id="connect", compact=True, variant="primary")
             yield Button("disconnect (d)", id="disconnect", compact=True)
@@ -63,6 +78,8 @@ class DevicePanel(VerticalScroll):
     def spec(self) -> str:
         """The device string chosen (a UsageError names what is missing)."""
         port = self.query_one("#port", Select).value
-        return device_spec(str(self.query_one("#device-kind", Select).value),
-                           None if port is Select.NULL else str(port),
-                           self.query_one("#address", Input).value)
+        return device_spec(
+            str(self.query_one("#device-kind", Select).value),
+            None if port is Select.NULL else str(port),
+            self.query_one("#address", Input).value,
+        )

@@ -1,5 +1,6 @@
 """Pictures made of text: the track and robot in braille dots, the sensor
 array, duty bars. Pure functions of their inputs, so they are tested alone."""
+
 from __future__ import annotations
 
 import math

@@ -7,6 +7,7 @@ A log is read through once to index its episodes (their verdicts, their
 frame counts and the chunks their frames are in); an episode's frames are
 read again when the playback reaches it, so a log of any size plays in the
 memory of a few episodes."""
+
 from __future__ import annotations
 
 import bisect
@@ -23,7 +24,7 @@ from logs.reader import LogStream
 class Moment:
     frame: SensorFrame
     command: MotorCommand | None
-    episode: int              # counted from 1 through the log
+    episode: int  # counted from 1 through the log
     segments: int
     t: float
     reward: float
@@ -61,7 +62,7 @@ class Timeline:
         self.log = LogStream(path)
         reader = EpisodeReader(self.log, side=("/link",))
         self.episodes: list[_Indexed] = []
-        self._starts: list[int] = []      # the index of each episode's first moment
+        self._starts: list[int] = []  # the index of each episode's first moment
         self._held: OrderedDict[int, list[Moment]] = OrderedDict()
         total = 0
         for ep in reader:
@@ -75,7 +76,7 @@ class Timeline:
                 progress(self.log.position, self.log.size)
         self._rules = reader.rules() if self.episodes else None
         self.total = total
-        self.links = reader.side["/link"]         # one per evaluated episode, as logged
+        self.links = reader.side["/link"]  # one per evaluated episode, as logged
         self.metadata = self.log.metadata
         self.path = self.log.path
 
@@ -132,8 +133,9 @@ class Player:
         self.position = min(max(self.position + frames, 0), max(len(self.moments) - 1, 0))
 
     def seek(self, seconds: float) -> None:
-        self.position = min(max(self.position + round(seconds / self.ts), 0),
-                            max(len(self.moments) - 1, 0))
+        self.position = min(
+            max(self.position + round(seconds / self.ts), 0), max(len(self.moments) - 1, 0)
+        )
 
     def faster(self) -> None:
         self.speed = min(self.speed * 2, 64.0)

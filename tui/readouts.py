@@ -2,6 +2,7 @@
 recording (the device's own line is tui/device_status.py). Pure functions
 of their inputs (tested alone); colours are theme variables, so they follow
 the Textual theme."""
+
 from __future__ import annotations
 
 import time
@@ -21,17 +22,23 @@ def link_lines(summary: dict | None, rate_hz: float | None) -> str:
     rate = f"{rate_hz:5.0f} Hz" if rate_hz is not None else "    - Hz"
     if summary is None:
         return f"link  in-process, no wire\nloop {rate}"
-    rtt = ("rtt -" if summary.get("rtt_p50_ms") is None else
-           f"rtt {summary['rtt_p50_ms']:.2f}/{summary['rtt_p99_ms']:.2f} ms p50/p99")
+    rtt = (
+        "rtt -"
+        if summary.get("rtt_p50_ms") is None
+        else f"rtt {summary['rtt_p50_ms']:.2f}/{summary['rtt_p99_ms']:.2f} ms p50/p99"
+    )
     damaged = damaged_frames(summary)
     crc_note = f" ({damaged} damaged)" if damaged != summary["crc_errors"] else ""
-    return (f"crc {summary['crc_errors']}{crc_note}  gaps {summary['gaps']}"
-            f"  dups {summary['duplicates']}  resent {summary['resends']}"
-            f"  watchdog {summary.get('watchdog_trips', 0)}\nloop {rate}  {rtt}")
+    return (
+        f"crc {summary['crc_errors']}{crc_note}  gaps {summary['gaps']}"
+        f"  dups {summary['duplicates']}  resent {summary['resends']}"
+        f"  watchdog {summary.get('watchdog_trips', 0)}\nloop {rate}  {rtt}"
+    )
 
 
-def recording_line(path: Path | None, size_bytes: int | None, messages: int,
-                   recording: bool) -> str:
+def recording_line(
+    path: Path | None, size_bytes: int | None, messages: int, recording: bool
+) -> str:
     """The log's name, its size and the messages written so far."""
     if path is None:
         return "not recording"

@@ -1,6 +1,7 @@
 """The operator judge in the UI: after each try a dialog asks how many
 segments the robot completed, as a referee would (hil.referee asks the same
 on a terminal)."""
+
 from __future__ import annotations
 
 from textual import on
@@ -32,8 +33,10 @@ class SegmentsDialog(ModalScreen[int]):
     def compose(self) -> ComposeResult:
         r = self.result
         with Vertical():
-            yield Label(f"Try {self.k} ended: {r.end} after {r.time_s:.2f} s."
-                        f" The markers counted {r.marker_segments}.")
+            yield Label(
+                f"Try {self.k} ended: {r.end} after {r.time_s:.2f} s."
+                f" The markers counted {r.marker_segments}."
+            )
             yield Label(f"Segments completed, 0-{self.total} (Enter: {self.suggested}):")
             yield Input(placeholder=str(self.suggested), id="segments")
             yield Label("", id="problem")

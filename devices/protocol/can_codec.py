@@ -6,6 +6,7 @@ A sensor sample does not fit in 8 bytes: it goes as HIL_SENSOR_A, _B and _C
 (and _TRUTH_A/B/C with ground truth), all with the same Seq, and the
 receiver assembles them. CAN carries no identity text and no error detail.
 """
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -34,32 +35,64 @@ def encode(msg: m.Message) -> list[tuple[int, bytes]]:
     if isinstance(msg, m.Hello):
         return [_frame("HIL_HELLO", {"Seq": seq, "Version": msg.version})]
     if isinstance(msg, m.Info):
-        return [_frame("HIL_INFO", {"Seq": seq, "Version": msg.version, "SensorCount": msg.sensor_count,
-                                    "TsUs": msg.ts_us, "Capabilities": msg.capabilities})]
+        return [
+            _frame(
+                "HIL_INFO",
+                {
+                    "Seq": seq,
+                    "Version": msg.version,
+                    "SensorCount": msg.sensor_count,
+                    "TsUs": msg.ts_us,
+                    "Capabilities": msg.capabilities,
+                },
+            )
+        ]
     if isinstance(msg, m.EpisodeStart):
-        return [_frame("HIL_EPISODE_START", {"Seq": seq, "Direction": int(msg.reverse), "Seed": msg.seed})]
+        return [
+            _frame(
+                "HIL_EPISODE_START", {"Seq": seq, "Direction": int(msg.reverse), "Seed": msg.seed}
+            )
+        ]
     if isinstance(msg, m.EpisodeReady):
         return [_frame("HIL_EPISODE_READY", {"Seq": seq})]
     if isinstance(msg, m.Sensor):
         flags = m.FLAG_TRUTH if msg.truth is not None else 0
-        frames = [_frame("HIL_SENSOR_A", {"Seq": seq, "Sensors": msg.sensors, "Markers": msg.markers,
-                                          "Flags": flags}),
-                  _frame("HIL_SENSOR_B", {"Seq": seq, "TimeUs": msg.time_us, "CmdSeq": msg.cmd_seq}),
-                  _frame("HIL_SENSOR_C", {"Seq": seq, "Sample": msg.sample})]
+        frames = [
+            _frame(
+                "HIL_SENSOR_A",
+                {"Seq": seq, "Sensors": msg.sensors, "Markers": msg.markers, "Flags": flags},
+            ),
+            _frame("HIL_SENSOR_B", {"Seq": seq, "TimeUs": msg.time_us, "CmdSeq": msg.cmd_seq}),
+            _frame("HIL_SENSOR_C", {"Seq": seq, "Sample": msg.sample}),
+        ]
         if msg.truth is not None:
             x, y, heading, progress, off = msg.truth
-            frames += [_frame("HIL_TRUTH_A", {"X": x, "Y": y}),
-                       _frame("HIL_TRUTH_B", {"Heading": heading, "Progress": progress}),
-                       _frame("HIL_TRUTH_C", {"Seq": seq, "OffTrack": off})]
+            frames += [
+                _frame("HIL_TRUTH_A", {"X": x, "Y": y}),
+                _frame("HIL_TRUTH_B", {"Heading": heading, "Progress": progress}),
+                _frame("HIL_TRUTH_C", {"Seq": seq, "OffTrack": off}),
+            ]
         return frames
     if isinstance(msg, m.Command):
-        return [_frame("HIL_COMMAND", {"Seq": seq, "Left": msg.left, "Right": msg.right,
-                                       "Sample": msg.sample})]
+        return [
+            _frame(
+                "HIL_COMMAND",
+                {"Seq": seq, "Left": msg.left, "Right": msg.right, "Sample": msg.sample},
+            )
+        ]
     if isinstance(msg, m.Stop):
         return [_frame("HIL_STOP", {"Seq": seq})]
     if isinstance(msg, m.Heartbeat):
-        return [_frame("HIL_HEARTBEAT", {"Seq": seq, "TimeUs": msg.time_us,
-                                         "WatchdogTrips": min(msg.watchdog_trips, 0xFFFF)})]
+        return [
+            _frame(
+                "HIL_HEARTBEAT",
+                {
+                    "Seq": seq,
+                    "TimeUs": msg.time_us,
+                    "WatchdogTrips": min(msg.watchdog_trips, 0xFFFF),
+                },
+            )
+        ]
     if isinstance(msg, m.Error):
         return [_frame("HIL_ERROR", {"Seq": seq, "Code": msg.code})]
     raise TypeError(f"not a protocol message: {msg!r}")
@@ -78,19 +111,25 @@ class Assembler:
         try:
             spec = db.get_message_by_frame_id(arbitration_id)
         except KeyError:
-            self.unknown += 1                  # other traffic on a shared bus
+            self.unknown += 1  # other traffic on a shared bus
             return None
         try:
             sig = spec.decode(bytes(data), decode_choices=False, scaling=False)
-        except Exception:                      # cantools raises several kinds on bad data
+        except Exception:  # cantools raises several kinds on bad data
             self.malformed += 1
             return None
         name = spec.name
         if name == "HIL_HELLO":
             return m.Hello(sig["Seq"], sig["Version"])
         if name == "HIL_INFO":
-            return m.Info(sig["Seq"], sig["Version"], sig["SensorCount"], sig["TsUs"],
-                          sig["Capabilities"], "CAN robot")
+            return m.Info(
+                sig["Seq"],
+                sig["Version"],
+                sig["SensorCount"],
+                sig["TsUs"],
+                sig["Capabilities"],
+                "CAN robot",
+            )
         if name == "HIL_EPISODE_START":
             return m.EpisodeStart(sig["Seq"], bool(sig["Direction"]), sig["Seed"])
         if name == "HIL_EPISODE_READY":
@@ -109,7 +148,7 @@ class Assembler:
         if name == "HIL_SENSOR_A":
             self.parts = {"A": sig}
             return None
-        part = name[len("HIL_"):]
+        part = name[len("HIL_") :]
         self.parts[part] = sig
         a = self.parts.get("A")
         if a is None:
@@ -129,6 +168,8 @@ class Assembler:
             seqs.add(tc["Seq"])
             truth = (ta["X"], ta["Y"], tb["Heading"], tb["Progress"], tc["OffTrack"])
         if b is None or c is None or len(seqs) != 1:
-            self.malformed += 1                # parts of different samples: a frame was lost
+            self.malformed += 1  # parts of different samples: a frame was lost
             return None
-        return m.Sensor(a["Seq"], b["TimeUs"], a["Sensors"], a["Markers"], b["CmdSeq"], c["Sample"], truth)
+        return m.Sensor(
+            a["Seq"], b["TimeUs"], a["Sensors"], a["Markers"], b["CmdSeq"], c["Sample"], truth
+        )

@@ -4,6 +4,7 @@ Written here rather than taken from PyPI: the `cobs` package ships only as a
 source distribution with a C extension, which would need a compiler on every
 user's machine for two short functions.
 """
+
 from __future__ import annotations
 
 
@@ -25,7 +26,7 @@ def encode(data: bytes) -> bytes:
             out.append(255)
             out += part[:254]
             part = part[254:]
-            if not part and last:          # data ending on a full block needs no final code
+            if not part and last:  # data ending on a full block needs no final code
                 return bytes(out)
         out.append(len(part) + 1)
         out += part
@@ -43,7 +44,7 @@ def decode(data: bytes) -> bytes:
         end = i + code
         if end > n:
             raise CobsError(f"COBS block claims {code - 1} bytes, {n - i - 1} remain")
-        chunk = data[i + 1:end]
+        chunk = data[i + 1 : end]
         if 0 in chunk:
             raise CobsError("zero byte inside a COBS block")
         out += chunk

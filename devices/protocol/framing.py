@@ -6,6 +6,7 @@ payload little endian, then the whole is COBS-encoded and followed by one
 zero byte. A receiver that joins mid-stream, or meets garbage, discards bytes
 up to the next zero and resynchronises there.
 """
+
 from __future__ import annotations
 
 import binascii
@@ -16,7 +17,7 @@ from devices.protocol import cobs
 from devices.protocol.messages import Message, ProtocolError, decode, encode
 
 DELIMITER = b"\x00"
-MAX_FRAME = 256             # encoded bytes between delimiters; more is an overrun
+MAX_FRAME = 256  # encoded bytes between delimiters; more is an overrun
 
 
 def crc16(data: bytes) -> int:
@@ -31,13 +32,13 @@ def frame(msg: Message) -> bytes:
 
 @dataclass
 class LinkStats:
-    frames: int = 0           # valid messages received
+    frames: int = 0  # valid messages received
     crc_errors: int = 0
     cobs_errors: int = 0
-    malformed: int = 0        # a good CRC around a message we cannot parse
-    overruns: int = 0         # more than MAX_FRAME bytes without a delimiter
-    gaps: int = 0             # sequence numbers skipped
-    duplicates: int = 0       # a sequence number seen again (the message is dropped)
+    malformed: int = 0  # a good CRC around a message we cannot parse
+    overruns: int = 0  # more than MAX_FRAME bytes without a delimiter
+    gaps: int = 0  # sequence numbers skipped
+    duplicates: int = 0  # a sequence number seen again (the message is dropped)
     bytes_in: int = 0
     bytes_out: int = 0
 
@@ -79,7 +80,7 @@ class Deframer:
     def __init__(self, stats: LinkStats | None = None) -> None:
         self.stats = stats or LinkStats()
         self.buffer = bytearray()
-        self.skipping = False     # inside an overrun: drop until the next delimiter
+        self.skipping = False  # inside an overrun: drop until the next delimiter
         self.last_error = ""
 
     def feed(self, data: bytes) -> list[Message]:

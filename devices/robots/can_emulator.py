@@ -5,6 +5,7 @@ lives in the process's memory. On a real bus (socketcan, ...) they may run
 anywhere on it; `serial:pty` (python-can's serial interface on one end of a
 null-modem pty pair, devices/robots/null_modem.py) reaches a bench in another
 process on this machine with no CAN hardware and no vcan."""
+
 from __future__ import annotations
 
 import time
@@ -12,9 +13,9 @@ import time
 import can
 
 from devices.protocol import can_codec
+from devices.robots.endpoint import RobotEndpoint
 from devices.robots.null_modem import NullModem
 from devices.robots.serving import Served
-from devices.robots.endpoint import RobotEndpoint
 
 
 class CanEmulator(Served):
@@ -27,7 +28,7 @@ class CanEmulator(Served):
         self.modem: NullModem | None = None
         self.assembler = can_codec.Assembler()
         Served.__init__(self)
-        self.tap = None            # tap(direction, data, can_id) from the robot's side: rx in, tx out
+        self.tap = None  # tap(direction, data, can_id) from the robot's side: rx in, tx out
 
     def open(self) -> str:
         """The bus joined; returns the --device string for the bench."""
@@ -69,7 +70,8 @@ class CanEmulator(Served):
     def _send(self, now: float) -> None:
         for msg in self.robot.due_messages(now):
             for arbitration_id, data in can_codec.encode(msg):
-                self.bus.send(can.Message(arbitration_id=arbitration_id, data=data,
-                                          is_extended_id=False))
+                self.bus.send(
+                    can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+                )
                 if self.tap is not None:
                     self.tap("tx", bytes(data), arbitration_id)

@@ -10,6 +10,7 @@ slowly, its caches cold. Both ends of a link wait this way:
   answer does not burn a core until its timeout. A microcontroller's UART
   interrupt has no wake-up to hide; the emulator so stands for one.
 """
+
 from __future__ import annotations
 
 import select
@@ -42,15 +43,18 @@ class Anticipation:
         return self._sent_at + min(self._gaps)
 
 
-def wait_readable(handle, deadline: float, spin_s: float = SPIN_S,
-                  expected: float | None = None) -> bool:
+def wait_readable(
+    handle, deadline: float, spin_s: float = SPIN_S, expected: float | None = None
+) -> bool:
     """True as soon as `handle` (a file descriptor or socket) is readable,
     False once time.monotonic() reaches `deadline`. Checks at least once.
     Polls the last `spin_s` before the deadline, and from `spin_s` before
     `expected` (when input is likely) for at most SPIN_MAX_S."""
     if expected is not None and expected < deadline:
         start = expected - SPIN_S
-        if _sleep_then_poll(handle, start, min(deadline, max(start, time.monotonic()) + SPIN_MAX_S)):
+        if _sleep_then_poll(
+            handle, start, min(deadline, max(start, time.monotonic()) + SPIN_MAX_S)
+        ):
             return True
     return _sleep_then_poll(handle, deadline - spin_s, deadline)
 

@@ -5,6 +5,7 @@ A pty is a real tty: the bench opens it with pyserial exactly as it opens a
 USB serial adapter. The emulator keeps its own handle on the pty's far side,
 so a bench can close the port and open it again.
 """
+
 from __future__ import annotations
 
 import os
@@ -14,17 +15,17 @@ import socket
 import time
 from collections import deque
 
-from devices.protocol import messages as m
 from devices.protocol import framing
-from devices.robots.serving import Served
+from devices.protocol import messages as m
 from devices.robots.deadline import Anticipation, wait_readable
-from devices.robots.pty_pair import close_quietly, open_raw_pty
 from devices.robots.endpoint import RobotEndpoint
+from devices.robots.pty_pair import close_quietly, open_raw_pty
+from devices.robots.serving import Served
 
-BITS_PER_BYTE = 10          # 8N1: start bit, 8 data bits, stop bit
-DOOR_CHECK_S = 0.1          # how often a connected emulator looks for a second bench
-REFUSED_LINGER_S = 2.0      # a refused bench's socket stays open this long: closing at once,
-                            # its unread hello would reset the line before it read the refusal
+BITS_PER_BYTE = 10  # 8N1: start bit, 8 data bits, stop bit
+DOOR_CHECK_S = 0.1  # how often a connected emulator looks for a second bench
+REFUSED_LINGER_S = 2.0  # a refused bench's socket stays open this long: closing at once,
+# its unread hello would reset the line before it read the refusal
 BUSY = framing.frame(m.Error(1, m.ERR_BUSY, "another bench is connected"))
 
 
@@ -55,21 +56,23 @@ class Pacer:
 class Emulator(Served):
     thread_name = "hil-emulator"
 
-    def __init__(self, robot: RobotEndpoint, transport: str = "pty", baud: int | None = None) -> None:
+    def __init__(
+        self, robot: RobotEndpoint, transport: str = "pty", baud: int | None = None
+    ) -> None:
         self.robot = robot
         self.transport = transport
         self.baud = baud
         self.inbound: deque[tuple[float, bytes]] = deque()
         self.outbound: deque[tuple[float, bytes]] = deque()
         self.rx_line, self.tx_line = Pacer(baud), Pacer(baud)
-        self.anticipation = Anticipation()      # the bench's answer is polled for
+        self.anticipation = Anticipation()  # the bench's answer is polled for
         Served.__init__(self)
         self.fd: int | None = None
-        self.tap = None            # tap(direction, bytes) from the robot's side: rx in, tx out
+        self.tap = None  # tap(direction, bytes) from the robot's side: rx in, tx out
         self.sock: socket.socket | None = None
         self.server: socket.socket | None = None
         self._slave: int | None = None
-        self._refused: list[tuple[socket.socket, float]] = []   # (a second bench, when to close)
+        self._refused: list[tuple[socket.socket, float]] = []  # (a second bench, when to close)
         self._door_at = 0.0
 
     # -- setting up ------------------------------------------------------------
@@ -100,7 +103,7 @@ class Emulator(Served):
                 else:
                     self._refuse_others()
             now = time.monotonic()
-            self._write_due(now)              # first: the line's timing is what is measured
+            self._write_due(now)  # first: the line's timing is what is measured
             while self.inbound and self.inbound[0][0] <= now:
                 self.robot.receive(self.inbound.popleft()[1], now)
             self.robot.poll(now)
@@ -177,7 +180,7 @@ class Emulator(Served):
         if data and self.tap is not None:
             self.tap("rx", data)
         if not data:
-            if self.sock is not None:     # the bench hung up: wait for the next one
+            if self.sock is not None:  # the bench hung up: wait for the next one
                 self.sock.close()
                 self.sock = None
             return
@@ -198,7 +201,7 @@ class Emulator(Served):
             reply = self.robot.due(arrives)
             if reply:
                 self.outbound.append((self.tx_line.done_at(arrives, len(reply)), reply))
-        else:                             # real time: the robot must not see it early
+        else:  # real time: the robot must not see it early
             self.inbound.append((arrives, data))
 
     def _flush(self, now: float) -> None:
@@ -220,5 +223,5 @@ class Emulator(Served):
                 # deadlock). What the pty cannot take is lost, as bytes sent to
                 # a full UART receive buffer are.
                 os.write(self.fd, data)
-        except OSError:                   # BlockingIOError included: the buffer is full
+        except OSError:  # BlockingIOError included: the buffer is full
             pass

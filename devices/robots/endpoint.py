@@ -8,6 +8,7 @@ that are due as bytes, `due_messages(now)` as messages. Faults (bit errors,
 truncation, drops, duplicates, latency, a disconnect, silence) are applied as
 frames leave, so the same robot serves a clean link and a bad one.
 """
+
 from __future__ import annotations
 
 import math
@@ -20,35 +21,40 @@ from devices.protocol import messages as m
 from devices.protocol.framing import Deframer, LinkStats, SequenceCheck, frame
 from devices.world.sim_device import SimDevice
 
-WATCHDOG_S = 0.2            # motors to zero when no command came for this long
-HEARTBEAT_S = 0.5           # when no episode runs
+WATCHDOG_S = 0.2  # motors to zero when no command came for this long
+HEARTBEAT_S = 0.5  # when no episode runs
 
 
 @dataclass(frozen=True)
 class Faults:
     """Faults injected on frames the robot sends (and its behaviour)."""
 
-    bit_error_rate: float = 0.0       # per bit of every byte sent
-    drop: float = 0.0                 # probability that a frame is not sent
-    duplicate: float = 0.0            # probability that a frame is sent twice
-    truncate: float = 0.0             # probability that a frame loses its tail
-    latency_s: float = 0.0            # added to every frame
-    disconnect_after_s: float | None = None   # the link goes dead after this long
-    vanish_after_frames: int | None = None    # silent after this many sensor frames
-    garbage_before_hello: int = 0     # random bytes sent before the first INFO
+    bit_error_rate: float = 0.0  # per bit of every byte sent
+    drop: float = 0.0  # probability that a frame is not sent
+    duplicate: float = 0.0  # probability that a frame is sent twice
+    truncate: float = 0.0  # probability that a frame loses its tail
+    latency_s: float = 0.0  # added to every frame
+    disconnect_after_s: float | None = None  # the link goes dead after this long
+    vanish_after_frames: int | None = None  # silent after this many sensor frames
+    garbage_before_hello: int = 0  # random bytes sent before the first INFO
     version: int = m.PROTOCOL_VERSION  # the version the robot claims
-    silent: bool = False              # never answers anything
-    ground_truth: bool = True         # False: sends no true pose, as a real robot
+    silent: bool = False  # never answers anything
+    ground_truth: bool = True  # False: sends no true pose, as a real robot
     mislabel_frame: int | None = None  # this sensor frame's sample number is 10 ahead
     nan_truth_frame: int | None = None  # this sensor frame's true x is NaN
     error_after: tuple[int, int] | None = None  # (frames, code): ERROR code after that many
-    unattended: bool = False          # an operator's robot that no one starts: never ready
+    unattended: bool = False  # an operator's robot that no one starts: never ready
     seed: int = 0
 
 
 class RobotEndpoint:
-    def __init__(self, device: SimDevice, lockstep: bool = True, faults: Faults = Faults(),
-                 identity: str = "hil emulator") -> None:
+    def __init__(
+        self,
+        device: SimDevice,
+        lockstep: bool = True,
+        faults: Faults = Faults(),
+        identity: str = "hil emulator",
+    ) -> None:
         self.device = device
         self.lockstep = lockstep
         self.faults = faults
@@ -57,7 +63,7 @@ class RobotEndpoint:
         self.stats = LinkStats()
         self.deframer = Deframer(self.stats)
         self.incoming = SequenceCheck(self.stats)
-        self.outbox: deque[tuple[float, object]] = deque()    # message, or raw bytes
+        self.outbox: deque[tuple[float, object]] = deque()  # message, or raw bytes
         self.seq = 0
         self.started_at: float | None = None
         self.in_episode = False
@@ -66,10 +72,10 @@ class RobotEndpoint:
         self.sample = 0
         self.last_frame = None
         self._sample_sent_at: dict[int, float] = {}
-        self.loop_rtt_s: list[float] = []      # sample sent -> the command answering it arrived
-        self.answered = -1                     # sample the latest command answered
-        self.missed_ticks = 0                  # real time: ticks with no answer to the last sample
-        self.missed_ticks_total = 0            # the same since the start, over every episode
+        self.loop_rtt_s: list[float] = []  # sample sent -> the command answering it arrived
+        self.answered = -1  # sample the latest command answered
+        self.missed_ticks = 0  # real time: ticks with no answer to the last sample
+        self.missed_ticks_total = 0  # the same since the start, over every episode
         self.last_command_at = 0.0
         self.next_tick = 0.0
         self.next_heartbeat = 0.0
@@ -88,7 +94,7 @@ class RobotEndpoint:
             self.started_at = now
         for msg in msgs:
             if isinstance(msg, m.Hello):
-                self.incoming.reset()          # a new session: the host counts from 1 again
+                self.incoming.reset()  # a new session: the host counts from 1 again
             if not self.incoming.accept(msg.seq):
                 continue
             self._handle(msg, now)
@@ -96,19 +102,34 @@ class RobotEndpoint:
     def _handle(self, msg: m.Message, now: float) -> None:
         if isinstance(msg, m.Hello):
             if not self.hello_seen and self.faults.garbage_before_hello:
-                junk = bytes(self.rand.randrange(1, 256) for _ in range(self.faults.garbage_before_hello))
+                junk = bytes(
+                    self.rand.randrange(1, 256) for _ in range(self.faults.garbage_before_hello)
+                )
                 self._queue_raw(junk, now)
             self.hello_seen = True
             if msg.version != m.PROTOCOL_VERSION:
-                self._send(now, m.Error, m.ERR_VERSION, f"host speaks {msg.version}, robot speaks"
-                                                        f" {m.PROTOCOL_VERSION}")
+                self._send(
+                    now,
+                    m.Error,
+                    m.ERR_VERSION,
+                    f"host speaks {msg.version}, robot speaks {m.PROTOCOL_VERSION}",
+                )
                 return
             info = self.device.info
-            caps = ((m.CAP_GROUND_TRUTH if self.faults.ground_truth else 0)
-                    | (m.CAP_LOCKSTEP if self.lockstep else 0)
-                    | (m.CAP_OPERATOR if self.faults.unattended else 0))
-            self._send(now, m.Info, self.faults.version, info.sensor_count,
-                       int(round(info.ts_s * 1e6)), caps, self.identity)
+            caps = (
+                (m.CAP_GROUND_TRUTH if self.faults.ground_truth else 0)
+                | (m.CAP_LOCKSTEP if self.lockstep else 0)
+                | (m.CAP_OPERATOR if self.faults.unattended else 0)
+            )
+            self._send(
+                now,
+                m.Info,
+                self.faults.version,
+                info.sensor_count,
+                int(round(info.ts_s * 1e6)),
+                caps,
+                self.identity,
+            )
         elif isinstance(msg, m.EpisodeStart):
             if self.faults.unattended:
                 return
@@ -118,7 +139,7 @@ class RobotEndpoint:
             self.cmd_seq = 0
             self.sample = 0
             self.answered = 0
-            self.loop_rtt_s.clear()          # loop figures are per episode
+            self.loop_rtt_s.clear()  # loop figures are per episode
             self.missed_ticks = 0
             self.last_command_at = now
             self.next_tick = now + self.device.info.ts_s
@@ -133,7 +154,7 @@ class RobotEndpoint:
             self.last_command_at = now
             self.answered = msg.sample
             sent = self._sample_sent_at.pop(msg.sample, None)
-            if sent is not None:            # the loop, as the robot sees it: sample out, command in
+            if sent is not None:  # the loop, as the robot sees it: sample out, command in
                 self.loop_rtt_s.append(now - sent)
             if not self.lockstep:
                 return
@@ -160,17 +181,27 @@ class RobotEndpoint:
             self.duty = (0.0, 0.0)
             self.device.stop()
             self.watchdog_trips += 1
-            self._send(now, m.Error, m.ERR_WATCHDOG, f"no command for {WATCHDOG_S * 1000:.0f} ms;"
-                                                     f" motors at zero")
+            self._send(
+                now,
+                m.Error,
+                m.ERR_WATCHDOG,
+                f"no command for {WATCHDOG_S * 1000:.0f} ms; motors at zero",
+            )
         if self.in_episode and not self.lockstep:
             ts = self.device.info.ts_s
             while now >= self.next_tick:
-                self._step(now)                 # sampled now: the tick may have been late
+                self._step(now)  # sampled now: the tick may have been late
                 self.next_tick += ts
         if not self.in_episode and self.hello_seen and now >= self.next_heartbeat:
             self.next_heartbeat = now + HEARTBEAT_S
-            self._send(now, m.Heartbeat, self._time_us(now), self.stats.crc_errors,
-                       self.stats.gaps, self.watchdog_trips)
+            self._send(
+                now,
+                m.Heartbeat,
+                self._time_us(now),
+                self.stats.crc_errors,
+                self.stats.gaps,
+                self.watchdog_trips,
+            )
 
     def next_event(self, now: float) -> float:
         """When poll() next has something to do."""
@@ -185,7 +216,7 @@ class RobotEndpoint:
 
     def _step(self, now: float) -> None:
         if not self.lockstep and self.answered != self.sample:
-            self.missed_ticks += 1           # the command for the last sample came too late
+            self.missed_ticks += 1  # the command for the last sample came too late
             self.missed_ticks_total += 1
         frame_ = self.device.exchange(MotorCommand(self.cmd_seq, *self.duty))
         self.sample = (self.sample + 1) & 0xFFFF
@@ -210,8 +241,16 @@ class RobotEndpoint:
             sample = (sample + 10) & 0xFFFF
         if fresh and truth is not None and self.sensor_frames == faults.nan_truth_frame:
             truth = (math.nan,) + truth[1:]
-        self._send(now, m.Sensor, int(round(f.t_s * 1e6)), f.sensors, f.markers, self.cmd_seq,
-                   sample, truth)
+        self._send(
+            now,
+            m.Sensor,
+            int(round(f.t_s * 1e6)),
+            f.sensors,
+            f.markers,
+            self.cmd_seq,
+            sample,
+            truth,
+        )
         if fresh and faults.error_after is not None and self.sensor_frames == faults.error_after[0]:
             code = faults.error_after[1]
             self._send(now, m.Error, code, f"mock: error {code} after {self.sensor_frames} frames")
@@ -222,8 +261,11 @@ class RobotEndpoint:
         f = self.faults
         if self.dead or f.silent:
             return
-        if f.disconnect_after_s is not None and self.started_at is not None and \
-                now - self.started_at >= f.disconnect_after_s:
+        if (
+            f.disconnect_after_s is not None
+            and self.started_at is not None
+            and now - self.started_at >= f.disconnect_after_s
+        ):
             self.dead = True
             return
         if f.vanish_after_frames is not None and self.sensor_frames > f.vanish_after_frames:
@@ -246,7 +288,7 @@ class RobotEndpoint:
         else:
             data = frame(item)
             if self.faults.truncate and self.rand.random() < self.faults.truncate:
-                data = data[:self.rand.randrange(1, len(data) - 1)] + b"\x00"
+                data = data[: self.rand.randrange(1, len(data) - 1)] + b"\x00"
             if self.faults.bit_error_rate:
                 data = self._flip_bits(data)
         self.stats.bytes_out += len(data)
@@ -269,10 +311,15 @@ class RobotEndpoint:
         (and the missed ticks of all of them), as the robot saw them."""
         rtt = sorted(self.loop_rtt_s)
         pick = lambda q: rtt[min(len(rtt) - 1, int(q * len(rtt)))] * 1e3 if rtt else None  # noqa: E731
-        return {**self.stats.as_dict(), "watchdog_trips": self.watchdog_trips,
-                "sensor_frames": self.sensor_frames, "missed_ticks": self.missed_ticks,
-                "missed_ticks_total": self.missed_ticks_total,
-                "loop_rtt_p50_ms": pick(0.5), "loop_rtt_p99_ms": pick(0.99)}
+        return {
+            **self.stats.as_dict(),
+            "watchdog_trips": self.watchdog_trips,
+            "sensor_frames": self.sensor_frames,
+            "missed_ticks": self.missed_ticks,
+            "missed_ticks_total": self.missed_ticks_total,
+            "loop_rtt_p50_ms": pick(0.5),
+            "loop_rtt_p99_ms": pick(0.99),
+        }
 
     def due(self, now: float) -> bytes:
         """The frames whose time to leave has come, as bytes on a serial line."""

@@ -3,6 +3,7 @@ read from the other's (what `socat pty,raw pty,raw` does, in a thread). Both
 ends are real ttys, so a program that only opens ports by name, such as
 python-can's `serial` interface, can sit on each end: `hil emulate
 --transport can:serial:pty` puts the robot on one and prints the other."""
+
 from __future__ import annotations
 
 import os
@@ -14,7 +15,7 @@ from devices.robots.pty_pair import close_quietly, open_raw_pty
 
 class NullModem:
     def __init__(self) -> None:
-        self.ends = (open_raw_pty(), open_raw_pty())        # (master, slave, path) each
+        self.ends = (open_raw_pty(), open_raw_pty())  # (master, slave, path) each
         self.stop_event = threading.Event()
         self.thread = threading.Thread(target=self._relay, name="hil-null-modem", daemon=True)
         self.thread.start()
@@ -32,8 +33,8 @@ class NullModem:
                     data = os.read(fd, 4096)
                     os.write(other[fd], data)
                 except (BlockingIOError, InterruptedError):
-                    pass                # what a full tty cannot take is lost, as on a UART
-                except OSError:         # closed under us: the modem is being put away
+                    pass  # what a full tty cannot take is lost, as on a UART
+                except OSError:  # closed under us: the modem is being put away
                     return
 
     def close(self) -> None:

@@ -5,6 +5,7 @@ emulator|firmware`).
 One lifecycle, two verbs: `start()` opens the link and serves it on a
 thread; `stop()` ends the thread and releases what the robot holds. Both are
 safe to call once each, and `stop()` more than once."""
+
 from __future__ import annotations
 
 import threading
@@ -17,7 +18,7 @@ class Served:
 
     thread_name = "hil-robot"
     join_timeout_s = 2.0
-    plays_operator = False    # True: it presses the start button itself when asked for an episode
+    plays_operator = False  # True: it presses the start button itself when asked for an episode
 
     def __init__(self) -> None:
         self.stop_event = threading.Event()

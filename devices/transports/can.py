@@ -4,12 +4,13 @@ INTERFACE is any python-can interface name (socketcan, pcan, kvaser,
 slcan, virtual, ...); CHANNEL is that interface's channel (can0, PCAN_USBBUS1,
 /dev/ttyACM0, or any name for `virtual`).
 """
+
 from __future__ import annotations
 
 import can
 
-from devices.transports.can_link import CanLink
 from devices.device import LinkLost
+from devices.transports.can_link import CanLink
 from devices.transports.protocol_device import ProtocolDevice
 from devices.transports.registry import DeviceSpecError, Transport, register
 
@@ -29,7 +30,9 @@ def parse_can(spec: str) -> tuple[str, str, int | None]:
     if at and tail.isdigit():
         channel, bitrate = head, int(tail)
     if not interface or not channel:
-        raise DeviceSpecError(f"can:{spec}: expected can:INTERFACE:CHANNEL, e.g. can:socketcan:can0")
+        raise DeviceSpecError(
+            f"can:{spec}: expected can:INTERFACE:CHANNEL, e.g. can:socketcan:can0"
+        )
     return interface, channel, bitrate
 
 
@@ -37,8 +40,13 @@ class CanDevice(ProtocolDevice):
     def __init__(self, spec: str) -> None:
         self.interface, self.channel, self.bitrate = parse_can(spec)
         self.spec = spec
-        super().__init__(None, "can", **({"link_timeout_s": IN_PROCESS_LINK_TIMEOUT_S}
-                                         if self.interface == "virtual" else {}))
+        super().__init__(
+            None,
+            "can",
+            **(
+                {"link_timeout_s": IN_PROCESS_LINK_TIMEOUT_S} if self.interface == "virtual" else {}
+            ),
+        )
 
     def open(self):
         kwargs = {"bitrate": self.bitrate} if self.bitrate else {}
@@ -50,9 +58,15 @@ class CanDevice(ProtocolDevice):
         return super().open()
 
 
-TRANSPORT = register(Transport(
-    "can", "can:INTERFACE:CHANNEL", "python-can, e.g. can:socketcan:can0",
-    lambda argument, profile, track: CanDevice(argument), check=parse_can,
-    menu=(("CAN bus (python-can)", "can"),),
-    placeholder="INTERFACE:CHANNEL, e.g. socketcan:can0 or virtual:bench",
-    missing="type the CAN bus as INTERFACE:CHANNEL (e.g. socketcan:can0)"))
+TRANSPORT = register(
+    Transport(
+        "can",
+        "can:INTERFACE:CHANNEL",
+        "python-can, e.g. can:socketcan:can0",
+        lambda argument, profile, track: CanDevice(argument),
+        check=parse_can,
+        menu=(("CAN bus (python-can)", "can"),),
+        placeholder="INTERFACE:CHANNEL, e.g. socketcan:can0 or virtual:bench",
+        missing="type the CAN bus as INTERFACE:CHANNEL (e.g. socketcan:can0)",
+    )
+)

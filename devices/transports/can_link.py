@@ -1,13 +1,14 @@
 """Messages over a python-can bus (any interface: socketcan, pcan, kvaser,
 virtual, ...), encoded with the DBC file."""
+
 from __future__ import annotations
 
 import time
 
 import can
 
-from devices.protocol import can_codec
 from devices.device import LinkLost
+from devices.protocol import can_codec
 from devices.protocol.framing import LinkStats, SequenceCheck
 from devices.protocol.messages import Message
 
@@ -18,13 +19,14 @@ class CanLink:
         self.stats = LinkStats()
         self.assembler = can_codec.Assembler()
         self.incoming = SequenceCheck(self.stats)
-        self.tap = None           # tap(direction, data, can_id): every frame both ways (logging)
+        self.tap = None  # tap(direction, data, can_id): every frame both ways (logging)
 
     def send(self, msg: Message) -> None:
         for arbitration_id, data in can_codec.encode(msg):
             try:
-                self.bus.send(can.Message(arbitration_id=arbitration_id, data=data,
-                                          is_extended_id=False))
+                self.bus.send(
+                    can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)
+                )
             except can.CanError as exc:
                 raise LinkLost(f"{self.name}: send failed: {exc}") from None
             self.stats.bytes_out += len(data)

@@ -2,12 +2,13 @@
 virtual one for a robot in this process (the mock), where time passes only
 when someone waits or bytes cross the line, so a scenario's timing is the
 same on every run and takes no wall time."""
+
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
 
-Now = Callable[[], float]          # seconds, monotonic
+Now = Callable[[], float]  # seconds, monotonic
 Sleep = Callable[[float], None]
 
 WALL_NOW: Now = time.monotonic

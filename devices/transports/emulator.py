@@ -1,5 +1,6 @@
 """`emulator[:realtime]`: `hil emulate`'s virtual robot, served by a thread of
 this process on a pty and reached over it like any serial robot."""
+
 from __future__ import annotations
 
 from devices.robots.emulator import Emulator
@@ -19,23 +20,37 @@ def check_mode(mode: str) -> None:
         raise DeviceSpecError(f"unknown emulator mode '{mode}' (expected {' or '.join(MODES)})")
 
 
-def emulated_robot(profile: RobotProfile, track: Track, mode: str,
-                   faults: Faults | None = None) -> RobotEndpoint:
+def emulated_robot(
+    profile: RobotProfile, track: Track, mode: str, faults: Faults | None = None
+) -> RobotEndpoint:
     """The simulator behind the wire protocol, stepping on each command
     (lockstep) or on its own clock (realtime)."""
     check_mode(mode)
-    return RobotEndpoint(SimDevice(profile, track), lockstep=mode == "lockstep",
-                         faults=faults or Faults(),
-                         identity=identity_naming("hil emulator", profile.name, track.name, mode))
+    return RobotEndpoint(
+        SimDevice(profile, track),
+        lockstep=mode == "lockstep",
+        faults=faults or Faults(),
+        identity=identity_naming("hil emulator", profile.name, track.name, mode),
+    )
 
 
 def _emulator(argument: str, profile: RobotProfile, track: Track) -> ServedDevice:
-    return serve(Emulator(emulated_robot(profile, track, argument or "lockstep"), "pty"),
-                 "the emulator")
+    return serve(
+        Emulator(emulated_robot(profile, track, argument or "lockstep"), "pty"), "the emulator"
+    )
 
 
-TRANSPORT = register(Transport(
-    "emulator", "emulator[:realtime]", "hil emulate's robot, served by this process on a pty",
-    _emulator, argument="optional", check=lambda mode: check_mode(mode or "lockstep"),
-    menu=(("emulator on a pty, lockstep", "emulator"),
-          ("emulator on a pty, real time", "emulator:realtime"))))
+TRANSPORT = register(
+    Transport(
+        "emulator",
+        "emulator[:realtime]",
+        "hil emulate's robot, served by this process on a pty",
+        _emulator,
+        argument="optional",
+        check=lambda mode: check_mode(mode or "lockstep"),
+        menu=(
+            ("emulator on a pty, lockstep", "emulator"),
+            ("emulator on a pty, real time", "emulator:realtime"),
+        ),
+    )
+)

@@ -1,5 +1,6 @@
 """`firmware`: `hil fil`'s robot firmware on simavr, served by a thread of
 this process on a pty and reached over it like any serial robot."""
+
 from __future__ import annotations
 
 from devices.transports.registry import DeviceSpecError, Transport, register
@@ -12,6 +13,7 @@ def _firmware(argument: str, profile: RobotProfile, track: Track) -> ServedDevic
     from devices.robots.fil.build import BuildError, build  # simavr only when asked for
     from devices.robots.fil.harness import HarnessError
     from devices.robots.fil.loop import FirmwareLoop
+
     failures = (BuildError, HarnessError, ValueError, OSError)
     try:
         server = FirmwareLoop(build(), profile, track)
@@ -20,6 +22,13 @@ def _firmware(argument: str, profile: RobotProfile, track: Track) -> ServedDevic
     return serve(server, "the firmware in the loop", failures)
 
 
-TRANSPORT = register(Transport(
-    "firmware", "firmware", "hil fil's robot firmware on simavr, served by this process on a pty",
-    _firmware, argument="none", menu=(("robot firmware on simavr (hil fil)", "firmware"),)))
+TRANSPORT = register(
+    Transport(
+        "firmware",
+        "firmware",
+        "hil fil's robot firmware on simavr, served by this process on a pty",
+        _firmware,
+        argument="none",
+        menu=(("robot firmware on simavr (hil fil)", "firmware"),),
+    )
+)

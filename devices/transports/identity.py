@@ -8,11 +8,12 @@ the emulator does: 'hil emulator: robot paper-real, track paper-complex,
 lockstep'. The bench checks them against its --robot and --track at the
 hello (hil.evaluation.check_fits_profile); a robot that names neither (the
 firmware, a robot of one's own) is not checked for them."""
+
 from __future__ import annotations
 
 import re
 
-IDENTITY_BYTES = 64                      # INFO carries at most this much text
+IDENTITY_BYTES = 64  # INFO carries at most this much text
 _CLAUSE = re.compile(r"(?:^|[:,] )(robot|track) ([^,]+)")
 
 
@@ -25,8 +26,10 @@ def identity_naming(head: str, robot: str, track: str, tail: str) -> str:
     """'HEAD: robot ROBOT, track TRACK, TAIL', leaving out a name that would
     not be read back whole (a comma in it, or too long for the 64 bytes):
     a clause cut short would name another track."""
-    clauses = [f"robot {robot}" if "," not in robot else "",
-               f"track {track}" if "," not in track else ""]
+    clauses = [
+        f"robot {robot}" if "," not in robot else "",
+        f"track {track}" if "," not in track else "",
+    ]
     for drop in (None, 1, 0):
         if drop is not None:
             clauses[drop] = ""

@@ -3,6 +3,7 @@ timeout, counters, a tap on the raw traffic, and close. The serial link, the
 CAN link and the mock's in-memory port (through the serial link) are links; a
 new transport that is not a byte stream or a CAN bus writes one (see
 docs/transports.md)."""
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -17,9 +18,9 @@ Tap = Callable[..., None]
 
 @runtime_checkable
 class Link(Protocol):
-    name: str                  # the device string it was opened from, for messages
-    stats: LinkStats           # frames, damaged frames, gaps, bytes: kept by the link
-    tap: Tap | None            # every frame both ways, raw (a log); None: nobody listens
+    name: str  # the device string it was opened from, for messages
+    stats: LinkStats  # frames, damaged frames, gaps, bytes: kept by the link
+    tap: Tap | None  # every frame both ways, raw (a log); None: nobody listens
 
     def send(self, msg: Message) -> None:
         """Send one message; LinkLost if the link is gone."""

@@ -18,28 +18,45 @@ Parameters after the name: `mock:vanish:50`, `mock:disconnect:0.5`. After
 any scenario, `?robot=PROFILE` builds the mock's robot as PROFILE rather than
 as the bench's --robot: `mock:blind?robot=my-robot.toml`.
 """
+
 from __future__ import annotations
 
 import math
 
 from devices.protocol import messages as m
+from devices.robots.endpoint import Faults, RobotEndpoint
 from devices.transports.clock import VirtualClock
 from devices.transports.protocol_device import ProtocolDevice
 from devices.transports.registry import DeviceSpecError, Transport, register
+from devices.transports.serial_link import SerialLink
 from devices.world.config import ConfigError
 from devices.world.profiles import RobotProfile, resolve_profile
-from devices.robots.endpoint import Faults, RobotEndpoint
-from devices.transports.serial_link import SerialLink
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import Track
 
-SCENARIOS = ("ok", "noisy", "garbage", "truncated", "wrong-version", "silent", "vanish",
-             "disconnect", "realtime", "blind", "mislabel", "nan-truth", "error", "unattended")
-PARAMETERS = {"vanish": "N, a whole number of sensor frames >= 0",
-              "disconnect": "S, a finite number of seconds >= 0",
-              "mislabel": "N, the sensor frame (from 1) whose sample number is 10 ahead",
-              "nan-truth": "N, the sensor frame (from 1) whose true x is NaN",
-              "error": "CODE, the ERROR code (1-255) sent after 20 sensor frames"}
+SCENARIOS = (
+    "ok",
+    "noisy",
+    "garbage",
+    "truncated",
+    "wrong-version",
+    "silent",
+    "vanish",
+    "disconnect",
+    "realtime",
+    "blind",
+    "mislabel",
+    "nan-truth",
+    "error",
+    "unattended",
+)
+PARAMETERS = {
+    "vanish": "N, a whole number of sensor frames >= 0",
+    "disconnect": "S, a finite number of seconds >= 0",
+    "mislabel": "N, the sensor frame (from 1) whose sample number is 10 ahead",
+    "nan-truth": "N, the sensor frame (from 1) whose true x is NaN",
+    "error": "CODE, the ERROR code (1-255) sent after 20 sensor frames",
+}
 
 
 # The mock runs in virtual time (devices/transports/clock.py): its robot is in
@@ -48,7 +65,7 @@ PARAMETERS = {"vanish": "N, a whole number of sensor frames >= 0",
 # Virtual time passes as the bench waits and as bytes cross the line, at a
 # nominal 115200 baud, so a scenario's timing is the same on every run.
 LINE_BAUD = 115200
-BYTE_S = 10 / LINE_BAUD           # 8N1: a start bit, 8 data bits, a stop bit
+BYTE_S = 10 / LINE_BAUD  # 8N1: a start bit, 8 data bits, a stop bit
 
 
 class ScenarioError(DeviceSpecError):
@@ -92,7 +109,7 @@ def scenario_faults(spec: str) -> tuple[Faults, bool]:
             return Faults(disconnect_after_s=_limit(float(arg or 0.5))), True
         if name == "realtime":
             return Faults(), False
-        if name == "blind":                  # a robot that knows no ground truth, as a real one
+        if name == "blind":  # a robot that knows no ground truth, as a real one
             return Faults(ground_truth=False), True
         if name == "unattended":
             return Faults(unattended=True), True
@@ -103,8 +120,9 @@ def scenario_faults(spec: str) -> tuple[Faults, bool]:
         if name == "error":
             return Faults(error_after=(20, _whole(arg or str(m.ERR_FAULT), 1, 255))), True
     except ValueError:
-        raise ScenarioError(f"mock scenario '{spec}': bad parameter '{arg}' (expected"
-                            f" {PARAMETERS[name]})") from None
+        raise ScenarioError(
+            f"mock scenario '{spec}': bad parameter '{arg}' (expected {PARAMETERS[name]})"
+        ) from None
     raise ScenarioError(f"unknown mock scenario '{name}' (expected one of {', '.join(SCENARIOS)})")
 
 
@@ -166,8 +184,10 @@ def mock_body(spec: str, profile: RobotProfile) -> tuple[str, RobotProfile]:
         return spec, profile
     key, eq, value = query.partition("=")
     if key != "robot" or not eq or not value:
-        raise ScenarioError(f"mock:{spec}: unknown option '{query}' (expected ?robot=PROFILE,"
-                            f" a built-in robot name or a .toml file)")
+        raise ScenarioError(
+            f"mock:{spec}: unknown option '{query}' (expected ?robot=PROFILE,"
+            f" a built-in robot name or a .toml file)"
+        )
     try:
         return scenario, resolve_profile(value)
     except ConfigError as exc:
@@ -178,17 +198,28 @@ def mock_device(spec: str, profile: RobotProfile, track: Track) -> ProtocolDevic
     scenario, body = mock_body(spec, profile)
     faults, lockstep = scenario_faults(scenario)
     # the identity names the scenario only, as a real robot names no profile
-    robot = RobotEndpoint(SimDevice(body, track), lockstep=lockstep, faults=faults,
-                          identity=f"mock robot ({scenario})")
+    robot = RobotEndpoint(
+        SimDevice(body, track),
+        lockstep=lockstep,
+        faults=faults,
+        identity=f"mock robot ({scenario})",
+    )
     clock = VirtualClock()
-    return ProtocolDevice(SerialLink(InMemoryPort(robot, clock), f"mock:{spec}", clock.now), "mock",
-                          now=clock.now)
+    return ProtocolDevice(
+        SerialLink(InMemoryPort(robot, clock), f"mock:{spec}", clock.now), "mock", now=clock.now
+    )
 
 
 # the scenario is checked as the device is made, not as the command line is
 # parsed: its errors read "hil eval: error: mock scenario ..." (docs/protocol.md)
-TRANSPORT = register(Transport(
-    "mock", "mock:SCENARIO", "a robot in memory, scripted to misbehave; scenarios in docs/protocol.md",
-    mock_device, menu=(("mock robot (scenario)", "mock"),),
-    placeholder="scenario: noisy, garbage, truncated, silent, vanish:N, ...",
-    missing="type a mock scenario (noisy, garbage, silent, vanish:N, ...)"))
+TRANSPORT = register(
+    Transport(
+        "mock",
+        "mock:SCENARIO",
+        "a robot in memory, scripted to misbehave; scenarios in docs/protocol.md",
+        mock_device,
+        menu=(("mock robot (scenario)", "mock"),),
+        placeholder="scenario: noisy, garbage, truncated, silent, vanish:N, ...",
+        missing="type a mock scenario (noisy, garbage, silent, vanish:N, ...)",
+    )
+)

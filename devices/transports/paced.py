@@ -1,6 +1,7 @@
 """A device held to a pace: at most `speed` seconds of the robot's time per
 second of the wall clock. The in-process simulator runs far faster than
 life; a view that shows it (the TUI) wraps it in this to be watched."""
+
 from __future__ import annotations
 
 import time
@@ -9,13 +10,14 @@ from devices.device import Device, DeviceInFront, MotorCommand, SensorFrame
 
 
 class Paced(DeviceInFront):
-    def __init__(self, device: Device, speed: float = 1.0, clock=time.monotonic,
-                 sleep=time.sleep) -> None:
+    def __init__(
+        self, device: Device, speed: float = 1.0, clock=time.monotonic, sleep=time.sleep
+    ) -> None:
         if not speed > 0:
             raise ValueError(f"pace {speed}: expected robot seconds per wall second > 0")
         super().__init__(device)
         self.speed, self.clock, self.sleep = speed, clock, sleep
-        self._origin: tuple[float, float] | None = None    # (wall, robot time) at the start
+        self._origin: tuple[float, float] | None = None  # (wall, robot time) at the start
 
     def start_episode(self, reverse: bool, seed: int) -> SensorFrame:
         frame = self.device.start_episode(reverse, seed)

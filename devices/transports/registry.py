@@ -9,6 +9,7 @@ and the "unknown device" errors all read this table (docs/transports.md).
 Transports of other packages come from the `hil.transports` entry-point
 group, loaded when first named (or when the whole table is listed).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -49,11 +50,11 @@ class Transport:
     whether the ARGUMENT is "none", "optional" or "required"."""
 
     name: str
-    syntax: str                    # as the user types it: serial:PORT[@BAUD]
-    help: str                      # one line, for --help
-    open: Constructor              # (argument, robot profile, track) -> an unopened Device
+    syntax: str  # as the user types it: serial:PORT[@BAUD]
+    help: str  # one line, for --help
+    open: Constructor  # (argument, robot profile, track) -> an unopened Device
     argument: Literal["none", "optional", "required"] = "required"
-    check: Check = _any_text       # the argument's text, at parse time
+    check: Check = _any_text  # the argument's text, at parse time
     # the device panel: its menu entries (label, what the kind menu holds); the
     # address field's hint; what to say when no address is typed; and whether
     # the serial ports pyserial lists are addresses for it
@@ -68,8 +69,9 @@ class Transport:
         if self.argument == "required" and not argument:
             raise DeviceSpecError(f"device '{spec}': expected {self.syntax}")
         if self.argument == "none" and colon:
-            raise DeviceSpecError(f"device '{spec}': {self.name} takes nothing after it"
-                                  f" (expected {self.syntax})")
+            raise DeviceSpecError(
+                f"device '{spec}': {self.name} takes nothing after it (expected {self.syntax})"
+            )
         return argument
 
     def entries(self) -> tuple[tuple[str, str], ...]:
@@ -103,11 +105,13 @@ def _load_entry_point(ep: metadata.EntryPoint) -> Transport:
     where = f"transport '{ep.name}' ({ep.value}, entry point group {ENTRY_POINT_GROUP})"
     try:
         loaded = ep.load()
-    except Exception as exc:            # a third party's import error, whatever it is
+    except Exception as exc:  # a third party's import error, whatever it is
         raise DeviceSpecError(f"{where} failed to load: {type(exc).__name__}: {exc}") from None
     if not isinstance(loaded, Transport):
-        raise DeviceSpecError(f"{where} is a {type(loaded).__name__}, expected a"
-                              f" devices.transports.registry.Transport")
+        raise DeviceSpecError(
+            f"{where} is a {type(loaded).__name__}, expected a"
+            f" devices.transports.registry.Transport"
+        )
     if loaded.name != ep.name:
         raise DeviceSpecError(f"{where} registers the name '{loaded.name}'")
     return register(loaded)

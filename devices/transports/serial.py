@@ -6,6 +6,7 @@ OPTIONS are `&`-separated: the bench's own (dtr=0|1, rts=0|1, boot=SECONDS,
 docs/transports.md) are taken out; the rest belong to the URL handler
 (spy's file=, rfc2217's logging=, ...) and go to pyserial with the URL.
 """
+
 from __future__ import annotations
 
 import errno
@@ -26,9 +27,9 @@ from devices.transports.registry import DeviceSpecError, Transport, register
 from devices.transports.serial_link import READ_SLICE_S, SerialLink
 
 DEFAULT_BAUD = 115200
-MAX_BAUD = 10_000_000       # far above any UART; also bounds hil emulate --baud
-WRITE_TIMEOUT_S = 1.0       # a write that cannot finish in this long: the link is lost
-MAX_BOOT_S = 30.0           # a bootloader takes 1-2 s; anything near this is a typo
+MAX_BAUD = 10_000_000  # far above any UART; also bounds hil emulate --baud
+WRITE_TIMEOUT_S = 1.0  # a write that cannot finish in this long: the link is lost
+MAX_BOOT_S = 30.0  # a bootloader takes 1-2 s; anything near this is a typo
 BENCH_OPTIONS = ("dtr", "rts", "boot")
 
 
@@ -40,7 +41,7 @@ class PortSpec:
 
     url: str
     baud: int = DEFAULT_BAUD
-    dtr: bool = True          # pyserial's default, and what terminal programs do
+    dtr: bool = True  # pyserial's default, and what terminal programs do
     rts: bool = True
     boot_s: float = 0.0
 
@@ -68,21 +69,25 @@ def parse_serial(spec: str) -> PortSpec:
     else:
         expected = ""
     if expected:
-        raise DeviceSpecError(f"bad baud rate '{baud}' in serial:{spec} (expected {expected},"
-                              f" e.g. @115200)")
+        raise DeviceSpecError(
+            f"bad baud rate '{baud}' in serial:{spec} (expected {expected}, e.g. @115200)"
+        )
     ours, theirs = {}, []
     for item in query.split("&") if query else []:
         key, _, value = item.partition("=")
         if key in BENCH_OPTIONS:
             ours[key] = _option(key, value, spec)
         elif "://" in port:
-            theirs.append(item)             # the URL handler's, checked by pyserial at open
+            theirs.append(item)  # the URL handler's, checked by pyserial at open
         else:
-            raise DeviceSpecError(f"unknown option '{key}' in serial:{spec} (a port takes"
-                                  f" dtr=0|1, rts=0|1 and boot=SECONDS)")
+            raise DeviceSpecError(
+                f"unknown option '{key}' in serial:{spec} (a port takes"
+                f" dtr=0|1, rts=0|1 and boot=SECONDS)"
+            )
     url = port + ("?" + "&".join(theirs) if theirs else "")
-    return PortSpec(url, int(baud), ours.get("dtr", True), ours.get("rts", True),
-                    ours.get("boot", 0.0))
+    return PortSpec(
+        url, int(baud), ours.get("dtr", True), ours.get("rts", True), ours.get("boot", 0.0)
+    )
 
 
 def parse_port(spec: str) -> tuple[str, int]:
@@ -97,9 +102,11 @@ def check_serial(spec: str) -> PortSpec:
     HELLO, and the unanswered hello's advice (a boot delay) would mislead."""
     parsed = parse_serial(spec)
     if is_loop_back(parsed.url):
-        raise DeviceSpecError(f"serial:{spec} is pyserial's loop-back: every frame the bench sends"
-                              f" comes back to it, and no robot is there to answer; name the"
-                              f" robot's port (hil ports lists them) or an emulator's (hil emulate)")
+        raise DeviceSpecError(
+            f"serial:{spec} is pyserial's loop-back: every frame the bench sends"
+            f" comes back to it, and no robot is there to answer; name the"
+            f" robot's port (hil ports lists them) or an emulator's (hil emulate)"
+        )
     return parsed
 
 
@@ -111,16 +118,20 @@ def is_loop_back(url: str) -> bool:
 def _option(key: str, value: str, spec: str):
     if key in ("dtr", "rts"):
         if value not in ("0", "1"):
-            raise DeviceSpecError(f"bad {key}='{value}' in serial:{spec} (expected {key}=1, the"
-                                  f" line asserted, or {key}=0)")
+            raise DeviceSpecError(
+                f"bad {key}='{value}' in serial:{spec} (expected {key}=1, the"
+                f" line asserted, or {key}=0)"
+            )
         return value == "1"
     try:
         seconds = float(value)
     except ValueError:
         seconds = math.nan
     if not 0 <= seconds <= MAX_BOOT_S:
-        raise DeviceSpecError(f"bad boot='{value}' in serial:{spec} (expected the seconds a board"
-                              f" takes to boot after the port opens, 0 to {MAX_BOOT_S:g}, e.g. boot=2)")
+        raise DeviceSpecError(
+            f"bad boot='{value}' in serial:{spec} (expected the seconds a board"
+            f" takes to boot after the port opens, 0 to {MAX_BOOT_S:g}, e.g. boot=2)"
+        )
     return seconds
 
 
@@ -134,8 +145,10 @@ def _check_socket_url(port: str, spec: str) -> None:
     except ValueError:
         number = None
     if not url.hostname or not number:
-        raise DeviceSpecError(f"bad socket URL in serial:{spec} (expected socket://HOST:PORT,"
-                              f" with a TCP port 1-65535)")
+        raise DeviceSpecError(
+            f"bad socket URL in serial:{spec} (expected socket://HOST:PORT,"
+            f" with a TCP port 1-65535)"
+        )
 
 
 def open_port(spec: PortSpec, name: str) -> tuple[serial.SerialBase, list[str]]:
@@ -147,19 +160,21 @@ def open_port(spec: PortSpec, name: str) -> tuple[serial.SerialBase, list[str]]:
     try:
         port = serial.serial_for_url(spec.url, do_not_open=True)
         port.baudrate, port.timeout, port.write_timeout = spec.baud, READ_SLICE_S, WRITE_TIMEOUT_S
-        port.dtr, port.rts = spec.dtr, spec.rts       # applied as the port opens
+        port.dtr, port.rts = spec.dtr, spec.rts  # applied as the port opens
         if os.name == "posix" and isinstance(port, serial.Serial):
-            port.exclusive = True                     # a local port (spy://, hwgrep:// too)
+            port.exclusive = True  # a local port (spy://, hwgrep:// too)
         try:
             port.open()
-        except NotImplementedError as exc:            # a setting this handler lacks
-            port.write_timeout = None                 # the only optional one we ask for
+        except NotImplementedError as exc:  # a setting this handler lacks
+            port.write_timeout = None  # the only optional one we ask for
             port.open()
             notes.append(f"no write timeout ({exc}): a write waits until the far end takes it")
     except serial.SerialException as exc:
         if exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK) and "exclusive" in str(exc):
-            raise LinkLost(f"{name}: {spec.url} is in use: another program has it open"
-                           f" exclusively (another hil bench?); close that one first") from None
+            raise LinkLost(
+                f"{name}: {spec.url} is in use: another program has it open"
+                f" exclusively (another hil bench?); close that one first"
+            ) from None
         raise LinkLost(f"{name}: cannot open the port: {exc}") from None
     except (ValueError, OSError, NotImplementedError) as exc:
         raise LinkLost(f"{name}: cannot open the port: {exc}") from None
@@ -172,7 +187,7 @@ def say(text: str) -> None:
 
 
 class SerialDevice(ProtocolDevice):
-    notice: Callable[[str], None] = staticmethod(say)   # replaceable: a test, another view
+    notice: Callable[[str], None] = staticmethod(say)  # replaceable: a test, another view
 
     def __init__(self, spec: str) -> None:
         self.port_spec = parse_serial(spec)
@@ -188,30 +203,41 @@ class SerialDevice(ProtocolDevice):
         self.link = SerialLink(port, name)
         boot = self.port_spec.boot_s
         if boot:
-            self.notice(f"{name}: waiting {boot:g} s for the board to boot after the port opened"
-                        f" (boot={boot:g}), then the hello")
+            self.notice(
+                f"{name}: waiting {boot:g} s for the board to boot after the port opened"
+                f" (boot={boot:g}), then the hello"
+            )
             time.sleep(boot)
             try:
-                port.reset_input_buffer()    # what a bootloader printed is no frame of ours
+                port.reset_input_buffer()  # what a bootloader printed is no frame of ours
             except (serial.SerialException, OSError) as exc:
                 self.link.close()
-                raise LinkLost(f"{name}: the port went away while the board booted ({exc})") from None
+                raise LinkLost(
+                    f"{name}: the port went away while the board booted ({exc})"
+                ) from None
         return super().open()
 
     def hello_hint(self) -> str:
         boot = self.port_spec.boot_s
         if boot:
             return f" The hello began after a {boot:g} s boot delay (boot={boot:g})."
-        return (f" A board that resets when its port opens (a bootloader takes 1-2 s) needs a"
-                f" boot delay: serial:{self.spec}{'&' if '?' in self.spec else '?'}boot=2")
+        return (
+            f" A board that resets when its port opens (a bootloader takes 1-2 s) needs a"
+            f" boot delay: serial:{self.spec}{'&' if '?' in self.spec else '?'}boot=2"
+        )
 
 
-TRANSPORT = register(Transport(
-    "serial", "serial:PORT[@BAUD]",
-    "any pyserial URL: /dev/ttyUSB0, COM3, a pty, socket://host:port, rfc2217://host:port;"
-    " ?dtr=0&rts=0&boot=2 set the modem lines and a boot delay",
-    lambda argument, profile, track: SerialDevice(argument), check=check_serial,
-    menu=(("serial port", "serial"),),
-    placeholder="or type a port: /dev/ttyUSB0[@BAUD][?boot=2], socket://host:port",
-    missing="no serial port: pick one from the list or type one (/dev/ttyUSB0, COM3, socket://host:port)",
-    lists_ports=True))
+TRANSPORT = register(
+    Transport(
+        "serial",
+        "serial:PORT[@BAUD]",
+        "any pyserial URL: /dev/ttyUSB0, COM3, a pty, socket://host:port, rfc2217://host:port;"
+        " ?dtr=0&rts=0&boot=2 set the modem lines and a boot delay",
+        lambda argument, profile, track: SerialDevice(argument),
+        check=check_serial,
+        menu=(("serial port", "serial"),),
+        placeholder="or type a port: /dev/ttyUSB0[@BAUD][?boot=2], socket://host:port",
+        missing="no serial port: pick one from the list or type one (/dev/ttyUSB0, COM3, socket://host:port)",
+        lists_ports=True,
+    )
+)

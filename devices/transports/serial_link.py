@@ -1,5 +1,6 @@
 """Messages over a byte stream: a pyserial port (or anything shaped like one)
 carrying COBS frames."""
+
 from __future__ import annotations
 
 import os
@@ -12,7 +13,7 @@ from devices.protocol.messages import Message
 from devices.robots.deadline import Anticipation, wait_readable
 from devices.transports.clock import WALL_NOW, Now
 
-READ_SLICE_S = 0.002        # how long one read may block while waiting
+READ_SLICE_S = 0.002  # how long one read may block while waiting
 SOCKET_HANDLER = "serial.urlhandler.protocol_socket"
 READ_CHUNK = 4096
 
@@ -22,7 +23,7 @@ def _plain_port_types() -> tuple[type, ...]:
     USB ids): nothing of pyserial's runs between their read() and the fd."""
     try:
         from serial.urlhandler.protocol_hwgrep import Serial as Hwgrep
-    except ImportError:                # hwgrep needs serial.tools.list_ports
+    except ImportError:  # hwgrep needs serial.tools.list_ports
         return (serial.Serial,)
     return (serial.Serial, Hwgrep)
 
@@ -39,11 +40,11 @@ def port_fd(port) -> int | None:
     if type(port) not in PLAIN_PORTS:
         return None
     fileno = getattr(port, "fileno", None)
-    if fileno is None:                 # Windows: a handle, not a descriptor
+    if fileno is None:  # Windows: a handle, not a descriptor
         return None
     try:
         fd = fileno()
-    except OSError:                    # pyserial's SerialException: the port is not open
+    except OSError:  # pyserial's SerialException: the port is not open
         return None
     return fd if isinstance(fd, int) and fd >= 0 else None
 
@@ -60,19 +61,19 @@ class SerialLink:
 
     def __init__(self, port, name: str, now: Now = WALL_NOW) -> None:
         self.port, self.name = port, name
-        self.now = now            # the port's clock: the wall's, or the mock's virtual one
+        self.now = now  # the port's clock: the wall's, or the mock's virtual one
         # socket://'s in_waiting says only whether something is there (0 or
         # 1), so read(in_waiting) would take a byte a call: it is read like a
         # descriptor instead, a select on its socket then what is there
-        self.socket_fd = (port.fileno() if type(port).__module__ == SOCKET_HANDLER else None)
+        self.socket_fd = port.fileno() if type(port).__module__ == SOCKET_HANDLER else None
         timeout = 0 if self.socket_fd is not None else READ_SLICE_S
-        if self.port.timeout != timeout:     # rfc2217: a change is a round trip
+        if self.port.timeout != timeout:  # rfc2217: a change is a round trip
             self.port.timeout = timeout
         self.fd = port_fd(port)
         self.stats = LinkStats()
         self.deframer = Deframer(self.stats)
         self.incoming = SequenceCheck(self.stats)
-        self.tap = None           # tap(direction, bytes): sees every byte both ways (logging)
+        self.tap = None  # tap(direction, bytes): sees every byte both ways (logging)
         # the answer to a send is polled for, not slept for (devices/robots/deadline.py),
         # unless the robot is served by this process (`polls` off: see ServedDevice)
         self.anticipation = Anticipation()
@@ -86,8 +87,10 @@ class SerialLink:
         """Bytes on the line as they are: a frame, or (hil check-robot) garbage."""
         try:
             self._write(data)
-        except Exception as exc:                    # pyserial raises SerialException or OSError
-            raise LinkLost(f"{self.name}: write failed ({exc}); was the device unplugged?") from None
+        except Exception as exc:  # pyserial raises SerialException or OSError
+            raise LinkLost(
+                f"{self.name}: write failed ({exc}); was the device unplugged?"
+            ) from None
         self.stats.bytes_out += len(data)
         if self.tap is not None:
             self.tap("tx", data)
@@ -101,7 +104,7 @@ class SerialLink:
             data = data[n:]
             if not data:
                 return
-        self.port.write(data)                       # the rest, with pyserial's write timeout
+        self.port.write(data)  # the rest, with pyserial's write timeout
 
     def receive(self, timeout: float) -> list[Message]:
         """The messages that arrive within `timeout` (returns at the first batch)."""
@@ -112,7 +115,9 @@ class SerialLink:
             except LinkLost:
                 raise
             except Exception as exc:
-                raise LinkLost(f"{self.name}: read failed ({exc}); was the device unplugged?") from None
+                raise LinkLost(
+                    f"{self.name}: read failed ({exc}); was the device unplugged?"
+                ) from None
             if data:
                 if self.tap is not None:
                     self.tap("rx", data)
@@ -132,22 +137,23 @@ class SerialLink:
             data = os.read(self.fd, READ_CHUNK)
         except BlockingIOError:
             return b""
-        if not data:              # readable but empty: the far end is gone
-            raise LinkLost(f"{self.name}: the port reported data but returned none;"
-                           f" was the device unplugged?")
+        if not data:  # readable but empty: the far end is gone
+            raise LinkLost(
+                f"{self.name}: the port reported data but returned none; was the device unplugged?"
+            )
         return data
 
     def _read_port(self, deadline: float) -> bytes:
         if self.socket_fd is not None:
             if not wait_readable(self.socket_fd, deadline, 0.0, None):
                 return b""
-            return self.port.read(READ_CHUNK)       # timeout 0: what has arrived
+            return self.port.read(READ_CHUNK)  # timeout 0: what has arrived
         waiting = self.port.in_waiting
         if waiting:
             return self.port.read(waiting)
         if self.now() >= deadline:
             return b""
-        return self.port.read(1)        # blocks for at most READ_SLICE_S
+        return self.port.read(1)  # blocks for at most READ_SLICE_S
 
     def close(self) -> None:
         try:

@@ -1,11 +1,12 @@
 """A device whose robot this process serves itself (the emulator or the
 firmware in the loop on a pty): the bench talks to it over the pty like any
 serial robot, and closing the device also ends the robot."""
+
 from __future__ import annotations
 
 from dataclasses import replace
 
-from devices.device import Device, DeviceInFront, DeviceInfo
+from devices.device import Device, DeviceInfo, DeviceInFront
 from devices.transports.registry import DeviceSpecError
 from devices.transports.serial import SerialDevice
 
@@ -31,7 +32,7 @@ class ServedDevice(DeviceInFront):
             # (the link is made at open) would hold the interpreter lock it needs
             self.device.link.polls = False
         except BaseException:
-            self.close()              # no robot left running for a bench that never came
+            self.close()  # no robot left running for a bench that never came
             raise
         return self.info
 
@@ -42,7 +43,9 @@ class ServedDevice(DeviceInFront):
             self.server.stop()
 
 
-def serve(server, what: str, failures: tuple[type[BaseException], ...] = (OSError,)) -> ServedDevice:
+def serve(
+    server, what: str, failures: tuple[type[BaseException], ...] = (OSError,)
+) -> ServedDevice:
     """Start `server` (a devices.robots Served: the emulator, the firmware in
     the loop) and reach the pty it serves as a serial robot. A failure to
     start is a DeviceSpecError naming `what`."""

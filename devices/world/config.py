@@ -3,6 +3,7 @@
 Every error names the file, the field and what was expected, so that a user
 can fix a robot profile or a track without reading our source.
 """
+
 from __future__ import annotations
 
 import difflib
@@ -29,12 +30,14 @@ def builtin_file(folder: str, spec: str, what: str) -> Path:
     path = Path(spec)
     try:
         exists = path.exists()
-    except OSError:                       # a name too long for the OS: read_toml says so
+    except OSError:  # a name too long for the OS: read_toml says so
         exists = True
     if path.suffix == ".toml" or exists or "/" in spec:
         return path
-    raise ConfigError(f"unknown {what} '{printable(spec)}': expected a built-in name"
-                      f" ({', '.join(names)}) or a path to a .toml {what} file")
+    raise ConfigError(
+        f"unknown {what} '{printable(spec)}': expected a built-in name"
+        f" ({', '.join(names)}) or a path to a .toml {what} file"
+    )
 
 
 def builtin_names(folder: str) -> list[str]:
@@ -44,15 +47,15 @@ def builtin_names(folder: str) -> list[str]:
 
 def read_toml(path: Path, what: str) -> dict[str, Any]:
     """Parse a TOML file, turning every failure into a ConfigError naming it."""
-    shown = printable(str(path), 400)     # as the messages name it (a name from input data)
+    shown = printable(str(path), 400)  # as the messages name it (a name from input data)
     try:
         with open(path, "rb") as f:
-            data = f.read(MAX_TOML_BYTES + 1)    # /dev/zero, a 5 GB file: never whole
+            data = f.read(MAX_TOML_BYTES + 1)  # /dev/zero, a 5 GB file: never whole
         if len(data) > MAX_TOML_BYTES:
             raise ConfigError(f"{shown}: larger than {MAX_TOML_BYTES >> 20} MiB; no {what} is")
         # editors on Windows save UTF-8 with a byte-order mark, which TOML forbids
         return tomllib.loads(data.removeprefix(b"\xef\xbb\xbf").decode("utf-8"))
-    except ConfigError:                  # the size's, above (a ValueError too)
+    except ConfigError:  # the size's, above (a ValueError too)
         raise
     except FileNotFoundError:
         raise ConfigError(f"{shown}: no such {what} file") from None
@@ -62,16 +65,18 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
         raise ConfigError(f"{shown}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{shown}: not a text file, expected a {what} in TOML") from None
-    except RecursionError:               # tomllib recurses once per array or inline table
-        raise ConfigError(f"{shown}: arrays or tables nested too deeply to read"
-                          f" (no {what} needs more than a few levels)") from None
-    except OSError as exc:               # EACCES, EIO, ENAMETOOLONG, a FIFO that fails, ...
+    except RecursionError:  # tomllib recurses once per array or inline table
+        raise ConfigError(
+            f"{shown}: arrays or tables nested too deeply to read"
+            f" (no {what} needs more than a few levels)"
+        ) from None
+    except OSError as exc:  # EACCES, EIO, ENAMETOOLONG, a FIFO that fails, ...
         raise ConfigError(f"{shown}: cannot read the {what} file: {exc.strerror or exc}") from None
-    except ValueError:                   # open()'s, for a NUL in the name (TOML's are above)
+    except ValueError:  # open()'s, for a NUL in the name (TOML's are above)
         raise ConfigError(f"{shown}: not a file name (it holds a NUL character)") from None
 
 
-SHOWN_CHARS = 120    # of a bad value in a message: a field may hold megabytes
+SHOWN_CHARS = 120  # of a bad value in a message: a field may hold megabytes
 
 
 def printable(text: str, limit: int = SHOWN_CHARS) -> str:
@@ -79,16 +84,16 @@ def printable(text: str, limit: int = SHOWN_CHARS) -> str:
     on one line, with a newline or a NUL escaped, cut to `limit` characters."""
     if not text.isprintable():
         text = text.encode("unicode_escape").decode("ascii")
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def quoted(value: Any) -> str:
     """`value` as an error message quotes it: repr (one line, escaped), cut short."""
     try:
         text = repr(value)
-    except RecursionError:               # a list nested deeper than repr goes
+    except RecursionError:  # a list nested deeper than repr goes
         text = f"a {type(value).__name__} nested too deeply to show"
-    return text if len(text) <= SHOWN_CHARS else text[:SHOWN_CHARS - 3] + "..."
+    return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 3] + "..."
 
 
 class Section:
@@ -107,7 +112,7 @@ class Section:
         self._seen: set[str] = set()
 
     def _name(self, key: str) -> str:
-        key = printable(key)              # a key from the file: any string TOML can quote
+        key = printable(key)  # a key from the file: any string TOML can quote
         return f"{self.where}.{key}" if self.where else key
 
     def fail(self, key: str, expected: str, got: Any = None) -> ConfigError:
@@ -123,15 +128,26 @@ class Section:
     def has(self, key: str) -> bool:
         return key in self.table
 
-    def number(self, key: str, default: float | None = None, *, low: float | None = None,
-               high: float | None = None, low_open: bool = False) -> float:
+    def number(
+        self,
+        key: str,
+        default: float | None = None,
+        *,
+        low: float | None = None,
+        high: float | None = None,
+        low_open: bool = False,
+    ) -> float:
         self._seen.add(key)
         if key not in self.table:
             if default is None:
                 raise self.fail(key, f"a number (field is missing{self._typo_hint(key)})")
             return float(default)
         value = self.table[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+        ):
             raise self.fail(key, "a finite number", value)
         bounds = _bounds_text(low, high, low_open)
         if low is not None and (value < low or (low_open and value == low)):
@@ -140,8 +156,14 @@ class Section:
             raise self.fail(key, f"a number {bounds}", value)
         return float(value)
 
-    def integer(self, key: str, default: int | None = None, *, low: int | None = None,
-                high: int | None = None) -> int:
+    def integer(
+        self,
+        key: str,
+        default: int | None = None,
+        *,
+        low: int | None = None,
+        high: int | None = None,
+    ) -> int:
         self._seen.add(key)
         if key not in self.table:
             if default is None:
@@ -174,7 +196,7 @@ class Section:
             raise self.fail(key, "true or false", value)
         return value
 
-    def section(self, key: str, required: bool = False) -> "Section":
+    def section(self, key: str, required: bool = False) -> Section:
         self._seen.add(key)
         if key not in self.table:
             if required:
@@ -182,19 +204,23 @@ class Section:
             return Section(self.source, {}, self._name(key))
         return Section(self.source, self.table[key], self._name(key))
 
-    def tables(self, key: str) -> list["Section"]:
+    def tables(self, key: str) -> list[Section]:
         """An array of tables ([[key]] in TOML)."""
         self._seen.add(key)
         items = self.table.get(key)
         if not isinstance(items, list) or not items:
             raise self.fail(key, f"one or more [[{self._name(key)}]] tables")
-        return [Section(self.source, item, f"{self._name(key)}[{i}]") for i, item in enumerate(items)]
+        return [
+            Section(self.source, item, f"{self._name(key)}[{i}]") for i, item in enumerate(items)
+        ]
 
     def finish(self) -> None:
         unknown = sorted(set(self.table) - self._seen)
         if unknown:
-            raise ConfigError(f"{self.source}: unknown field '{self._name(unknown[0])}'"
-                              f" (known here: {', '.join(sorted(self._seen)) or 'none'})")
+            raise ConfigError(
+                f"{self.source}: unknown field '{self._name(unknown[0])}'"
+                f" (known here: {', '.join(sorted(self._seen)) or 'none'})"
+            )
 
 
 def _bounds_text(low: float | None, high: float | None, low_open: bool) -> str:

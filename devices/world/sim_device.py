@@ -1,4 +1,5 @@
 """The in-process simulator as a device: a BatchSim of one robot."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,11 +16,18 @@ class SimDevice(Device):
         self.profile, self.track, self.model = profile, track, model
         # what moves the robot as the headers say it (dynamics on paper-real), and
         # the names as a robot's hello gives them (devices/transports/identity.py)
-        motion = f"{model} kinematics" if model else (
-            profile.motion if profile.dynamic else f"{profile.kinematics} kinematics")
-        self.info = DeviceInfo("sim", f"simulator: robot {profile.name}, track {track.name},"
-                                      f" {motion}", profile.sensor_count, profile.ts_s,
-                               ground_truth=True)
+        motion = (
+            f"{model} kinematics"
+            if model
+            else (profile.motion if profile.dynamic else f"{profile.kinematics} kinematics")
+        )
+        self.info = DeviceInfo(
+            "sim",
+            f"simulator: robot {profile.name}, track {track.name}, {motion}",
+            profile.sensor_count,
+            profile.ts_s,
+            ground_truth=True,
+        )
         self.sim: BatchSim | None = None
         self.seq = 0
         # One robot, stepped once per frame (1000 times a second at Ts = 1 ms):
@@ -54,8 +62,15 @@ class SimDevice(Device):
         # the robot is held still: wheels and, under the dynamics, the body too
         if self.sim is not None:
             state = self.sim.state
-            for v in (state.w_left, state.w_right, state.vx, state.vy, state.omega, state.ax,
-                      state.ay):
+            for v in (
+                state.w_left,
+                state.w_right,
+                state.vx,
+                state.vy,
+                state.omega,
+                state.ax,
+                state.ay,
+            ):
                 v[:] = 0.0
 
     def close(self) -> None:
@@ -70,8 +85,9 @@ class SimDevice(Device):
         """BatchSim.step for robot 0, into this device's own buffers."""
         sim = self._require_open()
         self._duty[0, 0], self._duty[1, 0] = left, right
-        physics.step_all(sim.params, sim.state, self._duty[0], self._duty[1],
-                         self._sensors, self._markers)
+        physics.step_all(
+            sim.params, sim.state, self._duty[0], self._duty[1], self._sensors, self._markers
+        )
 
     def _frame(self, sensors: np.ndarray, markers: np.ndarray) -> SensorFrame:
         # Time and ground truth at the wire's precision (microseconds, float32),

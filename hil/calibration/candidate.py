@@ -1,5 +1,6 @@
 """The base profile's file, and candidate profiles made from it with some
 fields changed (the file's own values for everything else)."""
+
 from __future__ import annotations
 
 import copy
@@ -15,11 +16,11 @@ from hil.calibration.fields import Field
 @dataclass(frozen=True)
 class BaseProfile:
     path: Path
-    data: dict              # its TOML, parsed
+    data: dict  # its TOML, parsed
     profile: RobotProfile
 
     @classmethod
-    def load(cls, spec: str) -> "BaseProfile":
+    def load(cls, spec: str) -> BaseProfile:
         path = builtin_file(PROFILES, spec, "robot profile")
         data = read_toml(path, "robot profile")
         return cls(path, data, parse_profile(data, path))
@@ -29,10 +30,12 @@ class BaseProfile:
         try:
             return float(self.data[field.section][field.key])
         except (KeyError, TypeError):
-            raise ValueError(f"the base profile {self.profile.name} has no {field.name} to fit"
-                             f" from (a field --fit names, or fits by default): calibrate from a"
-                             f" profile with the dynamics and that field (paper-real;"
-                             f" docs/model.md)") from None
+            raise ValueError(
+                f"the base profile {self.profile.name} has no {field.name} to fit"
+                f" from (a field --fit names, or fits by default): calibrate from a"
+                f" profile with the dynamics and that field (paper-real;"
+                f" docs/model.md)"
+            ) from None
 
     def with_values(self, values: dict[Field, float]) -> RobotProfile:
         """The base with `values`; ConfigError if the profile they make is

@@ -6,6 +6,7 @@ fitted as its ratio to the base profile's value (log scale: a 10% change is
 one step whatever the unit); a field that may be zero or negative is fitted
 on a linear scale.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,11 +15,11 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Field:
-    name: str            # section.key in a profile file
-    low: float           # physical range, in the file's units
+    name: str  # section.key in a profile file
+    low: float  # physical range, in the file's units
     high: float
-    log: bool            # fitted as a ratio (a positive size) or on a linear scale
-    step: float          # a linear field's unit of change (a log field's is a ratio of e)
+    log: bool  # fitted as a ratio (a positive size) or on a linear scale
+    step: float  # a linear field's unit of change (a log field's is a ratio of e)
     meaning: str
 
     @property
@@ -45,25 +46,45 @@ class Field:
         return LOG_TOLERANCE * abs(value) if self.log else LINEAR_TOLERANCE
 
 
-LOG_TOLERANCE = 0.25      # a size known to +-25% (95%) is a measurement; wider, a guess
-LINEAR_TOLERANCE = 0.04   # a dead band or a gain mismatch to +-0.04 of full duty
+LOG_TOLERANCE = 0.25  # a size known to +-25% (95%) is a measurement; wider, a guess
+LINEAR_TOLERANCE = 0.04  # a dead band or a gain mismatch to +-0.04 of full duty
 
 
 # Ranges: what a line follower of this kind can have (a micro gearmotor
 # robot of 50 g to 3 kg); past them a value is a wrong unit, not a robot.
-FIELDS: dict[str, Field] = {f.name: f for f in (
-    Field("motors.max_rpm", 60.0, 6000.0, True, 0.0, "no-load wheel speed at full duty"),
-    Field("motors.stall_torque_mnm", 5.0, 2000.0, True, 0.0, "wheel torque at stall, full duty"),
-    Field("motors.current_limit_a", 0.05, 20.0, True, 0.0, "the driver's current limit"),
-    Field("motors.dead_band", 0.0, 0.4, False, 0.05, "duty below which a wheel does not turn"),
-    Field("motors.gain_mismatch", -0.3, 0.3, False, 0.05, "(left - right) / mean motor gain"),
-    Field("tyres.mu", 0.1, 2.5, True, 0.0, "tyre friction coefficient"),
-    Field("body.mass_g", 50.0, 3000.0, True, 0.0, "the robot's mass"),
-    Field("body.yaw_gyration_cm", 1.0, 40.0, True, 0.0, "radius of gyration about the centre of mass"),
-    Field("support.ahead_of_axle_cm", 1.0, 60.0, True, 0.0,
-          "the skid or caster ahead of the axle (its share of the weight is d / this)"),
-    Field("sensors.ahead_of_axle_cm", 1.0, 60.0, True, 0.0, "the sensor array ahead of the axle"),
-)}
+FIELDS: dict[str, Field] = {
+    f.name: f
+    for f in (
+        Field("motors.max_rpm", 60.0, 6000.0, True, 0.0, "no-load wheel speed at full duty"),
+        Field(
+            "motors.stall_torque_mnm", 5.0, 2000.0, True, 0.0, "wheel torque at stall, full duty"
+        ),
+        Field("motors.current_limit_a", 0.05, 20.0, True, 0.0, "the driver's current limit"),
+        Field("motors.dead_band", 0.0, 0.4, False, 0.05, "duty below which a wheel does not turn"),
+        Field("motors.gain_mismatch", -0.3, 0.3, False, 0.05, "(left - right) / mean motor gain"),
+        Field("tyres.mu", 0.1, 2.5, True, 0.0, "tyre friction coefficient"),
+        Field("body.mass_g", 50.0, 3000.0, True, 0.0, "the robot's mass"),
+        Field(
+            "body.yaw_gyration_cm",
+            1.0,
+            40.0,
+            True,
+            0.0,
+            "radius of gyration about the centre of mass",
+        ),
+        Field(
+            "support.ahead_of_axle_cm",
+            1.0,
+            60.0,
+            True,
+            0.0,
+            "the skid or caster ahead of the axle (its share of the weight is d / this)",
+        ),
+        Field(
+            "sensors.ahead_of_axle_cm", 1.0, 60.0, True, 0.0, "the sensor array ahead of the axle"
+        ),
+    )
+}
 
 # Fitted unless --fit names others: what P and PD runs on a course pin down
 # (top speed, the straight-line drift, grip in the curves). The dead band and
@@ -74,7 +95,9 @@ DEFAULT_FIT = ("motors.max_rpm", "motors.gain_mismatch", "tyres.mu")
 
 # What the simulator has no field for, though a real robot has it: named
 # when asked for, so that no one believes it was fitted.
-NOT_MODELLED = {"latency": "the simulator models no sensor or command latency (docs/calibration.md)"}
+NOT_MODELLED = {
+    "latency": "the simulator models no sensor or command latency (docs/calibration.md)"
+}
 
 
 def parse_fields(text: str) -> tuple[Field, ...]:
@@ -87,8 +110,9 @@ def parse_fields(text: str) -> tuple[Field, ...]:
         if n in NOT_MODELLED:
             raise ValueError(f"--fit {n}: {NOT_MODELLED[n]}")
         if n not in FIELDS:
-            raise ValueError(f"--fit {n}: not a field hil calibrate fits (expected some of"
-                             f" {', '.join(FIELDS)})")
+            raise ValueError(
+                f"--fit {n}: not a field hil calibrate fits (expected some of {', '.join(FIELDS)})"
+            )
         if FIELDS[n] in out:
             raise ValueError(f"--fit {n}: named twice")
         out.append(FIELDS[n])

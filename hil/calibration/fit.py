@@ -12,6 +12,7 @@ values. Intervals of the identified fields come from a bootstrap over tries,
 each resample's fit taken one Gauss-Newton step from the full fit (no new
 simulations; docs/calibration.md says what that assumes).
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -30,9 +31,9 @@ from hil.calibration.simulate import simulate_tries
 
 Z95 = 1.96
 BOOTSTRAP = 2000
-GN_STEPS = 2             # Gauss-Newton steps of each profiled edge
-MAX_STEPS = 12           # simulations per field and fit, at most (a fit takes ~3-6)
-INVALID = 50.0           # each residual of a candidate the loader refuses (a wall, not a slope)
+GN_STEPS = 2  # Gauss-Newton steps of each profiled edge
+MAX_STEPS = 12  # simulations per field and fit, at most (a fit takes ~3-6)
+INVALID = 50.0  # each residual of a candidate the loader refuses (a wall, not a slope)
 # the Jacobian's forward steps: 5% of a size, 0.015 of duty for a fraction
 STEP_LOG, STEP_LINEAR = 0.05, 0.3
 
@@ -41,29 +42,34 @@ STEP_LOG, STEP_LINEAR = 0.05, 0.3
 class FieldFit:
     field: Field
     base: float
-    value: float              # the fit, or the base's value when not identified
-    low: float                # 95% interval (bootstrap over tries); the base's value if not identified
+    value: float  # the fit, or the base's value when not identified
+    low: float  # 95% interval (bootstrap over tries); the base's value if not identified
     high: float
-    half_width: float         # of the Gauss-Newton 95% interval, in the field's units (inf: none)
+    half_width: float  # of the Gauss-Newton 95% interval, in the field's units (inf: none)
     identified: bool
 
     def as_dict(self) -> dict:
-        return {"field": self.field.name, "base": self.base, "value": self.value,
-                "interval": [self.low, self.high], "identified": self.identified,
-                "half_width_95": self.half_width if np.isfinite(self.half_width) else None}
+        return {
+            "field": self.field.name,
+            "base": self.base,
+            "value": self.value,
+            "interval": [self.low, self.high],
+            "identified": self.identified,
+            "half_width_95": self.half_width if np.isfinite(self.half_width) else None,
+        }
 
 
 @dataclass(frozen=True)
 class Calibration:
     fields: list[FieldFit]
-    rms_base: float           # residual RMS, in the logs' scatter units, at the base profile
+    rms_base: float  # residual RMS, in the logs' scatter units, at the base profile
     rms_fit: float
-    segment_error_base: float   # median |segment time error| / logged segment time, at the base
+    segment_error_base: float  # median |segment time error| / logged segment time, at the base
     segment_error_fit: float
-    starts: int               # fits from different starting points that were compared
+    starts: int  # fits from different starting points that were compared
     evaluations: int
     tries: int
-    replicated: bool          # the scatter came from repeated tries (else from floors)
+    replicated: bool  # the scatter came from repeated tries (else from floors)
 
     def values(self) -> dict[Field, float]:
         return {f.field: f.value for f in self.fields if f.identified}
@@ -72,8 +78,13 @@ class Calibration:
 class Objective:
     """Residuals of a set of fields' coordinates, counting simulations."""
 
-    def __init__(self, base: BaseProfile, runs: LoggedRuns, replicas: int,
-                 progress: Callable[[int, float], None] | None) -> None:
+    def __init__(
+        self,
+        base: BaseProfile,
+        runs: LoggedRuns,
+        replicas: int,
+        progress: Callable[[int, float], None] | None,
+    ) -> None:
         self.base, self.runs, self.replicas, self.progress = base, runs, replicas, progress
         self.scatter = Scatter(runs.tries)
         self.evaluations = 0
@@ -91,11 +102,12 @@ class Objective:
             profile = self.base.with_values(self.values(fields, x))
         except ConfigError:
             return np.full(sum(self.rows), INVALID)
-        sims = simulate_tries(profile, self.runs.track, self.runs.rules, self.runs.tries,
-                              self.replicas)
+        sims = simulate_tries(
+            profile, self.runs.track, self.runs.rules, self.runs.tries, self.replicas
+        )
         r = np.concatenate([self._one(t.stats, s) for t, s in zip(self.runs.tries, sims)])
         if self.progress is not None:
-            self.progress(self.evaluations, float(np.sqrt(np.mean(r ** 2))))
+            self.progress(self.evaluations, float(np.sqrt(np.mean(r**2))))
         return r
 
     def segment_error(self, r: np.ndarray) -> float:
@@ -104,7 +116,7 @@ class Objective:
         for t, rows in zip(self.runs.tries, self.rows):
             n = t.stats.segments
             logged = np.diff(t.stats.boundaries, prepend=0.0)
-            out.extend(np.abs(r[at:at + n]) * self.scatter.time_s / np.maximum(logged, 1e-3))
+            out.extend(np.abs(r[at : at + n]) * self.scatter.time_s / np.maximum(logged, 1e-3))
             at += rows
         return float(np.median(out)) if out else 0.0
 
@@ -133,7 +145,7 @@ def forward_jacobian(fun: Memo, x: np.ndarray, fields: list[Field], upper) -> np
     for i, f in enumerate(fields):
         h = STEP_LOG if f.log else STEP_LINEAR
         if x[i] + h > upper[i]:
-            h = -h                       # at the upper bound: step down
+            h = -h  # at the upper bound: step down
         probe = np.array(x, float)
         probe[i] += h
         out[:, i] = (fun.fun(probe) - r) / h
@@ -149,14 +161,21 @@ def _covariance(jac: np.ndarray, r: np.ndarray) -> np.ndarray:
     return s2 * np.linalg.inv(info)
 
 
-def _half_widths(fields: list[Field], x: np.ndarray, cov: np.ndarray, base: BaseProfile) -> list[float]:
+def _half_widths(
+    fields: list[Field], x: np.ndarray, cov: np.ndarray, base: BaseProfile
+) -> list[float]:
     """Each field's Gauss-Newton 95% half-interval, in its units."""
     out = []
     for i, f in enumerate(fields):
         sd = np.sqrt(cov[i, i]) if np.isfinite(cov[i, i]) and cov[i, i] >= 0 else np.inf
         v = f.from_x(float(x[i]), base.value(f))
-        out.append(float(v * (np.exp(Z95 * sd) - 1)) if f.log and np.isfinite(sd) else
-                   float(Z95 * sd * f.step) if np.isfinite(sd) else np.inf)
+        out.append(
+            float(v * (np.exp(Z95 * sd) - 1))
+            if f.log and np.isfinite(sd)
+            else float(Z95 * sd * f.step)
+            if np.isfinite(sd)
+            else np.inf
+        )
     return out
 
 
@@ -184,8 +203,14 @@ def _fit(objective: Objective, base: BaseProfile, fields: list[Field], x0: np.nd
     lo, hi = (np.array(b) for b in zip(*(f.x_bounds(base.value(f)) for f in fields)))
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
     residuals = Memo(lambda v: objective(fields, v))
-    return least_squares(residuals, x0, jac=lambda v: forward_jacobian(residuals, v, fields, hi),
-                         bounds=(lo, hi), x_scale=1.0, max_nfev=MAX_STEPS * len(fields))
+    return least_squares(
+        residuals,
+        x0,
+        jac=lambda v: forward_jacobian(residuals, v, fields, hi),
+        bounds=(lo, hi),
+        x_scale=1.0,
+        max_nfev=MAX_STEPS * len(fields),
+    )
 
 
 def _start_points(fields: list[Field], starts: int, seed: int) -> list[np.ndarray]:
@@ -196,8 +221,15 @@ def _start_points(fields: list[Field], starts: int, seed: int) -> list[np.ndarra
     return [np.zeros(len(fields))] + [rng.uniform(-spread, spread) for _ in range(starts - 1)]
 
 
-def _profiled_cost(objective: Objective, fields: list[Field], sol, i: int, edge: float,
-                   upper: np.ndarray, lower: np.ndarray) -> float:
+def _profiled_cost(
+    objective: Objective,
+    fields: list[Field],
+    sol,
+    i: int,
+    edge: float,
+    upper: np.ndarray,
+    lower: np.ndarray,
+) -> float:
     """The least cost with field i held at `edge` (a coordinate): the other
     fields follow the fit's Jacobian to where they make up for it best,
     then GN_STEPS Gauss-Newton steps on that Jacobian refine them (one
@@ -208,7 +240,7 @@ def _profiled_cost(objective: Objective, fields: list[Field], sol, i: int, edge:
     jo = sol.jac[:, others]
     x = np.array(sol.x, float)
     x[i] = edge
-    r = sol.fun + sol.jac[:, i] * (edge - sol.x[i])      # the linear guess at the edge
+    r = sol.fun + sol.jac[:, i] * (edge - sol.x[i])  # the linear guess at the edge
     best = np.inf
     for _ in range(GN_STEPS + 1):
         if others:
@@ -231,16 +263,23 @@ def _profile_rise(objective: Objective, base: BaseProfile, fields: list[Field], 
         for edge in (v - tol, v + tol):
             edge = min(max(edge, f.low), f.high)
             if edge == v:
-                continue                  # at the range's end: no room to move that way
-            costs.append(_profiled_cost(objective, fields, sol, i, f.to_x(edge, base.value(f)),
-                                        upper, lower))
+                continue  # at the range's end: no room to move that way
+            costs.append(
+                _profiled_cost(objective, fields, sol, i, f.to_x(edge, base.value(f)), upper, lower)
+            )
         rises.append(min(costs) - sol.cost if costs else np.inf)
     return rises
 
 
-def calibrate(base: BaseProfile, runs: LoggedRuns, fields: tuple[Field, ...], replicas: int = 8,
-              starts: int = 1, progress: Callable[[int, float], None] | None = None,
-              seed: int = 0) -> Calibration:
+def calibrate(
+    base: BaseProfile,
+    runs: LoggedRuns,
+    fields: tuple[Field, ...],
+    replicas: int = 8,
+    starts: int = 1,
+    progress: Callable[[int, float], None] | None = None,
+    seed: int = 0,
+) -> Calibration:
     """Fit `fields` (the best of `starts` fits from different starting
     points). A field is identified when moving it by its tolerance either
     way, the others making up for it as well as they can, raises the cost
@@ -257,8 +296,9 @@ def calibrate(base: BaseProfile, runs: LoggedRuns, fields: tuple[Field, ...], re
     widths = _half_widths(active, best.x, _covariance(best.jac, best.fun), base)
     rises = _profile_rise(objective, base, active, best)
     fitted = objective.values(active, best.x)
-    keep = [f for i, f in enumerate(active)
-            if rises[i] > needed and widths[i] <= f.tolerance(fitted[f])]
+    keep = [
+        f for i, f in enumerate(active) if rises[i] > needed and widths[i] <= f.tolerance(fitted[f])
+    ]
     judged = dict(zip(active, widths))
     results: list[FieldFit] = []
     r_fit = r0
@@ -270,13 +310,24 @@ def calibrate(base: BaseProfile, runs: LoggedRuns, fields: tuple[Field, ...], re
         lows, highs = _bootstrap(keep, sol.x, sol.jac, sol.fun, objective.rows, base, seed)
         fitted = objective.values(keep, sol.x)
         for i, f in enumerate(keep):
-            results.append(FieldFit(f, base.value(f), fitted[f], float(lows[i]), float(highs[i]),
-                                    widths[i], True))
+            results.append(
+                FieldFit(
+                    f, base.value(f), fitted[f], float(lows[i]), float(highs[i]), widths[i], True
+                )
+            )
     for f in fields:
         if f not in keep:
             v = base.value(f)
             results.append(FieldFit(f, v, v, v, v, judged[f], False))
     results.sort(key=lambda ff: fields.index(ff.field))
-    return Calibration(results, float(np.sqrt(np.mean(r0 ** 2))), float(np.sqrt(np.mean(r_fit ** 2))),
-                       objective.segment_error(r0), objective.segment_error(r_fit),
-                       starts, objective.evaluations, len(runs.tries), objective.scatter.replicated)
+    return Calibration(
+        results,
+        float(np.sqrt(np.mean(r0**2))),
+        float(np.sqrt(np.mean(r_fit**2))),
+        objective.segment_error(r0),
+        objective.segment_error(r_fit),
+        starts,
+        objective.evaluations,
+        len(runs.tries),
+        objective.scatter.replicated,
+    )

@@ -1,6 +1,7 @@
 """The calibrated profile: the base profile's file, comments and all, with
 the identified fields' values replaced and a header that says where they
 came from (tomlkit keeps the file as a person wrote it)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -23,8 +24,9 @@ def calibrated_text(base: BaseProfile, cal: Calibration, logs: list[Path], name:
         if f.identified:
             table = doc[f.field.section]
             table[f.field.key] = _significant(f.value)
-            table[f.field.key].comment(f"calibrated: 95% {_significant(f.low)} to"
-                                       f" {_significant(f.high)} (base {f.base:g})")
+            table[f.field.key].comment(
+                f"calibrated: 95% {_significant(f.low)} to {_significant(f.high)} (base {f.base:g})"
+            )
     kept = [f.field.name for f in cal.fields if not f.identified]
     header = [
         f"# Calibrated by hil calibrate from {base.profile.name} ({base.path.name}), {cal.tries} tries of:",

@@ -8,6 +8,7 @@ re-anchors a simulated pose to a real robot's unknown one; the closed loop
 keeps both on the line, so their statistics are comparable segment by
 segment (docs/calibration.md).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,33 +30,58 @@ class _Recorder:
         self.rows: list[tuple[np.ndarray, ...]] = []
 
     def __call__(self, state: EpisodeState) -> None:
-        self.rows.append((state.segments.copy(), state.t.copy(), state.error.copy(),
-                          state.seen.copy(), state.end.copy()))
+        self.rows.append(
+            (
+                state.segments.copy(),
+                state.t.copy(),
+                state.error.copy(),
+                state.seen.copy(),
+                state.end.copy(),
+            )
+        )
 
     def all_stats(self) -> list[CourseStats]:
-        segments, t, error, seen, ends = (np.stack(a) for a in zip(*self.rows))   # (frames, n)
+        segments, t, error, seen, ends = (np.stack(a) for a in zip(*self.rows))  # (frames, n)
         out = []
         for i in range(segments.shape[1]):
             done = np.flatnonzero(ends[:, i] != RUNNING)
-            last = int(done[0]) + 1 if done.size else len(ends)   # the frame that ended it
-            out.append(course_stats(segments[:last, i], t[:last, i], error[:last, i],
-                                    seen[:last, i], int(ends[-1, i]) == COMPLETE))
+            last = int(done[0]) + 1 if done.size else len(ends)  # the frame that ended it
+            out.append(
+                course_stats(
+                    segments[:last, i],
+                    t[:last, i],
+                    error[:last, i],
+                    seen[:last, i],
+                    int(ends[-1, i]) == COMPLETE,
+                )
+            )
         return out
 
 
-def simulate_tries(profile: RobotProfile, track: Track, rules: EpisodeRules,
-                   tries: list[LoggedTry], replicas: int, seed: int = 0) -> list[list[CourseStats]]:
+def simulate_tries(
+    profile: RobotProfile,
+    track: Track,
+    rules: EpisodeRules,
+    tries: list[LoggedTry],
+    replicas: int,
+    seed: int = 0,
+) -> list[list[CourseStats]]:
     """Each try's statistics on `profile`, `replicas` times with the noise
     streams of seeds seed.. (the same for every candidate profile, so that
     the fit compares profiles, not noise draws)."""
     n = len(tries) * replicas
     who = np.repeat(np.arange(len(tries)), replicas)
     gains = [tries[k].gains for k in who]
-    pd = PDController("calibration", [g.base for g in gains], [g.kp for g in gains],
-                      [g.kd for g in gains], profile.ts_s, n)
+    pd = PDController(
+        "calibration",
+        [g.base for g in gains],
+        [g.kp for g in gains],
+        [g.kd for g in gains],
+        profile.ts_s,
+        n,
+    )
     sim = BatchSim(profile, track, n=n, seed=seed)
     record = _Recorder()
-    run_batch(sim, pd, rules, np.array([tries[k].reverse for k in who]), watch=record,
-              truth=False)
+    run_batch(sim, pd, rules, np.array([tries[k].reverse for k in who]), watch=record, truth=False)
     out = record.all_stats()
-    return [out[k * replicas:(k + 1) * replicas] for k in range(len(tries))]
+    return [out[k * replicas : (k + 1) * replicas] for k in range(len(tries))]

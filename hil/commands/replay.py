@@ -2,6 +2,7 @@
 frames and checked against what was recorded; several logs (or a folder of
 them) one after the other, a log that cannot be read named and the others
 replayed."""
+
 from __future__ import annotations
 
 import json
@@ -30,7 +31,7 @@ def replay_command(args) -> int:
 def replay_one(path: Path, args, out: IO[str]) -> int:
     """One log's report on `out`; a log that cannot be read as a UsageError."""
     try:
-        if args.wire:         # the raw bytes alone: also an emulator's log, which has no rules
+        if args.wire:  # the raw bytes alone: also an emulator's log, which has no rules
             return wire_report(LogStream(path), args.json, out)
         return episodes_report(LogStream(path), args.json, out)
     except LogError as exc:
@@ -51,7 +52,7 @@ def replay_several(paths: list[Path], args) -> int:
             try:
                 with tempfile.TemporaryFile("w+", encoding="utf-8") as one:
                     codes.append(replay_one(path, args, one if args.json else sys.stdout))
-                    if args.json:                  # a report is added whole or not at all
+                    if args.json:  # a report is added whole or not at all
                         spool.write(",\n" if len(codes) > 1 else "")
                         one.seek(0)
                         shutil.copyfileobj(one, spool)
@@ -64,15 +65,20 @@ def replay_several(paths: list[Path], args) -> int:
             if not args.json:
                 print()
         if args.json:
-            spool.write(f"],\n\"bad_logs\": {json.dumps(bad, indent=2)}}}\n")
+            spool.write(f'],\n"bad_logs": {json.dumps(bad, indent=2)}}}\n')
             spool.seek(0)
             shutil.copyfileobj(spool, sys.stdout)
     differ = sum(code == 1 for code in codes)
     if not args.json:
-        print(f"hil replay: {len(paths)} logs: {len(codes)} replayed"
-              + (f", {differ} with differences" if differ else "")
-              + (f", {len(bad)} could not be read (named above; --strict refuses them)"
-                 if bad else ""))
+        print(
+            f"hil replay: {len(paths)} logs: {len(codes)} replayed"
+            + (f", {differ} with differences" if differ else "")
+            + (
+                f", {len(bad)} could not be read (named above; --strict refuses them)"
+                if bad
+                else ""
+            )
+        )
     return 1 if differ or bad else 0
 
 
@@ -88,10 +94,18 @@ def read_checks(log: LogStream, quiet: bool, keep_events: bool):
 
 
 def lost_json(log: LogStream, reader: EpisodeReader) -> list[dict]:
-    return [{"run": e.run, "episode": e.episode, "what": e.what,
-             "chunks": [{"start_ns": c.start_ns, "end_ns": c.end_ns,
-                         "at": log.span(c.start_ns, c.end_ns)} for c in e.chunks]}
-            for e in reader.lost]
+    return [
+        {
+            "run": e.run,
+            "episode": e.episode,
+            "what": e.what,
+            "chunks": [
+                {"start_ns": c.start_ns, "end_ns": c.end_ns, "at": log.span(c.start_ns, c.end_ns)}
+                for c in e.chunks
+            ],
+        }
+        for e in reader.lost
+    ]
 
 
 def episodes_report(log: LogStream, as_json: bool, out: IO[str]) -> int:
@@ -102,46 +116,71 @@ def episodes_report(log: LogStream, as_json: bool, out: IO[str]) -> int:
     if as_json:
         # written whole to a spool first: stdout gets the whole document or nothing
         with tempfile.TemporaryFile("w+", encoding="utf-8") as spool:
-            write_document([("log", str(log.path)), ("complete", log.complete),
-                            ("problem", log.problem), ("messages", counts),
-                            ("metadata", log.metadata),
-                            ("attachments", sorted(log.attachment_names)),
-                            ("episodes", Streamed(c.as_dict() for c in checks)),
-                            ("episodes_without_frames", Streamed(events_only.all())),
-                            ("lost_episodes", lost_json(log, reader)),
-                            ("damage", reader.damage()),
-                            ("all_match", not mismatched)], spool)
+            write_document(
+                [
+                    ("log", str(log.path)),
+                    ("complete", log.complete),
+                    ("problem", log.problem),
+                    ("messages", counts),
+                    ("metadata", log.metadata),
+                    ("attachments", sorted(log.attachment_names)),
+                    ("episodes", Streamed(c.as_dict() for c in checks)),
+                    ("episodes_without_frames", Streamed(events_only.all())),
+                    ("lost_episodes", lost_json(log, reader)),
+                    ("damage", reader.damage()),
+                    ("all_match", not mismatched),
+                ],
+                spool,
+            )
             spool.seek(0)
             shutil.copyfileobj(spool, out)
         return 1 if mismatched else 0
-    damage = ("" if not log.problem else f"; DAMAGED: {log.problem}" if log.complete
-              else f"; INCOMPLETE: {log.problem}")
+    damage = (
+        ""
+        if not log.problem
+        else f"; DAMAGED: {log.problem}"
+        if log.complete
+        else f"; INCOMPLETE: {log.problem}"
+    )
     print(f"{log.path}: {sum(counts.values())} messages{damage}")
     print("  " + ", ".join(f"{t} {n}" for t, n in counts.items()))
     if log.attachment_names:
         print(f"  attachments: {', '.join(sorted(log.attachment_names))}")
-    print(f"{'run':>3} {'ep':>3} {'try':>3}  {'direction':<9} {'frames':>6} {'segments':>8}"
-          f" {'time [s]':>8} {'score':>8}  {'end':<10} recorded")
+    print(
+        f"{'run':>3} {'ep':>3} {'try':>3}  {'direction':<9} {'frames':>6} {'segments':>8}"
+        f" {'time [s]':>8} {'score':>8}  {'end':<10} recorded"
+    )
     for c in checks:
-        verdict = ("frames lost in a damaged chunk" if c.damaged
-                   else "aborted (no end recorded: the run was stopped in it): not compared"
-                   if c.aborted and c.recorded is None
-                   else "log breaks off first" if c.recorded is None
-                   else f"aborted ({c.recorded.get('detail') or 'stopped'}): not compared"
-                   if c.aborted
-                   else "matches" if c.matches else
-                   f"DIFFERS: recorded {c.recorded['score']:.4f} {c.recorded['end']}")
-        print(f"{c.run:>3} {c.episode:>3} {c.try_no if c.try_no is not None else '-':>3}"
-              f"  {c.direction:<9} {c.frames:>6} {c.segments:>8} {c.time_s:>8.2f}"
-              f" {c.score:>8.2f}  {c.end:<10} {verdict}")
+        verdict = (
+            "frames lost in a damaged chunk"
+            if c.damaged
+            else "aborted (no end recorded: the run was stopped in it): not compared"
+            if c.aborted and c.recorded is None
+            else "log breaks off first"
+            if c.recorded is None
+            else f"aborted ({c.recorded.get('detail') or 'stopped'}): not compared"
+            if c.aborted
+            else "matches"
+            if c.matches
+            else f"DIFFERS: recorded {c.recorded['score']:.4f} {c.recorded['end']}"
+        )
+        print(
+            f"{c.run:>3} {c.episode:>3} {c.try_no if c.try_no is not None else '-':>3}"
+            f"  {c.direction:<9} {c.frames:>6} {c.segments:>8} {c.time_s:>8.2f}"
+            f" {c.score:>8.2f}  {c.end:<10} {verdict}"
+        )
     if events_only.count:
         print(f"{events_only.count} episodes recorded as events only (training; no frames):")
         for e in events_only.shown():
-            print(f"{e['run']:>3} {e['episode']:>5}  {e['direction']:<9} {e['segments']:>8}"
-                  f" {e['time_s']:>8.2f} {e['score']:>8.2f}  {e['end']:<10} {e['detail']}")
+            print(
+                f"{e['run']:>3} {e['episode']:>5}  {e['direction']:<9} {e['segments']:>8}"
+                f" {e['time_s']:>8.2f} {e['score']:>8.2f}  {e['end']:<10} {e['detail']}"
+            )
         if events_only.count > len(events_only.shown()):
-            print(f"  ... {events_only.count - len(events_only.shown())} more in the log"
-                  f" (--json lists all)")
+            print(
+                f"  ... {events_only.count - len(events_only.shown())} more in the log"
+                f" (--json lists all)"
+            )
     damage = reader.damage()
     if damage:
         print("lost to damage:")
@@ -161,35 +200,54 @@ def wire_report(log, as_json: bool, out: IO[str]) -> int:
     if as_json:
         print(json.dumps({"log": str(log.path), **w.as_dict()}, indent=2), file=out)
     else:
-        print(f"{log.path}: {w.rx_bytes} bytes received, {w.tx_bytes} sent; re-decoded"
-              f" {w.rx_messages} and {w.tx_messages} messages ({w.damaged_frames} damaged frames)")
-        print(f"  sensor frames: {w.sensor_frames_on_wire} on the wire, {w.sensor_frames_logged}"
-              f" logged; commands: {w.commands_on_wire} on the wire, {w.commands_logged} logged")
+        print(
+            f"{log.path}: {w.rx_bytes} bytes received, {w.tx_bytes} sent; re-decoded"
+            f" {w.rx_messages} and {w.tx_messages} messages ({w.damaged_frames} damaged frames)"
+        )
+        print(
+            f"  sensor frames: {w.sensor_frames_on_wire} on the wire, {w.sensor_frames_logged}"
+            f" logged; commands: {w.commands_on_wire} on the wire, {w.commands_logged} logged"
+        )
         for line in w.left_out:
             print(f"  DAMAGED: {line}")
         where = " outside the damaged chunks" if w.left_out else ""
-        print(f"  the raw bytes agree with the decoded channels{where}" if w.matches else
-              "  MISMATCH:\n    " + "\n    ".join(w.mismatches))
+        print(
+            f"  the raw bytes agree with the decoded channels{where}"
+            if w.matches
+            else "  MISMATCH:\n    " + "\n    ".join(w.mismatches)
+        )
     return 0 if w.matches else 1
 
 
 def register(sub) -> None:
     """The `hil replay` subcommand: options, help and run function."""
-    p = sub.add_parser("replay", help="list and re-check the episodes of an MCAP log",
-                       description="List the runs and episodes in a log (also one cut short by a"
-                       " crash: everything that was flushed), recompute every episode's reward"
-                       " and score from the logged frames and commands alone, and check them"
-                       " against what was recorded. Exit 1 if any differ.")
-    p.add_argument("logs", nargs="+", metavar="LOG.mcap|FOLDER",
-                   help="a log written by hil eval, train, emulate or tui; or several, or folders"
-                        " of them (their .mcap files, in name order), replayed one after the other")
-    p.add_argument("--wire", action="store_true",
-                   help="re-decode the raw bytes on the wire and check them against the decoded"
-                        " sensor and command channels")
+    p = sub.add_parser(
+        "replay",
+        help="list and re-check the episodes of an MCAP log",
+        description="List the runs and episodes in a log (also one cut short by a"
+        " crash: everything that was flushed), recompute every episode's reward"
+        " and score from the logged frames and commands alone, and check them"
+        " against what was recorded. Exit 1 if any differ.",
+    )
+    p.add_argument(
+        "logs",
+        nargs="+",
+        metavar="LOG.mcap|FOLDER",
+        help="a log written by hil eval, train, emulate or tui; or several, or folders"
+        " of them (their .mcap files, in name order), replayed one after the other",
+    )
+    p.add_argument(
+        "--wire",
+        action="store_true",
+        help="re-decode the raw bytes on the wire and check them against the decoded"
+        " sensor and command channels",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--strict", action="store_true",
-                   help="with several logs: refuse (exit status 2) one that cannot be read,"
-                        " instead of naming it, replaying the others and exiting with status 1")
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="with several logs: refuse (exit status 2) one that cannot be read,"
+        " instead of naming it, replaying the others and exiting with status 1",
+    )
     p.epilog = "examples:\n  hil replay runs/eval.mcap --wire\n  hil replay runs/"
     p.set_defaults(run=replay_command)
-

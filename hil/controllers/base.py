@@ -1,4 +1,5 @@
 """What a controller sees and what it must do, for a batch of N robots."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -11,10 +12,10 @@ import numpy as np
 class Observation:
     """One frame for N robots, as a controller may use it."""
 
-    sensors: np.ndarray   # (N, count) bool, sensor 0 leftmost
-    markers: np.ndarray   # (N, 2) bool, left and right marker sensors
-    error: np.ndarray     # (N,) error angle e (rad), held at its last value while lost
-    seen: np.ndarray      # (N,) bool: some sensor is on the line
+    sensors: np.ndarray  # (N, count) bool, sensor 0 leftmost
+    markers: np.ndarray  # (N, 2) bool, left and right marker sensors
+    error: np.ndarray  # (N,) error angle e (rad), held at its last value while lost
+    seen: np.ndarray  # (N,) bool: some sensor is on the line
 
 
 class Controller(Protocol):

@@ -6,6 +6,7 @@ e > 0 means the line is to the left, so the right wheel speeds up. With kd = 0
 this is the paper's P controller. Gains may be scalars or per-robot arrays,
 which is how `hil tune` searches a whole grid in one batch.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -38,14 +39,27 @@ class PDController:
     def act(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         n = len(obs.error)
         left, right = np.empty(n), np.empty(n)
-        _act(self.base, self.kp, self.kd, self.ts, np.asarray(obs.error, float), self.previous,
-             self.fresh, left, right)
+        _act(
+            self.base,
+            self.kp,
+            self.kd,
+            self.ts,
+            np.asarray(obs.error, float),
+            self.previous,
+            self.fresh,
+            left,
+            right,
+        )
         return left, right
 
     def config(self) -> dict:
         one = lambda a: float(a[0]) if np.all(a == a[0]) else a.tolist()  # noqa: E731
-        return {"controller": self.name, "base": one(self.base), "kp": one(self.kp),
-                "kd": one(self.kd)}
+        return {
+            "controller": self.name,
+            "base": one(self.base),
+            "kp": one(self.kp),
+            "kd": one(self.kd),
+        }
 
 
 # compiled: on one robot, numpy's per-call overhead made this a fifth of a
@@ -62,11 +76,22 @@ def _act(base, kp, kd, ts, e, previous, fresh, left, right):
 
 
 def make_p(ts_s: float, n: int = 1, base=None, kp=None) -> PDController:
-    return PDController("p", P_DEFAULTS["base"] if base is None else base,
-                        P_DEFAULTS["kp"] if kp is None else kp, 0.0, ts_s, n)
+    return PDController(
+        "p",
+        P_DEFAULTS["base"] if base is None else base,
+        P_DEFAULTS["kp"] if kp is None else kp,
+        0.0,
+        ts_s,
+        n,
+    )
 
 
 def make_pd(ts_s: float, n: int = 1, base=None, kp=None, kd=None) -> PDController:
-    return PDController("pd", PD_DEFAULTS["base"] if base is None else base,
-                        PD_DEFAULTS["kp"] if kp is None else kp,
-                        PD_DEFAULTS["kd"] if kd is None else kd, ts_s, n)
+    return PDController(
+        "pd",
+        PD_DEFAULTS["base"] if base is None else base,
+        PD_DEFAULTS["kp"] if kp is None else kp,
+        PD_DEFAULTS["kd"] if kd is None else kd,
+        ts_s,
+        n,
+    )

@@ -1,4 +1,5 @@
 """A trained Q-learning agent driving greedily (exploration off)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -18,7 +19,7 @@ class QController:
         # the decision interval: an action is chosen every `hold` frames
         self.held_left = np.zeros(n, np.int64)
         self.held = np.zeros((n, 2), np.int64)
-        self.last: tuple[int, int, int] | None = None   # robot 0's latest (state, a0, a1)
+        self.last: tuple[int, int, int] | None = None  # robot 0's latest (state, a0, a1)
 
     def reset(self, which: np.ndarray) -> None:
         self.fresh = self.fresh | which
@@ -54,11 +55,19 @@ class QController:
         if self.last is not None:
             s, a0, a1 = self.last
             q = self.agent.q
-            value = q[0, s, a0] if not self.agent.config.action_set.mimo else (q[0, s, a0] + q[1, s, a1]) / 2
+            value = (
+                q[0, s, a0]
+                if not self.agent.config.action_set.mimo
+                else (q[0, s, a0] + q[1, s, a1]) / 2
+            )
             out.update(state=int(s), action=[int(a0), int(a1)], q_value=float(value))
         return out
 
     def config(self) -> dict:
         c = self.agent.config
-        return {"controller": self.name, "actions": c.actions,
-                "states": self.agent.encoder.states, "seed": self.agent.seed}
+        return {
+            "controller": self.name,
+            "actions": c.actions,
+            "states": self.agent.encoder.states,
+            "seed": self.agent.seed,
+        }

@@ -8,6 +8,7 @@ name the module in the id and gymnasium imports it:
     gymnasium.make("hil.gym:hil/LineFollower-v0", device="sim")
     gymnasium.make_vec("hil.gym:hil/LineFollower-v0", num_envs=16)
 """
+
 from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
@@ -15,5 +16,8 @@ from gymnasium.envs.registration import register, registry
 ENV_ID = "hil/LineFollower-v0"
 
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="hil.gym.env:LineFollowerEnv",
-             vector_entry_point="hil.gym.vector:LineFollowerVectorEnv")
+    register(
+        id=ENV_ID,
+        entry_point="hil.gym.env:LineFollowerEnv",
+        vector_entry_point="hil.gym.vector:LineFollowerVectorEnv",
+    )

@@ -6,6 +6,7 @@ and the frame that comes back is judged by the one judged-episode driver
 (hil.judge.Judge), so the reward is eq (25), the score eq (28) and the ends
 those of docs/episode.md, exactly as `hil eval` judges them.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -23,15 +24,17 @@ from hil.gym.render import TrackPicture
 from hil.judge import Judge, warm_up
 from hil.rules import TERMINAL_ENDS, ArrayGeometry, EpisodeRules
 
-DEFAULT_TRACK = "paper-complex"        # hil eval's
+DEFAULT_TRACK = "paper-complex"  # hil eval's
 OPTIONS = ("reverse", "device_seed")
 RENDER_MODES = ["rgb_array"]
 
 
 def check_render_mode(render_mode: str | None) -> str | None:
     if render_mode is not None and render_mode not in RENDER_MODES:
-        raise ValueError(f"render_mode {render_mode!r}: the line follower draws 'rgb_array' frames"
-                         f" only (watch a run live in hil tui, or a log in Foxglove)")
+        raise ValueError(
+            f"render_mode {render_mode!r}: the line follower draws 'rgb_array' frames"
+            f" only (watch a run live in hil tui, or a log in Foxglove)"
+        )
     return render_mode
 
 
@@ -44,8 +47,10 @@ def make_rules(profile, track, judge: str | None, info) -> EpisodeRules:
     """The rules `hil eval` judges by on this device; the operator judge asks a
     person after each try, which an environment has no one to ask."""
     if judge == "operator":
-        raise ValueError("judge 'operator' needs a person to credit each episode's segments;"
-                         " an environment takes truth or markers")
+        raise ValueError(
+            "judge 'operator' needs a person to credit each episode's segments;"
+            " an environment takes truth or markers"
+        )
     return EpisodeRules.for_run(track, profile, choose_judge(judge, info, track))
 
 
@@ -62,8 +67,10 @@ class EpisodePlan:
         options = options or {}
         unknown = sorted(set(options) - set(OPTIONS))
         if unknown:
-            raise ValueError(f"unknown reset option {', '.join(map(repr, unknown))}"
-                             f" (expected {', '.join(OPTIONS)})")
+            raise ValueError(
+                f"unknown reset option {', '.join(map(repr, unknown))}"
+                f" (expected {', '.join(OPTIONS)})"
+            )
         if options.get("reverse") is not None:
             reverse = bool(options["reverse"])
         if options.get("device_seed") is not None:
@@ -76,10 +83,17 @@ class LineFollowerEnv(gym.Env):
 
     metadata = {"render_modes": RENDER_MODES}
 
-    def __init__(self, device: str = "sim", robot: str | None = DEFAULT_ROBOT,
-                 track: str = DEFAULT_TRACK, judge: str | None = None, model: str | None = None,
-                 observation: str = "bits", actions: str = "duties",
-                 render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        device: str = "sim",
+        robot: str | None = DEFAULT_ROBOT,
+        track: str = DEFAULT_TRACK,
+        judge: str | None = None,
+        model: str | None = None,
+        observation: str = "bits",
+        actions: str = "duties",
+        render_mode: str | None = None,
+    ) -> None:
         self.render_mode = check_render_mode(render_mode)
         self.profile = setup.robot(robot, model)
         self.track = setup.track(track)
@@ -87,8 +101,9 @@ class LineFollowerEnv(gym.Env):
         self.observation_kind = spaces.check_choice("observation", observation, spaces.OBSERVATIONS)
         self.action_kind = spaces.check_choice("actions", actions, spaces.ACTIONS)
         self.geometry = ArrayGeometry.of(self.profile)
-        self.observation_space = spaces.observation_space(observation, self.profile.sensor_count,
-                                                          self.geometry.e_max)
+        self.observation_space = spaces.observation_space(
+            observation, self.profile.sensor_count, self.geometry.e_max
+        )
         self.action_space = spaces.action_space(actions)
         self.device_spec = device
         self.device: Device | None = None
@@ -104,7 +119,7 @@ class LineFollowerEnv(gym.Env):
         # the kernels load now, not at the first frame (a robot's watchdog would trip)
         warm_up(self.rules, self.geometry)
         self.picture = TrackPicture(self.track, self.geometry) if render_mode else None
-        self.pose: tuple[float, float, float] | None = None     # the last frame's truth
+        self.pose: tuple[float, float, float] | None = None  # the last frame's truth
         self.judge: Judge | None = None
         self.plan: EpisodePlan | None = None
         self.direction = ""
@@ -116,8 +131,10 @@ class LineFollowerEnv(gym.Env):
         reverse, device_seed = self.plan.next(options)
         device = self._open_device()
         if device.refused:
-            raise RuntimeError(f"device {self.device_spec} refused the session (ERROR 5):"
-                               f" no further episode can run; close this environment")
+            raise RuntimeError(
+                f"device {self.device_spec} refused the session (ERROR 5):"
+                f" no further episode can run; close this environment"
+            )
         self.judge = Judge(self.rules, self.geometry)
         self.direction = self.track.direction_label(reverse)
         try:
@@ -128,8 +145,12 @@ class LineFollowerEnv(gym.Env):
             raise
         self.judge.begin(frame, reverse)
         self._see(frame)
-        info = {"direction": self.direction, "reverse": reverse, "device_seed": device_seed,
-                **self._progress()}
+        info = {
+            "direction": self.direction,
+            "reverse": reverse,
+            "device_seed": device_seed,
+            **self._progress(),
+        }
         return self._observation(), info
 
     def step(self, action):
@@ -137,8 +158,9 @@ class LineFollowerEnv(gym.Env):
         if judge is None or not judge.running:
             raise RuntimeError("the episode is over (or never began): call reset()")
         left, right = spaces.duties(self.action_kind, action, 1)
-        command = MotorCommand(judge.steps + 1, quantize_one(float(left[0])),
-                               quantize_one(float(right[0])))
+        command = MotorCommand(
+            judge.steps + 1, quantize_one(float(left[0])), quantize_one(float(right[0]))
+        )
         detail, reward = "", 0.0
         try:
             frame = self.device.exchange(command)
@@ -160,8 +182,9 @@ class LineFollowerEnv(gym.Env):
         """The track, and the robot where the last frame's ground truth puts it;
         a device that sends none (a real robot) shows the track alone."""
         if self.picture is None:
-            gym.logger.warn("render() without render_mode: make the environment with"
-                            " render_mode='rgb_array'")
+            gym.logger.warn(
+                "render() without render_mode: make the environment with render_mode='rgb_array'"
+            )
             return None
         sensors = None if self.judge is None else self.judge.sensors[0]
         return self.picture.frame(self.pose, sensors)
@@ -185,12 +208,20 @@ class LineFollowerEnv(gym.Env):
 
     def _observation(self):
         j = self.judge
-        return spaces.row(spaces.observe(self.observation_kind, j.sensors, j.markers,
-                                         j.state.error, j.state.seen), 0)
+        return spaces.row(
+            spaces.observe(
+                self.observation_kind, j.sensors, j.markers, j.state.error, j.state.seen
+            ),
+            0,
+        )
 
     def _progress(self) -> dict:
         """What every step's info says: the episode's time on the device's clock,
         the segments credited so far, the error and whether the line is seen."""
         s = self.judge.state
-        return {"time_s": float(s.t[0]), "segments": int(s.segments[0]),
-                "error": float(s.error[0]), "seen": bool(s.seen[0])}
+        return {
+            "time_s": float(s.t[0]),
+            "segments": int(s.segments[0]),
+            "error": float(s.error[0]),
+            "seen": bool(s.seen[0]),
+        }

@@ -7,6 +7,7 @@ the robot on it: its centre of mass M as a disc, a spoke from M to the array
 (the way it drives), and each sensor as a dot, green where it sees the line.
 A few hundred pixels a frame, so a video costs little more than the steps.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,9 +17,9 @@ import numpy as np
 from devices.world.tracks.geometry import Track, heading_vector, left_vector
 from hil.rules import ArrayGeometry
 
-SIZE = 240                       # pixels, square
-PAD = 12                         # pixels between the track's bounding box and the frame's edge
-FLOOR = (40, 40, 40)             # a Robotrace floor is black, its line white
+SIZE = 240  # pixels, square
+PAD = 12  # pixels between the track's bounding box and the frame's edge
+FLOOR = (40, 40, 40)  # a Robotrace floor is black, its line white
 LINE = (235, 235, 235)
 BODY = (220, 50, 50)
 SENSOR_OFF = (70, 110, 230)
@@ -30,7 +31,7 @@ def _disc(radius: int) -> tuple[np.ndarray, np.ndarray]:
     """The pixel offsets (rows, cols) of a filled disc."""
     r = np.arange(-radius, radius + 1)
     dr, dc = np.meshgrid(r, r, indexing="ij")
-    inside = dr ** 2 + dc ** 2 <= radius ** 2 + radius     # rounded outward: radius 1 is 3x3
+    inside = dr**2 + dc**2 <= radius**2 + radius  # rounded outward: radius 1 is 3x3
     return dr[inside], dc[inside]
 
 
@@ -41,14 +42,15 @@ class TrackPicture:
         self.size = size
         self.geometry = geometry
         paths = [(track.centreline(False).xy, track.centreline(False).s)]
-        for start, length in track.run_outs():       # an open course's line goes on beyond its ends
-            paths.append((_straight(start.x, start.y, start.heading, length),
-                          np.array([0.0, length])))
+        for start, length in track.run_outs():  # an open course's line goes on beyond its ends
+            paths.append(
+                (_straight(start.x, start.y, start.heading, length), np.array([0.0, length]))
+            )
         every = np.concatenate([xy for xy, _ in paths])
         lo, hi = every.min(axis=0), every.max(axis=0)
         self.centre = (lo + hi) / 2
         span = float(max(hi - lo))
-        self.scale = (size - 2 * PAD) / span if span > 0 else 1.0      # pixels per metre
+        self.scale = (size - 2 * PAD) / span if span > 0 else 1.0  # pixels per metre
         picture = np.empty((size, size, 3), np.uint8)
         picture[:] = FLOOR
         half_width = max(1, round(track.line_width_m * self.scale / 2))
@@ -72,8 +74,9 @@ class TrackPicture:
         ahead, lateral = self.geometry.ahead_m, self.geometry.lateral_m
         return np.stack([x + ahead * hx + lateral * lx, y + ahead * hy + lateral * ly], axis=1)
 
-    def frame(self, pose: tuple[float, float, float] | None = None,
-              sensors: np.ndarray | None = None) -> np.ndarray:
+    def frame(
+        self, pose: tuple[float, float, float] | None = None, sensors: np.ndarray | None = None
+    ) -> np.ndarray:
         """A (size, size, 3) uint8 picture; `pose` (x, y, heading) of M, None
         for the track alone; `sensors` the (count,) bits the robot reads."""
         picture = self.background.copy()

@@ -16,6 +16,7 @@ single environment reset with seed + i runs, as SB3's own DummyVecEnv runs
 them over `make_vec_env(..., seed=seed)`'s environments, step for step
 (tests/test_gym_sb3.py), without the native environment's idle autoreset step.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -50,8 +51,11 @@ class LineFollowerSB3VecEnv(VecEnv):
 
     def __init__(self, num_envs: int = 1, seed: int | None = None, **kwargs: Any) -> None:
         self.native = LineFollowerVectorEnv(num_envs, **kwargs)
-        super().__init__(self.native.num_envs, self.native.single_observation_space,
-                         self.native.single_action_space)
+        super().__init__(
+            self.native.num_envs,
+            self.native.single_observation_space,
+            self.native.single_action_space,
+        )
         self.metadata = {**self.native.metadata, **self.metadata}
         self.actions: np.ndarray | None = None
         if seed is not None:
@@ -115,8 +119,9 @@ class LineFollowerSB3VecEnv(VecEnv):
         self._all(indices, f"set_attr({attr_name!r})")
         setattr(self.native, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None,
-                   **method_kwargs) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs
+    ) -> list[Any]:
         self._all(indices, f"env_method({method_name!r})")
         result = getattr(self.native, method_name)(*method_args, **method_kwargs)
         return [result for _ in range(self.num_envs)]
@@ -127,5 +132,7 @@ class LineFollowerSB3VecEnv(VecEnv):
 
     def _all(self, indices: VecEnvIndices, what: str) -> None:
         if sorted(self._get_indices(indices)) != list(range(self.num_envs)):
-            raise ValueError(f"{what} for some robots only: the {self.num_envs} robots are one"
-                             f" simulator, so it applies to all of them (indices=None)")
+            raise ValueError(
+                f"{what} for some robots only: the {self.num_envs} robots are one"
+                f" simulator, so it applies to all of them (indices=None)"
+            )

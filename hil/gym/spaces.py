@@ -13,6 +13,7 @@ action set of hil.learning.actions (miso9, miso5: Discrete over the pairs of
 eq (26); mimo21: MultiDiscrete, one level of eq (27) per motor) is what the
 Q-learners choose from.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -35,23 +36,29 @@ def observation_space(kind: str, count: int, e_max: float) -> spaces.Space:
     largest error `e_max` (rad)."""
     if check_choice("observation", kind, OBSERVATIONS) == "bits":
         return spaces.MultiBinary(count + 2)
-    return spaces.Dict({
-        "sensors": spaces.MultiBinary(count),
-        "markers": spaces.MultiBinary(2),
-        "error": spaces.Box(-e_max, e_max, shape=(1,), dtype=np.float64),
-        "seen": spaces.Discrete(2),
-    })
+    return spaces.Dict(
+        {
+            "sensors": spaces.MultiBinary(count),
+            "markers": spaces.MultiBinary(2),
+            "error": spaces.Box(-e_max, e_max, shape=(1,), dtype=np.float64),
+            "seen": spaces.Discrete(2),
+        }
+    )
 
 
-def observe(kind: str, sensors: np.ndarray, markers: np.ndarray, error: np.ndarray,
-            seen: np.ndarray):
+def observe(
+    kind: str, sensors: np.ndarray, markers: np.ndarray, error: np.ndarray, seen: np.ndarray
+):
     """N robots' observations, batched as gymnasium.vector batches the space:
     (N, count) bool sensors, (N, 2) bool markers, (N,) error and seen."""
     if kind == "bits":
         return np.concatenate([sensors, markers], axis=1).astype(np.int8)
-    return {"sensors": sensors.astype(np.int8), "markers": markers.astype(np.int8),
-            "error": np.asarray(error, np.float64).reshape(-1, 1).copy(),
-            "seen": np.asarray(seen, np.int64).copy()}
+    return {
+        "sensors": sensors.astype(np.int8),
+        "markers": markers.astype(np.int8),
+        "error": np.asarray(error, np.float64).reshape(-1, 1).copy(),
+        "seen": np.asarray(seen, np.int64).copy(),
+    }
 
 
 def row(observation, i: int):

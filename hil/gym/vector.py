@@ -8,6 +8,7 @@ ground truth in float32), and the same compiled rules (hil.rules through
 EpisodeState), so the same seed and actions give the same observations and
 rewards as N single environments (tests/test_gym.py checks it).
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -22,8 +23,14 @@ from devices.world.sim.batch import BatchSim
 from hil import setup
 from hil.arguments import DEFAULT_ROBOT
 from hil.gym import spaces
-from hil.gym.env import (DEFAULT_TRACK, RENDER_MODES, EpisodePlan, check_render_mode, make_rules,
-                         render_metadata)
+from hil.gym.env import (
+    DEFAULT_TRACK,
+    RENDER_MODES,
+    EpisodePlan,
+    check_render_mode,
+    make_rules,
+    render_metadata,
+)
 from hil.gym.render import TrackPicture
 from hil.judge import verdict
 from hil.rules import RUNNING, TERMINAL, ArrayGeometry, EpisodeState
@@ -32,14 +39,24 @@ from hil.rules import RUNNING, TERMINAL, ArrayGeometry, EpisodeState
 class LineFollowerVectorEnv(VectorEnv):
     metadata = {"render_modes": RENDER_MODES, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, device: str = "sim", robot: str | None = DEFAULT_ROBOT,
-                 track: str = DEFAULT_TRACK, judge: str | None = None, model: str | None = None,
-                 observation: str = "bits", actions: str = "duties",
-                 render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        num_envs: int = 1,
+        device: str = "sim",
+        robot: str | None = DEFAULT_ROBOT,
+        track: str = DEFAULT_TRACK,
+        judge: str | None = None,
+        model: str | None = None,
+        observation: str = "bits",
+        actions: str = "duties",
+        render_mode: str | None = None,
+    ) -> None:
         if device != "sim":
-            raise ValueError(f"device {device!r}: the native vector environment runs the batched"
-                             f" simulator (device 'sim'); for other devices use"
-                             f" gymnasium.make_vec(..., vectorization_mode='sync')")
+            raise ValueError(
+                f"device {device!r}: the native vector environment runs the batched"
+                f" simulator (device 'sim'); for other devices use"
+                f" gymnasium.make_vec(..., vectorization_mode='sync')"
+            )
         self.render_mode = check_render_mode(render_mode)
         if int(num_envs) < 1:
             raise ValueError(f"num_envs {num_envs}: expected at least 1")
@@ -51,10 +68,12 @@ class LineFollowerVectorEnv(VectorEnv):
         self.action_kind = spaces.check_choice("actions", actions, spaces.ACTIONS)
         self.geometry = ArrayGeometry.of(self.profile)
         # the sim device's own info says which judge it supports
-        self.rules = make_rules(self.profile, self.track, judge,
-                                setup.device("sim", self.profile, self.track).info)
+        self.rules = make_rules(
+            self.profile, self.track, judge, setup.device("sim", self.profile, self.track).info
+        )
         self.single_observation_space = spaces.observation_space(
-            observation, self.profile.sensor_count, self.geometry.e_max)
+            observation, self.profile.sensor_count, self.geometry.e_max
+        )
         self.single_action_space = spaces.action_space(actions)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
@@ -70,8 +89,9 @@ class LineFollowerVectorEnv(VectorEnv):
         self.began = False
         self.picture = TrackPicture(self.track, self.geometry) if render_mode else None
 
-    def reset(self, *, seed: int | list[int | None] | None = None,
-              options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ):
         super().reset(seed=seed if isinstance(seed, int) else None)
         seeds = self._seeds(seed)
         if seed is not None or not self.plans:
@@ -102,8 +122,14 @@ class LineFollowerVectorEnv(VectorEnv):
         truncated = ended & ~terminated
         infos = self._progress()
         for i in np.nonzero(ended)[0]:
-            result = verdict(self.state, int(i), True, int(self.steps[i]),
-                             float(self.total_reward[i]), self.track.direction_label(self.reverse[i]))
+            result = verdict(
+                self.state,
+                int(i),
+                True,
+                int(self.steps[i]),
+                float(self.total_reward[i]),
+                self.track.direction_label(self.reverse[i]),
+            )
             self._add_info(infos, result.as_dict(), int(i))
         if np.any(self.autoreset):
             # next-step autoreset: the robots that ended last step start again, their
@@ -127,8 +153,10 @@ class LineFollowerVectorEnv(VectorEnv):
         if self.picture is None:
             return None
         s = self.sim.state
-        return tuple(self.picture.frame((s.x[i], s.y[i], s.heading[i]), self.sensors[i])
-                     for i in range(self.num_envs))
+        return tuple(
+            self.picture.frame((s.x[i], s.y[i], s.heading[i]), self.sensors[i])
+            for i in range(self.num_envs)
+        )
 
     def _seeds(self, seed) -> list[int | None]:
         if seed is None:
@@ -145,8 +173,9 @@ class LineFollowerVectorEnv(VectorEnv):
         for key, value in (options or {}).items():
             values = value if np.ndim(value) == 1 else [value] * self.num_envs
             if len(values) != self.num_envs:
-                raise ValueError(f"reset option {key!r}: {len(values)} values for"
-                                 f" {self.num_envs} environments")
+                raise ValueError(
+                    f"reset option {key!r}: {len(values)} values for {self.num_envs} environments"
+                )
             for i, v in enumerate(values):
                 per_robot[i][key] = v
         return per_robot
@@ -162,8 +191,15 @@ class LineFollowerVectorEnv(VectorEnv):
             physics.place_robot(sim.params, sim.state, i, int(reverse))
             physics.read_robot(sim.params, sim.state, i, self.sensors, self.markers)
             self.reverse[i] = reverse
-            self._add_info(infos, {"direction": self.track.direction_label(reverse),
-                                   "reverse": reverse, "device_seed": device_seed}, i)
+            self._add_info(
+                infos,
+                {
+                    "direction": self.track.direction_label(reverse),
+                    "reverse": reverse,
+                    "device_seed": device_seed,
+                },
+                i,
+            )
         s = sim.state
         t_s, progress, _ = self._as_device(s.t, s.progress, s.off_track)
         self.state.begin(which, self.sensors, self.markers, t_s, progress, self.reverse)
@@ -193,16 +229,23 @@ class LineFollowerVectorEnv(VectorEnv):
     def _as_device(t, progress, off):
         """Time and ground truth at the precision the sim device sends them:
         microseconds, and float32 (devices/world/sim_device.py)."""
-        return (np.rint(np.asarray(t) * 1e6) / 1e6,
-                np.asarray(progress).astype(np.float32).astype(float),
-                np.asarray(off).astype(np.float32).astype(float))
+        return (
+            np.rint(np.asarray(t) * 1e6) / 1e6,
+            np.asarray(progress).astype(np.float32).astype(float),
+            np.asarray(off).astype(np.float32).astype(float),
+        )
 
     def _observation(self):
-        return spaces.observe(self.observation_kind, self.sensors, self.markers,
-                              self.state.error, self.state.seen)
+        return spaces.observe(
+            self.observation_kind, self.sensors, self.markers, self.state.error, self.state.seen
+        )
 
     def _progress(self) -> dict:
         s, every = self.state, np.ones(self.num_envs, bool)
-        info = {"time_s": s.t.copy(), "segments": s.segments.copy(), "error": s.error.copy(),
-                "seen": s.seen.copy()}
+        info = {
+            "time_s": s.t.copy(),
+            "segments": s.segments.copy(),
+            "error": s.error.copy(),
+            "seen": s.seen.copy(),
+        }
         return {**info, **{f"_{k}": every.copy() for k in info}}

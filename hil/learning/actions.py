@@ -3,6 +3,7 @@
 Each set lists full speed ahead first: greedy ties (an unvisited state, where
 all Q-values still hold their initial value) go to the first action.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -13,8 +14,8 @@ import numpy as np
 @dataclass(frozen=True)
 class ActionSet:
     name: str
-    mimo: bool                # two tables, one per motor
-    left: np.ndarray          # MISO: duty of the left motor for action k; MIMO: level k
+    mimo: bool  # two tables, one per motor
+    left: np.ndarray  # MISO: duty of the left motor for action k; MIMO: level k
     right: np.ndarray
 
     @property
@@ -28,8 +29,11 @@ def _pairs(pairs) -> tuple[np.ndarray, np.ndarray]:
 
 
 # eq (26): [y_l, y_r] in {-1, 0, 1}^2
-MISO9 = ActionSet("miso9", False, *_pairs([(1, 1), (1, 0), (0, 1), (1, -1), (-1, 1), (0, 0),
-                                          (0, -1), (-1, 0), (-1, -1)]))
+MISO9 = ActionSet(
+    "miso9",
+    False,
+    *_pairs([(1, 1), (1, 0), (0, 1), (1, -1), (-1, 1), (0, 0), (0, -1), (-1, 0), (-1, -1)]),
+)
 # the "five modes" of the paper's text: ahead, turn left or right on one
 # wheel, spin left or right
 MISO5 = ActionSet("miso5", False, *_pairs([(1, 1), (0, 1), (1, 0), (-1, 1), (1, -1)]))

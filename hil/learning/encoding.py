@@ -9,6 +9,7 @@ The paper does not say what its state was. Ours (docs/learning.md):
 - optionally the previous frame's bucket as well, which gives the learner a
   sense of the rate at which the line moves across the array.
 """
+
 from __future__ import annotations
 
 import math
@@ -18,7 +19,6 @@ import numpy as np
 from numba import njit
 
 from hil.rules import ArrayGeometry
-
 
 DEFAULT_BUCKETS = 11
 
@@ -33,13 +33,14 @@ class StateEncoder(NamedTuple):
     """The encoding, as the trainer's compiled kernel takes it too (agent
     files store its three fields)."""
 
-    buckets: int = DEFAULT_BUCKETS   # intervals of the normalised error
-    previous: bool = False      # also encode the previous frame's bucket
-    e_max: float = 1.0          # error with the line under an end sensor, rad
+    buckets: int = DEFAULT_BUCKETS  # intervals of the normalised error
+    previous: bool = False  # also encode the previous frame's bucket
+    e_max: float = 1.0  # error with the line under an end sensor, rad
 
     @classmethod
-    def for_profile(cls, profile, buckets: int = DEFAULT_BUCKETS,
-                    previous: bool = False) -> "StateEncoder":
+    def for_profile(
+        cls, profile, buckets: int = DEFAULT_BUCKETS, previous: bool = False
+    ) -> StateEncoder:
         return cls(int(buckets), bool(previous), float(ArrayGeometry.of(profile).e_max))
 
     @property
@@ -50,7 +51,7 @@ class StateEncoder(NamedTuple):
 
     @property
     def states(self) -> int:
-        return self.symbols ** 2 if self.previous else self.symbols
+        return self.symbols**2 if self.previous else self.symbols
 
     def describe(self) -> str:
         prev = " x previous frame" if self.previous else ""
@@ -72,12 +73,20 @@ def state(current: int, previous: int, symbols: int, use_previous: bool) -> int:
     return current * symbols + previous if use_previous else current
 
 
-def encode(encoder: StateEncoder, e: np.ndarray, seen: np.ndarray,
-           previous_symbol: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def encode(
+    encoder: StateEncoder,
+    e: np.ndarray,
+    seen: np.ndarray,
+    previous_symbol: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """States and symbols for arrays of errors (for tests and the evaluator)."""
-    sym = np.array([symbol(float(a), bool(b), encoder.buckets, encoder.e_max)
-                    for a, b in zip(e, seen)], np.int64)
+    sym = np.array(
+        [symbol(float(a), bool(b), encoder.buckets, encoder.e_max) for a, b in zip(e, seen)],
+        np.int64,
+    )
     prev = sym if previous_symbol is None else previous_symbol
-    st = np.array([state(int(c), int(p), encoder.symbols, encoder.previous)
-                   for c, p in zip(sym, prev)], np.int64)
+    st = np.array(
+        [state(int(c), int(p), encoder.symbols, encoder.previous) for c, p in zip(sym, prev)],
+        np.int64,
+    )
     return st, sym

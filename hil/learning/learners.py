@@ -1,4 +1,5 @@
 """The paper's three learners, and their defaults."""
+
 from __future__ import annotations
 
 import math
@@ -7,18 +8,25 @@ from dataclasses import dataclass, replace
 from hil.learning.actions import ACTION_SETS, MIMO_SETS, MISO_SETS
 
 MIMO_UPDATES = ("independent", "shared")
-MAX_HOLD = 100                # samples: a second at the paper's Ts
+MAX_HOLD = 100  # samples: a second at the paper's Ts
 # learning parameters: (low, low included, high, high included); None is no
 # bound (the command line, sweep specs and agent files check against these)
-LEARNING_RANGES = {"epsilon": (0.0, True, 1.0, True), "alpha": (0.0, False, 1.0, True),
-                   "gamma": (0.0, True, 1.0, True), "beta": (0.0, False, None, False)}
+LEARNING_RANGES = {
+    "epsilon": (0.0, True, 1.0, True),
+    "alpha": (0.0, False, 1.0, True),
+    "gamma": (0.0, True, 1.0, True),
+    "beta": (0.0, False, None, False),
+}
 
 
 def within(value: float, bounds: tuple) -> bool:
     """`value` finite and inside `bounds` (low, low included, high, high included)."""
     low, low_in, high, high_in = bounds
-    return (math.isfinite(value) and (value >= low if low_in else value > low)
-            and (high is None or (value <= high if high_in else value < high)))
+    return (
+        math.isfinite(value)
+        and (value >= low if low_in else value > low)
+        and (high is None or (value <= high if high_in else value < high))
+    )
 
 
 def range_text(bounds: tuple) -> str:
@@ -27,21 +35,23 @@ def range_text(bounds: tuple) -> str:
         return f"{'at least' if low_in else 'more than'} {low:g}"
     if low_in and high_in:
         return f"between {low:g} and {high:g}"
-    return (f"{'at least' if low_in else 'more than'} {low:g} and"
-            f" {'at most' if high_in else 'less than'} {high:g}")
+    return (
+        f"{'at least' if low_in else 'more than'} {low:g} and"
+        f" {'at most' if high_in else 'less than'} {high:g}"
+    )
 
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    name: str                 # eps-miso, sa-miso, sa-mimo
-    actions: str              # miso9, miso5 (MISO); mimo21, mimo441 (MIMO)
-    annealing: bool           # simulated annealing (Algorithm 2) or epsilon-greedy
-    alpha: float = 0.01       # Table I
-    gamma: float = 0.99       # Table I
+    name: str  # eps-miso, sa-miso, sa-mimo
+    actions: str  # miso9, miso5 (MISO); mimo21, mimo441 (MIMO)
+    annealing: bool  # simulated annealing (Algorithm 2) or epsilon-greedy
+    alpha: float = 0.01  # Table I
+    gamma: float = 0.99  # Table I
     epsilon: float = 0.1
     beta: float = 0.05
-    q_init: float = 50.0      # initial Q(s, a): optimistic, half the largest return (docs/learning.md)
-    hold: int = 1             # the decision interval: each action is held for this many samples
+    q_init: float = 50.0  # initial Q(s, a): optimistic, half the largest return (docs/learning.md)
+    hold: int = 1  # the decision interval: each action is held for this many samples
     # mimo21's two tables: each bootstraps from its own maximum (independent),
     # or both from the mean of the two maxima, the joint value (shared)
     mimo_update: str = "independent"
@@ -69,7 +79,13 @@ PAPER_LEARNERS = {
 CHOSEN = {
     "eps-miso": {"alpha": 0.1, "epsilon": 0.05, "gamma": 0.998, "q_init": 250.0},
     "sa-miso": {"alpha": 0.1, "beta": 0.01, "gamma": 0.995, "q_init": 100.0},
-    "sa-mimo": {"alpha": 0.1, "beta": 0.01, "gamma": 0.995, "q_init": 100.0, "mimo_update": "shared"},
+    "sa-mimo": {
+        "alpha": 0.1,
+        "beta": 0.01,
+        "gamma": 0.995,
+        "q_init": 100.0,
+        "mimo_update": "shared",
+    },
 }
 LEARNERS = {name: replace(c, **CHOSEN[name]) for name, c in PAPER_LEARNERS.items()}
 

@@ -1,4 +1,5 @@
 """Offline Q-learning: eq (22) swept over logged transitions."""
+
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
@@ -30,10 +31,18 @@ def _symbols(e, seen, buckets, e_max):
 
 def encode_states(t: EpisodeTransitions, encoder: StateEncoder) -> tuple[np.ndarray, np.ndarray]:
     """Learner states of each transition's frame and of the frame after it."""
-    sym = _symbols(t.observations[:, -2].astype(float), t.observations[:, -1] > 0.5,
-                   encoder.buckets, encoder.e_max)
-    nxt = _symbols(t.next_observations[:, -2].astype(float), t.next_observations[:, -1] > 0.5,
-                   encoder.buckets, encoder.e_max)
+    sym = _symbols(
+        t.observations[:, -2].astype(float),
+        t.observations[:, -1] > 0.5,
+        encoder.buckets,
+        encoder.e_max,
+    )
+    nxt = _symbols(
+        t.next_observations[:, -2].astype(float),
+        t.next_observations[:, -1] > 0.5,
+        encoder.buckets,
+        encoder.e_max,
+    )
     if not encoder.previous:
         return sym, nxt
     # the previous frame's symbol: the frame before; at the episode's start, itself
@@ -60,19 +69,22 @@ class Encoded:
     """Transitions as the sweep takes them, 21 bytes each: what retraining
     keeps of the logs (it sweeps them many times)."""
 
-    s: np.ndarray                  # int32
+    s: np.ndarray  # int32
     s2: np.ndarray
-    a_left: np.ndarray             # int16
+    a_left: np.ndarray  # int16
     a_right: np.ndarray
-    r: np.ndarray                  # float64
-    terminal: np.ndarray           # bool
+    r: np.ndarray  # float64
+    terminal: np.ndarray  # bool
 
     def __len__(self) -> int:
         return len(self.r)
 
 
-def encoded(episodes: Iterable[EpisodeTransitions], config: LearnerConfig,
-            encoder: Callable[[], StateEncoder]) -> Encoded:
+def encoded(
+    episodes: Iterable[EpisodeTransitions],
+    config: LearnerConfig,
+    encoder: Callable[[], StateEncoder],
+) -> Encoded:
     """The episodes' transitions encoded for `config`'s learner, episode by
     episode; `encoder` gives the encoding once the first episode is read (its
     e_max comes from the log's robot)."""
@@ -80,13 +92,15 @@ def encoded(episodes: Iterable[EpisodeTransitions], config: LearnerConfig,
     for t in episodes:
         s, s2 = encode_states(t, encoder())
         a_left, a_right = nearest_actions(t.actions, config)
-        parts.append((s, s2, a_left, a_right, t.rewards.astype(float),
-                      t.terminations.astype(np.bool_)))
+        parts.append(
+            (s, s2, a_left, a_right, t.rewards.astype(float), t.terminations.astype(np.bool_))
+        )
     return Encoded(*(np.concatenate(column) for column in zip(*parts)))
 
 
-def retrain(t: Encoded, config: LearnerConfig, encoder: StateEncoder, sweeps: int,
-            progress=None) -> np.ndarray:
+def retrain(
+    t: Encoded, config: LearnerConfig, encoder: StateEncoder, sweeps: int, progress=None
+) -> np.ndarray:
     """Q-tables learned from the transitions alone, (tables, states, actions)."""
     aset = config.action_set
     tables = 2 if aset.mimo else 1
@@ -94,14 +108,16 @@ def retrain(t: Encoded, config: LearnerConfig, encoder: StateEncoder, sweeps: in
     for k in range(sweeps):
         _sweep(q[0], t.s, t.a_left, t.r, t.s2, t.terminal, aset.size, config.alpha, config.gamma)
         if tables == 2:
-            _sweep(q[1], t.s, t.a_right, t.r, t.s2, t.terminal, aset.size, config.alpha,
-                   config.gamma)
+            _sweep(
+                q[1], t.s, t.a_right, t.r, t.s2, t.terminal, aset.size, config.alpha, config.gamma
+            )
         if progress is not None:
             progress(k + 1, sweeps)
     return q
 
 
-def retrained_agent(t: Encoded, config: LearnerConfig, encoder: StateEncoder, sweeps: int,
-                    meta: dict, progress=None) -> Agent:
+def retrained_agent(
+    t: Encoded, config: LearnerConfig, encoder: StateEncoder, sweeps: int, meta: dict, progress=None
+) -> Agent:
     q = retrain(t, config, encoder, sweeps, progress)
     return Agent(config, encoder, q, seed=0, meta=meta)

@@ -4,6 +4,7 @@ Tables are stored per agent as q[table, state, action]; a MISO agent uses
 table 0 only, a MIMO agent one table per motor, both updated with the same
 reward.
 """
+
 from __future__ import annotations
 
 import math
@@ -13,7 +14,7 @@ from numba import njit
 
 from devices.world.sim.rng import below, uniform
 
-EXP_FLOOR = -745.0     # exp() of anything lower is 0 in float64
+EXP_FLOOR = -745.0  # exp() of anything lower is 0 in float64
 
 
 @njit(cache=True, inline="always")
@@ -50,8 +51,16 @@ def annealing_accepts(q_random: float, q_greedy: float, temperature: float, sigm
 
 
 @njit(cache=True, inline="always")
-def choose(q: np.ndarray, s: int, n: int, annealing: bool, epsilon: float, temperature: float,
-           rng: np.ndarray, i: int):
+def choose(
+    q: np.ndarray,
+    s: int,
+    n: int,
+    annealing: bool,
+    epsilon: float,
+    temperature: float,
+    rng: np.ndarray,
+    i: int,
+):
     """An action for state s, and whether it was exploratory (not the greedy one)."""
     a_o = greedy(q, s, n)
     if annealing:
@@ -67,8 +76,17 @@ def choose(q: np.ndarray, s: int, n: int, annealing: bool, epsilon: float, tempe
 
 
 @njit(cache=True, inline="always")
-def q_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, n: int, alpha: float,
-             gamma: float, terminal: bool) -> None:
+def q_update(
+    q: np.ndarray,
+    s: int,
+    a: int,
+    r: float,
+    s_next: int,
+    n: int,
+    alpha: float,
+    gamma: float,
+    terminal: bool,
+) -> None:
     """Eq (22): Q(s,a) += alpha (r + gamma max_a' Q(s',a') - Q(s,a)).
 
     A terminal transition (the episode ended by completion, losing the line or
@@ -79,8 +97,19 @@ def q_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, n: int, alpha
 
 
 @njit(cache=True, inline="always")
-def q_update_shared(q0: np.ndarray, q1: np.ndarray, s: int, a0: int, a1: int, r: float,
-                    s_next: int, n: int, alpha: float, gamma: float, terminal: bool) -> None:
+def q_update_shared(
+    q0: np.ndarray,
+    q1: np.ndarray,
+    s: int,
+    a0: int,
+    a1: int,
+    r: float,
+    s_next: int,
+    n: int,
+    alpha: float,
+    gamma: float,
+    terminal: bool,
+) -> None:
     """Eq (22) on both of a MIMO agent's tables towards one target: the
     reward plus the discounted joint value of s', the mean of the two
     tables' maxima (each table's maximum alone is what each motor would get

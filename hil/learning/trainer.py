@@ -6,6 +6,7 @@ goes on. The per-step work (simulator, rules, action choice, Q-update) is one
 compiled kernel that spreads the agents over the CPU's cores; agents never
 share state, so results do not depend on the batch or the number of cores.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -27,34 +28,44 @@ from hil.learning.curves import EpisodeLog
 from hil.learning.encoding import StateEncoder, state, symbol, symbol_count
 from hil.learning.learners import LearnerConfig
 from hil.learning.qlearning import choose, q_update, q_update_shared, temperature
-from hil.rules import (RUNNING, ArrayGeometry, EpisodeRules, Judging, begin_robot, is_terminal,
-                       judge_state, score_value, update_robot)
-from logs.frame_json import TRAINING, TRAINING_AT as C
+from hil.rules import (
+    RUNNING,
+    ArrayGeometry,
+    EpisodeRules,
+    Judging,
+    begin_robot,
+    is_terminal,
+    judge_state,
+    score_value,
+    update_robot,
+)
+from logs.frame_json import TRAINING
+from logs.frame_json import TRAINING_AT as C
 
 
 class Agents(NamedTuple):
-    q: np.ndarray             # (N, 2, states, A) float64
-    n_actions: np.ndarray     # (N,) int64
-    mimo: np.ndarray          # (N,) bool
-    annealing: np.ndarray     # (N,) bool
+    q: np.ndarray  # (N, 2, states, A) float64
+    n_actions: np.ndarray  # (N,) int64
+    mimo: np.ndarray  # (N,) bool
+    annealing: np.ndarray  # (N,) bool
     epsilon: np.ndarray
     beta: np.ndarray
     alpha: np.ndarray
     gamma: np.ndarray
-    hold: np.ndarray          # (N,) int64: samples each chosen action is held for
-    shared: np.ndarray        # (N,) bool: MIMO tables update towards one shared target
-    act_left: np.ndarray      # (N, A)
+    hold: np.ndarray  # (N,) int64: samples each chosen action is held for
+    shared: np.ndarray  # (N,) bool: MIMO tables update towards one shared target
+    act_left: np.ndarray  # (N, A)
     act_right: np.ndarray
-    rng: np.ndarray           # (N,) uint64: exploration and directions
-    episode: np.ndarray       # (N,) episodes finished
-    temperature: np.ndarray   # current T (annealing agents)
-    schedule_from: np.ndarray # (N,) episodes before this run that eq (24)'s t counts (fine-tuning)
+    rng: np.ndarray  # (N,) uint64: exploration and directions
+    episode: np.ndarray  # (N,) episodes finished
+    temperature: np.ndarray  # current T (annealing agents)
+    schedule_from: np.ndarray  # (N,) episodes before this run that eq (24)'s t counts (fine-tuning)
     prev_symbol: np.ndarray
-    held_left: np.ndarray     # (N,) samples the held action has still to run
-    held: np.ndarray          # (N, 2) int64: the held action of each table
-    held_state: np.ndarray    # (N,) int64: the learner state the held action was chosen in
-    held_return: np.ndarray   # (N,) its rewards so far, discounted per sample
-    held_discount: np.ndarray # (N,) gamma to the power of the samples it has run
+    held_left: np.ndarray  # (N,) samples the held action has still to run
+    held: np.ndarray  # (N, 2) int64: the held action of each table
+    held_state: np.ndarray  # (N,) int64: the learner state the held action was chosen in
+    held_return: np.ndarray  # (N,) its rewards so far, discounted per sample
+    held_discount: np.ndarray  # (N,) gamma to the power of the samples it has run
     ep_steps: np.ndarray
     ep_explored: np.ndarray
     ep_reward: np.ndarray
@@ -65,9 +76,9 @@ class Agents(NamedTuple):
     r_end: np.ndarray
     r_steps: np.ndarray
     r_reward: np.ndarray
-    r_explore: np.ndarray     # fraction of exploratory actions in the episode
+    r_explore: np.ndarray  # fraction of exploratory actions in the episode
     r_reverse: np.ndarray
-    r_param: np.ndarray       # T or epsilon during the episode
+    r_param: np.ndarray  # T or epsilon during the episode
 
 
 class Learner(NamedTuple):
@@ -82,9 +93,9 @@ class World(NamedTuple):
 
     params: physics.SimParams
     state: physics.SimState
-    streams: np.ndarray       # (N, episodes) uint64: each episode's noise stream (episode_seeds)
-    sensors: np.ndarray       # (N, count) bool
-    markers: np.ndarray       # (N, 2) bool
+    streams: np.ndarray  # (N, episodes) uint64: each episode's noise stream (episode_seeds)
+    sensors: np.ndarray  # (N, count) bool
+    markers: np.ndarray  # (N, 2) bool
 
 
 class Capture(NamedTuple):
@@ -96,17 +107,17 @@ class Capture(NamedTuple):
     (no command), then each frame with the command that led to it; their
     columns are the log's (logs.frame_json.TRAINING)."""
 
-    every: int                # 0: keep no samples
+    every: int  # 0: keep no samples
     best_on: bool
-    on: np.ndarray            # (N,) bool: capturing the episode being driven
-    cur: np.ndarray           # (N, L, len(TRAINING))
+    on: np.ndarray  # (N,) bool: capturing the episode being driven
+    cur: np.ndarray  # (N, L, len(TRAINING))
     cur_len: np.ndarray
     sample: np.ndarray
     sample_len: np.ndarray
-    sample_ep: np.ndarray     # episode number (from 1) held in `sample`, 0 if none new
-    start_q: np.ndarray       # (N, 2, states, A): the Q-tables when the current episode began
-    start_rng: np.ndarray     # (N, 2) uint64: the agent's and the robot's streams then
-    best_q: np.ndarray        # the same for the best episode so far
+    sample_ep: np.ndarray  # episode number (from 1) held in `sample`, 0 if none new
+    start_q: np.ndarray  # (N, 2, states, A): the Q-tables when the current episode began
+    start_rng: np.ndarray  # (N, 2) uint64: the agent's and the robot's streams then
+    best_q: np.ndarray  # the same for the best episode so far
     best_rng: np.ndarray
     best_ep: np.ndarray
     best_score: np.ndarray
@@ -176,9 +187,22 @@ def make_capture(n: int, every: int, best: bool, max_steps: int, q_shape: tuple)
     z = lambda shape, dtype=float: np.zeros(shape, dtype)  # noqa: E731
     q = (n, *q_shape) if best else (n, 1, 1, 1)
     width = len(TRAINING)
-    return Capture(every, best, z(n, bool), z((n, rows, width)), z(n, np.int64),
-                   z((n, rows, width)), z(n, np.int64), z(n, np.int64), z(q), z((n, 2), np.uint64),
-                   z(q), z((n, 2), np.uint64), z(n, np.int64), np.full(n, -np.inf))
+    return Capture(
+        every,
+        best,
+        z(n, bool),
+        z((n, rows, width)),
+        z(n, np.int64),
+        z((n, rows, width)),
+        z(n, np.int64),
+        z(n, np.int64),
+        z(q),
+        z((n, 2), np.uint64),
+        z(q),
+        z((n, 2), np.uint64),
+        z(n, np.int64),
+        np.full(n, -np.inf),
+    )
 
 
 @per_step
@@ -191,7 +215,7 @@ def draw_direction(ag, i) -> int:
 def start_learning(ag, enc, js, i):
     """Agent i's episode begins, once the judge has begun it (js)."""
     ag.prev_symbol[i] = symbol(js.error[i], js.seen[i], enc.buckets, enc.e_max)
-    ag.held_left[i] = 0                       # the first frame chooses
+    ag.held_left[i] = 0  # the first frame chooses
     ag.held_return[i], ag.held_discount[i] = 0.0, 1.0
     ag.temperature[i] = temperature(ag.beta[i], ag.schedule_from[i] + ag.episode[i] + 1)  # eq (24)
     ag.ep_steps[i] = 0
@@ -208,8 +232,26 @@ def start_learning(ag, enc, js, i):
 # out. The per-step functions are compiled without those counts (per_step);
 # the calls left each step are the physics' and the rules'.
 @njit(cache=True, inline="always")
-def _choose(q, rng, i, prev, n, mimo, annealing, eps, temp, error, seen, buckets, e_max,
-            previous, hold, held_left, held, held_state):
+def _choose(
+    q,
+    rng,
+    i,
+    prev,
+    n,
+    mimo,
+    annealing,
+    eps,
+    temp,
+    error,
+    seen,
+    buckets,
+    e_max,
+    previous,
+    hold,
+    held_left,
+    held,
+    held_state,
+):
     """Agent i's choice for its frame: (the frame's symbol, the learner state,
     the action of each table, explored?); q: its tables (2, states, A). An
     action is chosen every `hold` frames and held in between (held_left,
@@ -231,8 +273,29 @@ def _choose(q, rng, i, prev, n, mimo, annealing, eps, temp, error, seen, buckets
 
 
 @njit(cache=True, inline="always")
-def _learn(q, i, cur, a0, a1, r, n, mimo, shared, alpha, gamma, error, seen, end, buckets,
-           e_max, previous, held_left, held_state, held_return, held_discount):
+def _learn(
+    q,
+    i,
+    cur,
+    a0,
+    a1,
+    r,
+    n,
+    mimo,
+    shared,
+    alpha,
+    gamma,
+    error,
+    seen,
+    end,
+    buckets,
+    e_max,
+    previous,
+    held_left,
+    held_state,
+    held_return,
+    held_discount,
+):
     """Eq (22) on each table for the decision that frame (error, seen) and
     the judge's end closed: with actions held for several frames, an update
     at the end of the hold (or of the episode) from the state the action was
@@ -285,19 +348,55 @@ def finish_episode(ag, js, i) -> None:
 def choose_step(ag, enc, js, i):
     """Agent i's action for the frame the judge saw last: (the frame's symbol,
     the learner state, the action of each table, explored?)."""
-    return _choose(ag.q[i], ag.rng, i, ag.prev_symbol[i], ag.n_actions[i], ag.mimo[i],
-                   ag.annealing[i], ag.epsilon[i], ag.temperature[i], js.error[i], js.seen[i],
-                   enc.buckets, enc.e_max, enc.previous, ag.hold[i], ag.held_left, ag.held,
-                   ag.held_state)
+    return _choose(
+        ag.q[i],
+        ag.rng,
+        i,
+        ag.prev_symbol[i],
+        ag.n_actions[i],
+        ag.mimo[i],
+        ag.annealing[i],
+        ag.epsilon[i],
+        ag.temperature[i],
+        js.error[i],
+        js.seen[i],
+        enc.buckets,
+        enc.e_max,
+        enc.previous,
+        ag.hold[i],
+        ag.held_left,
+        ag.held,
+        ag.held_state,
+    )
 
 
 @per_step
 def learn_step(ag, enc, js, i, cur, s, a0, a1, explored, r) -> bool:
     """Eq (22) for the transition the judge just closed (reward r); at the
     episode's end, its results. True when the episode ended."""
-    _learn(ag.q[i], i, cur, a0, a1, r, ag.n_actions[i], ag.mimo[i], ag.shared[i], ag.alpha[i],
-           ag.gamma[i], js.error[i], js.seen[i], js.end[i], enc.buckets, enc.e_max, enc.previous,
-           ag.held_left, ag.held_state, ag.held_return, ag.held_discount)
+    _learn(
+        ag.q[i],
+        i,
+        cur,
+        a0,
+        a1,
+        r,
+        ag.n_actions[i],
+        ag.mimo[i],
+        ag.shared[i],
+        ag.alpha[i],
+        ag.gamma[i],
+        js.error[i],
+        js.seen[i],
+        js.end[i],
+        enc.buckets,
+        enc.e_max,
+        enc.previous,
+        ag.held_left,
+        ag.held_state,
+        ag.held_return,
+        ag.held_discount,
+    )
     _tally(ag.prev_symbol, ag.ep_steps, ag.ep_explored, ag.ep_reward, i, cur, explored, r)
     if js.end[i] == RUNNING:
         return False
@@ -310,11 +409,20 @@ def _start(w, jd, le, cap, i):
     ag, enc, ss, js = le.agents, le.encoder, w.state, jd.state
     _remember_start(cap, ag, ss, i)
     rev = draw_direction(ag, i)
-    ss.rng[i] = w.streams[i, ag.episode[i]]     # the episode's noise, from its seed
+    ss.rng[i] = w.streams[i, ag.episode[i]]  # the episode's noise, from its seed
     physics.place_robot(w.params, ss, i, rev)
     physics.read_robot(w.params, ss, i, w.sensors, w.markers)
-    begin_robot(jd.rules, jd.geometry, js, i, w.sensors, w.markers, 0.0,
-                float(np.float32(ss.progress[i])), rev)
+    begin_robot(
+        jd.rules,
+        jd.geometry,
+        js,
+        i,
+        w.sensors,
+        w.markers,
+        0.0,
+        float(np.float32(ss.progress[i])),
+        rev,
+    )
     start_learning(ag, enc, js, i)
     cap.cur_len[i] = 0
     if cap.on[i]:
@@ -327,23 +435,71 @@ def _step(sp, ss, streams, sensors, markers, rules, geometry, js, ag, enc, cap, 
     contexts' parts (World, Judging, Learner in turn), not the contexts, and
     does choose_step's and learn_step's work by their pieces: see _choose."""
     cur, s, a0, a1, explored = _choose(
-        ag.q[i], ag.rng, i, ag.prev_symbol[i], ag.n_actions[i], ag.mimo[i], ag.annealing[i],
-        ag.epsilon[i], ag.temperature[i], js.error[i], js.seen[i], enc.buckets, enc.e_max,
-        enc.previous, ag.hold[i], ag.held_left, ag.held, ag.held_state)
+        ag.q[i],
+        ag.rng,
+        i,
+        ag.prev_symbol[i],
+        ag.n_actions[i],
+        ag.mimo[i],
+        ag.annealing[i],
+        ag.epsilon[i],
+        ag.temperature[i],
+        js.error[i],
+        js.seen[i],
+        enc.buckets,
+        enc.e_max,
+        enc.previous,
+        ag.hold[i],
+        ag.held_left,
+        ag.held,
+        ag.held_state,
+    )
     dl, dr = ag.act_left[i, a0], ag.act_right[i, a1]
     physics.step_robot(sp, ss, i, dl, dr)
     physics.read_robot(sp, ss, i, sensors, markers)
     # judged at the wire's precision, as a device's frame carries it (SimDevice)
-    r = update_robot(rules, geometry, js, i, sensors, markers, np.rint(ss.t[i] * 1e6) / 1e6, dl,
-                     dr, float(np.float32(ss.progress[i])), float(np.float32(ss.off_track[i])),
-                     True)
-    _learn(ag.q[i], i, cur, a0, a1, r, ag.n_actions[i], ag.mimo[i], ag.shared[i], ag.alpha[i],
-           ag.gamma[i], js.error[i], js.seen[i], js.end[i], enc.buckets, enc.e_max, enc.previous,
-           ag.held_left, ag.held_state, ag.held_return, ag.held_discount)
+    r = update_robot(
+        rules,
+        geometry,
+        js,
+        i,
+        sensors,
+        markers,
+        np.rint(ss.t[i] * 1e6) / 1e6,
+        dl,
+        dr,
+        float(np.float32(ss.progress[i])),
+        float(np.float32(ss.off_track[i])),
+        True,
+    )
+    _learn(
+        ag.q[i],
+        i,
+        cur,
+        a0,
+        a1,
+        r,
+        ag.n_actions[i],
+        ag.mimo[i],
+        ag.shared[i],
+        ag.alpha[i],
+        ag.gamma[i],
+        js.error[i],
+        js.seen[i],
+        js.end[i],
+        enc.buckets,
+        enc.e_max,
+        enc.previous,
+        ag.held_left,
+        ag.held_state,
+        ag.held_return,
+        ag.held_discount,
+    )
     _tally(ag.prev_symbol, ag.ep_steps, ag.ep_explored, ag.ep_reward, i, cur, explored, r)
     if cap.on[i]:
-        _capture_row(cap, World(sp, ss, streams, sensors, markers), js, i, dl, dr, r, s, a0, a1,
-                     explored)
+        _capture_row(
+            cap, World(sp, ss, streams, sensors, markers), js, i, dl, dr, r, s, a0, a1, explored
+        )
     if js.end[i] == RUNNING:
         return False
     finish_episode(ag, js, i)
@@ -363,44 +519,112 @@ def _start_all(w, jd, le, cap):
 def _run_one_episode(w, jd, le, cap):
     """Agent 0's next episode from start to end (re-running a kept one)."""
     _start(w, jd, le, cap, 0)
-    while not _step(w.params, w.state, w.streams, w.sensors, w.markers, jd.rules, jd.geometry,
-                    jd.state, le.agents, le.encoder, cap, 0):
+    while not _step(
+        w.params,
+        w.state,
+        w.streams,
+        w.sensors,
+        w.markers,
+        jd.rules,
+        jd.geometry,
+        jd.state,
+        le.agents,
+        le.encoder,
+        cap,
+        0,
+    ):
         pass
 
 
 @per_step
-def _train_agent(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge, agents,
-                 encoder, cap, i, target):
+def _train_agent(
+    sim_params,
+    sim_state,
+    streams,
+    sensors,
+    markers,
+    rules,
+    geometry,
+    judge,
+    agents,
+    encoder,
+    cap,
+    i,
+    target,
+):
     """Agent i's steps until it has trained `target` episodes; how many it took.
     _step is inlined here (see _choose)."""
     steps = 0
     while agents.episode[i] < target:
         steps += 1
-        if _step(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge,
-                 agents, encoder, cap, i):
+        if _step(
+            sim_params,
+            sim_state,
+            streams,
+            sensors,
+            markers,
+            rules,
+            geometry,
+            judge,
+            agents,
+            encoder,
+            cap,
+            i,
+        ):
             if agents.episode[i] < agents.r_score.shape[1]:
-                _start(World(sim_params, sim_state, streams, sensors, markers),
-                       Judging(rules, geometry, judge), Learner(agents, encoder), cap, i)
+                _start(
+                    World(sim_params, sim_state, streams, sensors, markers),
+                    Judging(rules, geometry, judge),
+                    Learner(agents, encoder),
+                    cap,
+                    i,
+                )
     return steps
 
 
 # nogil: a terminal UI (or any other thread) keeps running while agents train.
 # The contexts come in by their parts: a parallel loop takes tuples one level deep.
 @njit(parallel=True, cache=True, nogil=True)
-def _train_until(sim_params, sim_state, streams, sensors, markers, rules, geometry, judge, agents,
-                 encoder, cap, target, steps_out):
+def _train_until(
+    sim_params,
+    sim_state,
+    streams,
+    sensors,
+    markers,
+    rules,
+    geometry,
+    judge,
+    agents,
+    encoder,
+    cap,
+    target,
+    steps_out,
+):
     for i in prange(target.size):
-        steps_out[i] += _train_agent(sim_params, sim_state, streams, sensors, markers, rules,
-                                     geometry, judge, agents, encoder, cap, i, target[i])
+        steps_out[i] += _train_agent(
+            sim_params,
+            sim_state,
+            streams,
+            sensors,
+            markers,
+            rules,
+            geometry,
+            judge,
+            agents,
+            encoder,
+            cap,
+            i,
+            target[i],
+        )
 
 
 @dataclass
 class Progress:
-    episodes_done: int        # the slowest agent's count
+    episodes_done: int  # the slowest agent's count
     episodes_total: int
-    recent_mean: float        # mean score over the last 100 episodes of all agents
+    recent_mean: float  # mean score over the last 100 episodes of all agents
     best: float
-    exploration: float        # mean T or epsilon now
+    exploration: float  # mean T or epsilon now
     steps_per_s: float
     eta_s: float
 
@@ -417,8 +641,9 @@ def episode_streams(seeds: np.ndarray) -> np.ndarray:
     return np.array([seed_states(int(s), 1)[0] for s in seeds], np.uint64)
 
 
-def make_agents(learners: list[LearnerConfig], seeds: list[int], episodes: int,
-                encoder: StateEncoder) -> Agents:
+def make_agents(
+    learners: list[LearnerConfig], seeds: list[int], episodes: int, encoder: StateEncoder
+) -> Agents:
     """N fresh agents, each with its own stream from its seed alone."""
     n = len(learners)
     width = max(c.action_set.size for c in learners)
@@ -426,11 +651,12 @@ def make_agents(learners: list[LearnerConfig], seeds: list[int], episodes: int,
     zr = lambda dtype=float: np.zeros((n, episodes), dtype)  # noqa: E731
     act_l, act_r = np.zeros((n, width)), np.zeros((n, width))
     for i, c in enumerate(learners):
-        act_l[i, :c.action_set.size] = c.action_set.left
-        act_r[i, :c.action_set.size] = c.action_set.right
+        act_l[i, : c.action_set.size] = c.action_set.left
+        act_r[i, : c.action_set.size] = c.action_set.right
     return Agents(
-        q=np.repeat(np.array([c.q_init for c in learners], float),
-                    2 * encoder.states * width).reshape(n, 2, encoder.states, width),
+        q=np.repeat(
+            np.array([c.q_init for c in learners], float), 2 * encoder.states * width
+        ).reshape(n, 2, encoder.states, width),
         n_actions=np.array([c.action_set.size for c in learners], np.int64),
         mimo=np.array([c.action_set.mimo for c in learners]),
         annealing=np.array([c.annealing for c in learners]),
@@ -440,43 +666,73 @@ def make_agents(learners: list[LearnerConfig], seeds: list[int], episodes: int,
         gamma=np.array([c.gamma for c in learners], float),
         hold=np.array([c.hold for c in learners], np.int64),
         shared=np.array([c.mimo_update == "shared" for c in learners]),
-        act_left=act_l, act_right=act_r,
-        rng=np.array([seed_states(s, 2)[0] for s in seeds], np.uint64),   # exploration, directions
-        episode=z(np.int64), temperature=z(), schedule_from=z(np.int64),
-        prev_symbol=z(np.int64), held_left=z(np.int64), held=np.zeros((n, 2), np.int64),
-        held_state=z(np.int64), held_return=z(), held_discount=np.ones(n),
+        act_left=act_l,
+        act_right=act_r,
+        rng=np.array([seed_states(s, 2)[0] for s in seeds], np.uint64),  # exploration, directions
+        episode=z(np.int64),
+        temperature=z(),
+        schedule_from=z(np.int64),
+        prev_symbol=z(np.int64),
+        held_left=z(np.int64),
+        held=np.zeros((n, 2), np.int64),
+        held_state=z(np.int64),
+        held_return=z(),
+        held_discount=np.ones(n),
         ep_steps=z(np.int64),
-        ep_explored=z(np.int64), ep_reward=z(),
-        r_score=zr(), r_segments=zr(np.int64), r_time=zr(), r_end=zr(np.int8),
-        r_steps=zr(np.int64), r_reward=zr(), r_explore=zr(), r_reverse=zr(np.int8),
-        r_param=zr())
+        ep_explored=z(np.int64),
+        ep_reward=z(),
+        r_score=zr(),
+        r_segments=zr(np.int64),
+        r_time=zr(),
+        r_end=zr(np.int8),
+        r_steps=zr(np.int64),
+        r_reward=zr(),
+        r_explore=zr(),
+        r_reverse=zr(np.int8),
+        r_param=zr(),
+    )
 
 
-def agent_of(config: LearnerConfig, encoder: StateEncoder, agents: Agents, i: int, seed: int,
-             meta: dict) -> Agent:
+def agent_of(
+    config: LearnerConfig, encoder: StateEncoder, agents: Agents, i: int, seed: int, meta: dict
+) -> Agent:
     """Agent i of a batch as an agent file holds it."""
     tables = 2 if config.action_set.mimo else 1
-    q = agents.q[i, :tables, :, :config.action_set.size].copy()
+    q = agents.q[i, :tables, :, : config.action_set.size].copy()
     return Agent(config, encoder, q, seed, meta)
 
 
 def curve_of(agents: Agents, i: int) -> EpisodeLog:
     """Agent i's episodes so far."""
     a, k = agents, int(agents.episode[i])
-    return EpisodeLog(score=a.r_score[i, :k].copy(), segments=a.r_segments[i, :k].copy(),
-                      time_s=a.r_time[i, :k].copy(), end=a.r_end[i, :k].copy(),
-                      steps=a.r_steps[i, :k].copy(), reward=a.r_reward[i, :k].copy(),
-                      explored=a.r_explore[i, :k].copy(), reverse=a.r_reverse[i, :k].copy(),
-                      exploration=a.r_param[i, :k].copy())
+    return EpisodeLog(
+        score=a.r_score[i, :k].copy(),
+        segments=a.r_segments[i, :k].copy(),
+        time_s=a.r_time[i, :k].copy(),
+        end=a.r_end[i, :k].copy(),
+        steps=a.r_steps[i, :k].copy(),
+        reward=a.r_reward[i, :k].copy(),
+        explored=a.r_explore[i, :k].copy(),
+        reverse=a.r_reverse[i, :k].copy(),
+        exploration=a.r_param[i, :k].copy(),
+    )
 
 
 class BatchTrainer:
     """N independent agents (learner configs and seeds), trained together."""
 
-    def __init__(self, profile: RobotProfile, track: Track, learners: list[LearnerConfig],
-                 seeds: list[int], episodes: int, encoder: StateEncoder,
-                 rules: EpisodeRules | None = None, capture_every: int = 0,
-                 capture_best: bool = False) -> None:
+    def __init__(
+        self,
+        profile: RobotProfile,
+        track: Track,
+        learners: list[LearnerConfig],
+        seeds: list[int],
+        episodes: int,
+        encoder: StateEncoder,
+        rules: EpisodeRules | None = None,
+        capture_every: int = 0,
+        capture_best: bool = False,
+    ) -> None:
         assert len(learners) == len(seeds)
         self.profile, self.track, self.learners, self.seeds = profile, track, learners, seeds
         self.episodes, self.encoder = episodes, encoder
@@ -487,24 +743,31 @@ class BatchTrainer:
         # several agents (learners x seeds) are worked out once
         by_seed = {s: episode_streams(episode_seeds(s, episodes)) for s in set(seeds)}
         streams = np.array([by_seed[s] for s in seeds])
-        self.world = World(sim.params, sim.state, streams,
-                           np.zeros((n, profile.sensor_count), bool), np.zeros((n, 2), bool))
+        self.world = World(
+            sim.params,
+            sim.state,
+            streams,
+            np.zeros((n, profile.sensor_count), bool),
+            np.zeros((n, 2), bool),
+        )
         self.judging = Judging(self.rules, ArrayGeometry.of(profile), judge_state(n))
         agents = make_agents(learners, seeds, episodes, encoder)
         self.learner = Learner(agents, encoder)
         self.steps = np.zeros(n, np.int64)
         self.elapsed_s = 0.0
         self.max_steps = int(np.ceil(self.rules.time_limit_s / profile.ts_s))
-        self.capture = make_capture(n, capture_every, capture_best, self.max_steps,
-                                    agents.q.shape[1:])
+        self.capture = make_capture(
+            n, capture_every, capture_best, self.max_steps, agents.q.shape[1:]
+        )
         _start_all(self.world, self.judging, self.learner, self.capture)
 
     @property
     def agents(self) -> Agents:
         return self.learner.agents
 
-    def run(self, progress=None, report_every_s: float = 0.25, on_episodes=None,
-            on_frames=None) -> None:
+    def run(
+        self, progress=None, report_every_s: float = 0.25, on_episodes=None, on_frames=None
+    ) -> None:
         """Train every agent for its episodes; `progress(Progress)` now and then,
         `on_episodes(agent, first, last)` for the episodes each agent finished
         since the last report (read them with `curve`), and
@@ -518,7 +781,7 @@ class BatchTrainer:
         except BaseException:
             # a Ctrl-C lands as the compiled loop returns: the episodes it just
             # trained are in the agents, so they go to the callbacks (the log) too
-            with contextlib.suppress(Exception):    # the first error is the one to raise
+            with contextlib.suppress(Exception):  # the first error is the one to raise
                 self._report()
             raise
         finally:
@@ -529,12 +792,13 @@ class BatchTrainer:
         every = self.capture.every
         while done < self.episodes:
             end = min(done + chunk, self.episodes)
-            if every > 0:      # a chunk ends on the next kept episode: one sample per call
+            if every > 0:  # a chunk ends on the next kept episode: one sample per call
                 end = min(end, (done // every + 1) * every)
             target = np.full(len(self.seeds), end, np.int64)
             t0 = time.perf_counter()
-            _train_until(*self.world, *self.judging, *self.learner, self.capture, target,
-                         self.steps)
+            _train_until(
+                *self.world, *self.judging, *self.learner, self.capture, target, self.steps
+            )
             took = time.perf_counter() - t0
             done = int(target[0])
             # aim for a report every report_every_s
@@ -575,21 +839,34 @@ class BatchTrainer:
         ss = type(w.state)(*(a[one].copy() for a in w.state))
         ss.rng[0] = cap.best_rng[i, 1]
         rerun = make_capture(1, 1, False, self.max_steps, ())
-        _run_one_episode(World(w.params, ss, w.streams[one], w.sensors[one].copy(),
-                               w.markers[one].copy()),
-                         self.judging._replace(state=judge_state(1)),
-                         Learner(ag, self.encoder), rerun)
+        _run_one_episode(
+            World(w.params, ss, w.streams[one], w.sensors[one].copy(), w.markers[one].copy()),
+            self.judging._replace(state=judge_state(1)),
+            Learner(ag, self.encoder),
+            rerun,
+        )
         k = episode - 1
-        if (ag.r_score[0, k], ag.r_steps[0, k]) != (self.agents.r_score[i, k], self.agents.r_steps[i, k]):
-            raise ValueError(f"agent {i}, episode {episode}: run again it scored"
-                             f" {ag.r_score[0, k]} in {ag.r_steps[0, k]} steps, not"
-                             f" {self.agents.r_score[i, k]} in {self.agents.r_steps[i, k]}")
-        return episode, rerun.cur[0, :int(rerun.cur_len[0])].copy()
+        if (ag.r_score[0, k], ag.r_steps[0, k]) != (
+            self.agents.r_score[i, k],
+            self.agents.r_steps[i, k],
+        ):
+            raise ValueError(
+                f"agent {i}, episode {episode}: run again it scored"
+                f" {ag.r_score[0, k]} in {ag.r_steps[0, k]} steps, not"
+                f" {self.agents.r_score[i, k]} in {self.agents.r_steps[i, k]}"
+            )
+        return episode, rerun.cur[0, : int(rerun.cur_len[0])].copy()
 
     def agent(self, i: int, meta: dict) -> Agent:
         """Agent i as trained so far (its Q-tables, config and seed)."""
-        return agent_of(self.learners[i], self.encoder, self.agents, i, self.seeds[i],
-                        {**meta, "episodes": int(self.agents.episode[i])})
+        return agent_of(
+            self.learners[i],
+            self.encoder,
+            self.agents,
+            i,
+            self.seeds[i],
+            {**meta, "episodes": int(self.agents.episode[i])},
+        )
 
     def curve(self, i: int) -> EpisodeLog:
         """Agent i's episodes so far."""
@@ -602,6 +879,12 @@ class BatchTrainer:
         rate = self.steps.sum() / max(elapsed, 1e-9)
         eta = elapsed / max(done, 1) * (self.episodes - done)
         param = np.where(self.agents.annealing, self.agents.temperature, self.agents.epsilon)
-        return Progress(done, self.episodes, float(recent.mean()) if done else float("nan"),
-                        float(self.agents.r_score[:, :done].max()) if done else float("nan"),
-                        float(param.mean()), rate, eta)
+        return Progress(
+            done,
+            self.episodes,
+            float(recent.mean()) if done else float("nan"),
+            float(self.agents.r_score[:, :done].max()) if done else float("nan"),
+            float(param.mean()),
+            rate,
+            eta,
+        )

@@ -6,11 +6,12 @@ harness reads an output pin the way the chip's pin multiplexer decides it:
 while the timer's COM bits claim the pin it carries the PWM (high for
 (OCR + 1) / (TOP + 1) of each period), otherwise it is the PORT bit.
 """
+
 from __future__ import annotations
 
 from devices.robots.fil.harness import Harness
 
-SENSOR_PORTS = "ACDF"        # sensors 0-7, 8-15, 16-23, 24-31
+SENSOR_PORTS = "ACDF"  # sensors 0-7, 8-15, 16-23, 24-31
 CONTROL_PORT = "G"
 MARKER_LEFT_BIT, MARKER_RIGHT_BIT, BUTTON_BIT = 0, 1, 2
 DIR_LEFT_BIT, DIR_RIGHT_BIT = 3, 4
@@ -33,13 +34,13 @@ def drive_sensors(h: Harness, sensors: int, markers: int, button_pressed: bool) 
 
 
 def press_button(h: Harness, pressed: bool) -> None:
-    h.set_pin(CONTROL_PORT, BUTTON_BIT, not pressed)      # the button pulls the pin to ground
+    h.set_pin(CONTROL_PORT, BUTTON_BIT, not pressed)  # the button pulls the pin to ground
 
 
 def _output(h: Harness, com_shift: int, ocr: int, pin_bit: int) -> float:
     """Fraction of each PWM period that an output pin is high."""
     com = (h.peek(TCCR1A) >> com_shift) & 3
-    if com & 2:                       # the timer drives the pin
+    if com & 2:  # the timer drives the pin
         # fast PWM (mode 14): high from BOTTOM through the compare match,
         # OCR + 1 counts of TOP + 1; OCR >= TOP is high throughout
         top = h.peek16(ICR1)

@@ -1,5 +1,6 @@
 """Building the firmware and the harness with the Makefile in
 devices/firmware/, into a cache folder keyed by the build's options."""
+
 from __future__ import annotations
 
 import hashlib
@@ -19,14 +20,15 @@ class BuildError(RuntimeError):
 
 @dataclass(frozen=True)
 class Build:
-    elf: Path                # the firmware
-    library: Path            # the simavr harness
+    elf: Path  # the firmware
+    library: Path  # the simavr harness
     folder: Path
 
 
 def cache_folder() -> Path:
     base = os.environ.get("HIL_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hil")
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hil"
+    )
     return Path(base) / "firmware"
 
 

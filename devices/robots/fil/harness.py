@@ -1,11 +1,12 @@
 """The simavr harness (devices/firmware/harness/fil.c) through ctypes."""
+
 from __future__ import annotations
 
 import ctypes as C
 import os
 from pathlib import Path
 
-CORE = "atmega128"          # simavr has no atmega64 core; docs/firmware.md says why this one
+CORE = "atmega128"  # simavr has no atmega64 core; docs/firmware.md says why this one
 F_CPU = 16_000_000
 # simavr's UART moves a byte per 1e6 / (117647 / 11) us = 93 us (it counts
 # 11 bits a byte at the firmware's 117647 baud); the harness hands the
@@ -49,9 +50,10 @@ class Harness:
         self.lib = _bind(C.CDLL(str(library)))
         self.frequency = frequency
         err = C.create_string_buffer(256)
-        with quiet_stdout():                 # simavr prints "Loaded N .text" on stdout
-            self.handle = self.lib.fil_open(str(elf).encode(), core.encode(), frequency,
-                                            RX_BYTE_CYCLES, err, 256)
+        with quiet_stdout():  # simavr prints "Loaded N .text" on stdout
+            self.handle = self.lib.fil_open(
+                str(elf).encode(), core.encode(), frequency, RX_BYTE_CYCLES, err, 256
+            )
         if not self.handle:
             raise HarnessError(err.value.decode())
         self._bytes = C.create_string_buffer(_CHUNK)
@@ -82,8 +84,10 @@ class Harness:
         """Run to cycle `until`; True if it stopped early because a frame ended."""
         state = self.lib.fil_run(self.handle, until, int(stop_at_frame))
         if state < 0:
-            raise HarnessError(f"the simulated core stopped at cycle {self.cycle}"
-                               f" (crashed, or the firmware returned from main)")
+            raise HarnessError(
+                f"the simulated core stopped at cycle {self.cycle}"
+                f" (crashed, or the firmware returned from main)"
+            )
         return state == 1
 
     def give_rx(self, data: bytes) -> None:
@@ -128,6 +132,7 @@ class quiet_stdout:
 
     def __enter__(self):
         import sys
+
         sys.stdout.flush()
         self.saved = os.dup(1)
         devnull = os.open(os.devnull, os.O_WRONLY)

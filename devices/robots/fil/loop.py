@@ -14,23 +14,24 @@ Two clocks (docs/firmware.md):
   runs in real time, so timeouts and the watchdog behave as on a bench.
 - `realtime`: simulated time follows the wall clock throughout.
 """
+
 from __future__ import annotations
 
 import os
 import select
 import time
 
-from devices.robots.serving import Served
-from devices.robots.fil.build import Build
-from devices.robots.fil.rig import Rig
 from devices.protocol import messages as m
 from devices.protocol.framing import Deframer, LinkStats
+from devices.robots.fil.build import Build
+from devices.robots.fil.rig import Rig
 from devices.robots.pty_pair import close_quietly, open_raw_pty
+from devices.robots.serving import Served
 
-HOLD_S = 1.0                 # virtual clock: wait this long for the bench's answer (a bench
-                             # loading its compiled kernels can take a few hundred ms)
-SLICE_S = 0.001              # simulated time between two looks at the pty and the world
-FREE_RUN_TS = 2              # after an answer, run free for at most this many Ts
+HOLD_S = 1.0  # virtual clock: wait this long for the bench's answer (a bench
+# loading its compiled kernels can take a few hundred ms)
+SLICE_S = 0.001  # simulated time between two looks at the pty and the world
+FREE_RUN_TS = 2  # after an answer, run free for at most this many Ts
 
 
 class FirmwareLoop(Served):
@@ -38,18 +39,19 @@ class FirmwareLoop(Served):
     join_timeout_s = 5.0
     plays_operator = True
 
-    def __init__(self, build: Build, profile, track, model: str | None = None,
-                 clock: str = "virtual") -> None:
+    def __init__(
+        self, build: Build, profile, track, model: str | None = None, clock: str = "virtual"
+    ) -> None:
         if clock not in ("virtual", "realtime"):
             raise ValueError(f"unknown clock '{clock}' (expected virtual or realtime)")
         self.rig = Rig(build, profile, track, model)
         self.h = self.rig.h
         self.clock = clock
-        self.bench_frames = Deframer(LinkStats())      # what the bench sends (the operator listens)
+        self.bench_frames = Deframer(LinkStats())  # what the bench sends (the operator listens)
         Served.__init__(self)
         self.fd: int | None = None
         self._slave: int | None = None
-        self.tap = None              # tap(direction, bytes), robot's side: rx in, tx out
+        self.tap = None  # tap(direction, bytes), robot's side: rx in, tx out
         self.in_episode = False
         self.bench_silent = False
         self.holds = 0
@@ -64,8 +66,8 @@ class FirmwareLoop(Served):
         close_quietly(self.fd, self._slave)
         self.fd = self._slave = None
         if (self.thread is None or not self.thread.is_alive()) and self.h.handle:
-            self.final_report = self.report()   # what the chip counted, kept past its end
-            self.rig.close()           # never under a thread still running the core
+            self.final_report = self.report()  # what the chip counted, kept past its end
+            self.rig.close()  # never under a thread still running the core
 
     # -- the loop --------------------------------------------------------------------
     def serve(self) -> None:
@@ -88,8 +90,8 @@ class FirmwareLoop(Served):
                 if answered:
                     holding, free_until = False, h.cycle + FREE_RUN_TS * self.rig.ts_cycles
                 elif now - hold_since >= HOLD_S:
-                    holding = False                  # the bench is quiet: time moves on
-                    self.bench_silent = True         # in real time, until it speaks again
+                    holding = False  # the bench is quiet: time moves on
+                    self.bench_silent = True  # in real time, until it speaks again
                     self.hold_timeouts += 1
                     pace_wall, pace_cycle = now, h.cycle
                 else:
@@ -104,8 +106,12 @@ class FirmwareLoop(Served):
                 if target <= h.cycle:
                     continue
             self.rig.advance(target, stop_at_frame=True)
-            if self._to_bench() and self.clock == "virtual" and self.in_episode \
-                    and not self.bench_silent:
+            if (
+                self._to_bench()
+                and self.clock == "virtual"
+                and self.in_episode
+                and not self.bench_silent
+            ):
                 holding, hold_since, free_until = True, time.monotonic(), None
                 self.holds += 1
 
@@ -145,7 +151,7 @@ class FirmwareLoop(Served):
         view = memoryview(data)
         while view:
             try:
-                view = view[os.write(self.fd, view):]
+                view = view[os.write(self.fd, view) :]
             except BlockingIOError:
                 if not select.select([], [self.fd], [], 0.05)[1]:
                     return
@@ -153,8 +159,12 @@ class FirmwareLoop(Served):
     def report(self) -> dict:
         if self.final_report is not None:
             return self.final_report
-        return {"clock": self.clock, "cycles": self.h.cycle,
-                "simulated_s": round(self.h.seconds(self.h.cycle), 3),
-                "holds": self.holds, "hold_timeouts": self.hold_timeouts,
-                "bench_link": self.bench_frames.stats.as_dict(),
-                **self.rig.timing.summary(self.h.frequency)}
+        return {
+            "clock": self.clock,
+            "cycles": self.h.cycle,
+            "simulated_s": round(self.h.seconds(self.h.cycle), 3),
+            "holds": self.holds,
+            "hold_timeouts": self.hold_timeouts,
+            "bench_link": self.bench_frames.stats.as_dict(),
+            **self.rig.timing.summary(self.h.frequency),
+        }

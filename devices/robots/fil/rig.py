@@ -9,6 +9,7 @@ period after each sample. A command that reaches the chip within Ts/2 of the sam
 answers therefore drives the whole step, the zero-order hold of the Python
 simulator, which is what makes scores comparable with `--device sim`.
 """
+
 from __future__ import annotations
 
 from collections import deque
@@ -16,17 +17,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from devices.protocol import messages as m
+from devices.protocol.framing import Deframer, LinkStats
 from devices.robots.fil import board
 from devices.robots.fil.build import Build
 from devices.robots.fil.harness import SIMAVR_BYTE_CYCLES, Harness, quiet_stdout
 from devices.robots.fil.world import World
-from devices.protocol import messages as m
-from devices.protocol.framing import Deframer, LinkStats
 
-SAMPLE_PIN = 0               # watched-pin id of the SAMPLE test point
-OPERATOR_DELAY_S = 0.02      # from "start" to the finger on the button
-PRESS_S = 0.03               # how long the button is held (the firmware debounces 10 ms)
-BOOT_S = 0.001               # the firmware sets up its UART in its first microseconds
+SAMPLE_PIN = 0  # watched-pin id of the SAMPLE test point
+OPERATOR_DELAY_S = 0.02  # from "start" to the finger on the button
+PRESS_S = 0.03  # how long the button is held (the firmware debounces 10 ms)
+BOOT_S = 0.001  # the firmware sets up its UART in its first microseconds
 
 
 @dataclass
@@ -39,20 +40,26 @@ class FirmwareTiming:
     to_sent: list[int] = field(default_factory=list)
     busy: list[float] = field(default_factory=list)
     last_sample: int | None = None
-    window: tuple[int, int] | None = None      # (cycle, sleep cycles) at the last step
+    window: tuple[int, int] | None = None  # (cycle, sleep cycles) at the last step
 
     def summary(self, frequency: int) -> dict:
         us = lambda c: round(c * 1e6 / frequency, 1)
         out: dict = {"samples": len(self.to_queued)}
         if self.to_queued:
-            out.update(sample_to_queued_us_max=us(max(self.to_queued)),
-                       sample_to_queued_us_p50=us(int(np.median(self.to_queued))))
+            out.update(
+                sample_to_queued_us_max=us(max(self.to_queued)),
+                sample_to_queued_us_p50=us(int(np.median(self.to_queued))),
+            )
         if self.to_sent:
-            out.update(sample_to_sent_us_max=us(max(self.to_sent)),
-                       sample_to_sent_us_p50=us(int(np.median(self.to_sent))))
+            out.update(
+                sample_to_sent_us_max=us(max(self.to_sent)),
+                sample_to_sent_us_p50=us(int(np.median(self.to_sent))),
+            )
         if self.busy:
-            out.update(cpu_busy_max=round(max(self.busy), 4),
-                       cpu_busy_p50=round(float(np.median(self.busy)), 4))
+            out.update(
+                cpu_busy_max=round(max(self.busy), 4),
+                cpu_busy_p50=round(float(np.median(self.busy)), 4),
+            )
         return out
 
 
@@ -60,7 +67,7 @@ class Rig:
     def __init__(self, build: Build, profile, track, model: str | None = None) -> None:
         self.elf = build.elf
         self.h = Harness(build.library, build.elf)
-        with quiet_stdout():                 # simavr prints the UART's settings when set
+        with quiet_stdout():  # simavr prints the UART's settings when set
             self.h.run(self.h.cycles(BOOT_S))
         self.world = World(self.h, profile, track, model)
         self.h.watch_pin(board.SAMPLE_PORT, board.SAMPLE_BIT, SAMPLE_PIN)
@@ -68,12 +75,12 @@ class Rig:
         self.press_at: int | None = None
         self.release_at: int | None = None
         self.next_step: int | None = None
-        self.anchoring: str | None = None    # "frame", "press", or None once anchored
+        self.anchoring: str | None = None  # "frame", "press", or None once anchored
         self.pressed_at: int | None = None
         self.timing = FirmwareTiming()
-        self.sent = Deframer(LinkStats())    # what the firmware sent, as the bench will read it
-        self.unsent: deque[int] = deque(maxlen=16)   # cycles of samples whose frame is not out yet
-        self.on_step = None          # on_step(frame, duties) after every world step
+        self.sent = Deframer(LinkStats())  # what the firmware sent, as the bench will read it
+        self.unsent: deque[int] = deque(maxlen=16)  # cycles of samples whose frame is not out yet
+        self.on_step = None  # on_step(frame, duties) after every world step
 
     def close(self) -> None:
         self.h.close()
@@ -128,8 +135,11 @@ class Rig:
             if level:
                 self.timing.last_sample = cycle
                 self.unsent.append(cycle)
-                if self.anchoring == "press" and self.pressed_at is not None \
-                        and cycle >= self.pressed_at:
+                if (
+                    self.anchoring == "press"
+                    and self.pressed_at is not None
+                    and cycle >= self.pressed_at
+                ):
                     self._anchor(cycle)
             elif self.timing.last_sample is not None:
                 self.timing.to_queued.append(cycle - self.timing.last_sample)
@@ -147,10 +157,10 @@ class Rig:
         sensor_ended = False
         start = 0
         while (end := data.find(0, start)) >= 0:
-            for msg in self.sent.feed(data[start:end + 1]):
+            for msg in self.sent.feed(data[start : end + 1]):
                 if isinstance(msg, m.Sensor):
                     sensor_ended = True
-                    if self.unsent:            # frames leave in the order of their samples
+                    if self.unsent:  # frames leave in the order of their samples
                         taken = self.unsent.popleft()
                         self.timing.to_sent.append(cycles[end] + SIMAVR_BYTE_CYCLES - taken)
                         if self.anchoring == "frame" and msg.sample == 0:

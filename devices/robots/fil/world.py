@@ -1,5 +1,6 @@
 """The robot's physical world for the firmware: the Python simulator, read
 through the sensor pins and moved by the motor pins."""
+
 from __future__ import annotations
 
 from devices.device import MotorCommand, SensorFrame
@@ -7,15 +8,17 @@ from devices.robots.fil import board
 from devices.robots.fil.harness import Harness
 from devices.world.sim_device import SimDevice
 
-FIRMWARE_TS_S = 0.010        # TS_MS in devices/firmware/src/config.h
+FIRMWARE_TS_S = 0.010  # TS_MS in devices/firmware/src/config.h
 
 
 class World:
     def __init__(self, harness: Harness, profile, track, model: str | None = None) -> None:
         if abs(profile.ts_s - FIRMWARE_TS_S) > 1e-12:
-            raise ValueError(f"robot profile '{profile.name}' has Ts = {profile.ts_s * 1e3:g} ms;"
-                             f" the firmware samples every {FIRMWARE_TS_S * 1e3:g} ms"
-                             f" (rebuild it with TS_MS to change that)")
+            raise ValueError(
+                f"robot profile '{profile.name}' has Ts = {profile.ts_s * 1e3:g} ms;"
+                f" the firmware samples every {FIRMWARE_TS_S * 1e3:g} ms"
+                f" (rebuild it with TS_MS to change that)"
+            )
         self.h = harness
         self.device = SimDevice(profile, track, model)
         self.device.open()

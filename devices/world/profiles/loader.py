@@ -3,6 +3,7 @@
 Profiles are TOML files in centimetres and milliseconds (the units of Table I
 and of a ruler on a real robot); the loader converts everything to SI.
 """
+
 from __future__ import annotations
 
 import math
@@ -13,9 +14,9 @@ from devices.world.config import ConfigError, Section, builtin_file, builtin_nam
 
 KINEMATIC_MODELS = ("exact", "paper")
 MOTOR_MODELS = ("ideal", "dc")
-SUPPORT_KINDS = ("skid", "caster")   # what carries the front: slides, or rolls
+SUPPORT_KINDS = ("skid", "caster")  # what carries the front: slides, or rolls
 GRAVITY_M_S2 = 9.80665
-MAX_SPEED_M_S = 20.0        # far above the fastest line followers (a few m/s)
+MAX_SPEED_M_S = 20.0  # far above the fastest line followers (a few m/s)
 MARKER_SENSOR_MIN_M = 0.0095  # half the 19 mm Robotrace line
 
 
@@ -24,39 +25,39 @@ class RobotProfile:
     """A robot in SI units. See docs/model.md for the meaning of each field."""
 
     name: str
-    kinematics: str          # "exact" or "paper"
-    length_m: float          # along the heading (the paper's b in eqs 7 and 11)
-    width_m: float           # wheel track, contact point to contact point (the paper's a)
+    kinematics: str  # "exact" or "paper"
+    length_m: float  # along the heading (the paper's b in eqs 7 and 11)
+    width_m: float  # wheel track, contact point to contact point (the paper's a)
     wheel_radius_m: float
     com_ahead_of_axle_m: float
     max_rpm: float
-    motor_lag_s: float       # first-order time constant; 0 is an ideal motor
+    motor_lag_s: float  # first-order time constant; 0 is an ideal motor
     sensor_count: int
     sensor_pitch_m: float
     sensors_ahead_of_axle_m: float
     marker_sensors_ahead_of_axle_m: float
     marker_sensor_offset_m: float
     ts_s: float
-    wheel_slip: float        # std-dev of the fractional slip (kinematics) or grip loss (dynamics)
-    sensor_flip: float       # probability that one sensor reading is inverted per sample
+    wheel_slip: float  # std-dev of the fractional slip (kinematics) or grip loss (dynamics)
+    sensor_flip: float  # probability that one sensor reading is inverted per sample
     # the duty's path, both motor models
-    dead_band: float = 0.0           # |duty| below this drives nothing
-    gain_mismatch: float = 0.0       # (left - right) / mean motor gain
+    dead_band: float = 0.0  # |duty| below this drives nothing
+    gain_mismatch: float = 0.0  # (left - right) / mean motor gain
     # rigid-body dynamics: on with DC motors or with tyres (a finite mu)
-    motor_model: str = "ideal"       # "ideal": wheel speed = duty * w_max (with lag); "dc"
-    mu: float = math.inf             # tyre friction coefficient; inf = wheels never slip
+    motor_model: str = "ideal"  # "ideal": wheel speed = duty * w_max (with lag); "dc"
+    mu: float = math.inf  # tyre friction coefficient; inf = wheels never slip
     mass_kg: float = 0.0
-    yaw_gyration_m: float = 0.0      # radius of gyration about M: I = m k^2
+    yaw_gyration_m: float = 0.0  # radius of gyration about M: I = m k^2
     wheel_inertia_kg_m2: float = 0.0  # per wheel: wheel + rotor through the gearbox
-    stall_torque_nm: float = 0.0     # at the wheel, full duty
+    stall_torque_nm: float = 0.0  # at the wheel, full duty
     stall_current_a: float = 0.0
     no_load_current_a: float = 0.0
     current_limit_a: float = 0.0
     # what carries the rest of the weight (docs/model.md, "Normal loads")
-    com_height_m: float = 0.0        # M above the ground: load transfer; 0 = none
-    support: str = "none"            # "none": the wheels carry the whole weight; "skid"; "caster"
+    com_height_m: float = 0.0  # M above the ground: load transfer; 0 = none
+    support: str = "none"  # "none": the wheels carry the whole weight; "skid"; "caster"
     support_ahead_of_axle_m: float = 0.0
-    skid_mu: float = 0.0             # the skid's sliding friction; 0 for a caster
+    skid_mu: float = 0.0  # the skid's sliding friction; 0 for a caster
 
     @property
     def max_wheel_speed_rad_s(self) -> float:
@@ -94,7 +95,7 @@ class RobotProfile:
 
     @property
     def yaw_inertia_kg_m2(self) -> float:
-        return self.mass_kg * self.yaw_gyration_m ** 2
+        return self.mass_kg * self.yaw_gyration_m**2
 
     @property
     def array_half_span_m(self) -> float:
@@ -165,9 +166,12 @@ def parse_profile(data: dict, path: str | Path) -> RobotProfile:
         sensor_count=sensors.integer("count", low=1, high=32),
         sensor_pitch_m=sensors.number("pitch_mm", low=0, low_open=True, high=100.0) * mm,
         sensors_ahead_of_axle_m=array_ahead_cm * cm,
-        marker_sensors_ahead_of_axle_m=sensors.number("marker_ahead_of_axle_cm", array_ahead_cm,
-                                                      low=0, high=100.0) * cm,
-        marker_sensor_offset_m=sensors.number("marker_offset_mm", low=0, low_open=True, high=1000.0) * mm,
+        marker_sensors_ahead_of_axle_m=sensors.number(
+            "marker_ahead_of_axle_cm", array_ahead_cm, low=0, high=100.0
+        )
+        * cm,
+        marker_sensor_offset_m=sensors.number("marker_offset_mm", low=0, low_open=True, high=1000.0)
+        * mm,
         ts_s=timing.number("ts_ms", 10.0, low=0.1, high=1000.0) * ms,
         wheel_slip=noise.number("wheel_slip", 0.0, low=0, high=1),
         sensor_flip=noise.number("sensor_flip", 0.0, low=0, high=0.5),
@@ -177,10 +181,10 @@ def parse_profile(data: dict, path: str | Path) -> RobotProfile:
         mu=mu,
         mass_kg=body.number("mass_g", needed, **positive, high=20_000.0) / 1000.0,
         yaw_gyration_m=body.number("yaw_gyration_cm", needed, **size_cm) * cm,
-        wheel_inertia_kg_m2=motors.number("wheel_inertia_g_cm2", for_dc, **positive,
-                                          high=100_000.0) * 1e-7,
-        stall_torque_nm=motors.number("stall_torque_mnm", for_dc, **positive,
-                                      high=100_000.0) / 1000.0,
+        wheel_inertia_kg_m2=motors.number("wheel_inertia_g_cm2", for_dc, **positive, high=100_000.0)
+        * 1e-7,
+        stall_torque_nm=motors.number("stall_torque_mnm", for_dc, **positive, high=100_000.0)
+        / 1000.0,
         stall_current_a=stall_current,
         no_load_current_a=motors.number("no_load_current_a", for_dc, low=0, high=100.0),
         current_limit_a=motors.number("current_limit_a", stall_current, **positive, high=100.0),
@@ -190,36 +194,50 @@ def parse_profile(data: dict, path: str | Path) -> RobotProfile:
         skid_mu=skid_mu,
     )
     if kind == "caster" and support.has("mu"):
-        raise ConfigError(f"{path}: field 'support.mu': expected none with kind = \"caster\""
-                          f" (a caster rolls; only a skid slides)")
+        raise ConfigError(
+            f"{path}: field 'support.mu': expected none with kind = \"caster\""
+            f" (a caster rolls; only a skid slides)"
+        )
     for section in (body, motors, sensors, tyres, timing, noise, support, doc):
         section.finish()
     if profile.sensors_ahead_of_axle_m <= profile.com_ahead_of_axle_m:
-        raise ConfigError(f"{path}: field 'sensors.ahead_of_axle_cm': expected a value greater"
-                          f" than body.com_ahead_of_axle_cm (the array must be ahead of the"
-                          f" centre of mass, where the error angle is measured)")
+        raise ConfigError(
+            f"{path}: field 'sensors.ahead_of_axle_cm': expected a value greater"
+            f" than body.com_ahead_of_axle_cm (the array must be ahead of the"
+            f" centre of mass, where the error angle is measured)"
+        )
     if kind != "none" and profile.support_ahead_of_axle_m <= profile.com_ahead_of_axle_m:
-        raise ConfigError(f"{path}: field 'support.ahead_of_axle_cm': expected a value greater"
-                          f" than body.com_ahead_of_axle_cm (the wheels and the support must"
-                          f" have the centre of mass between them, or the robot tips over)")
+        raise ConfigError(
+            f"{path}: field 'support.ahead_of_axle_cm': expected a value greater"
+            f" than body.com_ahead_of_axle_cm (the wheels and the support must"
+            f" have the centre of mass between them, or the robot tips over)"
+        )
     if profile.max_speed_m_s > MAX_SPEED_M_S:
-        raise ConfigError(f"{path}: field 'motors.max_rpm': expected a top speed of at most"
-                          f" {MAX_SPEED_M_S:g} m/s, but {profile.max_rpm:g} rpm on"
-                          f" {profile.wheel_radius_m * 100:g} cm wheels is"
-                          f" {profile.max_speed_m_s:.1f} m/s")
+        raise ConfigError(
+            f"{path}: field 'motors.max_rpm': expected a top speed of at most"
+            f" {MAX_SPEED_M_S:g} m/s, but {profile.max_rpm:g} rpm on"
+            f" {profile.wheel_radius_m * 100:g} cm wheels is"
+            f" {profile.max_speed_m_s:.1f} m/s"
+        )
     # Marker sensors may sit inside the array's span: Robotrace markers are 40-80 mm
     # from the line (docs/tracks.md), and line and marker sensors see only their own
     # kind, so they need not be outside the line sensors; only clear of the line.
     if profile.marker_sensor_offset_m <= MARKER_SENSOR_MIN_M:
-        raise ConfigError(f"{path}: field 'sensors.marker_offset_mm': expected more than"
-                          f" {MARKER_SENSOR_MIN_M * 1000:g} mm, so that marker sensors sit beside"
-                          f" the 19 mm line")
+        raise ConfigError(
+            f"{path}: field 'sensors.marker_offset_mm': expected more than"
+            f" {MARKER_SENSOR_MIN_M * 1000:g} mm, so that marker sensors sit beside"
+            f" the 19 mm line"
+        )
     if dc and profile.motor_lag_s > 0:
-        raise ConfigError(f"{path}: field 'motors.lag_ms': expected 0 with model = \"dc\""
-                          f" (the DC motor's lag comes from its torque and the robot's inertia)")
+        raise ConfigError(
+            f"{path}: field 'motors.lag_ms': expected 0 with model = \"dc\""
+            f" (the DC motor's lag comes from its torque and the robot's inertia)"
+        )
     if dc and profile.no_load_current_a >= profile.stall_current_a:
-        raise ConfigError(f"{path}: field 'motors.no_load_current_a': expected less than"
-                          f" motors.stall_current_a ({profile.stall_current_a:g} A)")
+        raise ConfigError(
+            f"{path}: field 'motors.no_load_current_a': expected less than"
+            f" motors.stall_current_a ({profile.stall_current_a:g} A)"
+        )
     return profile
 
 

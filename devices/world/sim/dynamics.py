@@ -27,13 +27,14 @@ length h:
 docs/model.md derives it. All functions are scalar and compiled, called from
 physics.step_robot for one robot, except motor_coefficients (set-up).
 """
+
 from __future__ import annotations
 
 import math
 
 from numba import njit
 
-SERIES_LIMIT = 0.1          # half-turns below this (rad) take the series in half_turn
+SERIES_LIMIT = 0.1  # half-turns below this (rad) take the series in half_turn
 
 
 def motor_coefficients(inertia: float, damping: float, h: float) -> tuple[float, float]:
@@ -49,9 +50,19 @@ def motor_coefficients(inertia: float, damping: float, h: float) -> tuple[float,
 
 
 @njit(cache=True, inline="always")
-def motor_free(dc: int, w: float, duty: float, stall_torque: float, emf_per_w: float,
-               current_cap: float, free_decay: float, free_mobility: float,
-               capped_decay: float, capped_mobility: float, h: float):
+def motor_free(
+    dc: int,
+    w: float,
+    duty: float,
+    stall_torque: float,
+    emf_per_w: float,
+    current_cap: float,
+    free_decay: float,
+    free_mobility: float,
+    capped_decay: float,
+    capped_mobility: float,
+    h: float,
+):
     """A wheel's speed after h under its motor alone, and 1 / its effective inertia.
 
     The DC motor, in fractions of its stall current: i / i_s = duty - emf_per_w w
@@ -79,9 +90,11 @@ def _solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, r0, r1, r2):
     c01 = a12 * a20 - a10 * a22
     c02 = a10 * a21 - a11 * a20
     inv = 1.0 / (a00 * c00 + a01 * c01 + a02 * c02)
-    return ((c00 * r0 + (a02 * a21 - a01 * a22) * r1 + (a01 * a12 - a02 * a11) * r2) * inv,
-            (c01 * r0 + (a00 * a22 - a02 * a20) * r1 + (a02 * a10 - a00 * a12) * r2) * inv,
-            (c02 * r0 + (a01 * a20 - a00 * a21) * r1 + (a00 * a11 - a01 * a10) * r2) * inv)
+    return (
+        (c00 * r0 + (a02 * a21 - a01 * a22) * r1 + (a01 * a12 - a02 * a11) * r2) * inv,
+        (c01 * r0 + (a00 * a22 - a02 * a20) * r1 + (a02 * a10 - a00 * a12) * r2) * inv,
+        (c02 * r0 + (a01 * a20 - a00 * a21) * r1 + (a00 * a11 - a01 * a10) * r2) * inv,
+    )
 
 
 @njit(cache=True, inline="always")
@@ -158,10 +171,11 @@ def contact_impulses(c_lat, c_l, c_r, ch, sh, im, ii, d, ha, jl, jr, cap_l, cap_
     along = im * ch + ii * ha * ha
     across = im * ch - ii * ha * ha
     l_l, r_r = along + jl, along + jr
-    p_lat, p_l, p_r = _solve3(lat_lat, lat_l, lat_r, l_lat, l_l, across, r_lat, across, r_r,
-                              -c_lat, -c_l, -c_r)
+    p_lat, p_l, p_r = _solve3(
+        lat_lat, lat_l, lat_r, l_lat, l_l, across, r_lat, across, r_r, -c_lat, -c_l, -c_r
+    )
     xl, yl, xr, yr = share_l * p_lat, p_l, (1.0 - share_l) * p_lat, p_r
-    slide_l = xl * xl + yl * yl > cap_l * cap_l        # squares: no root while both grip
+    slide_l = xl * xl + yl * yl > cap_l * cap_l  # squares: no root while both grip
     slide_r = xr * xr + yr * yr > cap_r * cap_r
     if slide_l and slide_r:
         xl, yl = _onto_circle(xl, yl, cap_l)
@@ -169,13 +183,25 @@ def contact_impulses(c_lat, c_l, c_r, ch, sh, im, ii, d, ha, jl, jr, cap_l, cap_
     elif slide_l:
         xl, yl = _onto_circle(xl, yl, cap_l)
         # the right wheel grips alone: both of its constraints, given the left's impulse
-        xr, yr = _solve2(lat_lat, lat_r, r_lat, r_r, -(c_lat + lat_lat * xl + lat_l * yl),
-                         -(c_r + r_lat * xl + across * yl))
+        xr, yr = _solve2(
+            lat_lat,
+            lat_r,
+            r_lat,
+            r_r,
+            -(c_lat + lat_lat * xl + lat_l * yl),
+            -(c_r + r_lat * xl + across * yl),
+        )
         xr, yr = _onto_circle(xr, yr, cap_r)
     elif slide_r:
         xr, yr = _onto_circle(xr, yr, cap_r)
-        xl, yl = _solve2(lat_lat, lat_l, l_lat, l_l, -(c_lat + lat_lat * xr + lat_r * yr),
-                         -(c_l + l_lat * xr + across * yr))
+        xl, yl = _solve2(
+            lat_lat,
+            lat_l,
+            l_lat,
+            l_l,
+            -(c_lat + lat_lat * xr + lat_r * yr),
+            -(c_l + l_lat * xr + across * yr),
+        )
         xl, yl = _onto_circle(xl, yl, cap_l)
     return xl, yl, xr, yr
 
@@ -196,8 +222,31 @@ def half_turn(phi: float):
 
 
 @njit(cache=True, inline="always")
-def body_step(x, y, delta, vx_w, vy_w, om, wl, wr, ax, ay, dl, dr, grip_l, grip_r, ts, substeps,
-              r, d, track, im, ii, motor, ground):
+def body_step(
+    x,
+    y,
+    delta,
+    vx_w,
+    vy_w,
+    om,
+    wl,
+    wr,
+    ax,
+    ay,
+    dl,
+    dr,
+    grip_l,
+    grip_r,
+    ts,
+    substeps,
+    r,
+    d,
+    track,
+    im,
+    ii,
+    motor,
+    ground,
+):
     """One sampling period ts of the robot in `substeps` steps; returns the new
     (x, y, heading, world velocity of M, yaw rate, wheel speeds, M's
     acceleration at the last kick, in the body's axes halfway through its
@@ -221,8 +270,16 @@ def body_step(x, y, delta, vx_w, vy_w, om, wl, wr, ax, ay, dl, dr, grip_l, grip_
     forces they allow converge to their joint value by a factor of about
     (mu + mu_s) h_cg / d_s = 0.14 per kick).
     """
-    (dc, stall_torque, emf_per_w, current_cap, free_decay, free_mobility, capped_decay,
-     capped_mobility) = motor
+    (
+        dc,
+        stall_torque,
+        emf_per_w,
+        current_cap,
+        free_decay,
+        free_mobility,
+        capped_decay,
+        capped_mobility,
+    ) = motor
     tyre_mu, weight, support_load, pitch_transfer, roll_transfer, skid_mu, skid_ahead = ground
     h = ts / substeps
     half = 0.5 * h
@@ -230,16 +287,16 @@ def body_step(x, y, delta, vx_w, vy_w, om, wl, wr, ax, ay, dl, dr, grip_l, grip_
     ha = 0.5 * track
     rr = r * r
     c, sn = math.cos(delta), math.sin(delta)
-    vx = vx_w * c + vy_w * sn                  # robot frame: +x right, +y forward
+    vx = vx_w * c + vy_w * sn  # robot frame: +x right, +y forward
     vy = vy_w * c - vx_w * sn
-    qc, qs, qsinc = half_turn(om * half)       # of a quarter of this substep's turn
+    qc, qs, qsinc = half_turn(om * half)  # of a quarter of this substep's turn
     for _ in range(substeps):
         # drift h/2: turn theta = om h / 2 along the arc
         mc, ms = c * qc - sn * qs, sn * qc + c * qs
         x += half * qsinc * (vx * mc - vy * ms)
         y += half * qsinc * (vx * ms + vy * mc)
-        ct, st = 1.0 - 2.0 * qs * qs, 2.0 * qs * qc        # cos, sin of theta
-        kc, ks = c * ct - sn * st, sn * ct + c * st       # the heading at the kick
+        ct, st = 1.0 - 2.0 * qs * qs, 2.0 * qs * qc  # cos, sin of theta
+        kc, ks = c * ct - sn * st, sn * ct + c * st  # the heading at the kick
         delta += om * half
         # the skid's friction, from the body velocity held through the drift
         # (constant in the body, as the wheels' forces are: along the same axes)
@@ -248,25 +305,57 @@ def body_step(x, y, delta, vx_w, vy_w, om, wl, wr, ax, ay, dl, dr, grip_l, grip_
         # kick: the velocity in the robot's axes now, turned back by 2 theta
         c2, s2 = 1.0 - 2.0 * st * st, 2.0 * st * ct
         vx, vy = c2 * vx + s2 * vy, c2 * vy - s2 * vx
-        wl, jl = motor_free(dc, wl, dl, stall_torque, emf_per_w, current_cap, free_decay,
-                            free_mobility, capped_decay, capped_mobility, h)
-        wr, jr = motor_free(dc, wr, dr, stall_torque, emf_per_w, current_cap, free_decay,
-                            free_mobility, capped_decay, capped_mobility, h)
+        wl, jl = motor_free(
+            dc,
+            wl,
+            dl,
+            stall_torque,
+            emf_per_w,
+            current_cap,
+            free_decay,
+            free_mobility,
+            capped_decay,
+            capped_mobility,
+            h,
+        )
+        wr, jr = motor_free(
+            dc,
+            wr,
+            dr,
+            stall_torque,
+            emf_per_w,
+            current_cap,
+            free_decay,
+            free_mobility,
+            capped_decay,
+            capped_mobility,
+            h,
+        )
         # the wheels' slips once the skid's impulse has acted (at skid_ahead of M)
-        sx, sy = ct * bx + st * by, ct * by - st * bx        # in the axes now
+        sx, sy = ct * bx + st * by, ct * by - st * bx  # in the axes now
         yaw = skid_ahead * bx * ii
         share_l = n_l / (n_l + n_r) if n_l + n_r > 0.0 else 0.5
-        xl, yl, xr, yr = contact_impulses(vx + om * d + sx * im - yaw * d,
-                                          vy - om * ha - r * wl + sy * im + yaw * ha,
-                                          vy + om * ha - r * wr + sy * im - yaw * ha,
-                                          ct, st, im, ii, d, ha, rr * jl, rr * jr,
-                                          _cap(mu_h, n_l, grip_l), _cap(mu_h, n_r, grip_r),
-                                          share_l)
-        px, py = xl + xr + bx, yl + yr + by    # along the axes a turn theta back
+        xl, yl, xr, yr = contact_impulses(
+            vx + om * d + sx * im - yaw * d,
+            vy - om * ha - r * wl + sy * im + yaw * ha,
+            vy + om * ha - r * wr + sy * im - yaw * ha,
+            ct,
+            st,
+            im,
+            ii,
+            d,
+            ha,
+            rr * jl,
+            rr * jr,
+            _cap(mu_h, n_l, grip_l),
+            _cap(mu_h, n_r, grip_r),
+            share_l,
+        )
+        px, py = xl + xr + bx, yl + yr + by  # along the axes a turn theta back
         vx += (ct * px + st * py) * im
         vy += (ct * py - st * px) * im
         om += (d * (xl + xr) + ha * (yr - yl)) * ii - yaw
-        ax, ay = px * im_h, py * im_h          # M's acceleration, in the body's axes mid-turn
+        ax, ay = px * im_h, py * im_h  # M's acceleration, in the body's axes mid-turn
         wl -= r * yl * jl
         wr -= r * yr * jr
         # drift h/2 with the new velocities

@@ -9,6 +9,7 @@ The models are scalar functions compiled with numba, so that the batched
 simulator, the trainer and the one-robot device all run the same code;
 `exact_step` and `paper_step` apply them element-wise to numpy arrays.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,9 +24,9 @@ MODEL_IDS = {"exact": EXACT, "paper": PAPER}
 
 @dataclass(frozen=True)
 class Geometry:
-    track_m: float          # a: distance between the wheels' contact points
-    com_ahead_m: float      # d: centre of mass ahead of the axle
-    wheel_radius_m: float   # r
+    track_m: float  # a: distance between the wheels' contact points
+    com_ahead_m: float  # d: centre of mass ahead of the axle
+    wheel_radius_m: float  # r
 
 
 @njit(cache=True, inline="always")
@@ -74,13 +75,13 @@ def paper_motion(x, y, delta, w_left, w_right, a, d, r, ts):
     # eqs (5)-(6) and (16): the faster wheel's residual pivots about the slower wheel
     residual = fast - _sign(fast) * slow
     phi = residual * (r / a) * ts * (1.0 if right_faster else -1.0)
-    side = -1.0 if right_faster else 1.0          # pivot wheel: -1 left, +1 right
+    side = -1.0 if right_faster else 1.0  # pivot wheel: -1 left, +1 right
     alpha = -side * phi
     # eqs (7)-(11) with c the distance from a wheel to M (docs/model.md)
     c = math.hypot(a / 2, d)
     gamma = math.atan2(2 * d, a)
     big_g = math.sqrt(max((a / 2) ** 2 + c * c - a * c * math.cos(gamma + alpha), 0.0))
-    x_rot = side * big_g * math.sin(alpha)        # robot frame, +x to the right
+    x_rot = side * big_g * math.sin(alpha)  # robot frame, +x to the right
     y_rot = big_g * math.cos(alpha) - d
     # eq (12): into the world frame at the old heading; eqs (13)-(15), (19)-(21)
     sin_d, cos_d = math.sin(delta), math.cos(delta)
@@ -103,7 +104,9 @@ def _apply(model, x, y, delta, wl, wr, a, d, r, ts, ox, oy, od):
 
 
 def _elementwise(model: int, x, y, delta, w_left, w_right, g: Geometry, ts: float):
-    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x, y, delta, w_left, w_right)))
+    arrays = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (x, y, delta, w_left, w_right))
+    )
     shape = arrays[0].shape
     flat = [np.ascontiguousarray(v).ravel() for v in arrays]
     out = [np.empty(flat[0].size) for _ in range(3)]

@@ -35,6 +35,7 @@ ones, is `per_step` or inlined.
 Should a numba drop the option, `per_step` is plain `njit(cache=True)`:
 slower, never wrong.
 """
+
 from __future__ import annotations
 
 from numba import njit
@@ -53,8 +54,9 @@ class ReturnsAnArray(TypeError):
 
 
 def _holds_an_array(t) -> bool:
-    return isinstance(t, types.Buffer) or (isinstance(t, types.BaseTuple)
-                                           and any(_holds_an_array(m) for m in t.types))
+    return isinstance(t, types.Buffer) or (
+        isinstance(t, types.BaseTuple) and any(_holds_an_array(m) for m in t.types)
+    )
 
 
 def per_step(func=None, **options):
@@ -62,17 +64,22 @@ def per_step(func=None, **options):
     allocates no array and returns none (see the module's rules). Each
     signature is checked as numba compiles it: one that returns an array
     fails the compile (ReturnsAnArray)."""
+
     def decorate(f):
         kernel = njit(cache=True, **_NO_COUNTS, **options)(f)
         add = kernel.add_overload
 
         def checked(cres):
             if _holds_an_array(cres.signature.return_type):
-                raise ReturnsAnArray(f"{f.__module__}.{f.__qualname__} returns"
-                                     f" {cres.signature.return_type}: a per_step function"
-                                     f" returns no array (devices/world/sim/per_step.py)")
+                raise ReturnsAnArray(
+                    f"{f.__module__}.{f.__qualname__} returns"
+                    f" {cres.signature.return_type}: a per_step function"
+                    f" returns no array (devices/world/sim/per_step.py)"
+                )
             add(cres)
-        kernel.add_overload = checked          # every compile and cache load comes through it
+
+        kernel.add_overload = checked  # every compile and cache load comes through it
         KERNELS.append(kernel)
         return kernel
+
     return decorate if func is None else decorate(func)

@@ -5,6 +5,7 @@ in arrays owned by `BatchSim`. The trainer's kernel calls `place_robot`,
 `step_robot` and `read_robot` directly, so batched training and the devices
 share this code.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,25 +26,27 @@ class SimParams(NamedTuple):
     com_ahead_m: float
     wheel_radius_m: float
     ts: float
-    w_max: float              # wheel speed at full duty, rad/s
-    lag_gain: float           # 1 - exp(-Ts / tau); 1 for an ideal motor
+    w_max: float  # wheel speed at full duty, rad/s
+    lag_gain: float  # 1 - exp(-Ts / tau); 1 for an ideal motor
     slip: float
     flip: float
-    ahead: float              # array ahead of M
-    marker_ahead: float       # marker sensors ahead of M
-    lateral: np.ndarray       # (count + 2,) sensors then the two marker sensors, + left
+    ahead: float  # array ahead of M
+    marker_ahead: float  # marker sensors ahead of M
+    lateral: np.ndarray  # (count + 2,) sensors then the two marker sensors, + left
     count: int
-    line_bits: np.ndarray     # the raster's bit-planes (tracks/raster.py BitPlanes): (rows, cols / 8) uint8
+    line_bits: (
+        np.ndarray
+    )  # the raster's bit-planes (tracks/raster.py BitPlanes): (rows, cols / 8) uint8
     marker_bits: np.ndarray
     cols: int
     x0: float
     y0: float
     cell: float
-    centre_xy: np.ndarray     # (2, K, 2): forward and reverse centrelines
+    centre_xy: np.ndarray  # (2, K, 2): forward and reverse centrelines
     centre_tangent: np.ndarray  # (2, K, 2): the unit tangent at each of their samples
-    period: int               # closed loop: K - 1; open track: 0
-    window: int               # centreline samples searched each side per step
-    spacing: float            # between centreline samples, m
+    period: int  # closed loop: K - 1; open track: 0
+    window: int  # centreline samples searched each side per step
+    spacing: float  # between centreline samples, m
     start_x: float
     start_y: float
     start_heading: float
@@ -53,29 +56,29 @@ class SimParams(NamedTuple):
     rstart_heading: float
     rstart_index: int
     # the duty's path to the motors (both models)
-    dead_band: float          # |duty| below this drives nothing
-    gain_left: float          # 1 + mismatch / 2
-    gain_right: float         # 1 - mismatch / 2
+    dead_band: float  # |duty| below this drives nothing
+    gain_left: float  # 1 + mismatch / 2
+    gain_right: float  # 1 - mismatch / 2
     # rigid-body dynamics (devices/world/sim/dynamics.py); dynamic = 0 keeps the kinematics
     dynamic: int
-    dc: int                   # 1: DC motors; 0: ideal speed sources
+    dc: int  # 1: DC motors; 0: ideal speed sources
     substeps: int
     inv_mass: float
-    inv_inertia: float        # 1 / yaw inertia about M
-    tyre_mu: float            # the tyres' friction (inf: rigid wheels, no tyre model)
-    weight: float             # m g
-    support_load: float       # m g d / d_s, on the front support at rest (0: none)
-    pitch_transfer: float     # m h / d_s: support load moved to the wheels per m/s^2 forward
-    roll_transfer: float      # m h / a: right wheel's load moved to the left per m/s^2 rightward
-    skid_mu: float            # the skid's sliding friction (0: a caster, or no support)
-    skid_ahead: float         # the support's contact ahead of M
-    stall_torque: float       # at the wheel, full duty
-    emf_per_w: float          # (1 - i_0 / i_s) / w0: the current's fall per rad/s, in i_s
-    current_cap: float        # i_limit / i_s
+    inv_inertia: float  # 1 / yaw inertia about M
+    tyre_mu: float  # the tyres' friction (inf: rigid wheels, no tyre model)
+    weight: float  # m g
+    support_load: float  # m g d / d_s, on the front support at rest (0: none)
+    pitch_transfer: float  # m h / d_s: support load moved to the wheels per m/s^2 forward
+    roll_transfer: float  # m h / a: right wheel's load moved to the left per m/s^2 rightward
+    skid_mu: float  # the skid's sliding friction (0: a caster, or no support)
+    skid_ahead: float  # the support's contact ahead of M
+    stall_torque: float  # at the wheel, full duty
+    emf_per_w: float  # (1 - i_0 / i_s) / w0: the current's fall per rad/s, in i_s
+    current_cap: float  # i_limit / i_s
     # a wheel's (decay, mobility) over one substep, dynamics.motor_coefficients:
-    free_decay: float         # below the current cap (damping tau_s / w0)
+    free_decay: float  # below the current cap (damping tau_s / w0)
     free_mobility: float
-    capped_decay: float       # at the cap (damping: the no-load loss)
+    capped_decay: float  # at the cap (damping: the no-load loss)
     capped_mobility: float
 
 
@@ -86,25 +89,35 @@ class SimState(NamedTuple):
     w_left: np.ndarray
     w_right: np.ndarray
     t: np.ndarray
-    reverse: np.ndarray       # int8: 1 drives the track reversed
-    index: np.ndarray         # int64: unwrapped centreline sample nearest the array's centre
-    progress: np.ndarray      # the array centre's arc length, unwrapped: index and the rest
-    off_track: np.ndarray     # distance of the array's centre from the line there
-    rng: np.ndarray           # uint64 per-robot stream
-    vx: np.ndarray            # world velocity of M (dynamics only)
+    reverse: np.ndarray  # int8: 1 drives the track reversed
+    index: np.ndarray  # int64: unwrapped centreline sample nearest the array's centre
+    progress: np.ndarray  # the array centre's arc length, unwrapped: index and the rest
+    off_track: np.ndarray  # distance of the array's centre from the line there
+    rng: np.ndarray  # uint64 per-robot stream
+    vx: np.ndarray  # world velocity of M (dynamics only)
     vy: np.ndarray
-    omega: np.ndarray         # yaw rate (dynamics only)
-    ax: np.ndarray            # M's acceleration at the last kick, robot axes (dynamics only):
-    ay: np.ndarray            # + right and + forward; it sets the load transfer
+    omega: np.ndarray  # yaw rate (dynamics only)
+    ax: np.ndarray  # M's acceleration at the last kick, robot axes (dynamics only):
+    ay: np.ndarray  # + right and + forward; it sets the load transfer
 
 
 @per_step
 def place_robot(p: SimParams, s: SimState, i: int, reverse: int) -> None:
     """Put robot i at rest on the start line, driving forward (0) or reversed (1)."""
     if reverse:
-        s.x[i], s.y[i], s.heading[i], s.index[i] = p.rstart_x, p.rstart_y, p.rstart_heading, p.rstart_index
+        s.x[i], s.y[i], s.heading[i], s.index[i] = (
+            p.rstart_x,
+            p.rstart_y,
+            p.rstart_heading,
+            p.rstart_index,
+        )
     else:
-        s.x[i], s.y[i], s.heading[i], s.index[i] = p.start_x, p.start_y, p.start_heading, p.start_index
+        s.x[i], s.y[i], s.heading[i], s.index[i] = (
+            p.start_x,
+            p.start_y,
+            p.start_heading,
+            p.start_index,
+        )
     s.reverse[i] = reverse
     s.w_left[i] = 0.0
     s.w_right[i] = 0.0
@@ -141,8 +154,18 @@ def step_robot(p: SimParams, s: SimState, i: int, duty_left: float, duty_right: 
         if p.slip > 0:
             wl *= min(max(1.0 - abs(normal(s.rng, i) * p.slip), 0.0), 1.0)
             wr *= min(max(1.0 - abs(normal(s.rng, i) * p.slip), 0.0), 1.0)
-        s.x[i], s.y[i], s.heading[i] = motion(p.model, s.x[i], s.y[i], s.heading[i], wl, wr,
-                                              p.track_m, p.com_ahead_m, p.wheel_radius_m, p.ts)
+        s.x[i], s.y[i], s.heading[i] = motion(
+            p.model,
+            s.x[i],
+            s.y[i],
+            s.heading[i],
+            wl,
+            wr,
+            p.track_m,
+            p.com_ahead_m,
+            p.wheel_radius_m,
+            p.ts,
+        )
     s.t[i] += p.ts
     track_progress(p, s, i)
 
@@ -151,23 +174,66 @@ def step_robot(p: SimParams, s: SimState, i: int, duty_left: float, duty_right: 
 def _dynamics(p: SimParams, s: SimState, i: int, dl: float, dr: float) -> None:
     """One period of rigid-body motion (devices/world/sim/dynamics.py)."""
     grip_l = grip_r = 1.0
-    if p.slip > 0:            # the grip of each wheel varies per sample (dust, seams)
+    if p.slip > 0:  # the grip of each wheel varies per sample (dust, seams)
         # 1 - |n| slip, clipped, for each wheel: the two normals of one
         # Box-Muller pair, which are independent (one logarithm for both)
         radius = p.slip * math.sqrt(-2.0 * math.log(1.0 - uniform(s.rng, i)))
         angle = 2.0 * math.pi * uniform(s.rng, i)
         grip_l = max(1.0 - radius * abs(math.cos(angle)), 0.0)
         grip_r = max(1.0 - radius * abs(math.sin(angle)), 0.0)
-    (s.x[i], s.y[i], s.heading[i], s.vx[i], s.vy[i], s.omega[i], s.w_left[i], s.w_right[i],
-     s.ax[i], s.ay[i]) = body_step(s.x[i], s.y[i], s.heading[i], s.vx[i], s.vy[i], s.omega[i],
-                                   s.w_left[i], s.w_right[i], s.ax[i], s.ay[i], dl, dr, grip_l,
-                                   grip_r, p.ts, p.substeps, p.wheel_radius_m, p.com_ahead_m,
-                                   p.track_m, p.inv_mass, p.inv_inertia,
-                                   (p.dc, p.stall_torque, p.emf_per_w, p.current_cap,
-                                    p.free_decay, p.free_mobility, p.capped_decay,
-                                    p.capped_mobility),
-                                   (p.tyre_mu, p.weight, p.support_load, p.pitch_transfer,
-                                    p.roll_transfer, p.skid_mu, p.skid_ahead))
+    (
+        s.x[i],
+        s.y[i],
+        s.heading[i],
+        s.vx[i],
+        s.vy[i],
+        s.omega[i],
+        s.w_left[i],
+        s.w_right[i],
+        s.ax[i],
+        s.ay[i],
+    ) = body_step(
+        s.x[i],
+        s.y[i],
+        s.heading[i],
+        s.vx[i],
+        s.vy[i],
+        s.omega[i],
+        s.w_left[i],
+        s.w_right[i],
+        s.ax[i],
+        s.ay[i],
+        dl,
+        dr,
+        grip_l,
+        grip_r,
+        p.ts,
+        p.substeps,
+        p.wheel_radius_m,
+        p.com_ahead_m,
+        p.track_m,
+        p.inv_mass,
+        p.inv_inertia,
+        (
+            p.dc,
+            p.stall_torque,
+            p.emf_per_w,
+            p.current_cap,
+            p.free_decay,
+            p.free_mobility,
+            p.capped_decay,
+            p.capped_mobility,
+        ),
+        (
+            p.tyre_mu,
+            p.weight,
+            p.support_load,
+            p.pitch_transfer,
+            p.roll_transfer,
+            p.skid_mu,
+            p.skid_ahead,
+        ),
+    )
 
 
 @njit(cache=True, inline="always")
@@ -182,10 +248,10 @@ def track_progress(p: SimParams, s: SimState, i: int) -> None:
     k_max = p.centre_xy.shape[1] - 1
     ax = s.x[i] - p.ahead * math.sin(s.heading[i])
     ay = s.y[i] + p.ahead * math.cos(s.heading[i])
-    r = s.reverse[i]         # indexed, not sliced: a view's reference count costs more than the search
+    r = s.reverse[i]  # indexed, not sliced: a view's reference count costs more than the search
     first = s.index[i] - p.window
     best, best_d2 = s.index[i], 1e300
-    if p.period > 0:                       # a loop: the samples wrap, the index does not
+    if p.period > 0:  # a loop: the samples wrap, the index does not
         w = first % p.period
         for k in range(first, first + 2 * p.window + 1):
             dx, dy = p.centre_xy[r, w, 0] - ax, p.centre_xy[r, w, 1] - ay
@@ -195,7 +261,7 @@ def track_progress(p: SimParams, s: SimState, i: int) -> None:
             w += 1
             if w == p.period:
                 w = 0
-    else:                                  # open track: the ends are where they are
+    else:  # open track: the ends are where they are
         for k in range(max(first, 0), min(first + 2 * p.window, k_max) + 1):
             dx, dy = p.centre_xy[r, k, 0] - ax, p.centre_xy[r, k, 1] - ay
             d2 = dx * dx + dy * dy
@@ -210,8 +276,9 @@ def track_progress(p: SimParams, s: SimState, i: int) -> None:
     # the sample's arc angle: an array 3 cm off the line would pass a 10 cm
     # corner's end 0.4 mm early.
     wb = best % p.period if p.period > 0 else best
-    along = ((ax - p.centre_xy[r, wb, 0]) * p.centre_tangent[r, wb, 0]
-             + (ay - p.centre_xy[r, wb, 1]) * p.centre_tangent[r, wb, 1])
+    along = (ax - p.centre_xy[r, wb, 0]) * p.centre_tangent[r, wb, 0] + (
+        ay - p.centre_xy[r, wb, 1]
+    ) * p.centre_tangent[r, wb, 1]
     inside = 0 < best < k_max or p.period > 0
     if inside or (best == 0 and along > 0) or (best == k_max and along < 0):
         along = min(max(along, -0.5 * p.spacing), 0.5 * p.spacing)
@@ -226,9 +293,9 @@ def read_robot(p: SimParams, s: SimState, i: int, sensors: np.ndarray, markers: 
     cx, cy = s.x[i] + p.ahead * hx, s.y[i] + p.ahead * hy
     rows = p.line_bits.shape[0]
     for j in range(p.lateral.size):
-        if j == p.count:                     # the marker sensors' row
+        if j == p.count:  # the marker sensors' row
             cx, cy = s.x[i] + p.marker_ahead * hx, s.y[i] + p.marker_ahead * hy
-        px = cx - hy * p.lateral[j]          # the left unit vector is (-hy, hx)
+        px = cx - hy * p.lateral[j]  # the left unit vector is (-hy, hx)
         py = cy + hx * p.lateral[j]
         col = int(math.floor((px - p.x0) / p.cell))
         row = int(math.floor((py - p.y0) / p.cell))
@@ -239,12 +306,20 @@ def read_robot(p: SimParams, s: SimState, i: int, sensors: np.ndarray, markers: 
                 on = not on
             sensors[i, j] = on
         else:
-            markers[i, j - p.count] = inside and (p.marker_bits[row, col >> 3] >> (col & 7)) & 1 != 0
+            markers[i, j - p.count] = (
+                inside and (p.marker_bits[row, col >> 3] >> (col & 7)) & 1 != 0
+            )
 
 
 @per_step
-def step_all(p: SimParams, s: SimState, duty_left: np.ndarray, duty_right: np.ndarray,
-             sensors: np.ndarray, markers: np.ndarray) -> None:
+def step_all(
+    p: SimParams,
+    s: SimState,
+    duty_left: np.ndarray,
+    duty_right: np.ndarray,
+    sensors: np.ndarray,
+    markers: np.ndarray,
+) -> None:
     for i in range(s.x.size):
         step_robot(p, s, i, duty_left[i], duty_right[i])
         read_robot(p, s, i, sensors, markers)

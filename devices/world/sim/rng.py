@@ -3,6 +3,7 @@
 Each robot owns one 64-bit state, so a robot's noise does not depend on how
 many other robots share its batch, and a run is reproducible from its seed.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,7 +36,7 @@ def uniform(state: np.ndarray, i: int) -> float:
 @njit(cache=True, inline="always")
 def normal(state: np.ndarray, i: int) -> float:
     """Standard normal from stream i (Box-Muller)."""
-    u1 = 1.0 - uniform(state, i)          # (0, 1]
+    u1 = 1.0 - uniform(state, i)  # (0, 1]
     u2 = uniform(state, i)
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 

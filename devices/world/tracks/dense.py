@@ -1,4 +1,5 @@
 """The line sampled densely for the load-time checks, run-outs included."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

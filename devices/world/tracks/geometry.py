@@ -3,6 +3,7 @@
 Angles follow the paper: a heading delta is measured from the +y axis,
 counter-clockwise positive, so the forward unit vector is (-sin d, cos d).
 """
+
 from __future__ import annotations
 
 import math
@@ -11,7 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
-SAMPLE_SPACING_M = 0.005   # centreline sample spacing used for progress tracking
+SAMPLE_SPACING_M = 0.005  # centreline sample spacing used for progress tracking
 # an open course's line runs on straight this far beyond its start and goal
 # lines (rules 2-6/2-7: straight line before and after them), so that a robot
 # crossing the goal line is still on the line
@@ -37,8 +38,8 @@ class Pose:
 class Segment:
     """A straight (angle 0) or an arc (signed angle, positive turns left)."""
 
-    kind: str            # "straight" or "arc"
-    length_m: float      # arc length along the centreline
+    kind: str  # "straight" or "arc"
+    length_m: float  # arc length along the centreline
     radius_m: float = 0.0
     angle_rad: float = 0.0
 
@@ -51,17 +52,24 @@ class Segment:
         """Positions (K, 2) and headings (K,) at distances u along this segment."""
         if self.kind == "straight":
             hx, hy = heading_vector(start.heading)
-            return np.stack([start.x + u * hx, start.y + u * hy], 1), np.full(u.shape, start.heading)
+            return np.stack([start.x + u * hx, start.y + u * hy], 1), np.full(
+                u.shape, start.heading
+            )
         sign = math.copysign(1.0, self.angle_rad)
         lx, ly = left_vector(start.heading)
         cx, cy = start.x + sign * self.radius_m * lx, start.y + sign * self.radius_m * ly
         heading = start.heading + sign * u / self.radius_m
         # centre minus sign * radius * left(heading), with left = (-cos, -sin)
-        xy = np.stack([cx + sign * self.radius_m * np.cos(heading),
-                       cy + sign * self.radius_m * np.sin(heading)], 1)
+        xy = np.stack(
+            [
+                cx + sign * self.radius_m * np.cos(heading),
+                cy + sign * self.radius_m * np.sin(heading),
+            ],
+            1,
+        )
         return xy, heading
 
-    def reversed(self) -> "Segment":
+    def reversed(self) -> Segment:
         return Segment(self.kind, self.length_m, self.radius_m, -self.angle_rad)
 
 
@@ -69,9 +77,9 @@ class Segment:
 class Markers:
     """Side markers at segment boundaries (Robotrace style; docs/tracks.md)."""
 
-    offset_m: float = 0.060   # marker centre from the line centre
-    width_m: float = 0.040    # across the track: from 40 mm to 80 mm beside the line
-    length_m: float = 0.020   # along the track
+    offset_m: float = 0.060  # marker centre from the line centre
+    width_m: float = 0.040  # across the track: from 40 mm to 80 mm beside the line
+    length_m: float = 0.020  # along the track
 
 
 @dataclass(frozen=True)
@@ -83,20 +91,23 @@ class MarkerPlace:
     pose: Pose
     side: float
     boundary: int
-    kind: str            # "start", "goal" or "corner"
+    kind: str  # "start", "goal" or "corner"
 
     def centre(self, markers: Markers) -> tuple[float, float]:
         lx, ly = left_vector(self.pose.heading)
-        return (self.pose.x + self.side * markers.offset_m * lx,
-                self.pose.y + self.side * markers.offset_m * ly)
+        return (
+            self.pose.x + self.side * markers.offset_m * lx,
+            self.pose.y + self.side * markers.offset_m * ly,
+        )
 
     def describe(self, segment_count: int) -> str:
         if self.kind == "start":
             return "the start marker (at the start of segment[0])"
         if self.kind == "goal":
             return f"the goal marker (at the end of segment[{segment_count - 1}])"
-        return (f"the corner marker between segment[{self.boundary - 1}]"
-                f" and segment[{self.boundary}]")
+        return (
+            f"the corner marker between segment[{self.boundary - 1}] and segment[{self.boundary}]"
+        )
 
 
 @dataclass(frozen=True)
@@ -113,7 +124,7 @@ class Crossing:
     s_m: tuple[float, float]
     x_m: float
     y_m: float
-    angle_deg: float     # between the two legs, 0..90
+    angle_deg: float  # between the two legs, 0..90
 
 
 @dataclass(frozen=True)
@@ -166,7 +177,7 @@ class Track:
         if reverse:
             lengths.reverse()
         out = np.cumsum(lengths)
-        out[-1] = self.centreline(reverse).length_m   # the same float as the centreline's end
+        out[-1] = self.centreline(reverse).length_m  # the same float as the centreline's end
         return out
 
     def marker_places(self) -> list[MarkerPlace]:
@@ -195,11 +206,11 @@ class Track:
         ccw = self.turning_rad > 0
         return "cw" if ccw == reverse else "ccw"
 
-    def centreline(self, reverse: bool = False) -> "Centreline":
+    def centreline(self, reverse: bool = False) -> Centreline:
         return self._centrelines[1 if reverse else 0]
 
     @cached_property
-    def _centrelines(self) -> tuple["Centreline", "Centreline"]:
+    def _centrelines(self) -> tuple[Centreline, Centreline]:
         return _walk(self, False), _walk(self, True)
 
 
@@ -207,9 +218,9 @@ class Track:
 class Centreline:
     """Dense samples of the path as driven in one direction, from the start line."""
 
-    xy: np.ndarray           # (K, 2)
-    heading: np.ndarray      # (K,)
-    s: np.ndarray            # (K,) arc length from the start line
+    xy: np.ndarray  # (K, 2)
+    heading: np.ndarray  # (K,)
+    s: np.ndarray  # (K,) arc length from the start line
     length_m: float
     closed: bool
 
@@ -229,7 +240,9 @@ class Centreline:
         return Pose(float(x), float(y), float(self.heading[i]) + f * dh)
 
 
-def sample_path(segments: list[Segment], start: Pose, s_all: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def sample_path(
+    segments: list[Segment], start: Pose, s_all: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Positions (K, 2) and headings (K,) at arc lengths s_all (sorted, from 0)
     along `segments` walked from `start`."""
     xy = np.empty((s_all.size, 2))

@@ -1,4 +1,5 @@
 """The line may come close to itself only at a declared crossing."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -9,7 +10,7 @@ from devices.world.tracks.geometry import Track, sample_path
 from devices.world.tracks.spatial import near_pairs
 
 STEP_M = 0.010
-CHUNK = 4096              # samples compared at a time, to bound memory on long tracks
+CHUNK = 4096  # samples compared at a time, to bound memory on long tracks
 # around a declared crossing, both legs may pass this close to each other
 # (along each leg from the crossing point: where two straight legs at 90
 # degrees are closer than the array's width)
@@ -20,9 +21,9 @@ def check_proximity(track: Track) -> None:
     """Refuse any place other than a declared crossing where two parts of the
     line are closer than the sensor array's width, naming both segments."""
     line = dense_line(track, STEP_M)
-    best = None                      # (gap, i, j) of the closest forbidden pair
+    best = None  # (gap, i, j) of the closest forbidden pair
     for lo in range(0, line.s.size, CHUNK):
-        i, j = near_pairs(line.xy, line.xy[lo:lo + CHUNK], ARRAY_WIDTH_M)
+        i, j = near_pairs(line.xy, line.xy[lo : lo + CHUNK], ARRAY_WIDTH_M)
         j = j + lo
         keep = (i < j) & (line.along(i, j) > SAME_PART_M) & ~_at_crossing(track, line, i, j)
         if keep.any():
@@ -38,19 +39,24 @@ def check_proximity(track: Track) -> None:
     first, second = sorted((int(line.segment[i]), int(line.segment[j])))
     real = [k for k in (first, second) if 0 <= k < line.segment_count]
     x, y = (line.xy[i] + line.xy[j]) / 2
-    raise refuse(track.source, f"segment[{real[0]}]" if real else "segment",
-                 f"{line.name(first)} passes {gap * 1000:.0f} mm from {line.name(second)}"
-                 f" (near x={x:.3f} m, y={y:.3f} m); expected parts of the line to stay at least"
-                 f" {ARRAY_WIDTH_M * 1000:g} mm apart (the width of the sensor array) except at a"
-                 f" declared [[crossing]] (Robotrace rule 2-4 allows the line to cross itself,"
-                 f" nothing else)")
+    raise refuse(
+        track.source,
+        f"segment[{real[0]}]" if real else "segment",
+        f"{line.name(first)} passes {gap * 1000:.0f} mm from {line.name(second)}"
+        f" (near x={x:.3f} m, y={y:.3f} m); expected parts of the line to stay at least"
+        f" {ARRAY_WIDTH_M * 1000:g} mm apart (the width of the sensor array) except at a"
+        f" declared [[crossing]] (Robotrace rule 2-4 allows the line to cross itself,"
+        f" nothing else)",
+    )
 
 
 def _refined_gap(track: Track, line: DenseLine, i: int, j: int, gap: float) -> float:
     """The closest approach near samples i and j, to a tenth of a millimetre
     (the samples are STEP_M apart, so two lines on top of one another can
     read 5 mm apart)."""
-    if not (0 <= line.segment[i] < line.segment_count and 0 <= line.segment[j] < line.segment_count):
+    if not (
+        0 <= line.segment[i] < line.segment_count and 0 <= line.segment[j] < line.segment_count
+    ):
         return gap
     fine = np.linspace(-STEP_M, STEP_M, 201)
     si = np.clip(line.s[i] + fine, 0.0, line.length_m)

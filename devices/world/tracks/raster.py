@@ -4,6 +4,7 @@ Bit 0 of a cell is the line, bit 1 a side marker. Cells are 1 mm (coarser
 only for very large tracks), so a sensor's "on the line" test is exact to
 half a millimetre, which is well inside the 19 mm line and the 5 mm pitch.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,8 +17,8 @@ from devices.world.tracks.geometry import Pose, Segment, Track, heading_vector, 
 
 LINE = 1
 MARKER = 2
-MARGIN_M = 0.5            # room around the track for a robot that wanders off
-MAX_CELLS = 40_000_000    # beyond this the cell size doubles
+MARGIN_M = 0.5  # room around the track for a robot that wanders off
+MAX_CELLS = 40_000_000  # beyond this the cell size doubles
 # the coarsest cell a track may need: a quarter of the 19 mm line, so the
 # array still reads it (a track up to about 25 m x 25 m)
 MAX_CELL_M = 0.004
@@ -25,7 +26,7 @@ MAX_CELL_M = 0.004
 
 @dataclass(frozen=True, eq=False)
 class Raster:
-    bits: np.ndarray      # (rows, cols) uint8, row = y, col = x
+    bits: np.ndarray  # (rows, cols) uint8, row = y, col = x
     x0: float
     y0: float
     cell_m: float
@@ -47,7 +48,8 @@ class BitPlanes:
     byte c is cell 8 c + k). What the simulator reads 34 times a step: an
     eighth of the byte-per-cell raster's memory (paper-train's line plane is
     1.5 MB, about what a core's cache holds here; its raster 12 MB)."""
-    line: np.ndarray      # (rows, ceil(cols / 8)) uint8
+
+    line: np.ndarray  # (rows, ceil(cols / 8)) uint8
     marker: np.ndarray
     cols: int
 
@@ -55,15 +57,20 @@ class BitPlanes:
 def packed(bits: np.ndarray) -> BitPlanes:
     def plane(mask: int) -> np.ndarray:
         return np.packbits((bits & mask) != 0, axis=1, bitorder="little")
+
     return BitPlanes(plane(LINE), plane(MARKER), bits.shape[1])
 
 
 def extent(track: Track) -> tuple[np.ndarray, np.ndarray, float]:
     """The grid's corners (x, y) and its cell size for `track`."""
-    ends = [[p.x + length * hx, p.y + length * hy] for p, length in track.run_outs()
-            for hx, hy in [heading_vector(p.heading)]]
-    both = np.concatenate([track.centreline(False).xy, track.centreline(True).xy,
-                           np.reshape(ends, (-1, 2))])
+    ends = [
+        [p.x + length * hx, p.y + length * hy]
+        for p, length in track.run_outs()
+        for hx, hy in [heading_vector(p.heading)]
+    ]
+    both = np.concatenate(
+        [track.centreline(False).xy, track.centreline(True).xy, np.reshape(ends, (-1, 2))]
+    )
     reach = MARGIN_M + track.markers.offset_m + track.markers.width_m
     lo = both.min(axis=0) - reach
     hi = both.max(axis=0) + reach
@@ -106,8 +113,9 @@ def _window(grid: Raster, lo: np.ndarray, hi: np.ndarray):
 
 
 def _paint_segment(grid: Raster, seg: Segment, start: Pose, half_width: float) -> None:
-    pts = np.array([[p.x, p.y] for p in (seg.pose_at(start, u) for u in
-                                         np.linspace(0, seg.length_m, 64))])
+    pts = np.array(
+        [[p.x, p.y] for p in (seg.pose_at(start, u) for u in np.linspace(0, seg.length_m, 64))]
+    )
     where, xs, ys = _window(grid, pts.min(0) - half_width, pts.max(0) + half_width)
     dx, dy = xs - start.x, ys - start.y
     if seg.kind == "straight":
@@ -118,9 +126,9 @@ def _paint_segment(grid: Raster, seg: Segment, start: Pose, half_width: float) -
     else:
         sign = math.copysign(1.0, seg.angle_rad)
         lx, ly = left_vector(start.heading)
-        cx, cy = sign * seg.radius_m * lx, sign * seg.radius_m * ly   # centre, relative to start
-        vx, vy = -cx, -cy                                             # centre -> start
-        qx, qy = dx - cx, dy - cy                                     # centre -> cell
+        cx, cy = sign * seg.radius_m * lx, sign * seg.radius_m * ly  # centre, relative to start
+        vx, vy = -cx, -cy  # centre -> start
+        qx, qy = dx - cx, dy - cy  # centre -> cell
         radius = np.hypot(qx, qy)
         phi = np.mod(sign * np.arctan2(vx * qy - vy * qx, vx * qx + vy * qy), 2 * math.pi)
         span = abs(seg.angle_rad)
@@ -135,7 +143,11 @@ def _paint_marker(grid: Raster, track: Track, pose: Pose, side: float) -> None:
     lx, ly = left_vector(pose.heading)
     cx, cy = pose.x + side * m.offset_m * lx, pose.y + side * m.offset_m * ly
     reach = math.hypot(m.width_m, m.length_m)
-    where, xs, ys = _window(grid, np.array([cx - reach, cy - reach]), np.array([cx + reach, cy + reach]))
+    where, xs, ys = _window(
+        grid, np.array([cx - reach, cy - reach]), np.array([cx + reach, cy + reach])
+    )
     dx, dy = xs - cx, ys - cy
-    on = (np.abs(dx * hx + dy * hy) <= m.length_m / 2) & (np.abs(dx * lx + dy * ly) <= m.width_m / 2)
+    on = (np.abs(dx * hx + dy * hy) <= m.length_m / 2) & (
+        np.abs(dx * lx + dy * ly) <= m.width_m / 2
+    )
     grid.bits[where] |= np.where(on, MARKER, 0).astype(np.uint8)

@@ -4,6 +4,7 @@ The load-time checks compare every part of the line with every other; a
 bucket grid keeps that near-linear in the length of the track instead of
 quadratic (a 60 m course has 6,000 samples at 10 mm).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,7 +12,9 @@ import numpy as np
 _NEIGHBOURS = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)]
 
 
-def near_pairs(points: np.ndarray, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+def near_pairs(
+    points: np.ndarray, centres: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Indices (i, j) of every points[i] within `radius` of centres[j]."""
     cell = np.floor(points / radius).astype(np.int64)
     # one integer key per cell; the offset keeps keys of negative cells distinct

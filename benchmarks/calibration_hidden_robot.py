@@ -1,10 +1,10 @@
 """hil calibrate on a robot it cannot see: the figures of docs/calibration.md.
 
-A robot profile unlike paper-real in five fields (top speed, current limit,
-dead band, gain mismatch, tyre grip) drives paper-train blind through the
+A robot profile unlike paper-real in six fields (top speed, current limit,
+dead band, gain mismatch, tyre grip, the loop's latency) drives paper-train blind through the
 mock's protocol stack: P at base 0.45, 0.6 and 0.75 and PD at 0.6, 6 or 4
 tries each. `hil calibrate` then fits, from paper-real, first the default
-fields, then all five; each report is printed beside the hidden values.
+fields, then all six; each report is printed beside the hidden values.
 Then the use of it, on another course (paper-complex):
 - prediction: PD's tries there on the hidden robot (blind, not used in the
   fit) against the calibrated profile's and paper-real's simulation of them:
@@ -38,9 +38,10 @@ HIDDEN = {
     "motors.dead_band": 0.07,
     "motors.gain_mismatch": -0.03,
     "tyres.mu": 0.7,
+    "timing.latency_ms": 20.0,
 }
 RUNS = (("p", 0.6, 6), ("pd", 0.6, 6), ("p", 0.45, 4), ("p", 0.75, 4))
-ALL_FIVE = ",".join(HIDDEN)
+ALL_SIX = ",".join(HIDDEN)
 
 
 def hidden_profile(path: Path) -> Path:
@@ -126,7 +127,7 @@ def main_(folder: Path) -> None:
         assert code == 0
         logs.append(str(log))
     profiles = {}
-    for label, fit in (("default fields", []), ("all five", ["--fit", ALL_FIVE])):
+    for label, fit in (("default fields", []), ("all six", ["--fit", ALL_SIX])):
         started = time.monotonic()
         out = folder / f"cal-{len(fit)}.toml"
         code, text = quiet(
@@ -184,7 +185,7 @@ def main_(folder: Path) -> None:
     print(f"{'profile':<28} {'segment-time error':>18} {'outcomes predicted':>19}")
     for label, profile in (
         ("calibrated, default fields", load_profile(profiles["default fields"])),
-        ("calibrated, all five", load_profile(profiles["all five"])),
+        ("calibrated, all six", load_profile(profiles["all six"])),
         ("paper-real", resolve_profile("paper-real")),
     ):
         error, agree = prediction_errors(profile, [held_out])
@@ -194,7 +195,7 @@ def main_(folder: Path) -> None:
     for label, robot in (
         ("the hidden profile", str(hidden)),
         ("calibrated, default fields", str(profiles["default fields"])),
-        ("calibrated, all five", str(profiles["all five"])),
+        ("calibrated, all six", str(profiles["all six"])),
         ("paper-real", "paper-real"),
     ):
         best, score, lap = tuned_on_hidden(robot, hidden)

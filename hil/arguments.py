@@ -62,6 +62,11 @@ def count(high: int) -> Callable[[str], int]:
     return lambda text: _whole(text, 1, "at least 1", high)
 
 
+def at_most(high: int) -> Callable[[str], int]:
+    """A whole number from 0 to `high` (0: none of it)."""
+    return lambda text: _whole(text, 0, "0 or more", high)
+
+
 def seed_int(text: str) -> int:
     return _whole(text, 0, "a seed >= 0")
 

@@ -30,7 +30,7 @@ from devices.world.sim.batch import BatchSim
 from devices.world.sim.per_step import per_step
 from devices.world.sim.rng import seed_states
 from devices.world.tracks import Track
-from hil.controllers.pd import PDController
+from hil.controllers.pd import PDController, pd_duties
 from hil.controllers.q_agent import QController
 from hil.episode import try_seeds
 from hil.judge import EpisodeResult, verdict
@@ -119,7 +119,7 @@ def policies(controllers: list[Evaluable], ts_s: float) -> Policies:
 
 
 @njit(cache=True, inline="always")
-def _wire_duty(d: float) -> float:
+def wire_duty(d: float) -> float:
     """devices.device.quantize_one, compiled: clipped, in steps of 1e-4 (rint
     halves to even, as Python's round does)."""
     return np.rint(min(max(d, -1.0), 1.0) * DUTY_STEPS) / DUTY_STEPS
@@ -165,13 +165,10 @@ def _drive(sp, ss, sensors, markers, rules, geometry, js, pol, p, i, reverse, st
             left, right = pol.act_left[p, a0], pol.act_right[p, a1]
             prev_symbol = cur
         else:  # hil.controllers.pd._act
-            before = e if fresh else prev_error
-            turn = kp * e + kd * (e - before) / ts
+            left, right = pd_duties(base, kp, kd, ts, e, e if fresh else prev_error)
             prev_error = e
-            left = min(max(base - turn, -1.0), 1.0)
-            right = min(max(base + turn, -1.0), 1.0)
         fresh = False
-        left, right = _wire_duty(left), _wire_duty(right)
+        left, right = wire_duty(left), wire_duty(right)
         physics.step_robot(sp, ss, i, left, right)
         physics.read_robot(sp, ss, i, sensors, markers)
         total += update_robot(

@@ -7,6 +7,7 @@ robot), and the calibrator sees only the logs and paper-real."""
 
 import json
 import random
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,11 +15,18 @@ import pytest
 import tomlkit
 
 from devices.world.profiles import builtin_profile_path, load_profile, resolve_profile
+from devices.world.sim.batch import BatchSim
+from devices.world.tracks import resolve_track
+from hil.batch_runner import run_batch
 from hil.calibration.course_stats import course_stats
 from hil.calibration.fields import FIELDS, parse_fields
 from hil.calibration.holdout import prediction_errors
+from hil.calibration.logged import Gains, LoggedTry
 from hil.calibration.residuals import Scatter, try_residuals
+from hil.calibration.simulate import simulate_tries
 from hil.cli import main
+from hil.controllers.pd import PDController
+from hil.rules import COMPLETE, RUNNING, EpisodeRules
 
 
 def test_course_stats_are_the_boundary_times_and_the_errors_of_each_segment():
@@ -50,15 +58,77 @@ def test_a_try_against_itself_leaves_no_residual_and_a_slower_one_its_delay():
     assert r[:2] == pytest.approx([25.0, 0.0])
 
 
+class _JudgesFrames:
+    """The judge's arrays after every frame (the reference: run_batch's watch)."""
+
+    def __init__(self) -> None:
+        self.rows = []
+
+    def __call__(self, state) -> None:
+        j = state.judge
+        self.rows.append(
+            (j.segments.copy(), j.t.copy(), j.error.copy(), j.seen.copy(), j.end.copy())
+        )
+
+
+def test_the_compiled_tries_tally_what_the_judges_frames_give():
+    """simulate_tries drives each try in one compiled function: its statistics
+    are those course_stats gives from the judge's arrays after every frame of
+    the same tries driven by run_batch and the PD controller, number for number."""
+    profile = replace(resolve_profile("paper-real"), latency_s=0.013)
+    track = resolve_track("paper-train")
+    rules = EpisodeRules.for_run(track, profile, judge="markers")
+    gains = [Gains("p", 0.5, 3.0, 0.0), Gains("pd", 0.7, 3.0, 0.01), Gains("p", 0.9, 1.0, 0.0)]
+    tries = [LoggedTry(Path("x"), (1, k), g, bool(k % 2), None) for k, g in enumerate(gains)]
+    compiled = simulate_tries(profile, track, rules, tries, 2, seed=5)
+    who = np.repeat(np.arange(3), 2)
+    pd = PDController(
+        "ref",
+        [gains[k].base for k in who],
+        [gains[k].kp for k in who],
+        [gains[k].kd for k in who],
+        profile.ts_s,
+        6,
+    )
+    frames = _JudgesFrames()
+    run_batch(
+        BatchSim(profile, track, n=6, seed=5),
+        pd,
+        rules,
+        np.array([tries[k].reverse for k in who]),
+        watch=frames,
+        truth=False,
+    )
+    segments, t, error, seen, ends = (np.stack(a) for a in zip(*frames.rows))
+    outcomes = set()
+    for i in range(6):
+        last = int(np.flatnonzero(ends[:, i] != RUNNING)[0]) + 1
+        ref = course_stats(
+            segments[:last, i],
+            t[:last, i],
+            error[:last, i],
+            seen[:last, i],
+            int(ends[-1, i]) == COMPLETE,
+        )
+        got = compiled[i // 2][i % 2]
+        assert (got.segments, got.complete) == (ref.segments, ref.complete)
+        assert got.duration_s == ref.duration_s
+        assert np.array_equal(got.boundaries, ref.boundaries)
+        assert got.mean_error == pytest.approx(ref.mean_error, abs=1e-12)
+        assert got.mean_abs_error == pytest.approx(ref.mean_abs_error, abs=1e-12)
+        outcomes.add(got.complete)
+    assert outcomes == {True, False}  # laps and a try that left the line: both tallied
+
+
 def test_fit_fields_are_checked_by_name():
     assert [f.name for f in parse_fields("tyres.mu, motors.max_rpm")] == [
         "tyres.mu",
         "motors.max_rpm",
     ]
-    with pytest.raises(
-        ValueError, match="latency: the simulator models no sensor or command latency"
-    ):
-        parse_fields("latency")
+    # a closed loop's log tells only the sum of the sensors' and the commands' latency
+    assert [f.name for f in parse_fields("latency")] == ["timing.latency_ms"]
+    with pytest.raises(ValueError, match="command_latency: named twice"):
+        parse_fields("latency,command_latency")
     with pytest.raises(ValueError, match="not a field hil calibrate fits"):
         parse_fields("motors.rpm")
     with pytest.raises(ValueError, match="named twice"):
@@ -122,8 +192,6 @@ def test_calibrate_refuses_a_log_it_cannot_simulate(tmp_path, capsys):
         "run.mcap: its tries were judged by the truth judge; hil calibrate compares tries"
         " judged by the markers"
     ) in capsys.readouterr().err
-    assert main(["calibrate", str(log), "--fit", "latency", "--out", str(tmp_path / "x.toml")]) == 2
-    assert "latency: the simulator models no sensor or command latency" in capsys.readouterr().err
     assert main(["calibrate", str(log), "--robot", "paper", "--out", str(tmp_path / "x.toml")]) == 2
     assert (
         "the base profile paper has no motors.gain_mismatch to fit from (a field --fit names,"
@@ -177,6 +245,7 @@ def test_calibrate_finds_a_hidden_robot_from_blind_logs(tmp_path, capsys):
         "motors.max_rpm": rng.uniform(450, 700),
         "tyres.mu": rng.uniform(0.6, 1.0),
         "motors.gain_mismatch": rng.uniform(-0.05, 0.05),
+        "timing.latency_ms": rng.uniform(5, 35),
         # not fitted by default, and different from paper-real all the same
         "motors.dead_band": rng.uniform(0.05, 0.15),
         "motors.current_limit_a": rng.uniform(0.8, 1.2),

@@ -70,6 +70,17 @@ def test_paper_profile_keeps_the_papers_equations(profile):
     assert profile.marker_ahead_of_com_m == pytest.approx(0.10)
 
 
+def test_latency_is_read_in_ms_and_absent_is_none(tmp_path):
+    assert resolve_profile("paper-real").latency_s == 0.0
+    path = tmp_path / "late.toml"
+    path.write_text(
+        builtin_profile_path("paper-real")
+        .read_text()
+        .replace("[timing]", "[timing]\nlatency_ms = 12.5")
+    )
+    assert load_profile(path).latency_s == pytest.approx(0.0125)
+
+
 def test_marker_sensors_default_to_the_arrays_row(tmp_path):
     text = builtin_profile_path().read_text().replace("marker_ahead_of_axle_cm = 20.0", "")
     path = tmp_path / "p.toml"
@@ -111,6 +122,14 @@ def test_bad_physical_fields_name_the_field(tmp_path):
             r"'motors\.lag_ms': expected 0 with model = \"dc\"",
         ),
         (text.replace("[tyres]", "[tyres]\ngrip = 1"), r"unknown field 'tyres\.grip'"),
+        (
+            text.replace("[timing]", "[timing]\nlatency_ms = 501"),
+            r"'timing\.latency_ms': expected at most 50 sampling periods \(500 ms at ts_ms = 10\)",
+        ),
+        (
+            text.replace("[timing]", "[timing]\nlatency_ms = -1"),
+            r"'timing\.latency_ms': expected a number >= 0",
+        ),
         (
             text.replace("marker_ahead_of_axle_cm = 20.0", "marker_ahead_of_axle_cm = 200"),
             r"'sensors\.marker_ahead_of_axle_cm': expected a number >= 0 and <= 100",

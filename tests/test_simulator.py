@@ -162,6 +162,45 @@ def test_motor_lag_is_first_order(profile):
     assert sim.w_left[0] / profile.max_wheel_speed_rad_s == pytest.approx(1 - math.exp(-1))
 
 
+def _wheel_speeds(profile, duties: list[float]) -> list[float]:
+    """The left wheel's speed after each step, in fractions of the top speed."""
+    sim = BatchSim(profile, straight_track(), n=1)
+    out = []
+    for d in duties:
+        sim.step(np.array([d]), np.array([d]))
+        out.append(sim.w_left[0] / profile.max_wheel_speed_rad_s)
+    return out
+
+
+def test_latency_delays_every_command_by_whole_periods_and_blends_a_fraction(profile):
+    # ideal motors, no lag: a wheel's speed is the duty acting in that period
+    steps = [1.0, 1.0, 1.0, 0.5, 0.5, 0.5]
+    assert _wheel_speeds(profile, steps) == pytest.approx(steps)
+    # 20 ms at Ts = 10 ms: each duty acts two periods later; before it, nothing
+    late = replace(profile, latency_s=0.020)
+    assert _wheel_speeds(late, steps) == pytest.approx([0, 0, 1, 1, 1, 0.5])
+    # 15 ms: one period late, and half of the period after the one before it
+    # (0.5 x 0 + 0.5 x 1, then 1, then 0.5 x 1 + 0.5 x 0.5 ...)
+    half = replace(profile, latency_s=0.015)
+    assert _wheel_speeds(half, steps) == pytest.approx([0, 0.5, 1, 1, 0.75, 0.5])
+
+
+def test_latency_starts_afresh_at_every_start(profile):
+    sim = BatchSim(replace(profile, latency_s=0.020), straight_track(), n=1)
+    for _ in range(4):
+        sim.step(np.ones(1), np.ones(1))
+    sim.reset(np.ones(1, bool), np.zeros(1, bool))
+    sim.step(np.ones(1), np.ones(1))  # the duties sent before the reset are gone
+    assert sim.w_left[0] == 0.0
+
+
+def test_latency_applies_the_dead_band_and_the_gains_to_each_command(profile):
+    # a dead band of 0.3 and a mismatch of 0.2 (left x 1.1): the blend of 0.2
+    # (below the band: 0) and 1.0 (x 1.1) over half a period each is 0.55
+    robot = replace(profile, latency_s=0.005, dead_band=0.3, gain_mismatch=0.2)
+    assert _wheel_speeds(robot, [0.2, 1.0])[1] == pytest.approx(0.55)
+
+
 @pytest.mark.parametrize("robot", ["paper", "paper-real"])
 def test_stop_zeroes_the_wheels(robot):
     profile = resolve_profile(robot)

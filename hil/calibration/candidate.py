@@ -30,6 +30,8 @@ class BaseProfile:
         try:
             return float(self.data[field.section][field.key])
         except (KeyError, TypeError):
+            if field.unset is not None:
+                return field.unset
             raise ValueError(
                 f"the base profile {self.profile.name} has no {field.name} to fit"
                 f" from (a field --fit names, or fits by default): calibrate from a"
@@ -42,5 +44,5 @@ class BaseProfile:
         not a robot (the loader's checks)."""
         data = copy.deepcopy(self.data)
         for field, v in values.items():
-            data[field.section][field.key] = float(v)
+            data.setdefault(field.section, {})[field.key] = float(v)
         return parse_profile(data, self.path)

@@ -21,6 +21,9 @@ class Field:
     log: bool  # fitted as a ratio (a positive size) or on a linear scale
     step: float  # a linear field's unit of change (a log field's is a ratio of e)
     meaning: str
+    unset: float | None = None  # its value where a profile file leaves it out
+    within: float = 0.0  # a linear field's tolerance (below); 0: LINEAR_TOLERANCE
+    search: tuple[float, float] = ()  # the range the fit's search covers; () = around the base
 
     @property
     def section(self) -> str:
@@ -43,7 +46,9 @@ class Field:
     def tolerance(self, value: float) -> float:
         """The widest 95% half-interval at which the logs identify the field:
         a quarter of its value for a size, LINEAR_TOLERANCE for a fraction."""
-        return LOG_TOLERANCE * abs(value) if self.log else LINEAR_TOLERANCE
+        if self.log:
+            return LOG_TOLERANCE * abs(value)
+        return self.within or LINEAR_TOLERANCE
 
 
 LOG_TOLERANCE = 0.25  # a size known to +-25% (95%) is a measurement; wider, a guess
@@ -83,20 +88,38 @@ FIELDS: dict[str, Field] = {
         Field(
             "sensors.ahead_of_axle_cm", 1.0, 60.0, True, 0.0, "the sensor array ahead of the axle"
         ),
+        # Known to half a 10 ms period, it is a measurement: the loop then
+        # acts within the period it would act in.
+        Field(
+            "timing.latency_ms",
+            0.0,
+            200.0,
+            False,
+            5.0,
+            "the loop's latency past the sample-and-hold, sensors and commands together",
+            unset=0.0,
+            within=5.0,
+            # the base's is its absence: the robot's may be periods away
+            search=(0.0, 60.0),
+        ),
     )
 }
 
 # Fitted unless --fit names others: what P and PD runs on a course pin down
-# (top speed, the straight-line drift, grip in the curves). The dead band and
+# (top speed, the straight-line drift, grip in the curves, the loop's
+# latency, which sets how far the robot swings about the line). The dead band and
 # the current limit trade off against each other in the curves, and torque
 # against mass at the start, so runs like these do not identify them
 # (docs/calibration.md, "What the logs identify").
-DEFAULT_FIT = ("motors.max_rpm", "motors.gain_mismatch", "tyres.mu")
+DEFAULT_FIT = ("motors.max_rpm", "motors.gain_mismatch", "tyres.mu", "timing.latency_ms")
 
-# What the simulator has no field for, though a real robot has it: named
-# when asked for, so that no one believes it was fitted.
-NOT_MODELLED = {
-    "latency": "the simulator models no sensor or command latency (docs/calibration.md)"
+# Names a user may reach for that are one field here, and why.
+ONE_FIELD = {
+    # A log of a closed loop tells only the sum of the two: a controller
+    # without memory of its own gives the same loop whichever end is late.
+    "latency": "timing.latency_ms",
+    "sensor_latency": "timing.latency_ms",
+    "command_latency": "timing.latency_ms",
 }
 
 
@@ -107,13 +130,12 @@ def parse_fields(text: str) -> tuple[Field, ...]:
         raise ValueError("--fit: expected field names, e.g. motors.max_rpm,tyres.mu")
     out = []
     for n in names:
-        if n in NOT_MODELLED:
-            raise ValueError(f"--fit {n}: {NOT_MODELLED[n]}")
-        if n not in FIELDS:
+        field = FIELDS.get(ONE_FIELD.get(n, n))
+        if field is None:
             raise ValueError(
                 f"--fit {n}: not a field hil calibrate fits (expected some of {', '.join(FIELDS)})"
             )
-        if FIELDS[n] in out:
+        if field in out:
             raise ValueError(f"--fit {n}: named twice")
-        out.append(FIELDS[n])
+        out.append(field)
     return tuple(out)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.stats import chi2
+from scipy.stats import chi2, qmc
 
 from devices.world.config import ConfigError
 from hil.calibration.candidate import BaseProfile
@@ -36,6 +36,8 @@ MAX_STEPS = 12  # simulations per field and fit, at most (a fit takes ~3-6)
 INVALID = 50.0  # each residual of a candidate the loader refuses (a wall, not a slope)
 # the Jacobian's forward steps: 5% of a size, 0.015 of duty for a fraction
 STEP_LOG, STEP_LINEAR = 0.05, 0.3
+SEARCH_LOG, SEARCH_LINEAR = 0.35, 2.0  # the search's reach: x/ 1.42 of a size, 2 steps
+START_MARGIN = 0.5  # of a coordinate: half a linear field's step (2.5 ms of latency)
 
 
 @dataclass(frozen=True)
@@ -201,7 +203,11 @@ def _bootstrap(fields, x, jac, r, rows, base, seed: int) -> tuple[np.ndarray, np
 
 def _fit(objective: Objective, base: BaseProfile, fields: list[Field], x0: np.ndarray):
     lo, hi = (np.array(b) for b in zip(*(f.x_bounds(base.value(f)) for f in fields)))
-    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    # Start inside the range by a margin: trust-region reflective scales each
+    # step by the distance to the bound, so a field starting on one (no
+    # latency, latency_ms = 0) would never leave it.
+    margin = np.minimum(START_MARGIN, (hi - lo) / 4)
+    x0 = np.clip(x0, lo + margin, hi - margin)
     residuals = Memo(lambda v: objective(fields, v))
     return least_squares(
         residuals,
@@ -213,12 +219,47 @@ def _fit(objective: Objective, base: BaseProfile, fields: list[Field], x0: np.nd
     )
 
 
-def _start_points(fields: list[Field], starts: int, seed: int) -> list[np.ndarray]:
-    """The base, then points drawn around it: a quarter either way for a
-    size, 0.05 of duty for a fraction."""
-    rng = np.random.default_rng(seed)
-    spread = np.array([0.25 if f.log else 1.0 for f in fields])
-    return [np.zeros(len(fields))] + [rng.uniform(-spread, spread) for _ in range(starts - 1)]
+def _search_box(fields: list[Field], base: BaseProfile) -> tuple[np.ndarray, np.ndarray]:
+    """The coordinates the search covers: each field's own search range, or
+    SEARCH_LOG either way for a size and SEARCH_LINEAR steps for a fraction,
+    within its physical range."""
+    lo, hi = [], []
+    for f in fields:
+        b = base.value(f)
+        if f.search:
+            a, z = f.to_x(f.search[0], b), f.to_x(f.search[1], b)
+        else:
+            span = SEARCH_LOG if f.log else SEARCH_LINEAR
+            a, z = -span, span
+        bl, bh = f.x_bounds(b)
+        lo.append(max(a, bl))
+        hi.append(min(z, bh))
+    return np.array(lo), np.array(hi)
+
+
+def _start_points(
+    objective: Objective,
+    base: BaseProfile,
+    fields: list[Field],
+    search: int,
+    starts: int,
+    seed: int,
+) -> list[np.ndarray]:
+    """Where the local fits start: the `starts` lowest-cost of the base and
+    `search` points spread over the search box (a scrambled Sobol sequence).
+    A closed loop's residual has many valleys (each period of latency, the
+    noise draws that shift with the path), and a robot's fields can be far
+    from the base's guess: a local fit from the base alone stops in the
+    first valley it meets."""
+    points = [np.zeros(len(fields))]
+    if search and fields:
+        lo, hi = _search_box(fields, base)
+        unit = qmc.Sobol(len(fields), scramble=True, seed=seed).random(search)
+        points += list(lo + unit * (hi - lo))
+    if len(points) <= starts:
+        return points
+    cost = [float(np.sum(objective(fields, x) ** 2)) for x in points]
+    return [points[k] for k in np.argsort(cost, kind="stable")[:starts]]
 
 
 def _profiled_cost(
@@ -277,11 +318,12 @@ def calibrate(
     fields: tuple[Field, ...],
     replicas: int = 8,
     starts: int = 1,
+    search: int = 0,
     progress: Callable[[int, float], None] | None = None,
     seed: int = 0,
 ) -> Calibration:
-    """Fit `fields` (the best of `starts` fits from different starting
-    points). A field is identified when moving it by its tolerance either
+    """Fit `fields` (the best of `starts` fits, from the lowest-cost of the
+    base and `search` points spread over the fields' ranges). A field is identified when moving it by its tolerance either
     way, the others making up for it as well as they can, raises the cost
     past the 95% chi-square bound, and its Gauss-Newton interval is that
     narrow too; the others go back to the base's values and the identified
@@ -289,7 +331,10 @@ def calibrate(
     objective = Objective(base, runs, replicas, progress)
     r0 = objective([], np.zeros(0))
     active = list(fields)
-    fits = [_fit(objective, base, active, x) for x in _start_points(active, starts, seed)]
+    fits = [
+        _fit(objective, base, active, x)
+        for x in _start_points(objective, base, active, search, starts, seed)
+    ]
     best = min(fits, key=lambda f: f.cost)
     s2 = max(1.0, 2 * best.cost / max(best.fun.size - len(active), 1))
     needed = 0.5 * s2 * chi2.ppf(0.95, 1)

@@ -22,6 +22,8 @@ def calibrated_text(base: BaseProfile, cal: Calibration, logs: list[Path], name:
     doc["description"] = f"{base.profile.name} calibrated by hil calibrate from {len(logs)} log(s)"
     for f in cal.fields:
         if f.identified:
+            if f.field.section not in doc:  # a field the base leaves at its default
+                doc[f.field.section] = tomlkit.table()
             table = doc[f.field.section]
             table[f.field.key] = _significant(f.value)
             table[f.field.key].comment(

@@ -57,7 +57,8 @@ def fit_and_write(
     out: Path,
     name: str | None = None,
     replicas: int = 8,
-    starts: int = 1,
+    starts: int = 2,
+    search: int = 32,
     seed: int = 1,
     progress: Callable[[int, float], None] | None = None,
 ) -> Calibration:
@@ -69,6 +70,7 @@ def fit_and_write(
         prepared.fields,
         replicas=replicas,
         starts=starts,
+        search=search,
         progress=progress,
         seed=seed,
     )

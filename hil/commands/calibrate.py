@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from hil import setup
-from hil.arguments import count, positive_int, robot_name, track_name
+from hil.arguments import at_most, count, positive_int, robot_name, track_name
 from hil.calibration.fields import DEFAULT_FIT, FIELDS
 from hil.calibration.session import fit_and_write, prepare, report_text
 from hil.commands.offline import reading
@@ -28,7 +28,7 @@ def calibrate_command(args) -> int:
             display.update(evaluations, info=f"residual RMS {rms:.2f}")
 
         cal = fit_and_write(
-            prepared, out, args.name, args.replicas, args.starts, args.seed, progress
+            prepared, out, args.name, args.replicas, args.starts, args.search, args.seed, progress
         )
     runs = prepared.runs
     if args.json:
@@ -103,7 +103,13 @@ def register(sub) -> None:
         "--starts",
         type=count(16),
         default=2,
-        help="fits from different starting points, compared (default: 2)",
+        help="local fits, from the best of the base and the search's points, compared (default: 2)",
+    )
+    p.add_argument(
+        "--search",
+        type=at_most(1024),
+        default=32,
+        help="points spread over the fields' ranges, whose best start the fits (default: 32; 0: from the base only)",
     )
     p.add_argument("--seed", type=positive_int, default=1, help="noise and starts (default: 1)")
     p.add_argument("--force", action="store_true", help="overwrite --out")

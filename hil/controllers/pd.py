@@ -68,11 +68,17 @@ class PDController:
 def _act(base, kp, kd, ts, e, previous, fresh, left, right):
     for i in range(e.size):
         before = e[i] if fresh[i] else previous[i]
-        turn = kp[i] * e[i] + kd[i] * (e[i] - before) / ts
+        left[i], right[i] = pd_duties(base[i], kp[i], kd[i], ts, e[i], before)
         previous[i] = e[i]
         fresh[i] = False
-        left[i] = min(max(base[i] - turn, -1.0), 1.0)
-        right[i] = min(max(base[i] + turn, -1.0), 1.0)
+
+
+@njit(cache=True, inline="always")
+def pd_duties(base: float, kp: float, kd: float, ts: float, e: float, before: float):
+    """The law: the turn from the error and its change since the frame
+    before, taken from the base duty on the left and added on the right."""
+    turn = kp * e + kd * (e - before) / ts
+    return min(max(base - turn, -1.0), 1.0), min(max(base + turn, -1.0), 1.0)
 
 
 def make_p(ts_s: float, n: int = 1, base=None, kp=None) -> PDController:

@@ -17,6 +17,9 @@ MOTOR_MODELS = ("ideal", "dc")
 SUPPORT_KINDS = ("skid", "caster")  # what carries the front: slides, or rolls
 GRAVITY_M_S2 = 9.80665
 MAX_SPEED_M_S = 20.0  # far above the fastest line followers (a few m/s)
+# The simulator keeps each robot's commands for this many periods back: a
+# latency of a second at 10 ms would need a ring of 100 (docs/model.md).
+MAX_LATENCY_PERIODS = 50
 MARKER_SENSOR_MIN_M = 0.0095  # half the 19 mm Robotrace line
 
 
@@ -58,6 +61,8 @@ class RobotProfile:
     support: str = "none"  # "none": the wheels carry the whole weight; "skid"; "caster"
     support_ahead_of_axle_m: float = 0.0
     skid_mu: float = 0.0  # the skid's sliding friction; 0 for a caster
+    # how much later than the sample-and-hold a command acts (docs/model.md)
+    latency_s: float = 0.0
 
     @property
     def max_wheel_speed_rad_s(self) -> float:
@@ -173,6 +178,7 @@ def parse_profile(data: dict, path: str | Path) -> RobotProfile:
         marker_sensor_offset_m=sensors.number("marker_offset_mm", low=0, low_open=True, high=1000.0)
         * mm,
         ts_s=timing.number("ts_ms", 10.0, low=0.1, high=1000.0) * ms,
+        latency_s=timing.number("latency_ms", 0.0, low=0, high=1000.0) * ms,
         wheel_slip=noise.number("wheel_slip", 0.0, low=0, high=1),
         sensor_flip=noise.number("sensor_flip", 0.0, low=0, high=0.5),
         dead_band=motors.number("dead_band", 0.0, low=0, high=0.5),
@@ -227,6 +233,12 @@ def parse_profile(data: dict, path: str | Path) -> RobotProfile:
             f"{path}: field 'sensors.marker_offset_mm': expected more than"
             f" {MARKER_SENSOR_MIN_M * 1000:g} mm, so that marker sensors sit beside"
             f" the 19 mm line"
+        )
+    if profile.latency_s > MAX_LATENCY_PERIODS * profile.ts_s:
+        raise ConfigError(
+            f"{path}: field 'timing.latency_ms': expected at most {MAX_LATENCY_PERIODS}"
+            f" sampling periods ({MAX_LATENCY_PERIODS * profile.ts_s * 1000:g} ms at"
+            f" ts_ms = {profile.ts_s * 1000:g}); a robot that late drives blind"
         )
     if dc and profile.motor_lag_s > 0:
         raise ConfigError(

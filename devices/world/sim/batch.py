@@ -85,6 +85,13 @@ def support_params(profile: RobotProfile) -> dict[str, float]:
     )
 
 
+def latency_in_periods(profile: RobotProfile) -> tuple[int, float]:
+    """The loop's latency as whole sampling periods and the fraction of one left."""
+    periods = profile.latency_s / profile.ts_s
+    whole = int(np.floor(periods + 1e-9))  # 20 ms at 10 ms is 2 periods, not 1.999...
+    return whole, max(periods - whole, 0.0)
+
+
 def sim_params(profile: RobotProfile, track: Track, model: str | None = None) -> physics.SimParams:
     raster, planes = raster_for(track), planes_for(track)
     lines = (track.centreline(False), track.centreline(True))
@@ -112,6 +119,7 @@ def sim_params(profile: RobotProfile, track: Track, model: str | None = None) ->
         free = motor_coefficients(inertia, profile.stall_torque_nm / w_max, h)
         capped = motor_coefficients(inertia, profile.stall_torque_nm * idle / w_max, h)
     start_x, start_y, start_heading, start_index = _starts(profile, track, spacing)
+    delay_samples, delay_frac = latency_in_periods(profile)
     return physics.SimParams(
         model=MODEL_IDS[model or profile.kinematics],
         track_m=profile.width_m,
@@ -150,6 +158,8 @@ def sim_params(profile: RobotProfile, track: Track, model: str | None = None) ->
         dead_band=profile.dead_band,
         gain_left=1.0 + profile.gain_mismatch / 2,
         gain_right=1.0 - profile.gain_mismatch / 2,
+        delay_samples=delay_samples,
+        delay_frac=delay_frac,
         dynamic=int(profile.dynamic),
         dc=int(dc),
         substeps=substeps,
@@ -196,6 +206,8 @@ class BatchSim:
             omega=z.copy(),
             ax=z.copy(),
             ay=z.copy(),
+            drive_line=np.zeros((n, self.params.delay_samples + 2, 2)),
+            line_at=np.zeros(n, np.int64),
         )
         self._sensors = np.zeros((n, profile.sensor_count), bool)
         self._markers = np.zeros((n, 2), bool)

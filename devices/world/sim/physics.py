@@ -59,6 +59,10 @@ class SimParams(NamedTuple):
     dead_band: float  # |duty| below this drives nothing
     gain_left: float  # 1 + mismatch / 2
     gain_right: float  # 1 - mismatch / 2
+    # the loop's latency past the sample-and-hold: a command acts `delay_samples`
+    # whole periods late, and `delay_frac` of a period later still (docs/model.md)
+    delay_samples: int
+    delay_frac: float
     # rigid-body dynamics (devices/world/sim/dynamics.py); dynamic = 0 keeps the kinematics
     dynamic: int
     dc: int  # 1: DC motors; 0: ideal speed sources
@@ -99,6 +103,8 @@ class SimState(NamedTuple):
     omega: np.ndarray  # yaw rate (dynamics only)
     ax: np.ndarray  # M's acceleration at the last kick, robot axes (dynamics only):
     ay: np.ndarray  # + right and + forward; it sets the load transfer
+    drive_line: np.ndarray  # (N, delay_samples + 2, 2): the drives sent, a ring per robot
+    line_at: np.ndarray  # int64 (N,): the periods stepped since the start, the ring's head
 
 
 @per_step
@@ -127,6 +133,8 @@ def place_robot(p: SimParams, s: SimState, i: int, reverse: int) -> None:
     s.ax[i] = 0.0
     s.ay[i] = 0.0
     s.t[i] = 0.0
+    s.drive_line[i] = 0.0  # before the start the robot was sent nothing
+    s.line_at[i] = 0
     track_progress(p, s, i)
 
 
@@ -140,10 +148,32 @@ def _drive(p: SimParams, duty: float, gain: float) -> float:
 
 
 @per_step
+def _delayed(p: SimParams, s: SimState, i: int, dl: float, dr: float) -> tuple[float, float]:
+    """The drives that act this period, the loop's latency after they were sent:
+    the one sent delay_samples periods ago, for the last (1 - delay_frac) of the
+    period, after the one before it, for the first delay_frac (what a motor
+    averages over a period, as it averages its PWM)."""
+    line = s.drive_line
+    size = line.shape[1]
+    k = s.line_at[i]
+    line[i, k % size, 0] = dl
+    line[i, k % size, 1] = dr
+    s.line_at[i] = k + 1
+    now, before = (k - p.delay_samples) % size, (k - p.delay_samples - 1) % size
+    f = p.delay_frac
+    return (
+        (1.0 - f) * line[i, now, 0] + f * line[i, before, 0],
+        (1.0 - f) * line[i, now, 1] + f * line[i, before, 1],
+    )
+
+
+@per_step
 def step_robot(p: SimParams, s: SimState, i: int, duty_left: float, duty_right: float) -> None:
     """Advance robot i by one sampling period."""
     dl = _drive(p, duty_left, p.gain_left)
     dr = _drive(p, duty_right, p.gain_right)
+    if p.delay_samples > 0 or p.delay_frac > 0.0:
+        dl, dr = _delayed(p, s, i, dl, dr)
     if p.dc == 0:
         s.w_left[i] += p.lag_gain * (dl * p.w_max - s.w_left[i])
         s.w_right[i] += p.lag_gain * (dr * p.w_max - s.w_right[i])

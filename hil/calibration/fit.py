@@ -183,9 +183,17 @@ def _half_widths(
 
 def _bootstrap(fields, x, jac, r, rows, base, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """95% intervals of the fields' values over resampled tries (one
-    Gauss-Newton step from the fit per resample)."""
+    Gauss-Newton step from the fit per resample). Each resample's step is
+    taken relative to the step the tries as logged give: on a rough
+    residual the fit stops where that step is not zero, and the interval is
+    of how the tries move the fit, not of that offset."""
     rng = np.random.default_rng(seed)
     k = len(rows)
+    try:
+        own = -np.linalg.solve(jac.T @ jac, jac.T @ r)
+    except np.linalg.LinAlgError:
+        own = np.zeros(x.size)
+    x = x - own
     draws = []
     for _ in range(BOOTSTRAP):
         w = np.repeat(np.bincount(rng.integers(0, k, k), minlength=k), rows).astype(float)

@@ -601,6 +601,9 @@ def _train_until(
     steps_out,
 ):
     for i in prange(target.size):
+        # np.int64: prange's index is int64 as the loop is typed and uint64 in
+        # the parallel loop numba makes of it; one type keeps the callee to one
+        # compile (it was compiled twice, the trainer's for about a minute each)
         steps_out[i] += _train_agent(
             sim_params,
             sim_state,
@@ -613,7 +616,7 @@ def _train_until(
             agents,
             encoder,
             cap,
-            i,
+            np.int64(i),
             target[i],
         )
 

@@ -1,0 +1,239 @@
+"""Calibrate first, or not: Section V's fine-tuning on a robot the bench does
+not know, over ten seeds, with intervals (docs/calibration.md).
+
+The robot is `mock:blind?robot=HIDDEN` (default docs/section-v-hidden/
+hidden.toml): a body unlike paper-real, sending no ground truth, as a real
+robot. Once:
+- P at base 0.45 and 0.75 and PD, four tries each, logged on it on
+  paper-train, and `hil calibrate` from paper-real on those logs.
+Then for each learner and each of the two profiles the bench may model the
+robot with (the guess, paper-real; the calibrated one), over seeds 0..9:
+1. trained 2000 episodes in the batched simulator on that profile
+   (`hil train --seeds 10`);
+2. each seed's agent fine-tuned on the robot for --episodes episodes
+   (`--device mock:blind?robot=HIDDEN --init ... --schedule-from 2000`);
+3. each fine-tuned agent's best of five on paper-complex on the robot.
+The report gives, per learner and profile, the means over seeds with 95%
+bootstrap intervals: complete laps in fine-tuning, the first episode that
+lapped, the last five episodes' mean score and the best of five on
+paper-complex; and calibrated minus guess, paired by seed.
+
+    .venv/bin/python benchmarks/section_v_seeds.py [--hidden FILE] [--seeds 10]
+        [--episodes 30] [--learners sa-miso,sa-mimo] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from hil.sweep_report import bootstrap_ci  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAIN, EVAL = "paper-train", "paper-complex"
+CALIBRATION_RUNS = (("p", 0.45), ("p", 0.75), ("pd", 0.6))
+
+
+def hil(*args: str) -> str:
+    done = subprocess.run([sys.executable, "-m", "hil", *args], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"hil {' '.join(args)} failed ({done.returncode}):\n{done.stderr}")
+    return done.stdout
+
+
+def calibrated(out: Path, device: str) -> Path:
+    logs = []
+    for controller, base in CALIBRATION_RUNS:
+        log = out / f"calibration-{controller}{base}.mcap"
+        hil(
+            "eval",
+            "--device",
+            device,
+            "--robot",
+            "paper-real",
+            "--track",
+            TRAIN,
+            "--controller",
+            controller,
+            "--base",
+            str(base),
+            "--tries",
+            "4",
+            "--log",
+            str(log),
+        )
+        logs.append(str(log))
+    profile = out / "calibrated.toml"
+    report = hil("calibrate", *logs, "--robot", "paper-real", "--out", str(profile), "--force")
+    (out / "calibrate.txt").write_text(report)
+    print(report)
+    return profile
+
+
+def fine_tuned(
+    out: Path,
+    device: str,
+    learner: str,
+    label: str,
+    robot: str,
+    seeds: int,
+    episodes: int,
+    sim_episodes: int,
+) -> list[dict]:
+    stem = out / f"{learner}-{label}"
+    hil(
+        "train",
+        "--controller",
+        learner,
+        "--robot",
+        robot,
+        "--track",
+        TRAIN,
+        "--seeds",
+        str(seeds),
+        "--episodes",
+        str(sim_episodes),
+        "--out",
+        f"{stem}.npz",
+        "--no-figure",
+        "--force",
+    )
+    rows = []
+    for seed in range(seeds):
+        sim_agent, tuned = Path(f"{stem}-s{seed}.npz"), Path(f"{stem}-s{seed}-robot.npz")
+        hil(
+            "train",
+            "--controller",
+            learner,
+            "--device",
+            device,
+            "--robot",
+            robot,
+            "--track",
+            TRAIN,
+            "--init",
+            str(sim_agent),
+            "--schedule-from",
+            str(sim_episodes),
+            "--episodes",
+            str(episodes),
+            "--seed",
+            str(seed),
+            "--out",
+            str(tuned),
+            "--no-figure",
+            "--force",
+            "--no-log",
+        )
+        with tuned.with_suffix(".csv").open() as f:
+            curve = list(csv.DictReader(f))[-episodes:]
+        laps = [int(r["end"] == "complete") for r in curve]
+        tries = json.loads(
+            hil(
+                "eval",
+                "--device",
+                device,
+                "--robot",
+                robot,
+                "--track",
+                EVAL,
+                "--controller",
+                str(tuned),
+                "--tries",
+                "5",
+                "--seed",
+                str(seed),
+                "--no-log",
+                "--json",
+            )
+        )["tries"]
+        rows.append(
+            {
+                "seed": seed,
+                "laps": sum(laps),
+                "first_lap": laps.index(1) + 1 if any(laps) else episodes + 1,
+                "last5": float(np.mean([float(r["score"]) for r in curve[-5:]])),
+                "best_of_five": max(t["score"] for t in tries),
+                "complex_laps": sum(t["end"] == "complete" for t in tries),
+            }
+        )
+        print(f"{learner} {label} seed {seed}: {rows[-1]}", flush=True)
+    return rows
+
+
+MEASURES = (
+    ("laps", "complete laps in fine-tuning"),
+    ("first_lap", "first lapping episode"),
+    ("last5", "last five episodes' mean score"),
+    ("best_of_five", "paper-complex best of five"),
+)
+
+
+def report(results: dict, episodes: int) -> str:
+    lines = [
+        "| learner | measure | guess (95% CI) | calibrated (95% CI) | calibrated - guess (95% CI) |",
+        "| --- | --- | ---: | ---: | ---: |",
+    ]
+    for learner, by in results.items():
+        for key, name in MEASURES:
+            g = np.array([r[key] for r in by["guess"]], float)
+            c = np.array([r[key] for r in by["calibrated"]], float)
+            cells = []
+            for x in (g, c, c - g):
+                lo, hi = bootstrap_ci(x)
+                cells.append(f"{x.mean():.2f} ({lo:.2f} to {hi:.2f})")
+            lines.append(f"| {learner} | {name} | {' | '.join(cells)} |")
+        for label in ("guess", "calibrated"):
+            laps = sum(r["complex_laps"] for r in by[label])
+            lines.append(
+                f"| {learner} | paper-complex laps, {label} | {laps} of {5 * len(by[label])} tries | | |"
+            )
+    lines.append(f"\nFirst lapping episode: {episodes + 1} where a seed never lapped.")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--hidden", type=Path, default=ROOT / "docs/section-v-hidden/hidden.toml")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--episodes", type=int, default=30, help="fine-tuning episodes (default 30)")
+    ap.add_argument("--learners", default="sa-miso,sa-mimo")
+    ap.add_argument("--sim-episodes", type=int, default=2000, help="in simulation (default 2000)")
+    ap.add_argument("--out", type=Path, default=Path("section-v-seeds"))
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    device = f"mock:blind?robot={args.hidden.resolve()}"
+    started = time.monotonic()
+    profile = calibrated(args.out, device)
+    results = {}
+    for learner in args.learners.split(","):
+        results[learner] = {
+            label: fine_tuned(
+                args.out,
+                device,
+                learner,
+                label,
+                robot,
+                args.seeds,
+                args.episodes,
+                args.sim_episodes,
+            )
+            for label, robot in (("guess", "paper-real"), ("calibrated", str(profile)))
+        }
+    (args.out / "results.json").write_text(json.dumps(results, indent=1))
+    text = report(results, args.episodes)
+    (args.out / "report.md").write_text(text + "\n")
+    print(text)
+    print(f"\n{time.monotonic() - started:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -24,7 +24,7 @@ from scipy.stats import chi2, qmc
 
 from devices.world.config import ConfigError
 from hil.calibration.candidate import BaseProfile
-from hil.calibration.fields import Field
+from hil.calibration.fields import DEFAULT_FIT, Field
 from hil.calibration.logged import LoggedRuns
 from hil.calibration.residuals import Scatter, try_residuals
 from hil.calibration.simulate import simulate_tries
@@ -270,6 +270,31 @@ def _start_points(
     return [points[k] for k in np.argsort(cost, kind="stable")[:starts]]
 
 
+def _core_start(
+    objective: Objective,
+    base: BaseProfile,
+    fields: list[Field],
+    search: int,
+    starts: int,
+    seed: int,
+) -> list[np.ndarray]:
+    """With more fields than the default set, one more start: the default
+    fields' own fit, the others at the base's values. A search spread over
+    six fields is too sparse to find the valley that four find (measured:
+    docs/calibration.md), and more fields can only fit as well from there."""
+    core = [k for k, f in enumerate(fields) if f.name in DEFAULT_FIT]
+    if not core or len(core) == len(fields):
+        return []
+    sub = [fields[k] for k in core]
+    fits = [
+        _fit(objective, base, sub, x)
+        for x in _start_points(objective, base, sub, search, starts, seed)
+    ]
+    x = np.zeros(len(fields))
+    x[core] = min(fits, key=lambda f: f.cost).x
+    return [x]
+
+
 def _profiled_cost(
     objective: Objective,
     fields: list[Field],
@@ -342,6 +367,7 @@ def calibrate(
     fits = [
         _fit(objective, base, active, x)
         for x in _start_points(objective, base, active, search, starts, seed)
+        + _core_start(objective, base, active, search, starts, seed)
     ]
     best = min(fits, key=lambda f: f.cost)
     s2 = max(1.0, 2 * best.cost / max(best.fun.size - len(active), 1))

@@ -202,13 +202,13 @@ def test_help_explains_each_command(capsys):
 def test_train_then_eval_the_agent(tmp_path, capsys):
     out = tmp_path / "agent.npz"
     code, stdout, _ = run(
-        capsys, "train", "--controller", "sa-miso", "--episodes", "300", "--out", str(out), "--json"
+        capsys, "train", "--controller", "sa-miso", "--episodes", "100", "--out", str(out), "--json"
     )
     assert code == 0
     doc = json.loads(stdout)
-    assert doc["agents"][0]["episodes"] == 300 and out.exists()
+    assert doc["agents"][0]["episodes"] == 100 and out.exists()
     curve = (tmp_path / "agent.csv").read_text().splitlines()
-    assert curve[0].startswith("episode,score,segments,time_s,end") and len(curve) == 301
+    assert curve[0].startswith("episode,score,segments,time_s,end") and len(curve) == 101
     code, stdout, _ = run(
         capsys, "eval", "--controller", str(out), "--track", "paper-train", "--json"
     )

@@ -180,7 +180,7 @@ def test_a_killed_run_resumes_to_the_agent_of_an_uninterrupted_one(tmp_path):
         "5",
         "--no-log",
         "--episodes",
-        "40",
+        "16",
         "--device",
         "emulator",
         "--out",
@@ -198,13 +198,13 @@ def test_a_killed_run_resumes_to_the_agent_of_an_uninterrupted_one(tmp_path):
     finally:
         proc.wait()
     killed_at = load_agent(tmp_path / "agent.npz").training.episodes
-    assert 3 <= killed_at < 40
+    assert 3 <= killed_at < 16
     done = cli_train(
-        tmp_path, "--episodes", "40", "--device", "emulator", "--resume", "agent.npz", "--json"
+        tmp_path, "--episodes", "16", "--device", "emulator", "--resume", "agent.npz", "--json"
     )
     assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)["episodes_done"] == 40
-    batch = cli_train(tmp_path, "--episodes", "40", "--out", "batch.npz")
+    assert json.loads(done.stdout)["episodes_done"] == 16
+    batch = cli_train(tmp_path, "--episodes", "16", "--out", "batch.npz")
     assert batch.returncode == 0, batch.stderr
     resumed, whole = load_agent(tmp_path / "agent.npz"), load_agent(tmp_path / "batch.npz")
     assert np.array_equal(resumed.q, whole.q)

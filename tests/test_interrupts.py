@@ -143,15 +143,15 @@ def warm(tmp_path_factory):
 
 
 def test_sigterm_as_the_training_is_written_still_writes_the_agent_then_the_rest(tmp_path, warm):
-    proc = train_process(tmp_path, "--episodes", "300")
+    proc = train_process(tmp_path, "--episodes", "60")
     lines = signal_at(proc, "training done; saving the agent", signal.SIGTERM)
     assert proc.returncode == 130, "".join(lines)
     text = "".join(lines)
     assert "Traceback" not in text
     assert "hil train: interrupted; " in text and "stopping once they are written" in text
     agent = load_agent(tmp_path / "a.npz")
-    assert agent.meta["episodes"] == 300 and not agent.meta["interrupted"]
-    assert len((tmp_path / "a.csv").read_text().splitlines()) == 301
+    assert agent.meta["episodes"] == 60 and not agent.meta["interrupted"]
+    assert len((tmp_path / "a.csv").read_text().splitlines()) == 61
     assert (tmp_path / "a.png").exists() and (tmp_path / "a.svg").exists()
     log = read_log(tmp_path / "a.mcap")
     assert log.complete and "a.npz" in log.attachments

@@ -26,10 +26,13 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import tomlkit
 
 from devices.world.profiles import builtin_profile_path, load_profile, resolve_profile
+from hil.calibration.fit import Objective
 from hil.calibration.holdout import prediction_errors
+from hil.calibration.session import prepare
 from hil.cli import main
 
 HIDDEN = {
@@ -98,6 +101,20 @@ def tuned_on_hidden(robot: str, hidden: Path) -> tuple[dict, float, float]:
     return best, max(t["score"] for t in tries), min(laps) if laps else float("nan")
 
 
+def at_hidden(logs: list[str]) -> None:
+    """The fit's residual at the hidden values themselves: how well the best
+    the logs can tell would do (the calibrator's default --replicas)."""
+    prepared = prepare("paper-real", [Path(p) for p in logs], ALL_SIX)
+    objective = Objective(prepared.base, prepared.runs, 8, None)
+    fields = list(prepared.fields)
+    x = np.array([f.to_x(HIDDEN[f.name], prepared.base.value(f)) for f in fields])
+    r = objective(fields, x)
+    print(
+        f"\nat the hidden values themselves: residual RMS {np.sqrt(np.mean(r**2)):.2f},"
+        f" median segment-time error {100 * objective.segment_error(r):.2f}%"
+    )
+
+
 def main_(folder: Path) -> None:
     hidden = hidden_profile(folder / "hidden.toml")
     device = f"mock:blind?robot={hidden}"
@@ -159,6 +176,7 @@ def main_(folder: Path) -> None:
                 f"{f['field']:<24} {HIDDEN[f['field']]:>7.3g} {f['value']:>8.4g}"
                 f" {lo:>8.4g} to {hi:<8.4g}  {'yes' if f['identified'] else 'no'}"
             )
+    at_hidden(logs)
     held_out = folder / "pd-complex.mcap"
     code, _ = quiet(
         [

@@ -53,6 +53,7 @@ def calibrated(out: Path, device: str) -> Path:
     logs = []
     for controller, base in CALIBRATION_RUNS:
         log = out / f"calibration-{controller}{base}.mcap"
+        log.unlink(missing_ok=True)  # this script's own, from an earlier run (hil never overwrites)
         hil(
             "eval",
             "--device",

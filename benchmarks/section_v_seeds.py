@@ -6,8 +6,9 @@ hidden.toml): a body unlike paper-real, sending no ground truth, as a real
 robot. Once:
 - P at base 0.45 and 0.75 and PD, four tries each, logged on it on
   paper-train, and `hil calibrate` from paper-real on those logs.
-Then for each learner and each of the two profiles the bench may model the
-robot with (the guess, paper-real; the calibrated one), over seeds 0..9:
+Then for each learner and each profile the bench may model the robot with
+(the guess, paper-real; the calibrated one; and, as a control no user has,
+the hidden profile itself), over seeds 0..9:
 1. trained 2000 episodes in the batched simulator on that profile
    (`hil train --seeds 10`);
 2. each seed's agent fine-tuned on the robot for --episodes episodes
@@ -16,10 +17,11 @@ robot with (the guess, paper-real; the calibrated one), over seeds 0..9:
 The report gives, per learner and profile, the means over seeds with 95%
 bootstrap intervals: complete laps in fine-tuning, the first episode that
 lapped, the last five episodes' mean score and the best of five on
-paper-complex; and calibrated minus guess, paired by seed.
+paper-complex; and each variant minus the guess, paired by seed.
 
     .venv/bin/python benchmarks/section_v_seeds.py [--hidden FILE] [--seeds 10]
-        [--episodes 30] [--learners sa-miso,sa-mimo] [--out DIR]
+        [--episodes 30] [--learners sa-miso,sa-mimo] [--variants guess,calibrated,hidden]
+        [--results DIR/results.json] [--out DIR]
 """
 
 from __future__ import annotations
@@ -179,24 +181,26 @@ MEASURES = (
 
 
 def report(results: dict, episodes: int) -> str:
+    """Per learner and measure: each variant's mean over seeds, and each
+    other variant minus the guess, paired by seed (95% bootstrap intervals)."""
+    labels = list(next(iter(results.values())))
+    others = [v for v in labels if v != "guess"]
+    head = [f"{v} (95% CI)" for v in labels] + [f"{v} - guess (95% CI)" for v in others]
     lines = [
-        "| learner | measure | guess (95% CI) | calibrated (95% CI) | calibrated - guess (95% CI) |",
-        "| --- | --- | ---: | ---: | ---: |",
+        f"| learner | measure | {' | '.join(head)} |",
+        "| --- | --- |" + " ---: |" * len(head),
     ]
     for learner, by in results.items():
         for key, name in MEASURES:
-            g = np.array([r[key] for r in by["guess"]], float)
-            c = np.array([r[key] for r in by["calibrated"]], float)
+            values = {v: np.array([r[key] for r in by[v]], float) for v in labels}
+            columns = [values[v] for v in labels] + [values[v] - values["guess"] for v in others]
             cells = []
-            for x in (g, c, c - g):
+            for x in columns:
                 lo, hi = bootstrap_ci(x)
                 cells.append(f"{x.mean():.2f} ({lo:.2f} to {hi:.2f})")
             lines.append(f"| {learner} | {name} | {' | '.join(cells)} |")
-        for label in ("guess", "calibrated"):
-            laps = sum(r["complex_laps"] for r in by[label])
-            lines.append(
-                f"| {learner} | paper-complex laps, {label} | {laps} of {5 * len(by[label])} tries | | |"
-            )
+        laps = [f"{v} {sum(r['complex_laps'] for r in by[v])}/{5 * len(by[v])}" for v in labels]
+        lines.append(f"| {learner} | paper-complex tries complete | {', '.join(laps)} |")
     lines.append(f"\nFirst lapping episode: {episodes + 1} where a seed never lapped.")
     return "\n".join(lines)
 
@@ -207,6 +211,15 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--episodes", type=int, default=30, help="fine-tuning episodes (default 30)")
     ap.add_argument("--learners", default="sa-miso,sa-mimo")
+    ap.add_argument(
+        "--variants",
+        default="guess,calibrated,hidden",
+        help="the profiles the bench models the robot with: guess (paper-real), calibrated"
+        " (hil calibrate's), hidden (the robot's own, an oracle no user has)",
+    )
+    ap.add_argument(
+        "--results", type=Path, help="an earlier run's results.json: variants it has are kept"
+    )
     ap.add_argument("--sim-episodes", type=int, default=2000, help="in simulation (default 2000)")
     ap.add_argument("--out", type=Path, default=Path("section-v-seeds"))
     args = ap.parse_args()
@@ -214,21 +227,22 @@ def main() -> None:
     device = f"mock:blind?robot={args.hidden.resolve()}"
     started = time.monotonic()
     profile = calibrated(args.out, device)
-    results = {}
+    results = json.loads(args.results.read_text()) if args.results else {}
+    robots = {"guess": "paper-real", "calibrated": str(profile), "hidden": str(args.hidden)}
     for learner in args.learners.split(","):
-        results[learner] = {
-            label: fine_tuned(
-                args.out,
-                device,
-                learner,
-                label,
-                robot,
-                args.seeds,
-                args.episodes,
-                args.sim_episodes,
-            )
-            for label, robot in (("guess", "paper-real"), ("calibrated", str(profile)))
-        }
+        by = results.setdefault(learner, {})
+        for label in args.variants.split(","):
+            if label not in by:
+                by[label] = fine_tuned(
+                    args.out,
+                    device,
+                    learner,
+                    label,
+                    robots[label],
+                    args.seeds,
+                    args.episodes,
+                    args.sim_episodes,
+                )
     (args.out / "results.json").write_text(json.dumps(results, indent=1))
     text = report(results, args.episodes)
     (args.out / "report.md").write_text(text + "\n")

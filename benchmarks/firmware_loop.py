@@ -22,8 +22,8 @@ from pathlib import Path
 
 from devices.robots.fil.build import build, memory_use
 from devices.robots.fil.loop import FirmwareLoop
-from hil import setup
 from hil.cli import main
+from hil.options import setup
 
 
 def run_json(argv: list[str]) -> dict:

@@ -18,8 +18,8 @@ import argparse
 import time
 
 from devices.protocol import messages as m
-from hil import setup
-from hil.evaluation import evaluate_on_device
+from hil.eval.tries import evaluate_on_device
+from hil.options import setup
 
 
 def main() -> None:

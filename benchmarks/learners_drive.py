@@ -34,7 +34,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hil.sweep_report import bootstrap_ci  # noqa: E402
+from hil.sweep.report import bootstrap_ci  # noqa: E402
 
 HIL = [sys.executable, "-m", "hil"]
 SPEC = ROOT / "docs" / "selection" / "evaluate.toml"

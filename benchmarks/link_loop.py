@@ -44,7 +44,7 @@ from devices.transports.serial import SerialDevice
 from devices.world.profiles import builtin_profile_path, resolve_profile
 from devices.world.tracks import resolve_track
 from hil.controllers.pd import make_pd
-from hil.episode import run_episode
+from hil.eval.episode import run_episode
 from hil.judge import warm_up
 from hil.rules import ArrayGeometry, EpisodeRules
 

@@ -32,7 +32,7 @@ from devices.world.profiles import default_profile
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil.controllers.pd import make_pd
-from hil.evaluation import evaluate, on_device
+from hil.eval.tries import evaluate, on_device
 from hil.rules import ArrayGeometry, EpisodeRules
 from hil.run_log import RunLog
 from logs.recorder import Recorder

@@ -42,9 +42,9 @@ from train_throughput import rate  # the same measure, from the script beside th
 from devices.world.profiles import resolve_profile
 from devices.world.tracks import resolve_track
 from hil.learning.learners import learner
-from hil.reproduce import VARIANTS
-from hil.sweep_engines import run_sweep
-from hil.sweep_spec import load_spec
+from hil.reproduce.run import VARIANTS
+from hil.sweep.engines import run_sweep
+from hil.sweep.spec import load_spec
 
 RATE_SPEC = """seeds = 10
 episodes = {episodes}
@@ -137,8 +137,8 @@ def cli(spec: str, repeats: int, cold: bool) -> None:
 def ray_phases(repeats: int) -> None:
     import ray
 
-    from hil import ray_workers
-    from hil.sweep_engines import ray_session
+    from hil.sweep import ray_workers
+    from hil.sweep.engines import ray_session
 
     phases: dict[str, list[float]] = {"start": [], "first tasks": [], "stop": []}
     for _ in range(repeats):

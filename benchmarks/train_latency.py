@@ -31,12 +31,12 @@ from devices.transports.serial import SerialDevice
 from devices.world.profiles import resolve_profile
 from devices.world.tracks import resolve_track
 from hil.controllers.q_agent import QController
-from hil.device_training import DeviceTraining
-from hil.episode import run_episode
+from hil.eval.episode import run_episode
 from hil.judge import warm_up
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner
 from hil.rules import ArrayGeometry, EpisodeRules
+from hil.train.on_device import DeviceTraining
 
 TRACK = "paper-train"
 

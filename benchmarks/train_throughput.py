@@ -19,7 +19,7 @@ from devices.world.tracks import resolve_track
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner
 from hil.learning.trainer import BatchTrainer
-from hil.reproduce import VARIANTS
+from hil.reproduce.run import VARIANTS
 
 
 def rate(configs, seeds, episodes, profile, track) -> float:

@@ -32,7 +32,7 @@ from hil.commands import (
 )
 from hil.errors import UsageError
 from hil.files import OutputError, StorageError
-from hil.training_run import LogFramesError
+from hil.train.run import LogFramesError
 from logs.recorder import RecorderError
 
 COMMANDS = (

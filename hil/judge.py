@@ -5,7 +5,7 @@ being replayed, the TUI's playback), and what an episode's verdict is.
 A feeder calls `begin(frame, reverse)` with the episode's first frame, then
 `update(frame, left, right)` with each frame that followed a command, while
 `running`; `result()` is the verdict. The batched simulator and the trainer
-apply the same rules to N robots at once (hil.batch_runner, the trainer's
+apply the same rules to N robots at once (hil.eval.batch_episode, the trainer's
 kernel) through the same compiled functions.
 """
 
@@ -25,7 +25,7 @@ from devices.device import (
     SensorFrame,
 )
 from devices.world.sim.per_step import per_step
-from hil.controllers.base import Observation
+from hil.observation import Observation
 from hil.rules import (
     DEVICE_FAULT,
     END_NAMES,

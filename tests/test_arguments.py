@@ -6,8 +6,8 @@ from cli_output import error_lines
 from devices.robots.emulator import tcp_port
 from devices.transports.mock import scenario_faults
 from devices.transports.serial import MAX_BAUD, parse_port
-from hil.arguments import check_batch
 from hil.cli import build_parser, main
+from hil.options import setup
 
 HUGE = "99999999999999999999"
 
@@ -113,7 +113,17 @@ def test_the_largest_batches_allowed_pass():
         ["train", "--controller", "sa-mimo", "--buckets", "400", "--previous"],
         ["reproduce", "--seeds", "1000", "--episodes", "2000"],
     ):
-        check_batch(parser.parse_args(argv))
+        args = parser.parse_args(argv)
+        args.check(args)
+
+
+def test_setup_and_the_command_line_default_to_one_robot():
+    # setup.robot(None) once gave the paper's robot while every command's
+    # --robot defaulted to paper-real
+    args = build_parser(with_config=False).parse_args(["eval"])
+    assert args.robot == "paper-real"
+    assert setup.robot(None).name == setup.robot(args.robot).name == "paper-real"
+    assert setup.robot("paper").name == "paper"
 
 
 @pytest.mark.parametrize("transport", ["tcp:99999", "tcp:65536", "tcp:-1", "tcp:abc", "tcp:"])
@@ -265,10 +275,10 @@ def test_empty_names_are_refused(capsys, argv, message):
 
 
 def test_a_bad_baud_typed_where_no_parser_checks_it_is_a_usage_error(profile):
-    """The TUI's address field reaches hil.setup.device without argparse."""
+    """The TUI's address field reaches hil.options.setup.device without argparse."""
     from devices.world.tracks import resolve_track
-    from hil import setup
     from hil.errors import UsageError
+    from hil.options import setup
 
     with pytest.raises(UsageError, match="bad baud rate 'abc' in serial:/dev/ptmx@abc"):
         setup.device("serial:/dev/ptmx@abc", profile, resolve_track("paper-train"))

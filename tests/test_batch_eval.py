@@ -7,16 +7,16 @@ import pytest
 from devices.world.profiles import default_profile, resolve_profile
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
-from hil.batch_eval import best_of, evaluate_batch
 from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
-from hil.episode import try_seeds
-from hil.evaluation import evaluate_on_device
+from hil.eval.batch_tries import best_of, evaluate_batch
+from hil.eval.episode import try_seeds
+from hil.eval.tries import evaluate_on_device
 from hil.learning.agent_file import Agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner
 from hil.learning.trainer import BatchTrainer
-from hil.reproduce import reproduce
+from hil.reproduce.run import reproduce
 from hil.rules import EpisodeRules
 
 COMPLEX = resolve_track("paper-complex")
@@ -103,7 +103,7 @@ def test_best_of_is_the_highest_score():
 
 def test_what_the_batch_cannot_drive_gets_a_clear_error():
     profile = default_profile()
-    with pytest.raises(TypeError, match="not object: evaluate it with hil.evaluation.evaluate"):
+    with pytest.raises(TypeError, match="not object: evaluate it with hil.eval.tries.evaluate"):
         evaluate_batch([object()], profile, COMPLEX)
     with pytest.raises(ValueError, match="operator judge asks a person"):
         evaluate_batch(

@@ -15,7 +15,7 @@ from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil.cli import main
 from hil.controllers.pd import make_pd
-from hil.episode import run_episode
+from hil.eval.episode import run_episode
 from hil.rules import ArrayGeometry, EpisodeRules
 
 TRACK = resolve_track("paper-train")
@@ -211,7 +211,7 @@ def test_the_can_emulator_records_its_side_of_the_bus(tmp_path, capsys):
     import threading
     import time
 
-    from hil.wire_check import check_wire
+    from hil.offline.wire_check import check_wire
     from logs.reader import read_log
 
     path, bench_log = tmp_path / "emu.mcap", tmp_path / "bench.mcap"

@@ -15,10 +15,10 @@ from devices.robots.endpoint import RobotEndpoint
 from devices.world.profiles import default_profile
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
-from hil.can_export import can_format_for, can_log_formats, write_can_log
 from hil.cli import main
 from hil.errors import UsageError
 from hil.files import OutputError
+from hil.offline.can_export import can_format_for, can_log_formats, write_can_log
 
 T0 = 1_700_000_000_123_456_789
 SYNTHETIC = [

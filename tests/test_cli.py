@@ -294,8 +294,9 @@ def test_learning_parameters_at_their_bounds_are_accepted(tmp_path, capsys):
 def test_each_command_registers_its_own_parser_from_the_tables(monkeypatch):
     """Learner names, baselines and device kinds are read from their tables,
     not typed again as choices: a new entry is accepted by every command."""
-    from hil import cli, setup
+    from hil import cli
     from hil.learning import learners
+    from hil.options import setup
 
     monkeypatch.setitem(learners.LEARNERS, "sa-new", learners.LEARNERS["sa-miso"])
     monkeypatch.setitem(setup.BASELINES, "p2", setup.BASELINES["p"])

@@ -12,8 +12,8 @@ import pytest
 from devices.world.profiles import resolve_profile
 from devices.world.sim.batch import BatchSim
 from devices.world.tracks import load_track, resolve_track
-from hil.batch_runner import run_batch
 from hil.controllers.pd import make_pd
+from hil.eval.batch_episode import run_batch
 from hil.rules import COMPLETE, EpisodeRules
 from tui.drawing import TrackCanvas
 

@@ -1,4 +1,4 @@
-"""hil train --device (hil.device_training): the batched trainer's learning on
+"""hil train --device (hil.train.on_device): the batched trainer's learning on
 one robot through a device, equal to it frame for frame on a lockstep device;
 a cut-short try is not learned from; a checkpoint resumes exactly."""
 
@@ -19,12 +19,12 @@ from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil.cli import main
 from hil.commands.train_device import operator_prompt
-from hil.device_training import ABORTED, DeviceTraining, TryAborted, train_on_device
 from hil.learning.agent_file import load_agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LEARNERS, learner
 from hil.learning.trainer import BatchTrainer
 from hil.rules import ArrayGeometry, EpisodeRules
+from hil.train.on_device import ABORTED, DeviceTraining, TryAborted, train_on_device
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = resolve_profile("paper-real")  # noisy: each episode's seed matters

@@ -18,8 +18,8 @@ from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil.cli import main
 from hil.controllers.pd import make_pd
-from hil.episode import run_episode
-from hil.evaluation import evaluate, on_device
+from hil.eval.episode import run_episode
+from hil.eval.tries import evaluate, on_device
 from hil.rules import ArrayGeometry, EpisodeRules
 
 TRACK = resolve_track("paper-train")

@@ -11,7 +11,7 @@ from cli_output import error_lines
 
 from devices.world.config import MAX_TOML_BYTES, ConfigError, read_toml
 from hil.cli import main
-from hil.sweep_spec import MAX_POINTS, load_spec
+from hil.sweep.spec import MAX_POINTS, load_spec
 
 TRACKS = Path(__file__).parent / "tracks"
 DEEP_ARRAY = "[" * 5000 + "]" * 5000

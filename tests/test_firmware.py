@@ -22,8 +22,8 @@ from devices.robots.fil import board
 from devices.robots.fil.build import build, symbol_address
 from devices.robots.fil.loop import FirmwareLoop
 from devices.robots.fil.rig import Rig
-from hil import setup
 from hil.cli import main
+from hil.options import setup
 from logs.reader import read_log
 
 pytestmark = pytest.mark.firmware  # needs the AVR toolchain and simavr (pyproject.toml)
@@ -38,7 +38,7 @@ def firmware():
 
 @pytest.fixture()
 def rig(firmware):
-    profile, track = setup.robot(None, None), setup.track("paper-train")
+    profile, track = setup.robot("paper", None), setup.track("paper-train")
     r = Rig(firmware, profile, track)
     yield r
     r.close()
@@ -171,7 +171,7 @@ def test_a_command_outside_an_episode_is_refused(rig):
 
 
 def test_five_tries_over_a_pty_score_exactly_as_the_simulator(firmware, capsys):
-    profile, track = setup.robot(None, None), setup.track("paper-train")
+    profile, track = setup.robot("paper", None), setup.track("paper-train")
     loop = FirmwareLoop(firmware, profile, track)
     device = loop.start()
     try:

@@ -18,7 +18,7 @@ from websockets.sync.client import connect
 from hil import run_log
 from hil.cli import build_parser, main
 from hil.commands.tui import numbered_logs
-from hil.logging_options import close_log, records
+from hil.options.log import close_log, records
 from logs.schemas import TOPICS, schema_bytes
 
 EVAL = ["eval", "--device", "sim", "--tries", "1", "--track", "paper-train"]

@@ -11,14 +11,14 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 import hil.gym
-from hil import setup
-from hil.controllers.base import Observation
-from hil.episode import try_seeds
-from hil.evaluation import evaluate_on_device
+from hil.eval.episode import try_seeds
+from hil.eval.tries import evaluate_on_device
 from hil.gym import spaces
 from hil.gym.env import LineFollowerEnv
 from hil.gym.vector import LineFollowerVectorEnv
 from hil.judge import ONE
+from hil.observation import Observation
+from hil.options import setup
 from hil.rules import TERMINAL_ENDS
 
 TRACK = "paper-train"

@@ -31,7 +31,7 @@ from devices.world.profiles import load_profile
 from devices.world.tracks import load_track
 from hil import cli
 from hil.learning.agent_file import AgentFileError, load_agent
-from hil.sweep_spec import load_spec
+from hil.sweep.spec import load_spec
 
 ROOT = Path(__file__).parents[1]
 PROPERTY = settings(

@@ -1,4 +1,4 @@
-"""Ctrl-C and SIGTERM keep the work (hil.interrupts, hil.training_save): a
+"""Ctrl-C and SIGTERM keep the work (hil.interrupts, hil.train.save): a
 signal during a compile waits for the compile to end whole; one while a
 training is written is said and the writing goes on, agent first; and Ctrl-C
 in a training says at once what it saves. The `hil train` cases are real

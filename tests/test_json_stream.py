@@ -1,4 +1,4 @@
-"""hil.json_stream: a document written field by field, its long lists item by
+"""hil.offline.json_stream: a document written field by field, its long lists item by
 item; and `hil replay --json` on a training log, which lists every episode
 logged without frames through it."""
 
@@ -10,7 +10,7 @@ import numpy as np
 from test_log_streaming import train_log
 
 from hil.cli import main
-from hil.json_stream import Streamed, write_document
+from hil.offline.json_stream import Streamed, write_document
 
 
 def written(fields) -> str:

@@ -17,11 +17,11 @@ from devices.world.profiles import default_profile
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import Pose, Segment, Track
 from hil.controllers.pd import make_pd
-from hil.episode import run_episode
-from hil.evaluation import JudgeError, choose_judge
+from hil.eval.episode import run_episode
+from hil.eval.referee import ask_segments
+from hil.eval.tries import JudgeError, choose_judge
 from hil.judge import Judge, operator_verdict
-from hil.referee import ask_segments
-from hil.replay import rules_of
+from hil.offline.replay import rules_of
 from hil.rules import STALL_AFTER_S, ArrayGeometry, EpisodeRules
 from logs.reader import LogContents
 
@@ -374,7 +374,7 @@ from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil import rules as r
 from hil.controllers.q_agent import QController
-from hil.episode import run_episode
+from hil.eval.episode import run_episode
 from hil.learning import encoding, qlearning
 from hil.learning.agent_file import Agent
 from hil.learning.encoding import StateEncoder

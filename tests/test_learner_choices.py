@@ -7,7 +7,7 @@ import pytest
 
 from devices.world.profiles import resolve_profile
 from devices.world.tracks import resolve_track
-from hil.controllers.base import Observation
+from hil.controllers.policy_export import ExportError, q_policy
 from hil.controllers.q_agent import QController
 from hil.learning.actions import LEVELS21, MIMO441
 from hil.learning.agent_file import Agent, AgentFileError, load_agent, save_agent
@@ -15,7 +15,7 @@ from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LEARNERS, PAPER_LEARNERS, learner
 from hil.learning.qlearning import q_update_shared
 from hil.learning.trainer import BatchTrainer
-from hil.policy_export import ExportError, q_policy
+from hil.observation import Observation
 
 PROFILE = resolve_profile("paper")
 

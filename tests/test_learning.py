@@ -8,15 +8,15 @@ from npz_members import rewritten
 from devices.world.sim.rng import seed_states
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
-from hil.controllers.base import Observation
 from hil.controllers.q_agent import QController
-from hil.evaluation import evaluate, on_device
+from hil.eval.tries import evaluate, on_device
 from hil.learning.actions import MIMO21, MISO5, MISO9
 from hil.learning.agent_file import Agent, AgentFileError, load_agent, save_agent
 from hil.learning.encoding import StateEncoder, encode, state, symbol
 from hil.learning.learners import learner
 from hil.learning.qlearning import annealing_accepts, choose, greedy, q_update, temperature
 from hil.learning.trainer import BatchTrainer
+from hil.observation import Observation
 from hil.rules import COMPLETE, ArrayGeometry, EpisodeRules
 
 

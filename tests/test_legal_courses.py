@@ -16,7 +16,7 @@ from devices.world.sim_device import SimDevice
 from devices.world.tracks import load_track
 from hil.cli import main
 from hil.controllers.pd import make_pd
-from hil.evaluation import JudgeError, choose_judge, evaluate_on_device
+from hil.eval.tries import JudgeError, choose_judge, evaluate_on_device
 
 LEGAL = Path(__file__).parent / "tracks" / "robotrace-s-bends.toml"
 

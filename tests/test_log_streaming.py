@@ -12,9 +12,9 @@ from mcap.writer import CompressionType, Writer
 from rich.console import Console
 
 from hil.cli import main
-from hil.npz_columns import NpzColumns
+from hil.offline.npz_columns import NpzColumns
+from hil.offline.replay import EpisodeReader, check_episode, check_episodes, replay_episodes
 from hil.progress import MB, ReadingProgress
-from hil.replay import EpisodeReader, check_episode, check_episodes, replay_episodes
 from logs.reader import LogStream, read_log
 from tui.playback import Timeline, moments
 
@@ -259,7 +259,7 @@ def test_reading_progress_says_messages_episodes_and_time_left():
 
 
 def test_the_wire_check_is_the_same_in_small_chunks(tmp_path, capsys):
-    from hil.wire_check import check_wire
+    from hil.offline.wire_check import check_wire
 
     path = tmp_path / "wire.mcap"
     assert (

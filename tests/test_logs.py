@@ -18,9 +18,9 @@ from devices.robots.emulator import Emulator
 from devices.robots.endpoint import RobotEndpoint
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
-from hil import training_run
 from hil.cli import main
-from hil.replay import check_episodes
+from hil.offline.replay import check_episodes
+from hil.train import run as training_run
 from logs.reader import LogError, read_log
 
 
@@ -213,7 +213,7 @@ def test_a_damaged_chunk_costs_that_chunk_and_no_more(capsys, p_log, tmp_path):
 
 
 def test_an_episode_that_lost_frames_to_a_damaged_chunk_is_not_replayed_as_whole(p_log):
-    from hil.transitions import from_logs
+    from hil.offline.transitions import from_logs
 
     log = read_log(p_log)
     frames = log.messages["/sensor"]
@@ -379,7 +379,7 @@ def test_an_agent_retrained_from_a_p_controllers_log_completes_the_track(
 
 
 def test_transitions_carry_the_recomputed_rewards(p_log):
-    from hil.transitions import from_logs
+    from hil.offline.transitions import from_logs
 
     log = read_log(p_log)
     t = from_logs([log])

@@ -10,7 +10,7 @@ import pytest
 from log_times import assert_in_log_time_order, episodes_frames
 
 from hil.cli import main
-from hil.replay import check_episodes
+from hil.offline.replay import check_episodes
 from logs.log_clock import GAP_NS, NS, LogClock, episode_times
 from logs.reader import read_log
 

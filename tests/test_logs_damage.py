@@ -15,8 +15,8 @@ from damaged_logs import flip_in_chunk, log_facts, one_message_a_chunk, session_
 from mcap.writer import Writer
 
 from hil.cli import main
-from hil.device_training import TryAborted
-from hil.replay import EpisodeReader, check_episode
+from hil.offline.replay import EpisodeReader, check_episode
+from hil.train.on_device import TryAborted
 from logs.reader import LogStream, read_log
 
 
@@ -269,10 +269,10 @@ def _trained_with_a_stop(path: Path, stop: BaseException, at_try: int, episodes:
     from devices.world.profiles import resolve_profile
     from devices.world.sim_device import SimDevice
     from devices.world.tracks import resolve_track
-    from hil.device_training import begin_training, train_on_device
     from hil.learning.encoding import StateEncoder
     from hil.learning.learners import learner
     from hil.run_log import RunLog
+    from hil.train.on_device import begin_training, train_on_device
     from logs.recorder import Recorder
 
     profile, track = resolve_profile("paper-real"), resolve_track("paper-train")

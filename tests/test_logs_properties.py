@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hil.cli import main
-from hil.replay import EpisodeReader, check_episode
+from hil.offline.replay import EpisodeReader, check_episode
 from logs.reader import LogError, LogStream, read_log
 
 # modest: each example reads a 600 KB log (5-200 ms once compiled); the autouse fixture

@@ -5,7 +5,7 @@ import json
 from devices.protocol import messages as m
 from devices.protocol.framing import frame
 from hil.cli import main
-from hil.wire_check import unwrap_seq
+from hil.offline.wire_check import unwrap_seq
 from logs.recorder import Recorder
 
 FRAMES = 66_000  # more than 65536: raw seqs repeat with other content

@@ -202,7 +202,7 @@ def test_hil_export_writes_a_training_logs_episodes_with_the_learners_actions(
 ):
     from hil.cli import main
     from hil.learning.learners import learner
-    from hil.transitions import LogEpisodes, log_paths
+    from hil.offline.transitions import LogEpisodes, log_paths
 
     log = training_log
     capsys.readouterr()
@@ -247,7 +247,7 @@ def replay_every_episode(dataset_id: str) -> int:
                 rewards.append(reward)
                 ends.append((terminated, truncated))
             assert np.array_equal(np.array(observed), episode.observations)
-            # the log's rewards are its replay's (hil.replay), computed from the duties as
+            # the log's rewards are its replay's (hil.offline.replay), computed from the duties as
             # logged; the environment's from the duties it quantised: the same to 1e-12
             assert np.allclose(rewards, episode.rewards, rtol=0, atol=1e-12)
             assert ends == list(zip(episode.terminations, episode.truncations))

@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 import hil.files
-from hil import training_run
 from hil.cli import main
 from hil.errors import UsageError
 from hil.files import OutputError, atomic_write, check_writable
+from hil.train import run as training_run
 
 
 def run(capsys, *argv):
@@ -208,7 +208,7 @@ def test_export_policy_writes_a_file_as_readable_as_a_log(tmp_path, capsys, umas
 
 
 # 4. --log names an existing folder: the message comes from
-# hil/logging_options.py (open_log), which this change leaves alone
+# hil/options/log.py (open_log), which this change leaves alone
 
 
 def test_eval_log_a_folder_says_it_is_a_folder(tmp_path, capsys):

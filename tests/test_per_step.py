@@ -105,7 +105,7 @@ def _is_inlined(dispatcher) -> bool:
 
 
 def test_every_function_a_per_step_function_calls_is_per_step_or_inlined():
-    import hil.batch_eval  # noqa: E401,F401  (their kernels)
+    import hil.eval.batch_tries  # noqa: E401,F401  (their kernels)
     from devices.world.sim.per_step import KERNELS
 
     kernels = set(KERNELS)

@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 from cli_output import error_lines
 
-from hil import setup
 from hil.cli import main
+from hil.controllers.policy_export import bucket_thresholds, onboard_bucket
 from hil.learning.encoding import StateEncoder, symbol
-from hil.policy_export import bucket_thresholds, onboard_bucket
+from hil.options import setup
 from hil.rules import ArrayGeometry, error_of_row
 
 
 def test_the_onboard_bucket_rule_equals_the_bench_encoder_on_random_readings():
-    profile = setup.robot(None, None)
+    profile = setup.robot("paper", None)
     enc = StateEncoder.for_profile(profile)
     geometry = ArrayGeometry.of(profile)
     thresholds = bucket_thresholds(enc, profile)
@@ -40,7 +40,7 @@ def test_the_onboard_bucket_rule_equals_the_bench_encoder_on_random_readings():
 
 def test_thresholds_for_the_paper_robot_by_hand():
     # the middle bucket (5 of 11) holds the centred line: sensors 15 and 16
-    profile = setup.robot(None, None)
+    profile = setup.robot("paper", None)
     thresholds = bucket_thresholds(StateEncoder.for_profile(profile), profile)
     assert len(thresholds) == 10
     assert onboard_bucket(2, 31, thresholds) == 5

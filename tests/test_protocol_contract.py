@@ -17,8 +17,8 @@ from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil.cli import main
 from hil.controllers.pd import make_pd
-from hil.episode import run_episode
-from hil.evaluation import check_fits_profile, evaluate, on_device
+from hil.eval.episode import run_episode
+from hil.eval.tries import check_fits_profile, evaluate, on_device
 from hil.judge import EpisodeResult
 from hil.rules import ArrayGeometry, EpisodeRules
 

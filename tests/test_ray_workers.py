@@ -1,5 +1,5 @@
 """A Ray worker may run a sweep's tasks only with the driver's hil
-(hil.ray_workers): the same code anywhere, the same files on the driver's
+(hil.sweep.ray_workers): the same code anywhere, the same files on the driver's
 machine. (Ray itself: tests/test_sweep_ray.py.)"""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 import hil
-from hil import ray_workers
-from hil.ray_workers import Origin, WrongWorker, code_digest, mismatch, run_checked
+from hil.sweep import ray_workers
+from hil.sweep.ray_workers import Origin, WrongWorker, code_digest, mismatch, run_checked
 
 DRIVER = Origin("bench", "/venv/site-packages/hil", "c0de", "/cache/abc-123")
 
@@ -97,7 +97,7 @@ def test_an_empty_cache_is_one_without_any_kernel(tmp_path, monkeypatch):
 def test_the_warm_up_takes_the_first_point_of_each_kind(write):
     from test_sweep import TINY
 
-    from hil.sweep_spec import load_spec, points
+    from hil.sweep.spec import load_spec, points
 
     spec = load_spec(write("kinds.toml", TINY + '[[learner]]\nname = "p"\nkp = [2.0, 4.0]\n'))
     todo = points(spec)

@@ -5,8 +5,8 @@ import pytest
 
 from devices.world.tracks import resolve_track
 from hil.cli import main
-from hil.report import chart, fig6_csv, markdown, ranking, summarise
-from hil.reproduce import LEARNER_ORDER, PAPER_TABLE_II, reproduce
+from hil.reproduce.report import chart, fig6_csv, markdown, ranking, summarise
+from hil.reproduce.run import LEARNER_ORDER, PAPER_TABLE_II, reproduce
 
 
 @pytest.fixture(scope="module")

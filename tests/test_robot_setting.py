@@ -1,6 +1,6 @@
 """A robot whose hello names a track or robot profile other than the bench's
 is refused with one line naming both and the option that fits
-(devices/transports/identity.py, hil.evaluation.check_fits_profile); and
+(devices/transports/identity.py, hil.eval.tries.check_fits_profile); and
 the commands that reach a robot share one default track. Over a real pty to
 the emulator, as `hil emulate` serves it."""
 
@@ -14,9 +14,9 @@ from devices.transports.emulator import emulated_robot
 from devices.transports.identity import IDENTITY_BYTES, identity_naming, named
 from devices.world.profiles import resolve_profile
 from devices.world.tracks import resolve_track
-from hil.arguments import DEFAULT_TRACK, TRAINING_TRACK, training_track
 from hil.cli import build_parser, main
-from hil.evaluation import check_fits_profile
+from hil.eval.tries import check_fits_profile
+from hil.options.arguments import DEFAULT_TRACK, TRAINING_TRACK, training_track
 
 
 def test_the_emulators_identity_names_its_robot_and_track_and_reads_back():

@@ -11,9 +11,9 @@ from devices.world.sim.batch import BatchSim
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from devices.world.tracks.raster import LINE, MARKER, raster_for
-from hil.batch_runner import run_batch
 from hil.controllers.pd import make_p, make_pd
-from hil.episode import run_episode
+from hil.eval.batch_episode import run_batch
+from hil.eval.episode import run_episode
 from hil.rules import COMPLETE, ArrayGeometry, EpisodeRules
 
 

@@ -15,15 +15,15 @@ import pytest
 from devices.world.config import ConfigError
 from devices.world.profiles import default_profile
 from devices.world.tracks import resolve_track
-from hil import sweep_engines
 from hil.cli import main
 from hil.errors import UsageError
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LEARNERS, learner
 from hil.learning.trainer import BatchTrainer
-from hil.sweep_engines import run_sweep
-from hil.sweep_report import bootstrap_ci, write_report
-from hil.sweep_spec import load_spec, points
+from hil.sweep import engines as sweep_engines
+from hil.sweep.engines import run_sweep
+from hil.sweep.report import bootstrap_ci, write_report
+from hil.sweep.spec import load_spec, points
 
 # 2 learners x 2 values x 2 seeds, few episodes: the tiny sweep of the tests
 TINY = """
@@ -366,7 +366,7 @@ def test_the_best_setting_and_ranking(tmp_path):
     ]
     rows[4]["epsilon"] = rows[5]["epsilon"] = None
     rows[4]["beta"] = rows[5]["beta"] = 0.05
-    from hil.sweep_report import summary
+    from hil.sweep.report import summary
 
     (ctx,) = summary(rows).values()
     first, second = ctx["ranking"]
@@ -390,7 +390,7 @@ def test_the_best_setting_and_ranking(tmp_path):
 
 def test_track_and_robot_files_are_found_beside_the_spec(tmp_path, monkeypatch):
     from devices.world.config import builtin_file
-    from hil.sweep import Worlds
+    from hil.sweep.run import Worlds
 
     folder = tmp_path / "lab"
     folder.mkdir()
@@ -424,7 +424,7 @@ def test_eval_seed_gives_every_point_the_same_tries(write):
 def _bimodal_settings() -> dict:
     """Two settings of one learner whose seeds either lap (about 319) or fail
     (about 20): a standard deviation's bar would pass the largest score."""
-    from hil.sweep_report import TUNABLE, Setting
+    from hil.sweep.report import TUNABLE, Setting
 
     params = [{k: None for k in TUNABLE} | {"beta": b} for b in (0.01, 0.05)]
     scores = [np.array([319.6, 319.5, 20.0, 319.7]), np.array([319.6, 319.6, 319.7, 319.65])]
@@ -436,7 +436,7 @@ def _bimodal_settings() -> dict:
 
 
 def test_score_figures_bars_are_intervals_of_the_mean_inside_the_scores_range():
-    from hil.sweep_report import score_vs
+    from hil.sweep.report import score_vs
 
     by_context = _bimodal_settings()
     ax = score_vs("beta", by_context).axes[0]
@@ -449,7 +449,7 @@ def test_score_figures_bars_are_intervals_of_the_mean_inside_the_scores_range():
 
 
 def test_the_ranking_figure_says_how_many_points_its_axis_spans():
-    from hil.sweep_report import ranking_figure
+    from hil.sweep.report import ranking_figure
 
     ax = ranking_figure(_bimodal_settings()).axes[0]
     low, high = ax.get_xlim()

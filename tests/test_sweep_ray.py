@@ -13,10 +13,10 @@ import pytest
 from test_sweep import TINY
 
 import hil
-from hil import ray_workers
 from hil.errors import UsageError
-from hil.sweep_engines import ray_session, run_sweep
-from hil.sweep_spec import load_spec
+from hil.sweep import ray_workers
+from hil.sweep.engines import ray_session, run_sweep
+from hil.sweep.spec import load_spec
 
 
 def decoy_checkout(folder: Path) -> Path:

@@ -17,9 +17,9 @@ from devices.transports.link import Link
 from devices.transports.registry import DeviceSpecError
 from devices.transports.serial_link import SerialLink
 from devices.world.tracks import resolve_track
-from hil import setup
 from hil.cli import build_parser, main
 from hil.errors import UsageError
+from hil.options import setup
 from tui.connection import Connection, device_spec, kind_options, split_spec
 
 

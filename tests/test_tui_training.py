@@ -15,7 +15,7 @@ from hil.learning.agent_file import load_agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner
 from hil.learning.trainer import BatchTrainer
-from hil.replay import check_episodes
+from hil.offline.replay import check_episodes
 from logs.reader import read_log
 from logs.recorder import Recorder
 from tui.app import BenchApp

@@ -18,7 +18,7 @@ from devices.world.sim.batch import BatchSim
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import Pose, Segment, Track, load_track
 from hil.controllers.pd import make_pd
-from hil.episode import run_episode
+from hil.eval.episode import run_episode
 from hil.judge import Judge
 from hil.rules import ArrayGeometry, EpisodeRules
 

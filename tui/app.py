@@ -38,15 +38,16 @@ from textual.widgets import (
 from devices.device import DeviceError
 from devices.transports.paced import Paced
 from devices.world.tracks import resolve_track
-from hil import first_run, training_run
-from hil.arguments import TRAINING_TRACK
-from hil.device_training import ABORTED
+from hil import first_run
 from hil.errors import UsageError
-from hil.evaluation import JudgeError, evaluate_on_device
+from hil.eval.tries import JudgeError, evaluate_on_device
 from hil.learning.encoding import StateEncoder
-from hil.logging_options import close_log
+from hil.options.arguments import TRAINING_TRACK
+from hil.options.log import close_log
 from hil.rules import DEVICE_ENDS
 from hil.run_log import DEFAULT_FOLDER, RunLog, default_log_path
+from hil.train import run as training_run
+from hil.train.on_device import ABORTED
 from logs.recorder import RecorderError
 from tui.calibration_panel import CalibrationPanel
 from tui.connection import CONNECTING, Connection

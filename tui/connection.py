@@ -13,9 +13,10 @@ from devices.device import Device, DeviceError, DeviceInfo
 from devices.transports import registry as transports
 from devices.world.profiles import RobotProfile
 from devices.world.tracks import Track
-from hil import first_run, setup
+from hil import first_run
 from hil.errors import UsageError
-from hil.evaluation import check_fits_profile
+from hil.eval.tries import check_fits_profile
+from hil.options import setup
 from hil.run_log import link_summary
 
 DISCONNECTED, CONNECTING, CONNECTED, FAILED = "disconnected", "connecting", "connected", "failed"

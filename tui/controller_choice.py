@@ -6,7 +6,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hil import setup
 from hil.controllers.pd import PD_DEFAULTS
 from hil.controllers.q_agent import QController
 from hil.errors import UsageError
@@ -14,6 +13,7 @@ from hil.files import check_writable
 from hil.learning.agent_file import Agent, AgentFileError, load_agent, save_agent
 from hil.learning.curves import EpisodeLog, write_curve
 from hil.learning.learners import LEARNERS, LearnerConfig
+from hil.options import setup
 
 BASELINE_KINDS = ("p", "pd")
 KINDS = BASELINE_KINDS + tuple(LEARNERS)

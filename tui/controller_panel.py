@@ -9,7 +9,7 @@ from textual.containers import Horizontal, VerticalScroll
 from textual.widgets import Button, Checkbox, Input, Label, Select, Static
 
 from hil.learning.learners import LEARNERS
-from hil.setup import check_learning
+from hil.options.setup import check_learning
 from tui.controller_choice import KINDS, ControllerChoice, parse_number
 
 KIND_LABELS = {

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from devices.device import MotorCommand, SensorFrame
-from hil.replay import EpisodeReader, ReplayedEpisode, frames_again, replayed
+from hil.offline.replay import EpisodeReader, ReplayedEpisode, frames_again, replayed
 from logs.reader import LogStream
 
 

@@ -10,8 +10,8 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Input, Label
 
+from hil.eval.referee import not_a_count, read_segments
 from hil.judge import EpisodeResult
-from hil.referee import not_a_count, read_segments
 
 
 class SegmentsDialog(ModalScreen[int]):

@@ -14,8 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from hil import training_run
-from hil.device_training import (
+from hil.learning.agent_file import Agent, load_agent
+from hil.learning.encoding import StateEncoder
+from hil.learning.learners import LearnerConfig
+from hil.learning.trainer import Progress
+from hil.train import run as training_run
+from hil.train.on_device import (
     ABORTED,
     Attempt,
     DeviceTraining,
@@ -24,10 +28,6 @@ from hil.device_training import (
     checkpointer,
     train_on_device,
 )
-from hil.learning.agent_file import Agent, load_agent
-from hil.learning.encoding import StateEncoder
-from hil.learning.learners import LearnerConfig
-from hil.learning.trainer import Progress
 
 RECENT = 100  # episodes in the progress line's running mean
 

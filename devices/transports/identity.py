@@ -6,7 +6,7 @@ robot that knows which track it is on and which robot profile it is says so
 there in clauses `robot NAME` and `track NAME`, each after ': ' or ', ', as
 the emulator does: 'hil emulator: robot paper-real, track paper-complex,
 lockstep'. The bench checks them against its --robot and --track at the
-hello (hil.evaluation.check_fits_profile); a robot that names neither (the
+hello (hil.eval.tries.check_fits_profile); a robot that names neither (the
 firmware, a robot of one's own) is not checked for them."""
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ that registers a `Transport`: its name, its syntax as the user types it, its
 help line, a check of the text done when the command line is parsed, its
 constructor, and what the terminal UI's device panel offers for it.
 
-`--device` parsing, hil.setup.device, the TUI's device panel, the help texts
+`--device` parsing, hil.options.setup.device, the TUI's device panel, the help texts
 and the "unknown device" errors all read this table (docs/transports.md).
 Transports of other packages come from the `hil.transports` entry-point
 group, loaded when first named (or when the whole table is listed).

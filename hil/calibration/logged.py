@@ -8,7 +8,7 @@ from pathlib import Path
 
 from devices.world.tracks import Track, resolve_track
 from hil.calibration.course_stats import CourseStats, course_stats
-from hil.replay import EpisodeReader
+from hil.offline.replay import EpisodeReader
 from hil.rules import ArrayGeometry, EpisodeRules
 from logs.reader import LogError, LogStream
 

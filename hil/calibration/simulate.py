@@ -16,10 +16,10 @@ import numpy as np
 from devices.world.profiles import RobotProfile
 from devices.world.sim.batch import BatchSim
 from devices.world.tracks import Track
-from hil.batch_runner import run_batch
 from hil.calibration.course_stats import CourseStats, course_stats
 from hil.calibration.logged import LoggedTry
 from hil.controllers.pd import PDController
+from hil.eval.batch_episode import run_batch
 from hil.rules import COMPLETE, RUNNING, EpisodeRules, EpisodeState
 
 

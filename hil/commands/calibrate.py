@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from hil import setup
-from hil.arguments import count, positive_int, robot_name, track_name
 from hil.calibration.fields import DEFAULT_FIT, FIELDS
 from hil.calibration.session import fit_and_write, prepare, report_text
 from hil.commands.offline import reading
 from hil.files import check_writable
+from hil.options import setup
+from hil.options.arguments import count, positive_int, robot_name, track_name
 from hil.progress import ProgressDisplay
 
 

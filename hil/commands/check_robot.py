@@ -6,10 +6,10 @@ import json
 
 from devices.device import DeviceInFront
 from devices.transports.protocol_device import ProtocolDevice
-from hil import setup
-from hil.arguments import add_robot_options, device_help, device_spec, positive_seconds
 from hil.conformance import check_robot
 from hil.errors import UsageError
+from hil.options import setup
+from hil.options.arguments import add_robot_options, device_help, device_spec, positive_seconds
 
 
 def check_robot_command(args) -> int:

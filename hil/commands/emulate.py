@@ -14,10 +14,11 @@ from devices.robots.endpoint import Faults
 from devices.transports.can import parse_can
 from devices.transports.emulator import MODES as EMULATOR_MODES
 from devices.transports.serial import MAX_BAUD
-from hil import __version__, setup
-from hil.arguments import add_robot_options, count, non_negative, positive
+from hil import __version__
 from hil.errors import UsageError
-from hil.logging_options import add_log_options, close_log, open_log
+from hil.options import setup
+from hil.options.arguments import add_robot_options, count, non_negative, positive
+from hil.options.log import add_log_options, close_log, open_log
 from hil.run_log import record_setting
 
 

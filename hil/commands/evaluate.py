@@ -6,8 +6,12 @@ import json
 import sys
 from pathlib import Path
 
-from hil import setup
-from hil.arguments import (
+from hil.errors import UsageError
+from hil.eval.referee import terminal_referee
+from hil.eval.tries import JudgeError, choose_judge, evaluate_on_device
+from hil.judge import EpisodeResult
+from hil.options import setup
+from hil.options.arguments import (
     MAX_TRIES,
     add_gain_options,
     add_judge_option,
@@ -18,11 +22,7 @@ from hil.arguments import (
     device_help,
     device_spec,
 )
-from hil.errors import UsageError
-from hil.evaluation import JudgeError, choose_judge, evaluate_on_device
-from hil.judge import EpisodeResult
-from hil.logging_options import add_live_options, add_log_options, close_log, open_log
-from hil.referee import terminal_referee
+from hil.options.log import add_live_options, add_log_options, close_log, open_log
 from hil.rules import DEVICE_ENDS
 from hil.run_log import RunLog, describe_link, link_summary
 

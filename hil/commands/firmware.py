@@ -11,8 +11,16 @@ from devices.robots.fil.build import BuildError, build, memory_use
 from devices.robots.fil.harness import HarnessError
 from devices.robots.fil.loop import FirmwareLoop
 from devices.robots.fil.rig import Rig
-from hil import __version__, setup
-from hil.arguments import (
+from hil import __version__
+from hil.commands.evaluate import TABLE_HEAD, print_results, table_row
+from hil.controllers.policy_export import HEADER_MARKER, ExportError, pd_policy, q_policy
+from hil.errors import UsageError
+from hil.eval.standalone import on_board
+from hil.eval.tries import evaluate
+from hil.files import atomic_write, check_writable
+from hil.learning.agent_file import AgentFileError, load_agent
+from hil.options import setup
+from hil.options.arguments import (
     MAX_PWM_TOP,
     MAX_TRIES,
     add_robot_options,
@@ -20,16 +28,9 @@ from hil.arguments import (
     count,
     robot_name,
 )
-from hil.commands.evaluate import TABLE_HEAD, print_results, table_row
-from hil.errors import UsageError
-from hil.evaluation import evaluate
-from hil.files import atomic_write, check_writable
-from hil.learning.agent_file import AgentFileError, load_agent
-from hil.logging_options import add_log_options, close_log, open_log
-from hil.policy_export import HEADER_MARKER, ExportError, pd_policy, q_policy
+from hil.options.log import add_log_options, close_log, open_log
 from hil.rules import ArrayGeometry, EpisodeRules
 from hil.run_log import RunLog, record_setting
-from hil.standalone import on_board
 
 POLICY_MARKER = HEADER_MARKER.encode()
 

@@ -12,8 +12,8 @@ import sys
 from pathlib import Path
 
 from devices.robots.fil.build import FIRMWARE_DIR, cache_folder
-from hil.arguments import count, nonempty, positive
 from hil.errors import UsageError
+from hil.options.arguments import count, nonempty, positive
 
 PART = "m64"  # avrdude's name for the ATmega64
 DEFAULT_PROGRAMMER = "stk500v2"  # AVRISP mkII clones and USB-serial ISP programmers

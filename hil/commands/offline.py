@@ -12,18 +12,18 @@ from pathlib import Path
 import numpy as np
 
 from hil import __version__
-from hil.arguments import MAX_BUCKETS, MAX_SWEEPS, count
-from hil.can_export import can_log_formats, write_can_log
 from hil.errors import UsageError
 from hil.files import atomic_write, check_writable
 from hil.learning.agent_file import save_agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import LEARNERS, learner
-from hil.learning.offline import encoded, retrained_agent
-from hil.npz_columns import NpzColumns
+from hil.offline.can_export import can_log_formats, write_can_log
+from hil.offline.npz_columns import NpzColumns
+from hil.offline.replay import MALFORMED, malformed
+from hil.offline.retrain import encoded, retrained_agent
+from hil.offline.transitions import LogEpisodes, log_paths
+from hil.options.arguments import MAX_BUCKETS, MAX_SWEEPS, count
 from hil.progress import ProgressDisplay
-from hil.replay import MALFORMED, malformed
-from hil.transitions import LogEpisodes, log_paths
 from logs.reader import LogError, LogStream
 
 

@@ -13,11 +13,11 @@ from pathlib import Path
 from typing import IO
 
 from hil.errors import UsageError
-from hil.json_stream import Streamed, write_document
+from hil.offline.json_stream import Streamed, write_document
+from hil.offline.replay import MALFORMED, EpisodeReader, check_episode, malformed
+from hil.offline.transitions import log_paths
+from hil.offline.wire_check import check_wire
 from hil.progress import ReadingProgress
-from hil.replay import MALFORMED, EpisodeReader, check_episode, malformed
-from hil.transitions import log_paths
-from hil.wire_check import check_wire
 from logs.reader import LogError, LogStream
 
 

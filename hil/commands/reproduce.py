@@ -6,8 +6,13 @@ import json
 from pathlib import Path
 
 from devices.world.profiles import KINEMATIC_MODELS
-from hil import figures, setup
-from hil.arguments import (
+from hil import drawing
+from hil.errors import UsageError
+from hil.files import atomic_write, make_folders
+from hil.learning.agent_file import save_agent
+from hil.learning.curves import write_curve
+from hil.options import setup
+from hil.options.arguments import (
     DEFAULT_PAPER_ROBOT,
     MAX_EPISODES,
     MAX_SEEDS,
@@ -18,14 +23,11 @@ from hil.arguments import (
     seed_int,
     track_name,
 )
-from hil.errors import UsageError
-from hil.files import atomic_write, make_folders
-from hil.learner_options import add_paper_defaults_option
-from hil.learning.agent_file import save_agent
-from hil.learning.curves import write_curve
+from hil.options.learner import add_paper_defaults_option
 from hil.progress import ProgressDisplay
-from hil.report import as_json, fig6_csv, markdown, summarise
-from hil.reproduce import reproduce
+from hil.reproduce import figures
+from hil.reproduce.report import as_json, fig6_csv, markdown, summarise
+from hil.reproduce.run import VARIANTS, reproduce
 
 
 def reproduce_command(args) -> int:
@@ -71,8 +73,8 @@ def reproduce_command(args) -> int:
         f.write(as_json(summary))
     drawn = []
     if args.figure:
-        drawn += figures.save(figures.fig6(rep), out / "fig6")
-        drawn += figures.save(figures.table2(summary), out / "table2")
+        drawn += drawing.save(figures.fig6(rep), out / "fig6")
+        drawn += drawing.save(figures.table2(summary), out / "table2")
     text = markdown(rep, summary, figures=args.figure)
     with atomic_write(report, "w") as f:
         f.write(text)
@@ -90,6 +92,11 @@ def reproduce_command(args) -> int:
             + f" {out / 'agents'}/ ({sum(r.agent is not None for r in rep.runs)} agents with their curves)"
         )
     return 0
+
+
+def check_reproduction(args) -> None:
+    """The batch's bounds, for every learner of the reproduction at --seeds."""
+    check_batch(args, [(name, actions) for _, name, actions in VARIANTS])
 
 
 def register(sub) -> None:
@@ -161,4 +168,4 @@ def register(sub) -> None:
     add_paper_defaults_option(p)
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.epilog = "example:\n  hil reproduce --seeds 10 --out runs/reproduce"
-    p.set_defaults(run=reproduce_command, check=check_batch)
+    p.set_defaults(run=reproduce_command, check=check_reproduction)

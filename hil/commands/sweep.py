@@ -6,11 +6,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from hil.arguments import count, positive_int
+from hil.options.arguments import count, positive_int
 from hil.progress import ProgressDisplay
-from hil.sweep_engines import ENGINES, cores, run_sweep
-from hil.sweep_report import summary, write_report
-from hil.sweep_spec import load_spec
+from hil.sweep.engines import ENGINES, cores, run_sweep
+from hil.sweep.report import summary, write_report
+from hil.sweep.spec import load_spec
 
 MAX_WORKERS = 4096
 

@@ -6,8 +6,15 @@ import json
 import sys
 from pathlib import Path
 
-from hil import figures, setup, training_run
-from hil.arguments import (
+from hil import drawing
+from hil.commands.train_device import train_device_command
+from hil.errors import UsageError
+from hil.files import check_writable
+from hil.learning.encoding import StateEncoder
+from hil.learning.learners import LEARNERS
+from hil.learning.trainer import Progress
+from hil.options import setup
+from hil.options.arguments import (
     DEFAULT_TRACK,
     MAX_AGENT_EPISODES,
     MAX_BUCKETS,
@@ -23,17 +30,12 @@ from hil.arguments import (
     device_spec,
     training_track,
 )
-from hil.commands.train_device import train_device_command
-from hil.errors import UsageError
-from hil.files import check_writable
-from hil.learner_options import add_learner_options
-from hil.learning.encoding import StateEncoder
-from hil.learning.learners import LEARNERS
-from hil.learning.trainer import Progress
-from hil.logging_options import add_live_options, add_log_options, open_log, records
+from hil.options.learner import add_learner_options
+from hil.options.log import add_live_options, add_log_options, open_log, records
 from hil.progress import ProgressDisplay
-from hil.training_run import AUTO_MIN_EVERY, AUTO_SAMPLES, DEFAULT_LOG_FRAMES
-from hil.training_save import save_training
+from hil.train import run as training_run
+from hil.train.run import AUTO_MIN_EVERY, AUTO_SAMPLES, DEFAULT_LOG_FRAMES
+from hil.train.save import save_training
 
 
 def output_paths(out: str | None, controller: str, seeds: list[int]) -> list[Path]:
@@ -78,7 +80,7 @@ def train_command(args) -> int:
         check_writable(p, args.force)
         check_writable(p.with_suffix(".csv"), args.force)
         if args.figure:
-            figures.check_figure_paths(p, args.force)
+            drawing.check_figure_paths(p, args.force)
     trainer = training_run.make_trainer(
         profile,
         track,

@@ -1,5 +1,5 @@
 """`hil train --device`: Q-learning on one robot through any device, episode
-by episode, checkpointed after every episode (hil.device_training)."""
+by episode, checkpointed after every episode (hil.train.on_device)."""
 
 from __future__ import annotations
 
@@ -7,16 +7,18 @@ import json
 import sys
 from pathlib import Path
 
-from hil import figures, setup, training_run
-from hil.device_training import ABORTED, Attempt, begin_training, checkpointer, train_on_device
+from hil import drawing
 from hil.errors import UsageError
-from hil.evaluation import JudgeError
+from hil.eval.tries import JudgeError
 from hil.files import check_writable
 from hil.learning.agent_file import AgentFileError, load_agent
 from hil.learning.encoding import StateEncoder
-from hil.logging_options import close_log, open_log
+from hil.options import setup
+from hil.options.log import close_log, open_log
 from hil.progress import ProgressDisplay
 from hil.run_log import RunLog, describe_link, link_summary
+from hil.train import run as training_run
+from hil.train.on_device import ABORTED, Attempt, begin_training, checkpointer, train_on_device
 
 
 def start_agent(args, config, encoder):
@@ -69,7 +71,7 @@ def train_device_command(args, profile, track, config) -> int:
         check_writable(out, args.force)
         check_writable(out.with_suffix(".csv"), args.force)
         if args.figure:
-            figures.check_figure_paths(out, args.force)
+            drawing.check_figure_paths(out, args.force)
     seed = start.seed if args.resume else args.seed
     device = setup.device(args.device, profile, track)
     device.operator_wait_s = args.operator_wait
@@ -125,9 +127,9 @@ def train_device_command(args, profile, track, config) -> int:
         close_log(recorder, discard=run_log is not None and run_log.episode == 0)
     curve = training.curve()
     drawn = (
-        figures.save(
-            figures.learning_curve(
-                curve, f"{config.name} on {args.device}, {track.name}, robot {profile.name}"
+        drawing.save(
+            drawing.learning_curve(
+                curve.score, f"{config.name} on {args.device}, {track.name}, robot {profile.name}"
             ),
             out,
         )

@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hil import setup
-from hil.arguments import (
+from hil.errors import UsageError
+from hil.learning.learners import LEARNERS
+from hil.offline.replay import MALFORMED, malformed
+from hil.options import setup
+from hil.options.arguments import (
     DEFAULT_TRACK,
     MAX_EPISODES,
     MAX_TRIES,
@@ -19,11 +22,8 @@ from hil.arguments import (
     device_help,
     device_spec,
 )
-from hil.errors import UsageError
-from hil.learning.learners import LEARNERS
-from hil.logging_options import add_live_options, add_log_options, open_log, records
+from hil.options.log import add_live_options, add_log_options, open_log, records
 from hil.progress import MB, ProgressDisplay
-from hil.replay import MALFORMED, malformed
 from logs.reader import LogError
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 
-from hil import setup
-from hil.arguments import TRAINING_TRACK, add_robot_options, positive_int
+from hil.eval.tune import grid, tune
+from hil.options import setup
+from hil.options.arguments import TRAINING_TRACK, add_robot_options, positive_int
 from hil.progress import ProgressDisplay
-from hil.tune import grid, tune
 
 
 def tune_command(args) -> int:

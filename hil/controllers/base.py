@@ -1,21 +1,13 @@
-"""What a controller sees and what it must do, for a batch of N robots."""
+"""What a controller must do, for a batch of N robots (what it sees is
+hil.observation's `Observation`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Observation:
-    """One frame for N robots, as a controller may use it."""
-
-    sensors: np.ndarray  # (N, count) bool, sensor 0 leftmost
-    markers: np.ndarray  # (N, 2) bool, left and right marker sensors
-    error: np.ndarray  # (N,) error angle e (rad), held at its last value while lost
-    seen: np.ndarray  # (N,) bool: some sensor is on the line
+from hil.observation import Observation
 
 
 class Controller(Protocol):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hil.controllers.base import Observation
+from hil.observation import Observation
 
 # Tuned for Table I's robot as a physical robot (paper-real, its skid carrying
 # 5/9 of the weight) with `hil tune --robot paper-real --track paper-complex`,

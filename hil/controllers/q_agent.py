@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from hil.controllers.base import Observation
 from hil.learning.agent_file import Agent
 from hil.learning.encoding import state, symbol
 from hil.learning.qlearning import greedy
+from hil.observation import Observation
 
 
 class QController:

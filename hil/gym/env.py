@@ -1,6 +1,6 @@
 """The line follower as a gymnasium.Env, on any device the bench drives.
 
-One step is one frame of the bench's episode loop (hil/episode.py): the
+One step is one frame of the bench's episode loop (hil/eval/episode.py): the
 action's duties are quantised as the wire carries them, sent to the device,
 and the frame that comes back is judged by the one judged-episode driver
 (hil.judge.Judge), so the reward is eq (25), the score eq (28) and the ends
@@ -15,13 +15,13 @@ import gymnasium as gym
 import numpy as np
 
 from devices.device import Device, DeviceError, MotorCommand, quantize_one
-from hil import setup
-from hil.arguments import DEFAULT_ROBOT
-from hil.episode import try_plan
-from hil.evaluation import check_fits_profile, choose_judge
+from hil.eval.episode import try_plan
+from hil.eval.tries import check_fits_profile, choose_judge
 from hil.gym import spaces
 from hil.gym.render import TrackPicture
 from hil.judge import Judge, warm_up
+from hil.options import setup
+from hil.options.arguments import DEFAULT_ROBOT
 from hil.rules import TERMINAL_ENDS, ArrayGeometry, EpisodeRules
 
 DEFAULT_TRACK = "paper-complex"  # hil eval's

@@ -20,8 +20,6 @@ from gymnasium.vector.utils import batch_space
 from devices.device import quantize_duty
 from devices.world.sim import physics
 from devices.world.sim.batch import BatchSim
-from hil import setup
-from hil.arguments import DEFAULT_ROBOT
 from hil.gym import spaces
 from hil.gym.env import (
     DEFAULT_TRACK,
@@ -33,6 +31,8 @@ from hil.gym.env import (
 )
 from hil.gym.render import TrackPicture
 from hil.judge import verdict
+from hil.options import setup
+from hil.options.arguments import DEFAULT_ROBOT
 from hil.rules import RUNNING, TERMINAL, ArrayGeometry, EpisodeState
 
 

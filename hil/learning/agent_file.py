@@ -245,7 +245,7 @@ def _sized_limits(path: Path, data: dict) -> dict[str, int]:
     aset = ACTION_SETS[actions]
     states = StateEncoder(_buckets(path, data), _field(path, data, "previous", "bool")).states
     # the trainer holds two tables as wide as the action set for every agent
-    # (hil.arguments.q_values_per_state): past its bound no training made this file
+    # (hil.options.arguments.q_values_per_state): past its bound no training made this file
     if 2 * states * aset.size > MAX_Q_VALUES:
         raise AgentFileError(
             f"{path}: a {actions} agent over {states:,} states needs"

@@ -1,6 +1,6 @@
 """Transitions rebuilt from logs: what offline retraining and export use.
 
-Every logged episode is replayed through the rules (hil.replay); transition k
+Every logged episode is replayed through the rules (hil.offline.replay); transition k
 goes from frame k, through the command that followed it, to frame k+1, with
 the reward of eq (25) recomputed from the frames. Logs are read one after
 the other and episode by episode (`LogEpisodes`), so a night of logs goes
@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import UsageError
+from hil.offline.replay import MALFORMED, EpisodeReader, ReplayedEpisode, malformed
 from hil.progress import ReadingProgress
-from hil.replay import MALFORMED, EpisodeReader, ReplayedEpisode, malformed
 from hil.rules import TERMINAL_ENDS
 from logs.reader import LogContents, LogError, LogStream
 

@@ -11,8 +11,8 @@ import numpy as np
 from devices.world.profiles import RobotProfile
 from devices.world.sim.batch import BatchSim
 from devices.world.tracks import Track
-from hil.batch_runner import run_batch
 from hil.controllers.pd import PDController
+from hil.eval.batch_episode import run_batch
 from hil.rules import END_NAMES, EpisodeRules
 
 BASES = tuple(np.round(np.arange(0.3, 1.001, 0.1), 2))

@@ -1,15 +1,15 @@
 """The five-try protocol for many controllers at once, on the batched simulator.
 
 `hil eval --device sim` drives one try at a time through the one-robot loop
-(hil.episode.run_episode over a SimDevice): a Python call per frame. Here
+(hil.eval.episode.run_episode over a SimDevice): a Python call per frame. Here
 every (controller, try) pair is one robot of a BatchSim, and each robot's
 whole episode runs in one compiled function, the robots spread over the
 cores. The results are the same, number for number: each try has the
-direction and device seed of hil.episode.try_seeds, the duties are quantized
+direction and device seed of hil.eval.episode.try_seeds, the duties are quantized
 as a command carries them, and the judge sees each frame as a SimDevice's
 frame carries it (time in microseconds, the truth in float32), through the
 same compiled rules. tests/test_batch_eval.py checks that against
-hil.evaluation.evaluate_on_device.
+hil.eval.tries.evaluate_on_device.
 
 Controllers: trained agents (hil.learning.agent_file.Agent, or a
 QController driving one), which act greedily as QController does, and the P
@@ -32,7 +32,7 @@ from devices.world.sim.rng import seed_states
 from devices.world.tracks import Track
 from hil.controllers.pd import PDController
 from hil.controllers.q_agent import QController
-from hil.episode import try_seeds
+from hil.eval.episode import try_seeds
 from hil.judge import EpisodeResult, verdict
 from hil.learning.agent_file import Agent
 from hil.learning.encoding import state, symbol, symbol_count
@@ -80,7 +80,7 @@ def policies(controllers: list[Evaluable], ts_s: float) -> Policies:
         if a is None and not isinstance(c, PDController):
             raise TypeError(
                 f"evaluate_batch drives trained agents and P/PD controllers,"
-                f" not {type(c).__name__}: evaluate it with hil.evaluation.evaluate"
+                f" not {type(c).__name__}: evaluate it with hil.eval.tries.evaluate"
             )
         if isinstance(c, PDController):
             if c.ts != ts_s:
@@ -238,14 +238,14 @@ def evaluate_batch(
 ) -> list[list[EpisodeResult]]:
     """Each controller's `tries` tries on `track`, per controller and try:
     the results `hil eval --device sim --seed SEED --tries TRIES` gives each
-    (the same directions and device seeds, hil.episode.try_seeds(seed)).
+    (the same directions and device seeds, hil.eval.episode.try_seeds(seed)).
     `rules`: those of `hil eval`, EpisodeRules.for_run(track, profile), by
     default; the operator judge needs a person and cannot run here."""
     rules = rules if rules is not None else EpisodeRules.for_run(track, profile)
     if rules.judge == "operator":
         raise ValueError(
             "the operator judge asks a person about every try: evaluate with"
-            " hil.evaluation.evaluate and a referee"
+            " hil.eval.tries.evaluate and a referee"
         )
     if tries < 1:
         raise ValueError(f"tries {tries}: expected at least 1")

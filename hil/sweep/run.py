@@ -4,7 +4,7 @@ each batch trained and evaluated (`run_batch`), and the results as one table.
 A point's result depends on its own settings and seed alone (the trainer's
 agents share nothing; see tests/test_sweep.py), so the table is the same for
 any packing of the points into batches, any number of workers and either
-engine (hil/sweep_engines.py); rows are sorted by point.
+engine (hil/sweep/engines.py); rows are sorted by point.
 """
 
 from __future__ import annotations
@@ -21,16 +21,16 @@ import numpy as np
 
 from devices.world.profiles import RobotProfile, resolve_profile
 from devices.world.tracks import Track, resolve_track
-from hil.batch_eval import evaluate_batch
 from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
+from hil.eval.batch_tries import evaluate_batch
 from hil.files import atomic_write
 from hil.judge import EpisodeResult
 from hil.learning.agent_file import Agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner as learner_preset
 from hil.learning.trainer import BatchTrainer
-from hil.sweep_spec import Point, SweepSpec, defaults
+from hil.sweep.spec import Point, SweepSpec, defaults
 
 CURVE_WINDOW = 100  # the learning-curve summary: the last 100 training episodes
 # the table's columns, in order; a parameter a learner does not have is empty (null in JSON)
@@ -114,7 +114,7 @@ def evaluate_controllers(
 ) -> list[list[EpisodeResult]]:
     """Each controller's tries (directions and device seeds from its seed),
     the five-try protocol of `hil eval --device sim`, all controllers of one
-    seed in one batch on the batched simulator (hil.batch_eval: equal try for
+    seed in one batch on the batched simulator (hil.eval.batch_tries: equal try for
     try to the one-robot loop, tested there)."""
     out: list[list[EpisodeResult] | None] = [None] * len(controllers)
     for seed in sorted(set(seeds)):

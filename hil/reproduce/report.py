@@ -9,7 +9,7 @@ import json
 
 import numpy as np
 
-from hil.reproduce import LEARNER_ORDER, PAPER_LABELS, PAPER_ROW, PAPER_TABLE_II, Reproduction
+from hil.reproduce.run import LEARNER_ORDER, PAPER_LABELS, PAPER_ROW, PAPER_TABLE_II, Reproduction
 
 NAMES = LEARNER_ORDER + ("p", "pd")
 MARKS = {

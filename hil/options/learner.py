@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import argparse
 
-from hil.arguments import count, number
 from hil.learning.actions import MIMO_SETS, MISO_SETS
 from hil.learning.learners import LEARNERS, MAX_HOLD, MIMO_UPDATES, PAPER_LEARNERS
+from hil.options.arguments import count, number
 
 
 def _defaults(field: str) -> str:

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from devices.device import Device, DeviceError, MotorCommand, quantize_one
-from hil.controllers.base import Controller, Observation
+from hil.controllers.base import Controller
 from hil.judge import ONE, EpisodeResult, Judge, warm_up
+from hil.observation import Observation
 from hil.rules import ArrayGeometry, EpisodeRules
 
 __all__ = ["EpisodeResult", "run_episode", "try_plan", "try_seeds"]

@@ -19,13 +19,13 @@ from typing import Any
 import numpy as np
 
 from devices.world.config import ConfigError, Section, read_toml
-from hil.arguments import MAX_BUCKETS, MAX_EPISODES, MAX_SEEDS, MAX_TRIES
 from hil.controllers.pd import P_DEFAULTS, PD_DEFAULTS
 from hil.learning.actions import MIMO_SETS, MISO_SETS
 from hil.learning.encoding import DEFAULT_BUCKETS
 from hil.learning.learners import CHOSEN, LEARNERS, MAX_HOLD, MIMO_UPDATES, PAPER_LEARNERS, within
-from hil.setup import BASELINES as SETUP_BASELINES
-from hil.setup import LEARNING_RANGES
+from hil.options.arguments import MAX_BUCKETS, MAX_EPISODES, MAX_SEEDS, MAX_TRIES
+from hil.options.setup import BASELINES as SETUP_BASELINES
+from hil.options.setup import LEARNING_RANGES
 
 BASELINES = tuple(SETUP_BASELINES)
 LEARNER_NAMES = (*LEARNERS, *BASELINES)

@@ -7,8 +7,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hil.arguments import nonempty, port_number
 from hil.errors import UsageError
+from hil.options.arguments import nonempty, port_number
 from hil.run_log import DEFAULT_FOLDER, default_log_path
 from logs.live import DEFAULT_HOST, DEFAULT_PORT, ws_url
 from logs.recorder import Recorder, RecorderError

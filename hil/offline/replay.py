@@ -13,7 +13,7 @@ import orjson
 
 from devices.device import MARKER_LEFT, MARKER_RIGHT, SENSOR_BITS, GroundTruth, SensorFrame
 from hil.judge import EpisodeResult, FrameArrays, Judge, JudgedFrames, operator_verdict
-from hil.lost_episodes import (
+from hil.offline.lost_episodes import (
     END_OF_TIME,
     LostEpisode,
     SeenEpisodes,

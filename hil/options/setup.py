@@ -15,7 +15,6 @@ from devices.transports.registry import DeviceSpecError
 from devices.world.profiles import (
     KINEMATIC_MODELS,
     RobotProfile,
-    default_profile,
     resolve_profile,
 )
 from devices.world.tracks import Track, resolve_track
@@ -26,12 +25,15 @@ from hil.errors import UsageError
 from hil.learning.agent_file import AgentFileError, load_agent
 from hil.learning.learners import LEARNING_RANGES, LearnerConfig, range_text, within
 from hil.learning.learners import learner as learner_preset
+from hil.options.arguments import DEFAULT_ROBOT
 
 BASELINES = {"p": make_p, "pd": make_pd}
 
 
-def robot(path: str | None, model: str | None) -> RobotProfile:
-    profile = default_profile() if path is None else resolve_profile(path)
+def robot(path: str | None = None, model: str | None = None) -> RobotProfile:
+    """The profile `path` names (a built-in's name or a file); None is the
+    command line's default robot, DEFAULT_ROBOT, so both give one robot."""
+    profile = resolve_profile(DEFAULT_ROBOT if path is None else path)
     if model is not None:
         if model not in KINEMATIC_MODELS:
             raise UsageError(

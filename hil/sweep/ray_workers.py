@@ -28,8 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from devices.numba_cache import PACKAGES
-from hil.sweep import Worlds, batches, run_batch
-from hil.sweep_spec import Point, SweepSpec
+from hil.sweep.run import Worlds, batches, run_batch
+from hil.sweep.spec import Point, SweepSpec
 
 
 class WrongWorker(RuntimeError):

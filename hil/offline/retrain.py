@@ -12,7 +12,7 @@ from hil.learning.agent_file import Agent
 from hil.learning.encoding import StateEncoder, symbol
 from hil.learning.learners import LearnerConfig
 from hil.learning.qlearning import q_update
-from hil.transitions import EpisodeTransitions
+from hil.offline.transitions import EpisodeTransitions
 
 
 @njit(cache=True)

@@ -3,7 +3,7 @@ random direction, judged by the rules and recorded. `hil eval`, `hil fil
 --standalone`, `hil reproduce` and the TUI's evaluation all call `evaluate`.
 
 What plays one try is passed in (`Play`): a controller on a device
-(`on_device`), or the firmware driving on board (hil.standalone).
+(`on_device`), or the firmware driving on board (hil.eval.standalone).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from devices.world.profiles import builtin_profile_names
 from devices.world.tracks import builtin_names
 from devices.world.tracks.sight import first_place
 from hil.controllers.base import Controller
-from hil.episode import run_episode, try_seeds
+from hil.eval.episode import run_episode, try_seeds
 from hil.judge import EpisodeResult, operator_verdict
 from hil.rules import ArrayGeometry, EpisodeRules
 from hil.run_log import RunLog, link_summary, log_clock

@@ -11,11 +11,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from hil import figures, interrupts, training_run
+from hil import drawing, interrupts
 from hil.learning.agent_file import save_agent
 from hil.learning.curves import write_curve
 from hil.learning.trainer import BatchTrainer
-from hil.logging_options import close_log
+from hil.options.log import close_log
+from hil.train import run as training_run
 
 
 @dataclass
@@ -114,7 +115,7 @@ def save_training(
                 if len(log):
                     row["figures"] = [
                         str(f)
-                        for f in figures.save(figures.learning_curve(log, title(i)), paths[i])
+                        for f in drawing.save(drawing.learning_curve(log.score, title(i)), paths[i])
                     ]
         if recorder is not None:
             progress.step(steps[-1])

@@ -1,5 +1,5 @@
 """A policy running on board (stand-alone mode) as a `Play` for the
-evaluation runner (hil.evaluation): the firmware drives from its own sensor
+evaluation runner (hil.eval.tries): the firmware drives from its own sensor
 pins with no host; the harness plays the operator (placing the robot,
 pressing start and stop) and the bench's judge (hil.judge) judges each
 episode from the world's frames and the motor pins."""
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from devices.device import MotorCommand
 from devices.robots.fil.rig import Rig
-from hil.evaluation import Play
+from hil.eval.tries import Play
 from hil.judge import EpisodeResult, Judge
 from hil.rules import ArrayGeometry, EpisodeRules
 
@@ -27,7 +27,7 @@ def standalone_episode(
     on_frame=None,
 ) -> EpisodeResult:
     """One episode on board. `on_frame(frame, command, state, reward)` sees
-    every frame as in hil.episode.run_episode, the command being the duties
+    every frame as in hil.eval.episode.run_episode, the command being the duties
     the motor pins carried through the step."""
     judge = Judge(rules, geometry)
 

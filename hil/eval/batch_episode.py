@@ -13,7 +13,8 @@ import numpy as np
 
 from devices.device import quantize_duty
 from devices.world.sim.batch import BatchSim
-from hil.controllers.base import Controller, Observation
+from hil.controllers.base import Controller
+from hil.observation import Observation
 from hil.rules import RUNNING, ArrayGeometry, EpisodeRules, EpisodeState
 
 

@@ -3,7 +3,7 @@
 Three learners x K seeds are trained for 2000 episodes on `paper-train` in one
 batch; P and PD drive the same number of episodes for the baseline curves;
 then every controller runs the five-try protocol on `paper-complex`, all of
-them in one batch on the batched simulator (hil.batch_eval).
+them in one batch on the batched simulator (hil.eval.batch_tries).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ import numpy as np
 from devices.world.profiles import RobotProfile
 from devices.world.sim.batch import BatchSim
 from devices.world.tracks import Track
-from hil.batch_eval import evaluate_batch
-from hil.batch_runner import run_batch
 from hil.controllers.pd import make_p, make_pd
+from hil.eval.batch_episode import run_batch
+from hil.eval.batch_tries import evaluate_batch
 from hil.judge import EpisodeResult
 from hil.learning.agent_file import Agent
 from hil.learning.curves import EpisodeLog

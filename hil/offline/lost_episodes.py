@@ -16,7 +16,7 @@ cannot be listed by what was read; it is found by what was read around it:
 - an episode whose start event was read but none of its frames, where a
   damaged chunk overlaps, lost its frames;
 - an episode of which some frames were read and a damaged chunk overlaps its
-  span lost some of its frames (hil.replay marks it `damaged`).
+  span lost some of its frames (hil.offline.replay marks it `damaged`).
 
 A damaged chunk that took none of these is said on its own ("held no
 episode's events" or, in a file without an index, "what it held is not

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from devices.device import Device, DeviceError, MotorCommand, quantize_one
-from hil.evaluation import check_fits_profile, choose_judge
+from hil.eval.tries import check_fits_profile, choose_judge
 from hil.judge import EpisodeResult, Judge, warm_up
 from hil.learning.agent_file import Agent, TrainingState, save_agent
 from hil.learning.curves import EpisodeLog, write_curve

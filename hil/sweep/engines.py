@@ -15,11 +15,11 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
-from hil import ray_workers
 from hil.errors import UsageError
 from hil.files import make_folders
 from hil.learning.agent_file import save_agent
-from hil.sweep import (
+from hil.sweep import ray_workers
+from hil.sweep.run import (
     PointResult,
     Worlds,
     auto_batch_size,
@@ -30,7 +30,7 @@ from hil.sweep import (
     write_point,
     write_table,
 )
-from hil.sweep_spec import Point, SweepSpec, points
+from hil.sweep.spec import Point, SweepSpec, points
 
 ENGINES = ("local", "ray")
 PARENT_POLL_S = 0.25  # how often a pool worker checks that the sweep lives
@@ -113,7 +113,7 @@ def ray_session(workers: int | None, address: str | None) -> Iterator[int]:
     `workers` CPUs (default: all), else the cluster there joined; yields the
     CPUs it has, and stops on the way out the Ray it started. Started from
     the folder of the driver's hil, so that the workers import it too
-    (hil.ray_workers)."""
+    (hil.sweep.ray_workers)."""
     ray = _ray()
     started = not ray.is_initialized()
     if started:
@@ -147,7 +147,7 @@ def run_ray(
     """Each batch a Ray task of one CPU (its trainer on one thread), in a
     ray_session; as many run at once as the cluster has CPUs. A worker that
     runs another hil than this process refuses its task, and the sweep stops
-    with its reason (hil.ray_workers.mismatch)."""
+    with its reason (hil.sweep.ray_workers.mismatch)."""
     ray = _ray()
     task = ray.remote(num_cpus=1)(ray_workers.run_checked)
     shared = (ray.put(ray_workers.here()), run_batch, ray.put(spec), ray.put(worlds))

@@ -1,105 +1,26 @@
-"""Figures with matplotlib: Fig. 6 and Table II of `hil reproduce`, and the
-learning curve of `hil train`.
-
-Each figure is built by a function that returns a matplotlib Figure (tested
-on its line data before anything is saved) and written by `save` as PNG and
-SVG. matplotlib is imported inside the functions, so a command that draws
-nothing does not pay for it (about 0.3 s), and always through the Agg canvas:
-no display, no pyplot state shared between figures.
-"""
+"""The figures of `hil reproduce`: Fig. 6 (the learning curves over seeds)
+and Table II (the best score of five tries), drawn and saved as hil.drawing
+draws every figure."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hil.files import atomic_write, check_writable
+from hil.drawing import figure
 
 if TYPE_CHECKING:  # for the annotations only; not imported at run time
     from matplotlib.figure import Figure
 
-    from hil.learning.curves import EpisodeLog
-    from hil.reproduce import Reproduction
+    from hil.reproduce.run import Reproduction
 
-FORMATS = ("png", "svg")
 # Fig. 6's controllers (the paper's four and our PD) and Table II's rows, in order
 FIG6_CURVES = ("eps-miso", "sa-miso", "sa-mimo", "p", "pd")
+
 TABLE2_ROWS = ("p", "eps-miso", "sa-miso", "sa-mimo", "eps-miso-5", "sa-miso-5", "pd")
+
 BAND = (25, 75)  # the spread over seeds: the interquartile range
-DPI = 100
-
-
-def _figure(width_in: float, height_in: float) -> Figure:
-    """A Figure on the non-interactive Agg canvas (nothing opens a window)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def paths(stem: Path) -> list[Path]:
-    """The files `save` writes for `stem`: STEM.png and STEM.svg."""
-    return [Path(stem).with_suffix(f".{fmt}") for fmt in FORMATS]
-
-
-def check_figure_paths(stem: Path, overwrite: bool) -> None:
-    """Refuse before any work, as for the agent files, if a figure would be overwritten."""
-    for path in paths(stem):
-        check_writable(path, overwrite)
-
-
-def save(fig: Figure, stem: Path) -> list[Path]:
-    """Write `fig` as STEM.png and STEM.svg, each atomically; the SVG without
-    its date and with fixed element ids, so the same data gives the same bytes."""
-    from matplotlib import rc_context
-
-    written = []
-    for path, fmt in zip(paths(stem), FORMATS):
-        metadata = {"Date": None} if fmt == "svg" else {"Software": None}
-        with rc_context({"svg.hashsalt": "hil"}), atomic_write(path, "wb") as f:
-            fig.savefig(f, format=fmt, metadata=metadata)
-        written.append(path)
-    return written
-
-
-def moving_average(values: Sequence[float], window: int) -> np.ndarray:
-    """Trailing mean over the last `window` values, each included; the first
-    window - 1 points average what there is so far (no padding)."""
-    x = np.asarray(values, dtype=float)
-    if window < 1:
-        raise ValueError(f"window must be at least 1, got {window}")
-    sums = np.cumsum(np.concatenate(([0.0], x)))
-    k = np.arange(1, len(x) + 1)
-    start = np.maximum(k - window, 0)
-    return (sums[k] - sums[start]) / (k - start)
-
-
-def learning_curve(log: EpisodeLog, title: str, window: int = 100) -> Figure:
-    """Score per episode (a thin line) with its trailing mean over `window` episodes."""
-    fig = _figure(8, 4)
-    ax = fig.add_subplot()
-    episodes = np.arange(1, len(log) + 1)
-    # one thin path, not a marker per episode: the SVG stays tens of kB at 2000 episodes
-    ax.plot(
-        episodes, log.score, lw=0.6, alpha=0.45, color="C0", label="score per episode", gid="score"
-    )
-    ax.plot(
-        episodes,
-        moving_average(log.score, window),
-        color="C1",
-        lw=1.8,
-        label=f"mean of the last {window}",
-        gid="mean",
-    )
-    ax.set(xlabel="episode", ylabel="score (eq 28)", title=title)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
-    return fig
 
 
 def _spread(rep: Reproduction, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -113,7 +34,7 @@ def fig6(rep: Reproduction, last: int = 100) -> Figure:
     """Fig. 6: score per episode of each controller, the median over seeds with
     the interquartile band, (a) over the whole training and (b) its last `last`
     episodes. P and PD are one run each (no band)."""
-    fig = _figure(10, 4.2)
+    fig = figure(10, 4.2)
     whole, tail = fig.subplots(1, 2, gridspec_kw={"width_ratios": (3, 2)})
     episodes = np.arange(1, rep.episodes + 1)
     cut = max(0, rep.episodes - last)
@@ -183,7 +104,7 @@ def table2(summary: dict) -> Figure:
     scores of complete laps differ by tenths and (a)'s bars look equal."""
     rows = [n for n in TABLE2_ROWS if n in summary["table2"]]
     t2 = summary["table2"]
-    fig = _figure(12, 0.55 * len(rows) + 1.8)
+    fig = figure(12, 0.55 * len(rows) + 1.8)
     ax, near = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": (3, 2)})
     y = np.arange(len(rows))
     ours = np.array([t2[n]["best_of_five_mean"] for n in rows])

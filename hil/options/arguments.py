@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from devices.transports import registry as transports
 from devices.transports.registry import DeviceSpecError
@@ -27,17 +27,14 @@ from hil.limits import (  # noqa: F401
     MAX_SWEEPS,
     MAX_TRIES,
 )
-from hil.reproduce import VARIANTS
 from hil.rules import JUDGES
 
 
-def q_values_per_state(args: argparse.Namespace) -> int:
+def q_values_per_state(learners: Sequence[tuple[str, str | None]]) -> int:
     """What the trainer holds per state and agent: two tables as wide as the
-    batch's largest action set (hil.learning.trainer.make_agents)."""
-    if args.command == "reproduce":
-        sets = [actions or LEARNERS[name].actions for _, name, actions in VARIANTS]
-    else:
-        sets = [getattr(args, "actions", None) or LEARNERS[args.controller].actions]
+    batch's largest action set (hil.learning.trainer.make_agents). `learners`
+    are (learner, action set or None for its own) pairs."""
+    sets = [actions or LEARNERS[name].actions for name, actions in learners]
     return 2 * max(ACTION_SETS[a].size for a in sets)
 
 
@@ -111,7 +108,7 @@ controller_name = nonempty("p, pd or an agent file")
 
 
 def add_gain_options(p: argparse.ArgumentParser) -> None:
-    """--base, --kp, --kd: the P/PD gains (hil.setup.controller checks them)."""
+    """--base, --kp, --kd: the P/PD gains (hil.options.setup.controller checks them)."""
     p.add_argument(
         "--base",
         type=number,
@@ -142,7 +139,7 @@ DEFAULT_PAPER_ROBOT = "paper"
 # defaults to it (hil eval, emulate, tui, fil, check-robot, and train
 # --device), so a bench and the emulator it reaches agree on the track unless
 # one is told another (a robot whose hello names another track is refused:
-# hil.evaluation.check_fits_profile). Training on the batched simulator
+# hil.eval.tries.check_fits_profile). Training on the batched simulator
 # defaults to the paper's training path (Fig. 5), as Fig. 6 is trained.
 DEFAULT_TRACK = "paper-complex"
 TRAINING_TRACK = "paper-train"
@@ -209,7 +206,7 @@ def device_help(intro: str, default: str | None = "sim") -> str:
 def device_spec(text: str) -> str:
     """--device: a kind from the table of transports, with the text its
     transport checks before any work starts (a serial port's @BAUD); what
-    only the constructor can check (a mock scenario) hil.setup.device reports."""
+    only the constructor can check (a mock scenario) hil.options.setup.device reports."""
     try:
         transports.resolve(text)
     except DeviceSpecError as exc:
@@ -217,12 +214,19 @@ def device_spec(text: str) -> str:
     return text
 
 
-def check_batch(args: argparse.Namespace) -> None:
-    """Refuse a train or reproduce batch whose curves or Q-tables would not fit."""
-    learners = len(VARIANTS) if args.command == "reproduce" else 1
-    agents = learners * args.seeds
+def check_batch(
+    args: argparse.Namespace, learners: Sequence[tuple[str, str | None]] | None = None
+) -> None:
+    """Refuse a train or reproduce batch whose curves or Q-tables would not fit:
+    `learners` x --seeds agents, each a (learner, action set or None) pair;
+    by default the one learner of --controller and --actions."""
+    if learners is None:
+        learners = [(args.controller, getattr(args, "actions", None))]
+    agents = len(learners) * args.seeds
     what = (
-        f"{learners} learners x --seeds {args.seeds}" if learners > 1 else f"--seeds {args.seeds}"
+        f"{len(learners)} learners x --seeds {args.seeds}"
+        if len(learners) > 1
+        else f"--seeds {args.seeds}"
     )
     episodes = agents * args.episodes
     if episodes > MAX_AGENT_EPISODES:
@@ -233,7 +237,7 @@ def check_batch(args: argparse.Namespace) -> None:
     encoder = StateEncoder(
         getattr(args, "buckets", DEFAULT_BUCKETS), getattr(args, "previous", False)
     )
-    q_values = agents * encoder.states * q_values_per_state(args)
+    q_values = agents * encoder.states * q_values_per_state(learners)
     if q_values > MAX_Q_VALUES:
         raise UsageError(
             f"{what} with {encoder.describe()}: {q_values:,} Q-values, expected at"

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from typing import TextIO
 
-from hil.evaluation import JudgeError
+from hil.eval.tries import JudgeError
 from hil.judge import EpisodeResult
 
 
@@ -56,5 +56,5 @@ def not_a_count(text: str, total: int) -> str:
 
 
 def terminal_referee(total: int):
-    """A referee (hil.evaluation.Referee) asking on this terminal."""
+    """A referee (hil.eval.tries.Referee) asking on this terminal."""
     return lambda k, result: ask_segments(k, result, total)

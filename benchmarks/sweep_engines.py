@@ -43,7 +43,7 @@ from devices.world.profiles import resolve_profile
 from devices.world.tracks import resolve_track
 from hil.learning.learners import learner
 from hil.reproduce.run import VARIANTS
-from hil.sweep.engines import run_sweep
+from hil.sweep.engines import ray_session, run_sweep
 from hil.sweep.spec import load_spec
 
 RATE_SPEC = """seeds = 10
@@ -138,7 +138,6 @@ def ray_phases(repeats: int) -> None:
     import ray
 
     from hil.sweep import ray_workers
-    from hil.sweep.engines import ray_session
 
     phases: dict[str, list[float]] = {"start": [], "first tasks": [], "stop": []}
     for _ in range(repeats):

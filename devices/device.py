@@ -96,13 +96,6 @@ def quantize_one(duty: float) -> float:
     return round(min(max(duty, -1.0), 1.0) * DUTY_STEPS) / DUTY_STEPS
 
 
-def pack_sensors(row: np.ndarray) -> int:
-    """A boolean sensor row (sensor 0 first) as the integer mask of a frame."""
-    padded = np.zeros(32, bool)
-    padded[: len(row)] = row
-    return int(np.packbits(padded, bitorder="little").view("<u4")[0])
-
-
 class Device(ABC):
     """One robot, frame by frame."""
 

@@ -128,29 +128,6 @@ def score_value(segments: float, t_rec: float) -> float:
     return 10.0 * segments - t_rec / max(segments, 1.0)
 
 
-@per_step
-def _errors(sensors, lateral, ahead, e, seen):
-    for i in range(sensors.shape[0]):
-        e[i], seen[i] = error_of_row(sensors, i, lateral, ahead)
-
-
-def line_error(sensors: np.ndarray, geometry: ArrayGeometry) -> tuple[np.ndarray, np.ndarray]:
-    """`error_of_row` for every row of a (N, count) boolean array."""
-    n = sensors.shape[0]
-    e, seen = np.zeros(n), np.zeros(n, bool)
-    _errors(np.ascontiguousarray(sensors, bool), geometry.lateral_m, geometry.ahead_m, e, seen)
-    return e, seen
-
-
-def reward(e_before, e_after, duty_left, duty_right, off_centre_s) -> np.ndarray:
-    args = np.broadcast_arrays(
-        *(np.asarray(v, float) for v in (e_before, e_after, duty_left, duty_right, off_centre_s))
-    )
-    return np.array([reward_value(*row) for row in zip(*(a.ravel() for a in args))]).reshape(
-        args[0].shape
-    )
-
-
 def score(segments, t_rec) -> np.ndarray:
     n, t = np.broadcast_arrays(np.asarray(segments, float), np.asarray(t_rec, float))
     return np.array([score_value(a, b) for a, b in zip(n.ravel(), t.ravel())]).reshape(n.shape)

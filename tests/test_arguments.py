@@ -5,7 +5,7 @@ from cli_output import error_lines
 
 from devices.robots.emulator import tcp_port
 from devices.transports.mock import scenario_faults
-from devices.transports.serial import MAX_BAUD, parse_port
+from devices.transports.serial import MAX_BAUD, parse_serial
 from hil.cli import build_parser, main
 from hil.options import setup
 
@@ -167,7 +167,16 @@ def test_a_bad_baud_rate_is_refused(capsys, spec, message):
     assert f"argument --device: {message}" in fails(capsys, ["tui", "--device", spec])
 
 
+def parse_port(spec: str) -> tuple[str, int]:
+    """(the URL pyserial opens, the baud rate) of 'PORT[@BAUD][?OPTIONS]'."""
+    parsed = parse_serial(spec)
+    return parsed.url, parsed.baud
+
+
 def test_ports_still_parse():
+    assert parse_port("/dev/ttyUSB0") == ("/dev/ttyUSB0", 115200)
+    assert parse_port("/dev/ttyUSB0@57600") == ("/dev/ttyUSB0", 57600)
+    assert parse_port("socket://127.0.0.1:5000") == ("socket://127.0.0.1:5000", 115200)
     assert parse_port("COM3") == ("COM3", 115200)
     assert parse_port("COM3@9600") == ("COM3", 9600)
     assert parse_port("socket://127.0.0.1:5000@57600") == ("socket://127.0.0.1:5000", 57600)

@@ -9,7 +9,7 @@ from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
-from hil.eval.batch_tries import best_of, evaluate_batch
+from hil.eval.batch_tries import evaluate_batch
 from hil.eval.episode import try_seeds
 from hil.eval.tries import evaluate_on_device
 from hil.learning.agent_file import Agent
@@ -61,7 +61,6 @@ def test_every_try_equals_hil_eval_on_the_sim_device(robot):
         one = QController(c) if isinstance(c, Agent) else c
         device = on_device(one, profile, COMPLEX)
         assert batch[k] == device, f"controller {k} ({one.name})"
-        assert best_of(batch[k]) == max(r.score for r in device)
     ends = {r.end for b in batch for r in b}
     # the comparison covers driving: laps completed (PD) and episodes that end otherwise
     assert "complete" in ends and len(ends) >= 2
@@ -92,13 +91,6 @@ def test_results_do_not_depend_on_the_rest_of_the_batch():
     alone = evaluate_batch([pd], profile, COMPLEX, tries=2, seed=1)
     together = evaluate_batch([p, pd, p], profile, COMPLEX, tries=2, seed=1)
     assert together[1] == alone[0] and together[0] == together[2]
-
-
-def test_best_of_is_the_highest_score():
-    profile = default_profile()
-    tries = evaluate_batch([make_pd(profile.ts_s)], profile, COMPLEX, tries=3, seed=0)[0]
-    assert best_of(tries) == max(t.score for t in tries)
-    assert best_of(tries) in [t.score for t in tries]
 
 
 def test_what_the_batch_cannot_drive_gets_a_clear_error():

@@ -6,8 +6,7 @@ import cantools
 import pytest
 from test_protocol import ALL
 
-from devices.protocol import can_codec
-from devices.protocol import messages as m
+from devices.protocol import can_codec, messages as m
 from devices.robots.can_emulator import CanEmulator
 from devices.robots.endpoint import Faults, RobotEndpoint
 from devices.transports.can import CanDevice, parse_can

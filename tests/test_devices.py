@@ -13,7 +13,7 @@ from devices.protocol.framing import Deframer, frame
 from devices.robots.emulator import Emulator
 from devices.robots.endpoint import WATCHDOG_S, Faults, RobotEndpoint
 from devices.transports.mock import mock_device
-from devices.transports.serial import SerialDevice, parse_port
+from devices.transports.serial import SerialDevice
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil.cli import main
@@ -238,12 +238,6 @@ def test_sigterm_stops_the_robot_before_exit(emulator):
     # the emulator's thread may still be reading the bench's last bytes
     assert eventually(lambda: not emu.robot.in_episode and emu.robot.duty == (0.0, 0.0), 10)
     assert emu.robot.watchdog_trips == trips  # stopped by the bench, not by the watchdog
-
-
-def test_port_spec_parsing():
-    assert parse_port("/dev/ttyUSB0") == ("/dev/ttyUSB0", 115200)
-    assert parse_port("/dev/ttyUSB0@57600") == ("/dev/ttyUSB0", 57600)
-    assert parse_port("socket://127.0.0.1:5000") == ("socket://127.0.0.1:5000", 115200)
 
 
 def test_ports_lists_what_pyserial_finds(capsys):

@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 from conftest import straight_track
 
-from devices.world.profiles import GRAVITY_M_S2 as G
-from devices.world.profiles import resolve_profile
+from devices.world.profiles import GRAVITY_M_S2 as G, resolve_profile
 from devices.world.sim.batch import BatchSim
 
 

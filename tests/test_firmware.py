@@ -11,15 +11,15 @@ import signal
 import struct
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from devices.protocol import cobs
-from devices.protocol import messages as m
+from devices.protocol import cobs, messages as m
 from devices.protocol.framing import Deframer, crc16, frame
 from devices.robots.fil import board
-from devices.robots.fil.build import build, symbol_address
+from devices.robots.fil.build import build
 from devices.robots.fil.loop import FirmwareLoop
 from devices.robots.fil.rig import Rig
 from hil.cli import main
@@ -29,6 +29,17 @@ from logs.reader import read_log
 pytestmark = pytest.mark.firmware  # needs the AVR toolchain and simavr (pyproject.toml)
 
 TS = 160_000  # cycles in 10 ms at 16 MHz
+
+
+def symbol_address(elf: Path, name: str) -> int:
+    """Data-space address of a variable in the firmware (avr-nm's 0x800000
+    offset removed), to read the firmware's own counters."""
+    done = subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True)
+    for line in done.stdout.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == name:
+            return int(parts[0], 16) - 0x800000
+    raise KeyError(f"{elf.name} has no symbol '{name}'")
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,9 @@ import tty
 import numpy as np
 import pytest
 import serial
+from sensor_masks import pack_sensors
 
-from devices.device import LinkLost, MotorCommand, pack_sensors
+from devices.device import LinkLost, MotorCommand
 from devices.protocol import messages as m
 from devices.protocol.framing import Deframer, frame
 from devices.robots.deadline import wait_readable

@@ -9,11 +9,12 @@ import tracemalloc
 import numpy as np
 import pytest
 from mcap.writer import CompressionType, Writer
+from replayed_logs import check_episodes, replay_episodes
 from rich.console import Console
 
 from hil.cli import main
 from hil.offline.npz_columns import NpzColumns
-from hil.offline.replay import EpisodeReader, check_episode, check_episodes, replay_episodes
+from hil.offline.replay import EpisodeReader, check_episode
 from hil.progress import MB, ReadingProgress
 from logs.reader import LogStream, read_log
 from tui.playback import Timeline, moments

@@ -4,6 +4,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from conftest import eventually
 from mcap.reader import make_reader
 from mcap.writer import Writer
+from replayed_logs import check_episodes
 
 from devices.protocol import messages as m
 from devices.protocol.framing import Deframer
@@ -19,9 +21,57 @@ from devices.robots.endpoint import RobotEndpoint
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
 from hil.cli import main
-from hil.offline.replay import check_episodes
+from hil.offline.replay import EpisodeReader
+from hil.offline.transitions import of_episode
 from hil.train import run as training_run
-from logs.reader import LogError, read_log
+from logs.reader import LogContents, LogError, read_log
+
+
+@dataclass
+class Transitions:
+    """The transitions of small logs, all in memory (the bench streams them:
+    hil.offline.transitions.LogEpisodes)."""
+
+    observations: np.ndarray
+    next_observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminations: np.ndarray
+    truncations: np.ndarray
+    episode: np.ndarray  # (N,) int: index into the episode arrays
+    episode_source: list[str]
+    episode_end: list[str]
+    e_max: float
+
+    def __len__(self) -> int:
+        return len(self.rewards)
+
+
+def from_logs(logs: list[LogContents]) -> Transitions:
+    """Every episode of the logs as transitions, concatenated."""
+    parts, e_max = [], None
+    for log in logs:
+        reader = EpisodeReader(log)
+        for ep in reader:
+            e_max = reader.rules()[1].e_max
+            t = of_episode(ep, f"{log.path.name}#{ep.key[0]}/{ep.key[1]}")
+            if t is not None:
+                parts.append(t)
+    if not parts:
+        raise LogError("no transitions: the logs hold no episode with two frames or more")
+    cat = lambda name: np.concatenate([getattr(t, name) for t in parts])  # noqa: E731
+    return Transitions(
+        cat("observations"),
+        cat("next_observations"),
+        cat("actions"),
+        cat("rewards"),
+        cat("terminations"),
+        cat("truncations"),
+        np.concatenate([np.full(len(t), k, np.int32) for k, t in enumerate(parts)]),
+        [t.source for t in parts],
+        [t.end for t in parts],
+        e_max,
+    )
 
 
 def run_eval(capsys, *argv):
@@ -213,8 +263,6 @@ def test_a_damaged_chunk_costs_that_chunk_and_no_more(capsys, p_log, tmp_path):
 
 
 def test_an_episode_that_lost_frames_to_a_damaged_chunk_is_not_replayed_as_whole(p_log):
-    from hil.offline.transitions import from_logs
-
     log = read_log(p_log)
     frames = log.messages["/sensor"]
     second = [t for t, f in frames if f["episode"] == 2]
@@ -379,8 +427,6 @@ def test_an_agent_retrained_from_a_p_controllers_log_completes_the_track(
 
 
 def test_transitions_carry_the_recomputed_rewards(p_log):
-    from hil.offline.transitions import from_logs
-
     log = read_log(p_log)
     t = from_logs([log])
     ends = [e for e in log.topic("/episode") if e["event"] == "end"]

@@ -8,9 +8,9 @@ import time
 import numpy as np
 import pytest
 from log_times import assert_in_log_time_order, episodes_frames
+from replayed_logs import check_episodes
 
 from hil.cli import main
-from hil.offline.replay import check_episodes
 from logs.log_clock import GAP_NS, NS, LogClock, episode_times
 from logs.reader import read_log
 

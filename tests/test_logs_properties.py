@@ -17,8 +17,7 @@ from pathlib import Path
 
 import pytest
 from damaged_logs import flip_in_chunk, session_p_log
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from hil.cli import main
 from hil.offline.replay import EpisodeReader, check_episode

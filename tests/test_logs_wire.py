@@ -5,8 +5,17 @@ import json
 from devices.protocol import messages as m
 from devices.protocol.framing import frame
 from hil.cli import main
-from hil.offline.wire_check import unwrap_seq
+from hil.offline.wire_check import Unwrapped
 from logs.recorder import Recorder
+
+
+def unwrap_seq(seqs: list[int], near: int | None = None) -> list[int]:
+    """16-bit sequence numbers as one count that does not wrap: each step is
+    taken as the nearest one modulo 65536 (a repeat is 0, a small step back is
+    negative), starting from the count nearest `near` (default: the first as is)."""
+    counter = Unwrapped(near)
+    return [counter.next(seq) for seq in seqs]
+
 
 FRAMES = 66_000  # more than 65536: raw seqs repeat with other content
 

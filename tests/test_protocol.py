@@ -2,11 +2,9 @@ import os
 import struct
 
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
-from devices.protocol import cobs
-from devices.protocol import messages as m
+from devices.protocol import cobs, messages as m
 from devices.protocol.framing import MAX_FRAME, Deframer, LinkStats, SequenceCheck, crc16, frame
 
 

@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 
 from hil.rules import (
     COMPLETE,
@@ -13,12 +14,36 @@ from hil.rules import (
     ArrayGeometry,
     EpisodeRules,
     EpisodeState,
-    line_error,
-    reward,
+    error_of_row,
+    reward_value,
     score,
 )
 
 GEOM = ArrayGeometry(np.array([(15.5 - i) * 0.005 for i in range(32)]), 0.10)
+
+
+@njit
+def _errors(sensors, lateral, ahead, e, seen):
+    for i in range(sensors.shape[0]):
+        e[i], seen[i] = error_of_row(sensors, i, lateral, ahead)
+
+
+def line_error(sensors: np.ndarray, geometry: ArrayGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """`error_of_row`, compiled as the rules call it, for every row of a (N, count) boolean array."""
+    n = sensors.shape[0]
+    e, seen = np.zeros(n), np.zeros(n, bool)
+    _errors(np.ascontiguousarray(sensors, bool), geometry.lateral_m, geometry.ahead_m, e, seen)
+    return e, seen
+
+
+def reward(e_before, e_after, duty_left, duty_right, off_centre_s) -> np.ndarray:
+    """`reward_value` (eq 25) over arrays broadcast together."""
+    args = np.broadcast_arrays(
+        *(np.asarray(v, float) for v in (e_before, e_after, duty_left, duty_right, off_centre_s))
+    )
+    return np.array([reward_value(*row) for row in zip(*(a.ravel() for a in args))]).reshape(
+        args[0].shape
+    )
 
 
 def row(*on):

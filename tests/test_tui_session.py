@@ -5,12 +5,12 @@ import asyncio
 import json
 
 import pytest
+from replayed_logs import check_episodes
 from test_tui import wait_for  # tests/ is on sys.path under pytest
 from textual.widgets import Checkbox, DataTable, Input, Select, Static
 
 from devices.world.tracks import resolve_track
 from hil.learning.agent_file import load_agent
-from hil.offline.replay import check_episodes
 from hil.options import setup
 from logs.reader import read_log
 from logs.recorder import Recorder

@@ -7,6 +7,7 @@ import dataclasses
 import threading
 
 import numpy as np
+from replayed_logs import check_episodes
 from test_tui import wait_for  # tests/ is on sys.path under pytest
 from textual.widgets import Static
 
@@ -15,7 +16,6 @@ from hil.learning.agent_file import load_agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner
 from hil.learning.trainer import BatchTrainer
-from hil.offline.replay import check_episodes
 from logs.reader import read_log
 from logs.recorder import Recorder
 from tui.app import BenchApp

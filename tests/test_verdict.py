@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from gates import gates_crossed
+from sensor_masks import pack_sensors
 
-from devices.device import GroundTruth, SensorFrame, pack_sensors
+from devices.device import GroundTruth, SensorFrame
 from devices.world.profiles import resolve_profile
 from devices.world.sim import physics
 from devices.world.sim.batch import BatchSim

@@ -15,8 +15,7 @@ import socket
 import time
 from collections import deque
 
-from devices.protocol import framing
-from devices.protocol import messages as m
+from devices.protocol import framing, messages as m
 from devices.robots.deadline import Anticipation, wait_readable
 from devices.robots.endpoint import RobotEndpoint
 from devices.robots.pty_pair import close_quietly, open_raw_pty

@@ -90,12 +90,6 @@ def parse_serial(spec: str) -> PortSpec:
     )
 
 
-def parse_port(spec: str) -> tuple[str, int]:
-    """(the URL pyserial opens, the baud rate) of 'PORT[@BAUD][?OPTIONS]'."""
-    parsed = parse_serial(spec)
-    return parsed.url, parsed.baud
-
-
 def check_serial(spec: str) -> PortSpec:
     """parse_serial, and a loop-back refused: pyserial's loop:// sends every
     frame back, so the bench would wait for an INFO while reading its own

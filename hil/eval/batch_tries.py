@@ -293,8 +293,3 @@ def evaluate_batch(
         ]
         for k in range(c)
     ]
-
-
-def best_of(tries: list[EpisodeResult]) -> float:
-    """The protocol's figure for one controller: its best score over the tries."""
-    return max(t.score for t in tries)

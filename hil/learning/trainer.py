@@ -39,8 +39,7 @@ from hil.rules import (
     score_value,
     update_robot,
 )
-from logs.frame_json import TRAINING
-from logs.frame_json import TRAINING_AT as C
+from logs.frame_json import TRAINING, TRAINING_AT as C
 
 
 class Agents(NamedTuple):

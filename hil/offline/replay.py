@@ -26,7 +26,7 @@ from hil.rules import ABORTED, DEVICE_ENDS, ArrayGeometry, EpisodeRules, Episode
 # ends that the rules do not make, which a replay takes from the record
 OUTSIDE_ENDS = (*DEVICE_ENDS, ABORTED)
 TEXT_RULES = ("judge",)  # the rules' fields that are text
-from logs.reader import LogContents, LogError, LogStream
+from logs.reader import LogContents, LogError, LogStream, LostChunk
 
 
 @dataclass
@@ -481,8 +481,6 @@ def _lost_chunks(source: LogStream | LogContents) -> list:
     """The damaged chunks; a LogContents edited by hand may give spans alone."""
     if source.lost_chunks or not source.lost:
         return source.lost_chunks
-    from logs.reader import LostChunk
-
     return [LostChunk(a, b) for a, b in source.lost]
 
 
@@ -537,12 +535,6 @@ def _runs(payloads: list[dict]) -> Iterator[tuple[tuple[int, int], int, int]]:
         yield (int(runs[a]), int(episodes[a])), a, b
 
 
-def replay_episodes(log: LogStream | LogContents) -> list[ReplayedEpisode]:
-    """Every episode of the log, re-run through the rules from its frames and
-    commands alone (all in memory: EpisodeReader streams them)."""
-    return list(EpisodeReader(log))
-
-
 def check_episode(ep: ReplayedEpisode) -> EpisodeCheck:
     r = ep.verdict()
     return EpisodeCheck(
@@ -560,10 +552,6 @@ def check_episode(ep: ReplayedEpisode) -> EpisodeCheck:
         ep.damaged,
         ep.aborted,
     )
-
-
-def check_episodes(log: LogStream | LogContents) -> list[EpisodeCheck]:
-    return [check_episode(ep) for ep in EpisodeReader(log)]
 
 
 def logged_frame(f: dict) -> SensorFrame:

@@ -19,7 +19,7 @@ from hil.errors import UsageError
 from hil.offline.replay import MALFORMED, EpisodeReader, ReplayedEpisode, malformed
 from hil.progress import ReadingProgress
 from hil.rules import TERMINAL_ENDS
-from logs.reader import LogContents, LogError, LogStream
+from logs.reader import LogError, LogStream
 
 NO_ACTION = -1  # a frame whose controller logged no discrete action
 
@@ -217,48 +217,3 @@ class LogEpisodes:
     def problems(self) -> dict[str, str]:
         """What each log lost (cut short, damaged chunks), by path."""
         return {str(s.path): s.problem for s in self.logs if s.problem}
-
-
-@dataclass
-class Transitions:
-    """The transitions of small logs, all in memory (tests, a quick look)."""
-
-    observations: np.ndarray
-    next_observations: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    terminations: np.ndarray
-    truncations: np.ndarray
-    episode: np.ndarray  # (N,) int: index into the episode arrays
-    episode_source: list[str]
-    episode_end: list[str]
-    e_max: float
-
-    def __len__(self) -> int:
-        return len(self.rewards)
-
-
-def from_logs(logs: list[LogContents]) -> Transitions:
-    parts, e_max = [], None
-    for log in logs:
-        reader = EpisodeReader(log)
-        for ep in reader:
-            e_max = reader.rules()[1].e_max
-            t = of_episode(ep, f"{log.path.name}#{ep.key[0]}/{ep.key[1]}")
-            if t is not None:
-                parts.append(t)
-    if not parts:
-        raise LogError("no transitions: the logs hold no episode with two frames or more")
-    cat = lambda name: np.concatenate([getattr(t, name) for t in parts])  # noqa: E731
-    return Transitions(
-        cat("observations"),
-        cat("next_observations"),
-        cat("actions"),
-        cat("rewards"),
-        cat("terminations"),
-        cat("truncations"),
-        np.concatenate([np.full(len(t), k, np.int32) for k, t in enumerate(parts)]),
-        [t.source for t in parts],
-        [t.end for t in parts],
-        e_max,
-    )

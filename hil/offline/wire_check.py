@@ -22,8 +22,7 @@ import base64
 from collections import Counter, deque
 from dataclasses import dataclass
 
-from devices.protocol import can_codec
-from devices.protocol import messages as m
+from devices.protocol import can_codec, messages as m
 from devices.protocol.framing import Deframer
 from logs.reader import LogContents, LogError, LogStream
 
@@ -57,16 +56,11 @@ class WireCheck:
         return {**self.__dict__, "matches": self.matches}
 
 
-def unwrap_seq(seqs: list[int], near: int | None = None) -> list[int]:
-    """16-bit sequence numbers as one count that does not wrap: each step is
-    taken as the nearest one modulo 65536 (a repeat is 0, a small step back is
-    negative), starting from the count nearest `near` (default: the first as is)."""
-    counter = Unwrapped(near)
-    return [counter.next(seq) for seq in seqs]
-
-
 class Unwrapped:
-    """unwrap_seq, one number at a time."""
+    """16-bit sequence numbers as one count that does not wrap, one number at a
+    time: each step is taken as the nearest one modulo 65536 (a repeat is 0, a
+    small step back is negative), starting from the count nearest `near`
+    (default: the first as is)."""
 
     def __init__(self, near: int | None = None) -> None:
         self.last = near

@@ -9,8 +9,7 @@ from pathlib import Path
 
 from devices.device import Device
 from devices.robots.endpoint import Faults, RobotEndpoint
-from devices.transports import emulator as emulator_transport
-from devices.transports import registry as transports
+from devices.transports import emulator as emulator_transport, registry as transports
 from devices.transports.registry import DeviceSpecError
 from devices.world.profiles import (
     KINEMATIC_MODELS,
@@ -23,8 +22,13 @@ from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
 from hil.errors import UsageError
 from hil.learning.agent_file import AgentFileError, load_agent
-from hil.learning.learners import LEARNING_RANGES, LearnerConfig, range_text, within
-from hil.learning.learners import learner as learner_preset
+from hil.learning.learners import (
+    LEARNING_RANGES,
+    LearnerConfig,
+    learner as learner_preset,
+    range_text,
+    within,
+)
 from hil.options.arguments import DEFAULT_ROBOT
 
 BASELINES = {"p": make_p, "pd": make_pd}

@@ -24,8 +24,7 @@ from hil.learning.actions import MIMO_SETS, MISO_SETS
 from hil.learning.encoding import DEFAULT_BUCKETS
 from hil.learning.learners import CHOSEN, LEARNERS, MAX_HOLD, MIMO_UPDATES, PAPER_LEARNERS, within
 from hil.options.arguments import MAX_BUCKETS, MAX_EPISODES, MAX_SEEDS, MAX_TRIES
-from hil.options.setup import BASELINES as SETUP_BASELINES
-from hil.options.setup import LEARNING_RANGES
+from hil.options.setup import BASELINES as SETUP_BASELINES, LEARNING_RANGES
 
 BASELINES = tuple(SETUP_BASELINES)
 LEARNER_NAMES = (*LEARNERS, *BASELINES)

@@ -72,14 +72,3 @@ def memory_use(elf: Path) -> dict:
     flash = sizes.get(".text", 0) + sizes.get(".data", 0)
     ram = sizes.get(".data", 0) + sizes.get(".bss", 0) + sizes.get(".noinit", 0)
     return {"flash_bytes": flash, "ram_bytes": ram, "flash_of": 65536, "ram_of": 4096}
-
-
-def symbol_address(elf: Path, name: str) -> int:
-    """Data-space address of a variable in the firmware (avr-nm's 0x800000
-    offset removed), for tests that read the firmware's own counters."""
-    done = subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True)
-    for line in done.stdout.splitlines():
-        parts = line.split()
-        if len(parts) == 3 and parts[2] == name:
-            return int(parts[0], 16) - 0x800000
-    raise KeyError(f"{elf.name} has no symbol '{name}'")

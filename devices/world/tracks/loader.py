@@ -6,8 +6,13 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
-from devices.world.config import ConfigError, Section, builtin_file, read_toml
-from devices.world.config import builtin_names as config_names
+from devices.world.config import (
+    ConfigError,
+    Section,
+    builtin_file,
+    builtin_names as config_names,
+    read_toml,
+)
 from devices.world.tracks.course_rules import MIN_RADIUS_M, MIN_SEGMENT_M, max_time_limit_s
 from devices.world.tracks.crossings import locate_crossing
 from devices.world.tracks.geometry import Markers, Pose, Segment, Track

@@ -12,7 +12,7 @@ import traceback
 
 from devices.device import DeviceError
 from devices.world.config import ConfigError
-from hil import __version__, config, first_run, interrupts
+from hil import __version__, first_run, interrupts, user_config
 from hil.commands import (
     calibrate,
     check_robot,
@@ -88,12 +88,12 @@ def build_parser(with_config: bool = True) -> argparse.ArgumentParser:
         command.register(sub)
     if not with_config:
         return parser
-    # the lab's defaults (hil/config.py): a bad file is bad input for every
+    # the lab's defaults (hil/user_config.py): a bad file is bad input for every
     # command, but not for a question about hil itself (main, ASKS_ABOUT_HIL)
-    loaded = config.load()
-    config.apply(sub.choices, loaded)
+    loaded = user_config.load()
+    user_config.apply(sub.choices, loaded)
     if loaded.path is not None:
-        parser.epilog = f"defaults from {config.shown(loaded.path)} (docs/config.md)"
+        parser.epilog = f"defaults from {user_config.shown(loaded.path)} (docs/config.md)"
     return parser
 
 

@@ -54,7 +54,7 @@ def write(tmp_path: Path):
 @pytest.fixture(autouse=True)
 def _run_in_a_scratch_folder(tmp_path, monkeypatch):
     """Commands record logs into ./runs by default: keep them out of the repo.
-    And read no user's config file (hil/config.py): the defaults are the
+    And read no user's config file (hil/user_config.py): the defaults are the
     built-in ones unless a test writes a config of its own."""
     monkeypatch.chdir(tmp_path)
     monkeypatch.delenv("HIL_CONFIG", raising=False)

@@ -1,4 +1,4 @@
-"""The user's config file (hil/config.py): where it is found, what it sets,
+"""The user's config file (hil/user_config.py): where it is found, what it sets,
 that the command line wins, and the one-line refusals of a bad file. Each
 test writes its own file under a temporary XDG_CONFIG_HOME or HOME (conftest
 points XDG_CONFIG_HOME at an empty folder for every other test)."""
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from devices.world.profiles import builtin_profile_path
-from hil import config
+from hil import user_config
 from hil.cli import build_parser, main
 
 
@@ -44,21 +44,25 @@ def refused(capsys, *argv) -> str:
 
 def test_where_the_file_is_looked_for(tmp_path):
     home = Path.home()
-    assert config.config_path({}, "linux") == home / ".config/hil/config.toml"
-    assert config.config_path({"XDG_CONFIG_HOME": "/etc/xdg-user"}, "linux") == Path(
+    assert user_config.config_path({}, "linux") == home / ".config/hil/config.toml"
+    assert user_config.config_path({"XDG_CONFIG_HOME": "/etc/xdg-user"}, "linux") == Path(
         "/etc/xdg-user/hil/config.toml"
     )
     # a relative XDG_CONFIG_HOME is invalid by the XDG spec and ignored
     assert (
-        config.config_path({"XDG_CONFIG_HOME": "rel"}, "linux") == home / ".config/hil/config.toml"
+        user_config.config_path({"XDG_CONFIG_HOME": "rel"}, "linux")
+        == home / ".config/hil/config.toml"
     )
     assert (
-        config.config_path({"APPDATA": r"C:\Users\lab\AppData\Roaming"}, "win32")
+        user_config.config_path({"APPDATA": r"C:\Users\lab\AppData\Roaming"}, "win32")
         == Path(r"C:\Users\lab\AppData\Roaming") / "hil" / "config.toml"
     )
-    assert config.config_path({}, "darwin") == home / "Library/Application Support/hil/config.toml"
     assert (
-        config.config_path(
+        user_config.config_path({}, "darwin")
+        == home / "Library/Application Support/hil/config.toml"
+    )
+    assert (
+        user_config.config_path(
             {"HIL_CONFIG": str(tmp_path / "x.toml"), "XDG_CONFIG_HOME": "/elsewhere"}, "linux"
         )
         == tmp_path / "x.toml"

@@ -1,4 +1,4 @@
-"""The figures of `hil reproduce` and `hil train` (hil/drawing.py, hil/reproduce/figures.py): the data
+"""The figures of `hil reproduce` and `hil train` (hil/plots.py, hil/reproduce/figures.py): the data
 each Figure plots, checked on hand-made curves before saving, and the files
 read back as PNG (matplotlib's reader) and SVG (an XML parser)."""
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from hil import drawing
+from hil import plots
 from hil.cli import main
 from hil.reproduce import figures
 from hil.reproduce.run import ControllerRun, Reproduction
@@ -41,27 +41,27 @@ def assert_png_and_svg(stem, width_px: int, height_px: int) -> None:
 
 def test_moving_average_by_hand():
     # windows of 2: [0], [0, 10], [10, 20], [20, 30]
-    assert drawing.moving_average([0, 10, 20, 30], 2).tolist() == [0, 5, 15, 25]
-    assert drawing.moving_average([4, 8], 100).tolist() == [4, 6]
+    assert plots.moving_average([0, 10, 20, 30], 2).tolist() == [0, 5, 15, 25]
+    assert plots.moving_average([4, 8], 100).tolist() == [4, 6]
     with pytest.raises(ValueError):
-        drawing.moving_average([1.0], 0)
+        plots.moving_average([1.0], 0)
 
 
 def test_learning_curve_plots_every_score_and_its_trailing_mean(tmp_path):
     scores = [1.0, 3.0, 5.0, 7.0, 9.0]
-    fig = drawing.learning_curve(scores, "hand-made", window=3)
+    fig = plots.learning_curve(scores, "hand-made", window=3)
     score = _line(fig, "score")
     assert score.get_xdata().tolist() == [1, 2, 3, 4, 5]
     assert score.get_ydata().tolist() == scores
     # (1), (1+3)/2, (1+3+5)/3, (3+5+7)/3, (5+7+9)/3
     assert _line(fig, "mean").get_ydata().tolist() == [1, 2, 3, 5, 7]
     assert fig.axes[0].get_title() == "hand-made"
-    written = drawing.save(fig, tmp_path / "curve.npz")
+    written = plots.save(fig, tmp_path / "curve.npz")
     assert written == [tmp_path / "curve.png", tmp_path / "curve.svg"]
     assert_png_and_svg(tmp_path / "curve", 800, 400)
     # the same figure saved twice gives the same SVG bytes
     first = (tmp_path / "curve.svg").read_bytes()
-    drawing.save(fig, tmp_path / "curve")
+    plots.save(fig, tmp_path / "curve")
     assert (tmp_path / "curve.svg").read_bytes() == first
 
 
@@ -133,7 +133,7 @@ def test_table2_puts_ours_beside_the_papers_numbers(tmp_path):
     ]
     texts = [t.get_text() for t in ax.texts]
     assert "290.00  (5/5 complete)" in texts and "318.26" in texts
-    drawing.save(fig, tmp_path / "table2")
+    plots.save(fig, tmp_path / "table2")
     assert_png_and_svg(tmp_path / "table2", 1200, int(100 * (0.55 * 3 + 1.8)))
 
 

@@ -60,16 +60,16 @@ def row_of(path: str) -> int:
     return max(found)[1]
 
 
-def module_file(module: str) -> str | None:
+def module_file(module: str, root: Path = ROOT) -> str | None:
     """The file of ours a dotted module name is, or None (a name inside a module)."""
-    base = ROOT.joinpath(*module.split("."))
+    base = root.joinpath(*module.split("."))
     for candidate in (base.with_suffix(".py"), base / "__init__.py"):
         if candidate.is_file():
-            return candidate.relative_to(ROOT).as_posix()
+            return candidate.relative_to(root).as_posix()
     return None
 
 
-def imported_files(source: str, name: str) -> set[str]:
+def imported_files(source: str, name: str, root: Path = ROOT) -> set[str]:
     """Every file of ours the source imports, at any depth (TYPE_CHECKING and
     function-level imports included: an arrow is an arrow)."""
     found = set()
@@ -84,7 +84,7 @@ def imported_files(source: str, name: str) -> set[str]:
             if module.split(".")[0] not in OURS:
                 continue
             # `from hil.eval import tries` imports a module; `from hil.judge import Judge`, a name
-            target = module_file(module) or module_file(module.rpartition(".")[0])
+            target = module_file(module, root) or module_file(module.rpartition(".")[0], root)
             assert target, f"{name}: {module} is no file of ours"
             found.add(target)
     return found
@@ -150,3 +150,60 @@ def test_the_check_fails_on_an_upward_arrow():
     # a room below the command line importing a command
     assert violations("hil/eval/tries.py", "from hil.commands import evaluate")
     assert not violations("hil/eval/tries.py", "from hil.judge import Judge")
+
+
+def test_no_arrow_of_hil_runs_back_up():
+    rooms, floors, arrows, back_up = hil_rooms(ROOT)
+    assert back_up == 0 and floors <= rooms and arrows >= rooms - 1
+
+
+def hil_rooms(root: Path) -> tuple[int, int, int, int]:
+    """(rooms, floors, arrows, arrows back up) of `hil/` under `root`, a
+    sub-folder counted as one room and the package's face (`hil/__init__.py`)
+    as none. A floor is the longest chain of imports below a room, plus one;
+    an arrow back up is one that closes a loop of rooms (found depth first, in
+    the rooms' sorted order). `python tests/test_layout.py [ROOT]` prints them,
+    for any checkout."""
+    bench = root / "hil"
+    files = [p for p in bench.rglob("*.py") if p != bench / "__init__.py"]
+
+    def room(path: Path) -> str:
+        rel = path.relative_to(bench)
+        return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+
+    arrows = set()
+    for path in files:
+        for target in imported_files(path.read_text(), str(path), root):
+            parts = Path(target).parts
+            if parts[0] == "hil" and target != "hil/__init__.py":
+                to = parts[1] if len(parts) > 2 else Path(parts[1]).stem
+                if to != room(path):
+                    arrows.add((room(path), to))
+    rooms = sorted({room(p) for p in files})
+    floors: dict[str, int] = {}
+    on_stack: set[str] = set()
+    back_up = set()
+
+    def floor(r: str) -> int:
+        if r not in floors:
+            on_stack.add(r)
+            below = []
+            for s, t in sorted(arrows):
+                if s != r:
+                    continue
+                if t in on_stack:
+                    back_up.add((s, t))
+                else:
+                    below.append(floor(t))
+            on_stack.discard(r)
+            floors[r] = 1 + max(below, default=0)
+        return floors[r]
+
+    return len(rooms), max(floor(r) for r in rooms), len(arrows), len(back_up)
+
+
+if __name__ == "__main__":
+    import sys
+
+    counts = hil_rooms(Path(sys.argv[1]).resolve() if sys.argv[1:] else ROOT)
+    print("hil/: {} rooms, {} floors, {} arrows, {} back up".format(*counts))

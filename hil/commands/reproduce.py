@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from devices.world.profiles import KINEMATIC_MODELS
-from hil import drawing
+from hil import plots
 from hil.errors import UsageError
 from hil.files import atomic_write, make_folders
 from hil.learning.agent_file import save_agent
@@ -73,8 +73,8 @@ def reproduce_command(args) -> int:
         f.write(as_json(summary))
     drawn = []
     if args.figure:
-        drawn += drawing.save(figures.fig6(rep), out / "fig6")
-        drawn += drawing.save(figures.table2(summary), out / "table2")
+        drawn += plots.save(figures.fig6(rep), out / "fig6")
+        drawn += plots.save(figures.table2(summary), out / "table2")
     text = markdown(rep, summary, figures=args.figure)
     with atomic_write(report, "w") as f:
         f.write(text)

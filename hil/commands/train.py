@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from hil import drawing
+from hil import plots
 from hil.commands.train_device import train_device_command
 from hil.errors import UsageError
 from hil.files import check_writable
@@ -80,7 +80,7 @@ def train_command(args) -> int:
         check_writable(p, args.force)
         check_writable(p.with_suffix(".csv"), args.force)
         if args.figure:
-            drawing.check_figure_paths(p, args.force)
+            plots.check_figure_paths(p, args.force)
     trainer = training_run.make_trainer(
         profile,
         track,

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from hil import drawing
+from hil import plots
 from hil.errors import UsageError
 from hil.eval.tries import JudgeError
 from hil.files import check_writable
@@ -71,7 +71,7 @@ def train_device_command(args, profile, track, config) -> int:
         check_writable(out, args.force)
         check_writable(out.with_suffix(".csv"), args.force)
         if args.figure:
-            drawing.check_figure_paths(out, args.force)
+            plots.check_figure_paths(out, args.force)
     seed = start.seed if args.resume else args.seed
     device = setup.device(args.device, profile, track)
     device.operator_wait_s = args.operator_wait
@@ -127,8 +127,8 @@ def train_device_command(args, profile, track, config) -> int:
         close_log(recorder, discard=run_log is not None and run_log.episode == 0)
     curve = training.curve()
     drawn = (
-        drawing.save(
-            drawing.learning_curve(
+        plots.save(
+            plots.learning_curve(
                 curve.score, f"{config.name} on {args.device}, {track.name}, robot {profile.name}"
             ),
             out,

@@ -1,5 +1,5 @@
 """The figures of `hil reproduce`: Fig. 6 (the learning curves over seeds)
-and Table II (the best score of five tries), drawn and saved as hil.drawing
+and Table II (the best score of five tries), drawn and saved as hil.plots
 draws every figure."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hil.drawing import figure
+from hil.plots import figure
 
 if TYPE_CHECKING:  # for the annotations only; not imported at run time
     from matplotlib.figure import Figure

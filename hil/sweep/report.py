@@ -1,7 +1,7 @@
 """A sweep's report: per learner, the score at each setting over seeds, the
 best setting, and the learners ranked at their best settings with bootstrap
 confidence intervals over seeds; as Markdown (DIR/report.md) and figures
-(PNG and SVG, drawn as hil/drawing.py draws: a Figure on the Agg canvas).
+(PNG and SVG, drawn as hil/plots.py draws: a Figure on the Agg canvas).
 
 Everything is computed from the table's rows alone, so the report of a
 table is the same whichever engine produced it.
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hil import drawing
+from hil import plots
 from hil.files import atomic_write
 from hil.learning.learners import LEARNERS
 from hil.sweep.run import PARAM_COLUMNS
@@ -154,7 +154,7 @@ def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
     bootstrap interval of that mean (inside the scores' own range, where a
     standard deviation's bar would pass the largest score), one panel per
     context."""
-    fig = drawing.figure(4.2 * len(by_context), 3.4)
+    fig = plots.figure(4.2 * len(by_context), 3.4)
     axes = fig.subplots(1, len(by_context), squeeze=False)[0]
     for ax, (ctx, ss) in zip(axes, by_context.items()):
         labels = [
@@ -201,7 +201,7 @@ def score_vs(param: str, by_context: dict[str, list[Setting]]) -> Figure:
 
 def ranking_figure(by_context: dict[str, list[Setting]]) -> Figure:
     """The learners at their best settings: mean score and its interval over seeds."""
-    fig = drawing.figure(
+    fig = plots.figure(
         4.2 * len(by_context), 1.2 + 0.45 * max(len(best(ss)) for ss in by_context.values())
     )
     axes = fig.subplots(1, len(by_context), squeeze=False)[0]
@@ -257,8 +257,8 @@ def write_report(
     params = varied(rows)
     if draw:
         for p in params:
-            drawn += drawing.save(score_vs(p, by), out / f"score-vs-{p.replace('_', '-')}")
-        drawn += drawing.save(ranking_figure(by), out / "ranking")
+            drawn += plots.save(score_vs(p, by), out / f"score-vs-{p.replace('_', '-')}")
+        drawn += plots.save(ranking_figure(by), out / "ranking")
     seeds = sorted({r["seed"] for r in rows})
     lines = [
         f"# Sweep: {spec_name}",

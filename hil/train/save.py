@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from hil import drawing, interrupts
+from hil import interrupts, plots
 from hil.learning.agent_file import save_agent
 from hil.learning.curves import write_curve
 from hil.learning.trainer import BatchTrainer
@@ -115,7 +115,7 @@ def save_training(
                 if len(log):
                     row["figures"] = [
                         str(f)
-                        for f in drawing.save(drawing.learning_curve(log.score, title(i)), paths[i])
+                        for f in plots.save(plots.learning_curve(log.score, title(i)), paths[i])
                     ]
         if recorder is not None:
             progress.step(steps[-1])

@@ -4,7 +4,7 @@ per-frame loop it replaced.
 A fit asks for a few hundred batches of simulated tries (hil.calibration.
 simulate.simulate_tries: every logged try, --replicas times, on a candidate
 profile). Each batch runs each try whole in one compiled function. The
-baseline is the loop it replaced: hil.batch_runner.run_batch, a Python call
+baseline is the loop it replaced: hil.eval.batch_episode.run_batch, a Python call
 per frame (the PD controller, the simulator's step, the judge, a watcher
 copying the judge's arrays), on the same tries. Both run in turn in one
 process, after a warm-up; the figure is the median of the per-batch ratios.
@@ -24,10 +24,10 @@ import numpy as np
 from devices.world.profiles import resolve_profile
 from devices.world.sim.batch import BatchSim
 from devices.world.tracks import resolve_track
-from hil.batch_runner import run_batch
 from hil.calibration.logged import Gains, LoggedTry
 from hil.calibration.simulate import simulate_tries
 from hil.controllers.pd import PDController
+from hil.eval.batch_episode import run_batch
 from hil.rules import EpisodeRules
 
 

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from hil.sweep_report import bootstrap_ci  # noqa: E402
+from hil.sweep.report import bootstrap_ci  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN, EVAL = "paper-train", "paper-complex"

@@ -7,16 +7,16 @@ import pytest
 from devices.world.profiles import default_profile, resolve_profile
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import resolve_track
-from hil.batch_eval import best_of, evaluate_batch
 from hil.controllers.pd import make_p, make_pd
 from hil.controllers.q_agent import QController
-from hil.episode import try_seeds
-from hil.evaluation import evaluate_on_device
+from hil.eval.batch_tries import evaluate_batch
+from hil.eval.episode import try_seeds
+from hil.eval.tries import evaluate_on_device
 from hil.learning.agent_file import Agent
 from hil.learning.encoding import StateEncoder
 from hil.learning.learners import learner
 from hil.learning.trainer import BatchTrainer
-from hil.reproduce import reproduce
+from hil.reproduce.run import reproduce
 from hil.rules import EpisodeRules
 
 COMPLEX = resolve_track("paper-complex")
@@ -61,7 +61,6 @@ def test_every_try_equals_hil_eval_on_the_sim_device(robot):
         one = QController(c) if isinstance(c, Agent) else c
         device = on_device(one, profile, COMPLEX)
         assert batch[k] == device, f"controller {k} ({one.name})"
-        assert best_of(batch[k]) == max(r.score for r in device)
     ends = {r.end for b in batch for r in b}
     # the comparison covers driving: laps completed (PD) and episodes that end otherwise
     assert "complete" in ends and len(ends) >= 2
@@ -94,16 +93,9 @@ def test_results_do_not_depend_on_the_rest_of_the_batch():
     assert together[1] == alone[0] and together[0] == together[2]
 
 
-def test_best_of_is_the_highest_score():
-    profile = default_profile()
-    tries = evaluate_batch([make_pd(profile.ts_s)], profile, COMPLEX, tries=3, seed=0)[0]
-    assert best_of(tries) == max(t.score for t in tries)
-    assert best_of(tries) in [t.score for t in tries]
-
-
 def test_what_the_batch_cannot_drive_gets_a_clear_error():
     profile = default_profile()
-    with pytest.raises(TypeError, match="not object: evaluate it with hil.evaluation.evaluate"):
+    with pytest.raises(TypeError, match="not object: evaluate it with hil.eval.tries.evaluate"):
         evaluate_batch([object()], profile, COMPLEX)
     with pytest.raises(ValueError, match="operator judge asks a person"):
         evaluate_batch(

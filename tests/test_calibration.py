@@ -17,7 +17,6 @@ import tomlkit
 from devices.world.profiles import builtin_profile_path, load_profile, resolve_profile
 from devices.world.sim.batch import BatchSim
 from devices.world.tracks import resolve_track
-from hil.batch_runner import run_batch
 from hil.calibration.course_stats import course_stats
 from hil.calibration.fields import FIELDS, parse_fields
 from hil.calibration.holdout import prediction_errors
@@ -26,6 +25,7 @@ from hil.calibration.residuals import Scatter, try_residuals
 from hil.calibration.simulate import simulate_tries
 from hil.cli import main
 from hil.controllers.pd import PDController
+from hil.eval.batch_episode import run_batch
 from hil.rules import COMPLETE, RUNNING, EpisodeRules
 
 

@@ -11,24 +11,35 @@ import signal
 import struct
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from devices.protocol import cobs
-from devices.protocol import messages as m
+from devices.protocol import cobs, messages as m
 from devices.protocol.framing import Deframer, crc16, frame
 from devices.robots.fil import board
-from devices.robots.fil.build import build, symbol_address
+from devices.robots.fil.build import build
 from devices.robots.fil.loop import FirmwareLoop
 from devices.robots.fil.rig import Rig
-from hil import setup
 from hil.cli import main
+from hil.options import setup
 from logs.reader import read_log
 
 pytestmark = pytest.mark.firmware  # needs the AVR toolchain and simavr (pyproject.toml)
 
 TS = 160_000  # cycles in 10 ms at 16 MHz
+
+
+def symbol_address(elf: Path, name: str) -> int:
+    """Data-space address of a variable in the firmware (avr-nm's 0x800000
+    offset removed), to read the firmware's own counters."""
+    done = subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True)
+    for line in done.stdout.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == name:
+            return int(parts[0], 16) - 0x800000
+    raise KeyError(f"{elf.name} has no symbol '{name}'")
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +49,7 @@ def firmware():
 
 @pytest.fixture()
 def rig(firmware):
-    profile, track = setup.robot(None, None), setup.track("paper-train")
+    profile, track = setup.robot("paper", None), setup.track("paper-train")
     r = Rig(firmware, profile, track)
     yield r
     r.close()
@@ -171,7 +182,7 @@ def test_a_command_outside_an_episode_is_refused(rig):
 
 
 def test_five_tries_over_a_pty_score_exactly_as_the_simulator(firmware, capsys):
-    profile, track = setup.robot(None, None), setup.track("paper-train")
+    profile, track = setup.robot("paper", None), setup.track("paper-train")
     loop = FirmwareLoop(firmware, profile, track)
     device = loop.start()
     try:

@@ -23,15 +23,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from hypothesis import HealthCheck, given, note, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, note, settings, strategies as st
 
 from devices.world.config import ConfigError
 from devices.world.profiles import load_profile
 from devices.world.tracks import load_track
 from hil import cli
 from hil.learning.agent_file import AgentFileError, load_agent
-from hil.sweep_spec import load_spec
+from hil.sweep.spec import load_spec
 
 ROOT = Path(__file__).parents[1]
 PROPERTY = settings(

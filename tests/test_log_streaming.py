@@ -9,12 +9,13 @@ import tracemalloc
 import numpy as np
 import pytest
 from mcap.writer import CompressionType, Writer
+from replayed_logs import check_episodes, replay_episodes
 from rich.console import Console
 
 from hil.cli import main
-from hil.npz_columns import NpzColumns
+from hil.offline.npz_columns import NpzColumns
+from hil.offline.replay import EpisodeReader, check_episode
 from hil.progress import MB, ReadingProgress
-from hil.replay import EpisodeReader, check_episode, check_episodes, replay_episodes
 from logs.reader import LogStream, read_log
 from tui.playback import Timeline, moments
 
@@ -259,7 +260,7 @@ def test_reading_progress_says_messages_episodes_and_time_left():
 
 
 def test_the_wire_check_is_the_same_in_small_chunks(tmp_path, capsys):
-    from hil.wire_check import check_wire
+    from hil.offline.wire_check import check_wire
 
     path = tmp_path / "wire.mcap"
     assert (

@@ -10,15 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from gates import gates_crossed
+from sensor_masks import pack_sensors
 
-from devices.device import GroundTruth, SensorFrame, pack_sensors
+from devices.device import GroundTruth, SensorFrame
 from devices.world.profiles import resolve_profile
 from devices.world.sim import physics
 from devices.world.sim.batch import BatchSim
 from devices.world.sim_device import SimDevice
 from devices.world.tracks import Pose, Segment, Track, load_track
 from hil.controllers.pd import make_pd
-from hil.episode import run_episode
+from hil.eval.episode import run_episode
 from hil.judge import Judge
 from hil.rules import ArrayGeometry, EpisodeRules
 

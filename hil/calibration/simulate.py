@@ -24,10 +24,10 @@ from devices.world.sim import physics
 from devices.world.sim.batch import BatchSim
 from devices.world.sim.per_step import per_step
 from devices.world.tracks import Track
-from hil.batch_eval import wire_duty
 from hil.calibration.course_stats import CourseStats
 from hil.calibration.logged import LoggedTry
 from hil.controllers.pd import pd_duties
+from hil.eval.batch_tries import wire_duty
 from hil.rules import (
     COMPLETE,
     RUNNING,
@@ -57,7 +57,7 @@ def _tally(js, i, reached, boundaries, sums, abs_sums, counts) -> int:
 @per_step
 def _drive_try(sp, ss, sensors, markers, rules, geometry, js, gains, ts, i, reverse, stats) -> None:
     """Robot i's whole try under its PD law (gains[i]: base, kp, kd), judged
-    without ground truth, as hil.batch_runner.run_batch drives a BatchSim."""
+    without ground truth, as hil.eval.batch_episode.run_batch drives a BatchSim."""
     boundaries, sums, abs_sums, counts = stats
     base, kp, kd = gains[i, 0], gains[i, 1], gains[i, 2]
     physics.place_robot(sp, ss, i, reverse)

@@ -218,6 +218,13 @@ def main() -> None:
         " (hil calibrate's), hidden (the robot's own, an oracle no user has)",
     )
     ap.add_argument(
+        "--profile",
+        action="append",
+        default=[],
+        metavar="NAME=FILE",
+        help="one more variant: the bench models the robot with FILE (e.g. to test one field)",
+    )
+    ap.add_argument(
         "--results", type=Path, help="an earlier run's results.json: variants it has are kept"
     )
     ap.add_argument("--sim-episodes", type=int, default=2000, help="in simulation (default 2000)")
@@ -229,6 +236,7 @@ def main() -> None:
     profile = calibrated(args.out, device)
     results = json.loads(args.results.read_text()) if args.results else {}
     robots = {"guess": "paper-real", "calibrated": str(profile), "hidden": str(args.hidden)}
+    robots.update(dict(spec.split("=", 1) for spec in args.profile))
     for learner in args.learners.split(","):
         by = results.setdefault(learner, {})
         for label in args.variants.split(","):

@@ -112,6 +112,8 @@ def fine_tuned(
     rows = []
     for seed in range(seeds):
         sim_agent, tuned = Path(f"{stem}-s{seed}.npz"), Path(f"{stem}-s{seed}-robot.npz")
+        with sim_agent.with_suffix(".csv").open() as f:
+            sim_laps = sum(r["end"] == "complete" for r in list(csv.DictReader(f))[-100:])
         hil(
             "train",
             "--controller",
@@ -161,6 +163,7 @@ def fine_tuned(
         rows.append(
             {
                 "seed": seed,
+                "sim_laps_last100": sim_laps,
                 "laps": sum(laps),
                 "first_lap": laps.index(1) + 1 if any(laps) else episodes + 1,
                 "last5": float(np.mean([float(r["score"]) for r in curve[-5:]])),

@@ -5,159 +5,109 @@ from hil.setup, the evaluation is hil.evaluation.evaluate_on_device and the trai
 hil.training_run, as for `hil eval` and `hil train` (and recorded as they
 record), each run in a worker thread; the screen shows what the frames carry.
 It holds no logic of its own beyond presentation.
+
+The app is a composition of widgets, one per tab (tui/run_view.py,
+tui/train_panel.py, tui/device_panel.py, tui/controller_panel.py,
+tui/calibration_panel.py), each holding what it shows as reactive
+attributes. The runs' workers (tui/runs.py) tell the screen what happens
+with messages (tui/messages.py): the frames and the tries to the Run tab,
+the training's reports to the Train tab, and the run's state, the link,
+the connection and the recording up to the app, whose reactive attributes
+the lines under the tabs (and the Device tab's) are bound to (data_bind).
+Nothing is polled; the replay's clock is the one timer.
 """
 
 from __future__ import annotations
 
 import asyncio
 import threading
-import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, TypeVar
 
-from textual import on, work
+from textual import on
 from textual.app import App, ComposeResult
 from textual.binding import Binding
-from textual.containers import Horizontal, Vertical
-from textual.css.query import NoMatches
-from textual.widgets import (
-    Button,
-    DataTable,
-    Footer,
-    Header,
-    Input,
-    ProgressBar,
-    Select,
-    Sparkline,
-    Static,
-    TabbedContent,
-    TabPane,
-)
+from textual.containers import Horizontal
+from textual.reactive import reactive
+from textual.widget import Widget
+from textual.widgets import Button, Footer, Header, Input, Select, TabbedContent, TabPane
 
-from devices.device import DeviceError
-from devices.transports.paced import Paced
 from devices.world.tracks import resolve_track
-from hil import first_run, training_run
 from hil.arguments import TRAINING_TRACK
-from hil.device_training import ABORTED
 from hil.errors import UsageError
-from hil.evaluation import JudgeError, evaluate_on_device
 from hil.learning.encoding import StateEncoder
-from hil.logging_options import close_log
-from hil.rules import DEVICE_ENDS
-from hil.run_log import DEFAULT_FOLDER, RunLog, default_log_path
-from logs.recorder import RecorderError
+from hil.run_log import DEFAULT_FOLDER, default_log_path
 from tui.calibration_panel import CalibrationPanel
-from tui.connection import CONNECTING, Connection
+from tui.connection import CONNECTED, CONNECTING, Connection, ConnectionView
 from tui.controller_choice import ControllerChoice
 from tui.controller_panel import ControllerPanel
 from tui.device_panel import DevicePanel
 from tui.device_status import device_status
-from tui.drawing import TrackCanvas, duty_bar, sensor_row
-from tui.playback import Player, Timeline
-from tui.readouts import RateMeter, escape, link_lines, recording_line
-from tui.referee_dialog import SegmentsDialog
-from tui.start_dialog import StartDialog
-from tui.training_on_device import DeviceTrainingRun, describe
+from tui.messages import ConnectionChanged, LinkUpdated, RecordingUpdated, RunStatus
+from tui.playback import Moment, Player, Timeline
+from tui.readout import Readout
+from tui.readouts import Pacer, RateMeter, escape, link_lines
+from tui.run_view import NOTHING, RunView
+from tui.runs import RunWorkers
+from tui.train_panel import TrainPanel
+from tui.training_on_device import DeviceTrainingRun
 
 BUSY = ("running", "training")
-
-
-class StopRun(Exception):
-    """Raised from the frame hook to end the run at the next frame."""
-
-
-@dataclass
-class Latest:
-    """The newest frame, handed from the worker to the screen."""
-
-    frame: object = None
-    command: object = None
-    segments: int = 0
-    t: float = 0.0
-    reward: float = 0.0
-    episode: int = 0
-
-
-def run_view() -> ComposeResult:
-    """The track beside the live readouts and the results table."""
-    with Horizontal(id="body"):
-        yield Static(id="track")
-        with Vertical(id="side"):
-            with Vertical(id="live"):
-                yield Static(id="sensors")
-                yield Static(id="motors")
-                yield Static(id="episode")
-                yield Static(id="link")
-            yield DataTable(id="results", zebra_stripes=True)
+W = TypeVar("W", bound=Widget)
 
 
 class ViewsApp(App):
-    """The live views, fed from `self.latest` ten times a second."""
+    """The Run tab's view and the status line, with the run's state."""
 
     CSS_PATH = "bench.tcss"
+    state: reactive[str] = reactive("idle")
+    message: reactive[str] = reactive("")
+    status_line: reactive[str] = reactive("")
+    link: reactive[str] = reactive("")  # the link's readout, in the Run and Device tabs
 
     def __init__(self, profile, track, tries: int) -> None:
         super().__init__()
         self.profile, self.track, self.tries = profile, track, tries
-        self.latest = Latest()
-        self.state, self.message = "idle", ""
-        self.canvas: TrackCanvas | None = None
-        self._shown: dict[str, str] = {}
+        self._panels: dict[type, Widget] = {}
 
-    def on_mount(self) -> None:
-        self.query_one("#live").border_title = "live"
-        table = self.query_one("#results", DataTable)
-        table.border_title = "tries"
-        table.add_columns("try", "dir", "seg", "time", "score", "end")
-        self.mounted()
-        self.set_interval(0.1, self.refresh_views)  # 10 times a second, whatever runs
-        self.refresh_views()
+    def compute_status_line(self) -> str:
+        return f"{self.state}  {escape(self.message)}"
 
-    def mounted(self) -> None:
-        """What a subclass sets up once the views exist (Textual would run
-        every class's own on_mount, subclass first)."""
-
-    def show(self, selector: str, text: str) -> None:
-        """Put `text` in a Static, only when it changed: every update lays
-        the screen out again, which costs the training thread its core."""
-        if self._shown.get(selector) != text:
-            self._shown[selector] = text
-            self.query_one(selector, Static).update(text)
-
-    def refresh_views(self) -> None:
-        try:
-            self.draw()
-        except NoMatches:  # the timer can fire once more while the app closes
-            return
-
-    def draw(self) -> None:
-        track_view = self.query_one("#track", Static)
-        size = track_view.content_size
-        if size.width and size.height:  # a hidden tab has no size: keep the last picture
-            if self.canvas is None or (self.canvas.width, self.canvas.height) != tuple(size):
-                self.canvas = TrackCanvas(self.track.centreline(False).xy, size.width, size.height)
-            f = self.latest.frame
-            pose = (f.truth.x, f.truth.y, f.truth.heading) if f is not None and f.truth else None
-            self.show("#track", self.canvas.render(pose))
-        f, c = self.latest.frame, self.latest.command
-        markers = f"{'L' if f and f.markers & 1 else '-'}{'R' if f and f.markers & 2 else '-'}"
-        sensors = sensor_row(f.sensors, self.profile.sensor_count) if f else "·" * 32
-        self.show("#sensors", f"IR {sensors} {markers}")
-        left, right = (c.left, c.right) if c else (0.0, 0.0)
-        self.show(
-            "#motors", f"L {duty_bar(left, 10)}{left:+.2f}  R {duty_bar(right, 10)}{right:+.2f}"
-        )
-        self.show(
-            "#episode",
-            f"try {self.latest.episode}/{self.tries}  t {self.latest.t:6.2f} s"
-            f"  seg {self.latest.segments}/{len(self.track.segments)}"
-            f"  r {self.latest.reward:+.3f}",
+    def run_view_widget(self) -> RunView:
+        return RunView(self.profile, self.track, self.tries, id="body").data_bind(
+            link=ViewsApp.link
         )
 
+    def panel(self, kind: type[W]) -> W:
+        """The screen's widget of this kind, found once: its state can still
+        be read once the app has closed (a run's results, a benchmark's figure)."""
+        found = self._panels.get(kind)
+        if found is None:
+            found = self._panels[kind] = self.query_one(kind)
+        return found
 
-class BenchApp(ViewsApp):
+    @property
+    def run_view(self) -> RunView:
+        return self.panel(RunView)
+
+    @property
+    def latest(self) -> Moment:
+        """The moment on screen (the Run tab's)."""
+        return self.run_view.moment
+
+    def on_run_status(self, status: RunStatus) -> None:
+        if status.state is not None:
+            self.state = status.state
+        if status.message is not None and status.replacing in (None, self.message):
+            self.message = status.message
+        if status.suffix:
+            self.message += status.suffix
+
+    def on_link_updated(self, update: LinkUpdated) -> None:
+        self.link = update.text
+
+
+class BenchApp(RunWorkers, ViewsApp):
     """Connect to a robot, choose a controller, train, run the five-try
     protocol and watch it."""
 
@@ -180,6 +130,12 @@ class BenchApp(ViewsApp):
         Binding("5", "show_tab('calibrate')", "Calibrate", show=False),
         Binding("escape", "leave_field", "Leave field", show=False),
     ]
+    # the device panel's choice: (the device string it makes, '') or (None, what it lacks)
+    selection: reactive[tuple[str | None, str]] = reactive((None, ""))
+    connection_view: reactive[ConnectionView] = reactive(ConnectionView())
+    device_line: reactive[str] = reactive("")  # under the tabs and in the Device tab
+    train_target: reactive[str | None] = reactive(None)  # the device `t` would train on
+    recording: reactive[str] = reactive("")
 
     def __init__(
         self,
@@ -204,11 +160,8 @@ class BenchApp(ViewsApp):
         self.robot_spec = robot_spec or profile.name
         self.judge = judge  # None: truth where the device sends it, else markers
         self.train_track = train_track or resolve_track(TRAINING_TRACK)
-        self.curve: list[float] = []
-        self.train_progress = None  # hil.learning.trainer.Progress
         self.checkpoints = checkpoints  # where a training on a robot keeps its agent
         self.device_run: DeviceTrainingRun | None = None  # the training on a robot, if any
-        self.training_on = "the batched simulator"
         self.speed = speed  # simulated seconds per wall second (inf: flat out)
         self.device_spec, self.seed = device, seed
         self.choice = ControllerChoice(
@@ -216,50 +169,105 @@ class BenchApp(ViewsApp):
         )
         if controller not in ("p", "pd"):
             self.choice.load(controller)
-        self.connection = Connection(profile, track)
+        self.connection = Connection(profile, track, self._connection_changed)
         self.recorder_factory = recorder_factory  # (what) -> Recorder | None
         self.recorder = None  # the current or last run's log
         self.stop_event = threading.Event()
         self.results: list = []
+        # the worker's own: the run's panel, its frames and what it shows of them
+        self._channel: RunView | TrainPanel | None = None
+        self._moment = NOTHING
+        self._pacer = Pacer(0.1)  # the frames shown: ten a second
         self.frames_seen = 0
         self.rate = RateMeter()
-        self._curve_shown: list[float] | None = None
-        self._selection: tuple[str | None, str] | None = None  # the device panel's choice
-        self._curve_at = 0.0
         self._note = ""  # the first run's compile line, while it is the message
 
     def compose(self) -> ComposeResult:
         yield Header()
         with TabbedContent(initial="run", id="tabs"):
             with TabPane("Run [1]", id="run"):
-                yield from run_view()
+                yield self.run_view_widget()
             with TabPane("Train [2]", id="train"):
-                yield Sparkline([], id="curve")
-                yield Static(id="training")
-                yield ProgressBar(id="progress", total=1)  # determinate: no idle animation
+                yield TrainPanel(
+                    self.track.name,
+                    self.train_track.name,
+                    self.choice.learner_name,
+                    self.choice.episodes,
+                    id="train-panel",
+                ).data_bind(target=BenchApp.train_target)
             with TabPane("Device [3]", id="device"):
-                yield DevicePanel(self.device_spec, id="device-panel")
+                yield DevicePanel(self.device_spec, id="device-panel").data_bind(
+                    status=BenchApp.device_line, link=ViewsApp.link
+                )
             with TabPane("Controller [4]", id="controller"):
                 yield ControllerPanel(self.choice, id="controller-panel")
             with TabPane("Calibrate [5]", id="calibrate"):
                 yield CalibrationPanel(self.robot_spec, self.checkpoints, id="calibration-panel")
-        yield Static(id="status")
+        yield Readout(id="status").data_bind(text=ViewsApp.status_line)
         with Horizontal(id="info"):
-            yield Static(id="connection")
-            yield Static(id="recording")
+            yield Readout(id="connection").data_bind(text=BenchApp.device_line)
+            yield Readout(id="recording").data_bind(text=BenchApp.recording)
         yield Footer(show_command_palette=False)  # ctrl+p still opens it; 80 columns are few
 
-    def mounted(self) -> None:
-        self.query_one("#curve").border_title = "learning curve: score per episode"
+    def on_mount(self) -> None:
         self.sub_title = f"track {self.track.name}, robot {self.profile.name}"
+        self.selection = self._selected_device()
+        self.link = link_lines(self.connection.link_summary(), None)
+        self.recording = "not recording" if self.recorder_factory is None else "no log yet"
+
+    # -- what the lines show ---------------------------------------------------
+    def compute_device_line(self) -> str:
+        v = self.connection_view
+        return device_status(*self.selection, v.state, v.spec, v.where, v.identity, v.message)
+
+    def compute_train_target(self) -> str | None:
+        """The connected device, else the panel's choice (None while the
+        panel's fields do not make a device string)."""
+        v = self.connection_view
+        return v.spec if v.state == CONNECTED else self.selection[0]
+
+    def on_connection_changed(self, changed: ConnectionChanged) -> None:
+        self.connection_view = changed.view
+
+    def on_recording_updated(self, update: RecordingUpdated) -> None:
+        self.recording = update.text
+
+    def on_controller_panel_changed(self, changed: ControllerPanel.Changed) -> None:
+        panel = self.train_panel
+        panel.learner, panel.episodes = changed.learner, changed.episodes
+
+    @on(Select.Changed, "#device-kind, #port")
+    @on(Input.Changed, "#address")
+    def _panel_changed(self) -> None:
+        self.selection = self._selected_device()
+
+    def _selected_device(self) -> tuple[str | None, str]:
+        try:
+            return self.device_panel.spec(), ""
+        except UsageError as exc:
+            return None, str(exc)
 
     @property
     def device_panel(self) -> DevicePanel:
-        return self.query_one(DevicePanel)
+        return self.panel(DevicePanel)
 
     @property
     def controller_panel(self) -> ControllerPanel:
-        return self.query_one(ControllerPanel)
+        return self.panel(ControllerPanel)
+
+    @property
+    def train_panel(self) -> TrainPanel:
+        return self.panel(TrainPanel)
+
+    @property
+    def curve(self) -> list[float]:
+        """The learning curve on the Train tab."""
+        return self.train_panel.curve
+
+    @property
+    def train_progress(self):
+        """The training's last report on the Train tab (hil.learning.trainer.Progress)."""
+        return self.train_panel.progress
 
     def check_action(self, action: str, parameters: tuple) -> bool | None:
         # the space bar is an emergency stop only while something runs; else it
@@ -270,16 +278,6 @@ class BenchApp(ViewsApp):
 
     def fail(self, exc: Exception) -> None:
         self.state, self.message = "error", str(exc)
-
-    def _compiling(self, line: str) -> None:
-        """The first run's compile, said in the status line until the run shows progress."""
-        self.message = self._note = line
-
-    def _compiled(self) -> None:
-        if self._note:
-            if self.message == self._note:
-                self.message = ""
-            self._note = ""
 
     # -- actions ---------------------------------------------------------------
     def action_show_tab(self, tab: str) -> None:
@@ -302,8 +300,9 @@ class BenchApp(ViewsApp):
         self.action_show_tab("run")
         self.stop_event.clear()
         self.results = []
-        self.query_one("#results", DataTable).clear()
-        self.latest = Latest()
+        self.run_view.clear()
+        self._moment = NOTHING
+        self._channel = self.run_view
         self.state, self.message = "running", ""
         self.run_evaluation(controller, spec, agent_file)
 
@@ -319,11 +318,9 @@ class BenchApp(ViewsApp):
         except UsageError as exc:
             self.fail(exc)
             return
-        self.curve, self.train_progress = [], None
-        self.query_one("#progress", ProgressBar).update(total=self.choice.episodes, progress=0)
         if target == "sim":
-            self.device_run, self.training_on = None, "the batched simulator"
-            self._start_training()
+            self.device_run = None
+            self._start_training(None)
             self.run_training(config, self.choice.episodes)
             return
         path = default_log_path("tui", f"{config.name}-{self.track.name}", ".npz", self.checkpoints)
@@ -360,13 +357,15 @@ class BenchApp(ViewsApp):
             self._resume(spec)
 
     def _resume(self, spec: str | None) -> None:
-        self._start_training()
-        self.training_on = spec or self.connection.spec or ""
+        self._start_training(spec or self.connection.spec or "")
         self.run_device_training(spec)
 
-    def _start_training(self) -> None:
+    def _start_training(self, robot: str | None) -> None:
+        """`robot`: the device a training on a robot goes to; None: the batched simulator."""
         self.action_show_tab("train")
         self.stop_event.clear()
+        self.train_panel.begin(self.choice.episodes, robot)
+        self._channel = self.train_panel
         self.state, self.message = "training", ""
 
     def action_stop(self) -> None:
@@ -421,6 +420,7 @@ class BenchApp(ViewsApp):
             self.fail(exc)
             return
         self.controller_panel.show_kind(self.choice.kind)
+        self.controller_panel.show_choice()
         self.state, self.message = "idle", f"loaded {self.choice.kind} agent from {path.strip()}"
 
     @on(Button.Pressed, "#save")
@@ -433,6 +433,7 @@ class BenchApp(ViewsApp):
         except (UsageError, OSError) as exc:
             self.fail(exc)
             return
+        self.controller_panel.show_choice()
         self.message = "saved " + " and ".join(str(p) for p in written)
 
     async def action_quit(self) -> None:
@@ -451,408 +452,6 @@ class BenchApp(ViewsApp):
             pass
         self.connection.disconnect()
 
-    # -- the workers -----------------------------------------------------------
-    @work(thread=True, exclusive=True, group="device")
-    def run_connect(self, spec: str | None) -> None:
-        """Connect to `spec`, or disconnect (None); blocking, so off the screen's thread."""
-        if spec is None:
-            self.connection.disconnect()
-            self.message = "disconnected"
-        elif self.connection.connect(spec):
-            self.message = f"connected to {spec}"
-        else:
-            self.message = f"cannot connect to {spec}"
-
-    @work(thread=True, exclusive=True, group="run")
-    def run_training(self, config, episodes: int) -> None:
-        try:
-            with first_run.announcing(first_run.TRAINER, self._compiling):
-                self._train(config, episodes)
-        except RecorderError as exc:  # the log failed (disk full, ...): say so, stay up
-            self.fail(exc)
-
-    @work(thread=True, exclusive=True, group="run")
-    def run_device_training(self, spec: str | None) -> None:
-        try:
-            with first_run.announcing(first_run.SIMULATOR, self._compiling):
-                self._train_on_device(spec)
-        except RecorderError as exc:
-            self.fail(exc)
-
-    @work(thread=True, exclusive=True, group="run")
-    def run_evaluation(self, controller, spec: str | None, agent_file: Path | None) -> None:
-        try:
-            with first_run.announcing(first_run.SIMULATOR, self._compiling):
-                self._evaluate(controller, spec, agent_file)
-        except RecorderError as exc:
-            self.fail(exc)
-
-    def _train(self, config, episodes: int) -> None:
-        """hil train's training run, one agent, reporting ten times a second,
-        recorded as hil train records it."""
-        encoder = StateEncoder.for_profile(self.profile)
-        try:
-            recorder = self.recorder = (
-                self.recorder_factory(f"{config.name}-{self.train_track.name}")
-                if self.recorder_factory
-                else None
-            )
-        except UsageError as exc:  # the log cannot be written (--log exists, ...)
-            self.fail(exc)
-            return
-        trainer = training_run.make_trainer(
-            self.profile,
-            self.train_track,
-            [config],
-            [self.seed],
-            episodes,
-            encoder,
-            training_run.DEFAULT_LOG_FRAMES if recorder is not None else None,
-        )
-
-        def progress(p) -> None:
-            if self.stop_event.is_set():
-                raise StopRun
-            self._compiled()
-            self.train_progress = p
-            self.curve = trainer.curve(0).score.tolist()
-
-        try:
-            outcome = training_run.train(
-                trainer,
-                recorder,
-                progress,
-                report_every_s=0.1,
-                stop=(StopRun,),
-                say=self._compiling,
-            )
-            meta = training_run.agent_meta(
-                self.profile, self.train_track, encoder, episodes, outcome.interrupted, "hil tui"
-            )
-            label = f"{config.name}-trained"
-            agent = trainer.agent(0, meta)
-            if recorder is not None:
-                training_run.attach_agent(recorder, f"{label}.npz", agent)
-        finally:
-            close_log(recorder)
-        self.state = "stopped" if outcome.interrupted else "trained"
-        done = int(trainer.agents.episode[0])
-        labels = (self.train_track.direction_label(False), self.train_track.direction_label(True))
-        self.choice.adopt(agent, label, trainer.curve(0), labels)
-        self.call_from_thread(self.controller_panel.show_kind, config.name)
-        self.message = (
-            f"{config.name}: {done} episodes on {self.train_track.name};"
-            f" e evaluates it, save writes it" + "".join(f"; {w}" for w in outcome.warnings)
-        )
-
-    def _train_on_device(self, spec: str | None) -> None:
-        """hil train --device's run on the connected device (connecting to
-        `spec` first), recorded as it records, until done, paused or stopped."""
-        conn, run = self.connection, self.device_run
-        if spec is not None and not conn.connect(spec):
-            self.state, self.message = "error", conn.message
-            return
-        self.training_on = conn.where or ""
-        recorder = run_log = None
-        done = False
-        try:
-            recorder = self.recorder = (
-                self.recorder_factory(f"{run.config.name}-{self.track.name}")
-                if self.recorder_factory
-                else None
-            )
-            if recorder is not None:
-                run_log = RunLog(recorder)
-                conn.set_tap(run_log.wire)
-            ask = self._ask_start if conn.info.operator else None
-            done = run.run(
-                conn.device,
-                conn.spec,
-                self.judge,
-                run_log,
-                ask,
-                self._on_frame_trained,
-                self.stop_event,
-                self._on_attempt,
-            )
-        except (DeviceError, UsageError, JudgeError, ValueError) as exc:
-            self.fail(exc)
-            return
-        finally:
-            self._close_log(recorder, run_log)
-        if run.training.done:
-            self.choice.adopt(
-                run.agent(),
-                f"{run.config.name}-on-device",
-                run.training.curve(),
-                run.training.labels,
-            )
-            self.call_from_thread(self.controller_panel.show_kind, run.config.name)
-        last = run.last
-        if last is not None and not last.learned and last.result.end != ABORTED:
-            conn.lost(last.result.detail)
-            self.state, self.message = "error", f"link lost: {last.result.detail}"
-        elif done:
-            self.state, self.message = (
-                "trained",
-                (
-                    f"{run.config.name}: {run.training.done}"
-                    f" episodes on {conn.spec}; agent"
-                    f" {run.checkpoint}; e evaluates it"
-                ),
-            )
-        elif self.stop_event.is_set():
-            self.state = "stopped"
-            self.message = (
-                f"{self.message}; p resumes from {run.checkpoint}"
-                if run.resumable
-                else self.message
-            )
-        else:
-            self.state, self.message = (
-                "paused",
-                (f"paused after {run.training.done} episodes; p resumes from {run.checkpoint}"),
-            )
-
-    def _close_log(self, recorder, run_log) -> None:
-        """Untap the link and close the run's log; a log of no episode is removed."""
-        self.connection.set_tap(None)
-        discard = run_log is not None and run_log.episode == 0
-        close_log(recorder, discard)
-        if discard:
-            self.recorder = None
-
-    def _on_frame_trained(self, frame, command, state, reward) -> None:
-        self.frames_seen += 1
-        if self._note:
-            self._compiled()
-        run = self.device_run
-        self.latest = Latest(
-            frame, command, int(state.segments[0]), float(state.t[0]), reward, run.training.done + 1
-        )
-
-    def _on_attempt(self, attempt) -> None:
-        run = self.device_run
-        self.curve, self.train_progress = run.curve, run.progress
-        if not attempt.learned and not run.pause.is_set() and not self.stop_event.is_set():
-            self.message = describe(attempt)
-
-    def _ask_start(self, episode: int, direction: str) -> bool:
-        """The operator's start, as a dialog; the training's thread waits
-        for it (a stop ends the wait; Escape pauses)."""
-        answered, go = self._ask(StartDialog(episode, self.choice.episodes, direction))
-        if answered and not go:
-            self.device_run.pause.set()
-        return bool(answered and go)
-
-    def _evaluate(self, controller, spec: str | None, agent_file: Path | None) -> None:
-        conn = self.connection
-        if spec is not None and not conn.connect(spec):
-            self.state, self.message = "error", conn.message
-            return
-        recorder = run_log = None
-        device = conn.device
-        if conn.spec == "sim" and self.speed != float("inf"):
-            device = Paced(device, self.speed)  # the simulator at a pace to be watched
-        try:
-            recorder = self.recorder = (
-                self.recorder_factory(f"{controller.name}-{self.track.name}")
-                if self.recorder_factory
-                else None
-            )
-            run_log = None
-            if recorder is not None:
-                run_log = RunLog(recorder)
-                conn.set_tap(run_log.wire)
-            evaluate_on_device(
-                device,
-                controller,
-                self.profile,
-                self.track,
-                self.tries,
-                self.seed,
-                self.judge,
-                run_log,
-                conn.spec,
-                agent_file,
-                self._on_try,
-                self._on_frame,
-                self._ask_segments,
-            )
-            finished = "done"
-        except StopRun:
-            finished = "stopped"
-        except (DeviceError, UsageError, JudgeError, ValueError) as exc:
-            self.fail(exc)
-            finished = None
-        finally:
-            self._close_log(recorder, run_log)
-        if finished is not None:  # only once the log is closed and whole
-            self.state = finished
-        if (
-            finished == "done"
-            and recorder is not None
-            and conn.spec != "sim"
-            and getattr(controller, "name", "") in ("p", "pd")
-        ):
-            # a P or PD run on the robot: what the calibration panel fits to
-            self.call_from_thread(self.query_one(CalibrationPanel).add_log, recorder.path)
-        lost = [r for r in self.results if r.end in DEVICE_ENDS]
-        if lost:
-            conn.lost(lost[0].detail)
-            self.state, self.message = "error", f"{lost[0].end}: {lost[0].detail}"
-
-    def _on_frame(self, frame, command, state, reward) -> None:
-        if self.stop_event.is_set():
-            raise StopRun
-        self.frames_seen += 1
-        if self._note:
-            self._compiled()
-        if command is None:
-            self.latest.episode += 1
-        self.latest = Latest(
-            frame, command, int(state.segments[0]), float(state.t[0]), reward, self.latest.episode
-        )
-
-    def _ask_segments(self, k: int, result) -> int:
-        """The operator judge's question, as a dialog; the evaluation's thread
-        waits for the answer (a stop ends the wait and the run)."""
-        answered, segments = self._ask(SegmentsDialog(k, result, len(self.track.segments)))
-        if not answered:
-            raise StopRun
-        return segments
-
-    def _ask(self, dialog) -> tuple[bool, object]:
-        """Show `dialog` from a worker thread and wait for its answer:
-        (True, answer), or (False, None) once a stop closes it unanswered."""
-        answer: list = []
-        given = threading.Event()
-
-        def take(value) -> None:
-            answer.append(value)
-            given.set()
-
-        self.call_from_thread(self.push_screen, dialog, take)
-        while not given.wait(0.1):
-            if self.stop_event.is_set():
-                self.call_from_thread(self.pop_screen)
-                return False, None
-        return True, answer[0]
-
-    def _on_try(self, k: int, result) -> None:
-        self.results.append(result)
-        self.call_from_thread(self._add_result, k, result)
-        if result.end in DEVICE_ENDS:  # the next tries would only wait for a dead link
-            raise StopRun
-
-    def _add_result(self, k: int, r) -> None:
-        self.query_one("#results", DataTable).add_row(
-            str(k), r.direction, f"{r.segments}", f"{r.time_s:.2f}", f"{r.score:.2f}", r.end
-        )
-        if len(self.results) == self.tries:
-            best = max(range(len(self.results)), key=lambda i: self.results[i].score)
-            self.message = f"best score {self.results[best].score:.2f} (try {best + 1}) ★"
-
-    # -- drawing ---------------------------------------------------------------
-    def train_target(self) -> str | None:
-        """The device `t` would train on: the connected one, else the panel's
-        choice (None while the panel's fields do not make a device string)."""
-        if self.connection.connected:
-            return self.connection.spec
-        try:
-            return self.device_panel.spec()
-        except UsageError:
-            return None
-
-    def _selected_device(self) -> tuple[str | None, str]:
-        """(the device string the panel makes, '') or (None, what it lacks)."""
-        try:
-            return self.device_panel.spec(), ""
-        except UsageError as exc:
-            return None, str(exc)
-
-    @on(Select.Changed)
-    @on(Input.Changed)
-    def _panel_changed(self) -> None:
-        # worked out again at the next draw, not ten times a second: making the
-        # device string reads the table of transports (ms, the training's GIL)
-        self._selection = None
-
-    def training_line(self, p) -> str:
-        """What trains where, and how far it is."""
-        on_device = self.device_run is not None
-        where = (
-            f"on the robot ({escape(self.training_on)}), track {self.track.name}"
-            if on_device
-            else f"on the batched simulator, track {self.train_track.name}"
-        )
-        if p is None:
-            target = self.train_target()
-            if target not in (None, "sim") and not on_device:
-                where = f"on the robot ({escape(target)}), track {self.track.name}"
-            return (
-                f"t trains {self.choice.learner_name} for {self.choice.episodes} episodes {where}"
-            )
-        done = f"{p.episodes_done}/{p.episodes_total} episodes {where}"
-        if p.episodes_done:
-            done += f"\nmean({min(p.episodes_done, 100)}) {p.recent_mean:6.2f}  best {p.best:6.2f}"
-        if on_device:
-            left = (
-                f"  about {p.eta_s / 60:.0f} min left"
-                if p.eta_s == p.eta_s and p.eta_s >= 60
-                else f"  about {p.eta_s:.0f} s left"
-                if p.eta_s == p.eta_s
-                else ""
-            )
-            return done + left + "\np pauses and resumes, space stops the motors"
-        return done + f"  {p.steps_per_s / 1e3:,.0f}k steps/s"
-
-    def draw(self) -> None:
-        super().draw()
-        conn = self.connection
-        rate = self.rate.update(self.frames_seen) if self.state == "running" else None
-        link = link_lines(conn.link_summary(), rate)
-        self.show("#link", link)
-        identity = conn.info.identity if conn.info else None
-        if self._selection is None:  # the device panel's choice changed
-            self._selection = self._selected_device()
-        # one line for the device, on the main screen and in the Device tab alike
-        status = device_status(
-            *self._selection, conn.state, conn.spec, conn.where, identity, conn.message
-        )
-        self.show("#connection", status)
-        self.show("#connection-detail", status)
-        self.show("#link-detail", link)
-        # a new list each report; twice a second is enough for a curve, and
-        # drawing it costs the training thread the interpreter lock
-        now = time.monotonic()
-        if self.curve is not self._curve_shown and (
-            now - self._curve_at >= 0.5 or self.state not in BUSY
-        ):
-            self._curve_shown, self._curve_at = self.curve, now
-            self.query_one("#curve", Sparkline).data = self.curve[-400:]
-        p = self.train_progress
-        self.show("#training", self.training_line(p))
-        if p is not None:
-            self.query_one("#progress", ProgressBar).update(progress=p.episodes_done)
-        c = self.choice
-        agent = (
-            f"agent: {c.agent.config.name} ({c.agent_label}, seed {c.agent.seed})"
-            if c.agent is not None
-            else f"no agent yet: t trains {c.learner_name}"
-        )
-        what = f"e evaluates {c.kind}{' (its agent)' if c.evaluates_agent else ''}"
-        self.show("#agent-status", f"{what}\n{escape(agent)}")
-        rec = self.recorder
-        if rec is not None:
-            size = rec.size if rec.path is not None and rec.path.exists() else None
-            self.show("#recording", recording_line(rec.path, size, rec.messages, not rec.closed))
-        else:
-            self.show(
-                "#recording", "not recording" if self.recorder_factory is None else "no log yet"
-            )
-        self.show("#status", f"{self.state}  {escape(self.message)}")
-
 
 class ReplayApp(ViewsApp):
     """A log played back in the bench's views: pause, step, seek, speed."""
@@ -869,52 +468,48 @@ class ReplayApp(ViewsApp):
     ]
 
     def __init__(self, profile, track, timeline: Timeline) -> None:
-        super().__init__(profile, track, tries=0)
+        # the played episodes' recorded ends (training's episodes without frames are not played)
+        self.ends = [e.end for e in timeline.episodes if e.end is not None]
+        super().__init__(profile, track, tries=len(self.ends))
         self.replay_log = timeline
         self.player = Player(timeline, profile.ts_s)
         self.links = timeline.links  # one per evaluated episode, as logged
-        # the played episodes' recorded ends (training's episodes without frames are not played)
-        ends = [e.end for e in timeline.episodes if e.end is not None]
-        self.tries = len(ends)
-        self.ends = ends
-        self.state = "replay"
 
     def compose(self) -> ComposeResult:
         yield Header()
-        yield from run_view()
-        yield Static(id="status")
+        yield self.run_view_widget()
+        yield Readout(id="status").data_bind(text=ViewsApp.status_line)
         yield Footer()
 
-    def mounted(self) -> None:
+    def on_mount(self) -> None:
         self.sub_title = f"replay of {self.replay_log.path.name}"
-        table = self.query_one("#results", DataTable)
+        self.state = "replay"
         for e in self.ends:
-            table.add_row(
+            self.run_view.add_row(
                 str(e["try"] if e["try"] is not None else e["episode"]),
                 e["direction"],
-                str(e["segments"]),
-                f"{e['time_s']:.2f}",
-                f"{e['score']:.2f}",
+                e["segments"],
+                e["time_s"],
+                e["score"],
                 e["end"],
             )
+        self.set_interval(0.1, self.play)  # the playback's clock
+        self.play()
 
-    def draw(self) -> None:
+    def play(self) -> None:
+        """A tenth of a second of the log: the moment it reaches, and the
+        link's statistics logged with its episode."""
         self.player.tick(0.1)
         m = self.player.current
         if m is not None:
-            self.latest = Latest(m.frame, m.command, m.segments, m.t, m.reward, m.episode)
+            self.run_view.moment = m
             self.message = (
                 f"frame {self.player.position + 1}/{len(self.player.moments)}"
                 f"  x{self.player.speed:g}" + ("  paused" if self.player.paused else "")
             )
-        super().draw()
         episode = max(self.latest.episode, 1)
         link = self.links[min(episode, len(self.links)) - 1] if self.links else None
-        self.show(
-            "#link",
-            link_lines(link, None) if link is not None else "link  none logged (in-process)",
-        )
-        self.show("#status", f"{self.state}  {self.message}")
+        self.link = link_lines(link, None) if link is not None else "link  none logged (in-process)"
 
     def action_pause(self) -> None:
         self.player.paused = not self.player.paused

@@ -11,6 +11,7 @@ from pathlib import Path
 from textual import work
 from textual.app import ComposeResult
 from textual.containers import Horizontal, VerticalScroll
+from textual.message import Message
 from textual.reactive import reactive
 from textual.widgets import Button, Input, Label, Static
 
@@ -39,6 +40,13 @@ class CalibrationPanel(VerticalScroll):
     status: reactive[str] = reactive("")
     report: reactive[str] = reactive("")
     running: reactive[bool] = reactive(False)
+
+    class LogRecorded(Message):
+        """A P or PD evaluation on the robot closed its log (posted by its worker)."""
+
+        def __init__(self, path: Path) -> None:
+            super().__init__()
+            self.path = path
 
     def __init__(self, robot: str, folder: Path, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -86,6 +94,10 @@ class CalibrationPanel(VerticalScroll):
     def add_log(self, path: Path) -> None:
         """A log of a P or PD evaluation on the robot, just closed."""
         self.logs = (*self.logs, Path(path))
+
+    def on_calibration_panel_log_recorded(self, message: LogRecorded) -> None:
+        message.stop()
+        self.add_log(message.path)
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
         if event.button.id == "run-calibration":

@@ -9,6 +9,9 @@ either over its pty like any serial robot.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 from devices.device import Device, DeviceError, DeviceInfo
 from devices.transports import registry as transports
 from devices.world.profiles import RobotProfile
@@ -67,12 +70,31 @@ def split_spec(spec: str) -> tuple[str, str]:
     raise UsageError(f"unknown device '{spec}' (expected {transports.expected()})")
 
 
+@dataclass(frozen=True)
+class ConnectionView:
+    """What the screen shows of a connection: a copy, handed to the screen's
+    thread in a message (the connection itself changes on a worker's)."""
+
+    state: str = DISCONNECTED
+    spec: str | None = None
+    where: str | None = None  # the device string, with the pty behind a served robot
+    identity: str | None = None  # the robot's INFO, once connected
+    message: str = ""
+
+
 class Connection:
     """One device at a time. connect() blocks (run it in a worker thread);
-    every failure leaves the state FAILED with the device's message."""
+    every failure leaves the state FAILED with the device's message.
+    `changed(view)` is called, on whichever thread changed it, after every
+    change of what the screen shows."""
 
-    def __init__(self, profile: RobotProfile, track: Track) -> None:
-        self.profile, self.track = profile, track
+    def __init__(
+        self,
+        profile: RobotProfile,
+        track: Track,
+        changed: Callable[[ConnectionView], None] | None = None,
+    ) -> None:
+        self.profile, self.track, self.changed = profile, track, changed
         self.state = DISCONNECTED
         self.spec: str | None = None
         self.wire: str | None = None  # what the bench opened (the emulator's pty)
@@ -88,6 +110,7 @@ class Connection:
         """Say `spec` is connecting, before the worker that connects starts
         (so the screen never names the previous device as connecting)."""
         self.spec, self.state, self.message = spec, CONNECTING, ""
+        self._changed()
 
     def connect(self, spec: str) -> bool:
         self.disconnect()
@@ -104,17 +127,29 @@ class Connection:
         except (DeviceError, UsageError) as exc:
             self._release()
             self.state, self.message = FAILED, str(exc)
+            self._changed()
             return False
         self.state = CONNECTED
+        self._changed()
         return True
 
     def _note(self, text: str) -> None:
         """What the connecting is doing (the first run's compile), for the device line."""
         self.message = text
+        self._changed()
 
     def disconnect(self) -> None:
         self._release()
         self.state, self.message, self.info = DISCONNECTED, "", None
+        self._changed()
+
+    def view(self) -> ConnectionView:
+        identity = self.info.identity if self.info is not None else None
+        return ConnectionView(self.state, self.spec, self.where, identity, self.message)
+
+    def _changed(self) -> None:
+        if self.changed is not None:
+            self.changed(self.view())
 
     @property
     def emulator(self):
@@ -133,6 +168,7 @@ class Connection:
         """The link died during a run: release it and say why."""
         self._release()
         self.state, self.message = FAILED, f"link lost: {detail}"
+        self._changed()
 
     def set_tap(self, tap) -> None:
         """Route the raw bytes of an open link to `tap` (a log), or stop (None)."""

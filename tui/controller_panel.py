@@ -1,16 +1,22 @@
 """The controller panel: P, PD or a learner, its parameters, and the agent
 file to load or save. The fields are read into a ControllerChoice when an
-action needs them, so a bad field is reported by the action that used it."""
+action needs them, so a bad field is reported by the action that used it.
+What the choice is shows as the panel's reactive `agent_line`; each change
+of the choice is posted up (Changed) for the Train tab's line."""
 
 from __future__ import annotations
 
 from textual.app import ComposeResult
 from textual.containers import Horizontal, VerticalScroll
-from textual.widgets import Button, Checkbox, Input, Label, Select, Static
+from textual.message import Message
+from textual.reactive import reactive
+from textual.widgets import Button, Checkbox, Input, Label, Select
 
 from hil.learning.learners import LEARNERS
 from hil.setup import check_learning
 from tui.controller_choice import KINDS, ControllerChoice, parse_number
+from tui.readout import Readout
+from tui.readouts import escape
 
 KIND_LABELS = {
     "p": "P (proportional)",
@@ -26,7 +32,30 @@ def _field(label: str, value: str, field_id: str, placeholder: str = "") -> Comp
     yield Input(value, placeholder=placeholder, compact=True, id=field_id, classes="number")
 
 
+def agent_line(c: ControllerChoice) -> str:
+    """What `e` evaluates, and the agent there is (or what `t` trains)."""
+    agent = (
+        f"agent: {c.agent.config.name} ({c.agent_label}, seed {c.agent.seed})"
+        if c.agent is not None
+        else f"no agent yet: t trains {c.learner_name}"
+    )
+    what = f"e evaluates {c.kind}{' (its agent)' if c.evaluates_agent else ''}"
+    return f"{what}\n{escape(agent)}"
+
+
 class ControllerPanel(VerticalScroll):
+    agent_line: reactive[str] = reactive("")
+
+    class Changed(Message):
+        """The choice changed: what `t` trains, and for how many episodes."""
+
+        def __init__(self, learner: str, episodes: int) -> None:
+            super().__init__()
+            self.learner, self.episodes = learner, episodes
+
+    class Adopted(Message):
+        """A training ended: its agent is the choice now (ControllerChoice.adopt)."""
+
     def __init__(self, choice: ControllerChoice, **kwargs) -> None:
         super().__init__(**kwargs)
         self.choice = choice
@@ -60,22 +89,41 @@ class ControllerPanel(VerticalScroll):
             yield Button("load", id="load", compact=True)
             yield Button("save", id="save", compact=True)
             yield Checkbox("overwrite", id="overwrite", compact=True)
-        yield Static(id="agent-status", classes="detail")
+        yield Readout(id="agent-status", classes="detail").data_bind(
+            text=ControllerPanel.agent_line
+        )
+
+    def on_mount(self) -> None:
+        self.show_choice()
 
     def on_select_changed(self, event: Select.Changed) -> None:
         if event.select.id == "controller-kind":
             self.choice.choose(str(event.value))
+            self.show_choice()
+
+    def on_controller_panel_adopted(self, message: Adopted) -> None:
+        message.stop()
+        self.show_kind(self.choice.kind)
+        self.show_choice()
+
+    def show_choice(self) -> None:
+        """Show what the choice is now, here and (posted up) in the Train tab."""
+        self.agent_line = agent_line(self.choice)
+        self.post_message(self.Changed(self.choice.learner_name, self.choice.episodes))
 
     def read_into(self, choice: ControllerChoice) -> None:
         """Copy the fields into `choice`; a UsageError names a bad field."""
         value = {i.id: i.value.strip() for i in self.query(Input)}
-        choice.choose(str(self.query_one("#controller-kind", Select).value))
-        choice.gains = {name: parse_number(value[name], name) for name in ("base", "kp", "kd")}
-        choice.episodes = parse_number(value["episodes"], "episodes", low=1, whole=True)
-        for name in ("epsilon", "beta"):  # empty: the learner's default
-            number = parse_number(value[name], name) if value[name] else None
-            check_learning(name, number, prefix="")  # the ranges of hil train's options
-            setattr(choice, name, number)
+        try:
+            choice.choose(str(self.query_one("#controller-kind", Select).value))
+            choice.gains = {name: parse_number(value[name], name) for name in ("base", "kp", "kd")}
+            choice.episodes = parse_number(value["episodes"], "episodes", low=1, whole=True)
+            for name in ("epsilon", "beta"):  # empty: the learner's default
+                number = parse_number(value[name], name) if value[name] else None
+                check_learning(name, number, prefix="")  # the ranges of hil train's options
+                setattr(choice, name, number)
+        finally:  # what was read, even up to a bad field
+            self.show_choice()
 
     @property
     def agent_file(self) -> str:

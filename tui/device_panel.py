@@ -1,16 +1,19 @@
 """The device panel: which robot to reach (a kind from the table of
 transports: the simulator, a serial port pyserial lists or one typed in, a
 CAN bus, the emulator, a mock, ...), connect and disconnect buttons, and the
-connection's state and link counters."""
+connection's state and link counters (reactive attributes, bound to the
+app's: the same lines as under the tabs)."""
 
 from __future__ import annotations
 
 from serial.tools import list_ports
 from textual.app import ComposeResult
 from textual.containers import Horizontal, VerticalScroll
-from textual.widgets import Button, Input, Label, Select, Static
+from textual.reactive import reactive
+from textual.widgets import Button, Input, Label, Select
 
 from tui.connection import device_spec, kind_options, placeholder, split_spec
+from tui.readout import Readout
 
 
 def serial_ports() -> list[tuple[str, str]]:
@@ -22,6 +25,9 @@ def serial_ports() -> list[tuple[str, str]]:
 
 
 class DevicePanel(VerticalScroll):
+    status: reactive[str] = reactive("")  # the device line (tui.device_status)
+    link: reactive[str] = reactive("")  # the link's counters (tui.readouts.link_lines)
+
     def __init__(self, spec: str, **kwargs) -> None:
         super().__init__(**kwargs)
         self.initial_kind, self.initial_text = split_spec(spec)
@@ -54,8 +60,8 @@ class DevicePanel(VerticalScroll):
         with Horizontal(classes="row"):
             yield Button("connect (c)", id="connect", compact=True, variant="primary")
             yield Button("disconnect (d)", id="disconnect", compact=True)
-        yield Static(id="connection-detail", classes="detail")
-        yield Static(id="link-detail", classes="detail")
+        yield Readout(id="connection-detail", classes="detail").data_bind(text=DevicePanel.status)
+        yield Readout(id="link-detail", classes="detail").data_bind(text=DevicePanel.link)
 
     def on_mount(self) -> None:
         self.rescan()

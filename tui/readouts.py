@@ -63,3 +63,19 @@ class RateMeter:
         if now - t0 <= 0:
             return None
         return (count - c0) / (now - t0)
+
+
+class Pacer:
+    """True at most once every `every_s`: what a run's worker shows of its
+    frames (thousands a second at full speed) is one in a tenth of a second."""
+
+    def __init__(self, every_s: float = 0.1, clock=time.monotonic) -> None:
+        self.every_s, self.clock = every_s, clock
+        self.at = -float("inf")
+
+    def due(self) -> bool:
+        now = self.clock()
+        if now - self.at < self.every_s:
+            return False
+        self.at = now
+        return True

@@ -78,8 +78,7 @@ def test_the_run_view_shows_the_moment_and_the_tries_its_messages_bring(profile)
         async with OneWidget(view).run_test(size=(100, 30)) as pilot:
             assert _text(view, "#episode") == "try 0/5  t   0.00 s  seg 0/8  r +0.000"
             from_a_thread(view, RunView.FrameShown(moment))
-            await pilot.pause(0.1)
-            assert view.moment is moment
+            assert await wait_for(pilot, lambda: view.moment is moment, 10)
             assert view.query_one(TrackView).pose == (0.5, -0.25, 1.0)
             assert _text(view, "#episode") == "try 2/5  t   1.50 s  seg 3/8  r +0.250"
             assert _text(view, "#sensors") == "IR ███" + "·" * 29 + " LR"
@@ -90,8 +89,8 @@ def test_the_run_view_shows_the_moment_and_the_tries_its_messages_bring(profile)
                 direction, segments, time_s, score, end = "ccw", 8, 12.345, 77.5, "complete"
 
             from_a_thread(view, RunView.TryEnded(1, Result()))
-            await pilot.pause(0.1)
             table = view.query_one("#results", DataTable)
+            assert await wait_for(pilot, lambda: table.row_count == 1, 10)
             assert table.get_row_at(0) == ["1", "ccw", "8", "12.35", "77.50", "complete"]
             view.clear()
             assert table.row_count == 0 and view.moment.frame is None
@@ -110,16 +109,15 @@ def test_the_train_panel_follows_the_progress_its_messages_bring():
             )
             panel.begin(10, None)
             from_a_thread(panel, TrainPanel.Progressed(report, [1.0, 20.0, 16.5]))
-            await pilot.pause(0.1)
-            assert panel.progress is report and panel.curve == [1.0, 20.0, 16.5]
+            assert await wait_for(pilot, lambda: panel.progress is report, 10)
+            assert panel.curve == [1.0, 20.0, 16.5]
             assert panel.query_one("#progress", ProgressBar).progress == 3
             assert _text(panel, "#training") == (
                 "3/10 episodes on the batched simulator, track paper-train\n"
                 "mean(3)  12.50  best  20.00  250k steps/s"
             )
             from_a_thread(panel, TrainPanel.TrainingOn("emulator on serial:/dev/pts/9"))
-            await pilot.pause(0.1)
-            assert panel.robot == "emulator on serial:/dev/pts/9"
+            assert await wait_for(pilot, lambda: panel.robot == "emulator on serial:/dev/pts/9")
             assert _text(panel, "#training").startswith(
                 "3/10 episodes on the robot (emulator on serial:/dev/pts/9), track paper-complex"
             )
@@ -147,18 +145,20 @@ def test_a_runs_state_bubbles_up_from_its_panel_to_the_status_line(profile):
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
             from_a_thread(app.run_view, RunStatus("running", "compiling x"))
-            await pilot.pause(0.1)
-            assert (app.state, app.message) == ("running", "compiling x")
+            assert await wait_for(pilot, lambda: app.state == "running", 10)
+            assert app.message == "compiling x"
             assert _text(app, "#status") == "running  compiling x"
-            # the compile note is cleared only while it is the message
+            # the compile note is cleared only while it is the message; a panel's
+            # messages arrive in order, so once the second has, the first has too
             from_a_thread(app.train_panel, RunStatus(message="", replacing="compiling y"))
-            await pilot.pause(0.1)
+            from_a_thread(app.train_panel, RunStatus("training"))
+            assert await wait_for(pilot, lambda: app.state == "training", 10)
             assert app.message == "compiling x"
             from_a_thread(app.train_panel, RunStatus(message="", replacing="compiling x"))
-            await pilot.pause(0.1)
-            assert app.message == ""
+            assert await wait_for(pilot, lambda: app.message == "", 10)
             app.message = "EMERGENCY STOP"
             from_a_thread(app.run_view, RunStatus("stopped", suffix="; p resumes from a.npz"))
+            assert await wait_for(pilot, lambda: app.state == "stopped", 10)
             await pilot.pause(0.1)
             assert _text(app, "#status") == "stopped  EMERGENCY STOP; p resumes from a.npz"
 
@@ -170,12 +170,12 @@ def test_a_connection_message_redraws_both_device_lines(profile):
 
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
-            await pilot.pause(0.1)
-            assert _text(app, "#connection") == "● sim — ready (in-process simulator)"
+            ready = "● sim — ready (in-process simulator)"
+            assert await wait_for(pilot, lambda: _text(app, "#connection") == ready, 10)
             view = ConnectionView(CONNECTED, "sim", "sim", "robot [7]", "")
             from_a_thread(app, ConnectionChanged(view))
-            await pilot.pause(0.1)
-            assert app.connection_view == view and app.train_target == "sim"
+            assert await wait_for(pilot, lambda: app.connection_view == view, 10)
+            assert app.train_target == "sim"
             assert _text(app, "#connection") == "● sim — connected: robot [7]"
             assert _text(app, "#connection-detail") == "● sim — connected: robot [7]"
 
@@ -199,18 +199,20 @@ def test_choosing_a_learner_changes_what_the_train_tab_says_it_trains(profile):
 
     async def session():
         async with app.run_test(size=(80, 24)) as pilot:
-            await pilot.pause(0.1)
-            assert _text(app, "#training").startswith("t trains sa-mimo for 70 episodes")
+            assert await wait_for(
+                pilot, lambda: _text(app, "#training").startswith("t trains sa-mimo for 70"), 10
+            )
             assert _text(app, "#agent-status") == "e evaluates pd\nno agent yet: t trains sa-mimo"
             app.query_one("#controller-kind", Select).value = "eps-miso"
-            await pilot.pause(0.1)
-            assert _text(app, "#training").startswith("t trains eps-miso for 70 episodes")
+            assert await wait_for(
+                pilot, lambda: _text(app, "#training").startswith("t trains eps-miso for 70"), 10
+            )
             assert _text(app, "#agent-status") == (
                 "e evaluates eps-miso (its agent)\nno agent yet: t trains eps-miso"
             )
             app.query_one("#device-kind", Select).value = "emulator"
+            assert await wait_for(pilot, lambda: app.train_target == "emulator", 10)
             await pilot.pause(0.1)
-            assert app.train_target == "emulator"
             assert "on the robot (emulator)" in _text(app, "#training")
 
     asyncio.run(session())

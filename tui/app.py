@@ -28,7 +28,7 @@ from textual import on
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal
-from textual.reactive import reactive
+from textual.reactive import var
 from textual.widget import Widget
 from textual.widgets import Button, Footer, Header, Input, Select, TabbedContent, TabPane
 
@@ -60,10 +60,10 @@ class ViewsApp(App):
     """The Run tab's view and the status line, with the run's state."""
 
     CSS_PATH = "bench.tcss"
-    state: reactive[str] = reactive("idle")
-    message: reactive[str] = reactive("")
-    status_line: reactive[str] = reactive("")
-    link: reactive[str] = reactive("")  # the link's readout, in the Run and Device tabs
+    state: var[str] = var("idle")
+    message: var[str] = var("")
+    status_line: var[str] = var("")
+    link: var[str] = var("")  # the link's readout, in the Run and Device tabs
 
     def __init__(self, profile, track, tries: int) -> None:
         super().__init__()
@@ -131,11 +131,11 @@ class BenchApp(RunWorkers, ViewsApp):
         Binding("escape", "leave_field", "Leave field", show=False),
     ]
     # the device panel's choice: (the device string it makes, '') or (None, what it lacks)
-    selection: reactive[tuple[str | None, str]] = reactive((None, ""))
-    connection_view: reactive[ConnectionView] = reactive(ConnectionView())
-    device_line: reactive[str] = reactive("")  # under the tabs and in the Device tab
-    train_target: reactive[str | None] = reactive(None)  # the device `t` would train on
-    recording: reactive[str] = reactive("")
+    selection: var[tuple[str | None, str]] = var((None, ""))
+    connection_view: var[ConnectionView] = var(ConnectionView())
+    device_line: var[str] = var("")  # under the tabs and in the Device tab
+    train_target: var[str | None] = var(None)  # the device `t` would train on
+    recording: var[str] = var("")
 
     def __init__(
         self,
@@ -213,7 +213,7 @@ class BenchApp(RunWorkers, ViewsApp):
         self.sub_title = f"track {self.track.name}, robot {self.profile.name}"
         self.selection = self._selected_device()
         self.link = link_lines(self.connection.link_summary(), None)
-        self.recording = "not recording" if self.recorder_factory is None else "no log yet"
+        self.recording = self.recording_text()
 
     # -- what the lines show ---------------------------------------------------
     def compute_device_line(self) -> str:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from textual.app import ComposeResult
 from textual.containers import Horizontal, VerticalScroll
 from textual.message import Message
-from textual.reactive import reactive
+from textual.reactive import var
 from textual.widgets import Button, Checkbox, Input, Label, Select
 
 from hil.learning.learners import LEARNERS
@@ -44,7 +44,7 @@ def agent_line(c: ControllerChoice) -> str:
 
 
 class ControllerPanel(VerticalScroll):
-    agent_line: reactive[str] = reactive("")
+    agent_line: var[str] = var("")
 
     class Changed(Message):
         """The choice changed: what `t` trains, and for how many episodes."""

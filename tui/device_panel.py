@@ -9,7 +9,7 @@ from __future__ import annotations
 from serial.tools import list_ports
 from textual.app import ComposeResult
 from textual.containers import Horizontal, VerticalScroll
-from textual.reactive import reactive
+from textual.reactive import var
 from textual.widgets import Button, Input, Label, Select
 
 from tui.connection import device_spec, kind_options, placeholder, split_spec
@@ -25,8 +25,8 @@ def serial_ports() -> list[tuple[str, str]]:
 
 
 class DevicePanel(VerticalScroll):
-    status: reactive[str] = reactive("")  # the device line (tui.device_status)
-    link: reactive[str] = reactive("")  # the link's counters (tui.readouts.link_lines)
+    status: var[str] = var("")  # the device line (tui.device_status)
+    link: var[str] = var("")  # the link's counters (tui.readouts.link_lines)
 
     def __init__(self, spec: str, **kwargs) -> None:
         super().__init__(**kwargs)

@@ -8,7 +8,7 @@ from __future__ import annotations
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
-from textual.reactive import reactive
+from textual.reactive import var
 from textual.widgets import DataTable, Static
 
 from tui.drawing import TrackCanvas, duty_bar, sensor_row
@@ -40,7 +40,7 @@ class TrackView(Static):
     """The track in braille dots, the robot an arrow where it drives (from
     the frames' ground truth). A hidden tab has no size: it keeps its picture."""
 
-    pose: reactive[tuple[float, float, float] | None] = reactive(None)
+    pose: var[tuple[float, float, float] | None] = var(None)
 
     def __init__(self, track, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -53,6 +53,9 @@ class TrackView(Static):
     def on_resize(self) -> None:
         self.draw()
 
+    def on_show(self) -> None:  # the robot may have moved while the tab was hidden
+        self.draw()
+
     def draw(self) -> None:
         size = self.content_size
         if not (size.width and size.height):
@@ -63,8 +66,8 @@ class TrackView(Static):
 
 
 class RunView(Horizontal):
-    moment: reactive[Moment] = reactive(NOTHING, always_update=True)
-    link: reactive[str] = reactive("")  # bound to the app's: the link's readout
+    moment: var[Moment] = var(NOTHING, always_update=True)
+    link: var[str] = var("")  # bound to the app's: the link's readout
 
     class FrameShown(Message):
         """The newest moment of the run (posted ten times a second at most)."""

@@ -63,11 +63,17 @@ class RunWorkers:
         self._tell(RunStatus("error", str(exc)))
 
     def _show_recording(self) -> None:
+        if self.recorder_factory is not None:  # else the line says "not recording" throughout
+            self._tell(RecordingUpdated(self.recording_text()))
+
+    def recording_text(self) -> str:
+        """The log's line: the current or last run's log (its name, size and
+        messages so far), else whether there will be one."""
         rec = self.recorder
         if rec is None:
-            return
+            return "not recording" if self.recorder_factory is None else "no log yet"
         size = rec.size if rec.path is not None and rec.path.exists() else None
-        self._tell(RecordingUpdated(recording_line(rec.path, size, rec.messages, not rec.closed)))
+        return recording_line(rec.path, size, rec.messages, not rec.closed)
 
     def _show_moment(self, running: bool) -> None:
         """The newest frame, the link's counters (the loop's rate while an
@@ -255,6 +261,7 @@ class RunWorkers:
         close_log(recorder, discard)
         if discard:
             self.recorder = None
+        self._show_recording()
 
     def _on_frame_trained(self, frame, command, state, reward) -> None:
         self.frames_seen += 1

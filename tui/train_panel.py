@@ -9,7 +9,7 @@ import time
 from textual.app import ComposeResult
 from textual.containers import Vertical
 from textual.message import Message
-from textual.reactive import reactive
+from textual.reactive import var
 from textual.timer import Timer
 from textual.widgets import ProgressBar, Sparkline
 
@@ -57,13 +57,13 @@ def training_line(
 
 
 class TrainPanel(Vertical):
-    learner: reactive[str] = reactive("sa-mimo")
-    episodes: reactive[int] = reactive(2000)
-    target: reactive[str | None] = reactive("sim")  # bound to the app's
-    robot: reactive[str | None] = reactive(None)
-    progress: reactive[Progress | None] = reactive(None, always_update=True)
-    curve: reactive[list[float]] = reactive(list, always_update=True)
-    line: reactive[str] = reactive("")
+    learner: var[str] = var("sa-mimo")
+    episodes: var[int] = var(2000)
+    target: var[str | None] = var("sim")  # bound to the app's
+    robot: var[str | None] = var(None)
+    progress: var[Progress | None] = var(None, always_update=True)
+    curve: var[list[float]] = var(list, always_update=True)
+    line: var[str] = var("")
 
     class Progressed(Message):
         """A training's report: its progress and the curve so far (a new list)."""

@@ -31,7 +31,7 @@ from tui.connection import ConnectionView
 from tui.controller_panel import ControllerPanel
 from tui.messages import ConnectionChanged, LinkUpdated, RecordingUpdated, RunStatus
 from tui.playback import Moment
-from tui.readouts import link_lines, recording_line
+from tui.readouts import Pacer, link_lines, recording_line
 from tui.referee_dialog import SegmentsDialog
 from tui.run_view import RunView
 from tui.start_dialog import StartDialog
@@ -156,12 +156,22 @@ class RunWorkers:
             training_run.DEFAULT_LOG_FRAMES if recorder is not None else None,
         )
 
+        # shown at most ten times a second, whatever the rate of reports: the
+        # trainer shortens its chunks when the lock was held from it, and a
+        # screen that worked at each report would then hold it more often
+        shown, last = Pacer(0.1), []
+
+        def show(p) -> None:
+            self._tell(TrainPanel.Progressed(p, trainer.curve(0).score.tolist()))
+            self._show_recording()
+
         def progress(p) -> None:
             if self.stop_event.is_set():
                 raise StopRun
             self._compiled()
-            self._tell(TrainPanel.Progressed(p, trainer.curve(0).score.tolist()))
-            self._show_recording()
+            last[:] = [p]
+            if shown.due():
+                show(p)
 
         try:
             outcome = training_run.train(
@@ -181,7 +191,10 @@ class RunWorkers:
                 training_run.attach_agent(recorder, f"{label}.npz", agent)
         finally:
             close_log(recorder)
-            self._show_recording()
+            if last:  # the last report, shown or not, and the log as closed
+                show(last[0])
+            else:
+                self._show_recording()
         done = int(trainer.agents.episode[0])
         labels = (self.train_track.direction_label(False), self.train_track.direction_label(True))
         self.choice.adopt(agent, label, trainer.curve(0), labels)

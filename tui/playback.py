@@ -1,7 +1,7 @@
 """Playing a log back: the frames of a log as a timeline the views can show,
 with pause, step, seek and speed. The frames and commands are the log's;
 the segments, time and reward shown with each are the judge's, recomputed
-from them by the same driver as `hil replay` (hil.replay, hil.judge).
+from them by the same driver as `hil replay` (hil.offline.replay, hil.judge).
 
 A log is read through once to index its episodes (their verdicts, their
 frame counts and the chunks their frames are in); an episode's frames are

@@ -1,5 +1,5 @@
 """The operator judge in the UI: after each try a dialog asks how many
-segments the robot completed, as a referee would (hil.referee asks the same
+segments the robot completed, as a referee would (hil.eval.referee asks the same
 on a terminal)."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The Train tab on a robot (any device but the batched simulator): hil
-train --device's run (hil.device_training), episode by episode, checkpointed
+train --device's run (hil.train.on_device), episode by episode, checkpointed
 after each. Pause cuts the try in progress short (it is not learned from and
 is driven again) and resume goes on from the checkpoint, on whatever device
 is connected then (a fresh battery, a reconnected cable); the e-stop is a

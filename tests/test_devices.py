@@ -12,6 +12,7 @@ from devices.protocol import messages as m
 from devices.protocol.framing import Deframer, frame
 from devices.robots.emulator import Emulator
 from devices.robots.endpoint import WATCHDOG_S, Faults, RobotEndpoint
+from devices.transports import registry as transports
 from devices.transports.mock import mock_device
 from devices.transports.serial import SerialDevice
 from devices.world.sim_device import SimDevice
@@ -82,6 +83,18 @@ def test_hil_eval_serves_the_emulator_itself_with_device_emulator(capsys):
     import threading
 
     assert not [t for t in threading.enumerate() if t.name == "hil-emulator"]  # ended with eval
+
+
+def test_a_robot_this_process_serves_is_lost_after_2_s_not_250_ms(profile):
+    """The emulator behind --device emulator is a thread of the bench's own
+    process: a 250 ms silence there is the process stalled, not the robot gone."""
+    served = transports.make("emulator", profile, TRACK)
+    try:
+        served.open()
+        assert served.device.link_timeout_s == 2.0
+    finally:
+        served.close()
+    assert SerialDevice("/dev/ttyUSB9").link_timeout_s == 0.25  # a robot on a wire: 250 ms
 
 
 def test_tcp_transport(emulator, capsys):

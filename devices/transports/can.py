@@ -11,15 +11,8 @@ import can
 
 from devices.device import LinkLost
 from devices.transports.can_link import CanLink
-from devices.transports.protocol_device import ProtocolDevice
+from devices.transports.protocol_device import IN_PROCESS_LINK_TIMEOUT_S, ProtocolDevice
 from devices.transports.registry import DeviceSpecError, Transport, register
-
-# python-can's virtual bus reaches only this process, so its robot is a thread
-# of this process: a 250 ms silence there is this process descheduled or
-# stalled (a GC, a compile, a loaded machine), not a cable pulled. Its link is
-# called lost after 2 s instead, long enough for those, short enough to end a
-# try whose robot thread has died.
-IN_PROCESS_LINK_TIMEOUT_S = 2.0
 
 
 def parse_can(spec: str) -> tuple[str, str, int | None]:

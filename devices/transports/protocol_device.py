@@ -29,6 +29,12 @@ HELLO_TIMEOUT_S = 0.5
 HELLO_TRIES = 3
 READY_TIMEOUT_S = 2.0  # a simulator places its robot at once
 LINK_TIMEOUT_S = 0.25  # no sensor frame for this long: the link is lost
+# A robot that is a thread of this process (python-can's virtual bus, the
+# emulator or the firmware served on a pty): a 250 ms silence there is this
+# process descheduled or stalled (a GC, a compile, a loaded machine), not a
+# cable pulled. Its link is called lost after 2 s instead, long enough for
+# those, short enough to end a try whose robot thread has died.
+IN_PROCESS_LINK_TIMEOUT_S = 2.0
 RETRY_S = 0.03  # lockstep: resend a command unanswered for this long
 START_REPEAT_S = 0.5  # EPISODE_START is sent again after this long without a ready
 

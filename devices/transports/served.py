@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from devices.device import Device, DeviceInfo, DeviceInFront
+from devices.transports.protocol_device import IN_PROCESS_LINK_TIMEOUT_S
 from devices.transports.registry import DeviceSpecError
 from devices.transports.serial import SerialDevice
 
@@ -31,6 +32,7 @@ class ServedDevice(DeviceInFront):
             # the robot is a thread of this process: polling for its answer
             # (the link is made at open) would hold the interpreter lock it needs
             self.device.link.polls = False
+            self.device.link_timeout_s = IN_PROCESS_LINK_TIMEOUT_S
         except BaseException:
             self.close()  # no robot left running for a bench that never came
             raise

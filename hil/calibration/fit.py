@@ -262,7 +262,9 @@ def _start_points(
     points = [np.zeros(len(fields))]
     if search and fields:
         lo, hi = _search_box(fields, base)
-        unit = qmc.Sobol(len(fields), scramble=True, seed=seed).random(search)
+        # the first `search` of a power of two of them (scipy warns on other counts)
+        sobol = qmc.Sobol(len(fields), scramble=True, seed=seed)
+        unit = sobol.random_base2(int(np.ceil(np.log2(search))))[:search]
         points += list(lo + unit * (hi - lo))
     if len(points) <= starts:
         return points

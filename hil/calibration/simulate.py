@@ -81,7 +81,7 @@ def _drive_try(sp, ss, sensors, markers, rules, geometry, js, gains, ts, i, reve
 @njit(parallel=True, cache=True, nogil=True)
 def _drive_all(sp, ss, sensors, markers, rules, geometry, js, gains, ts, reverse, stats):
     for i in prange(reverse.size):
-        k = np.int64(i)  # one type for the callee (hil/learning/trainer.py, _train_until)
+        k = np.uint64(i)  # one type for the callee (hil/learning/trainer.py, _train_until)
         _drive_try(sp, ss, sensors, markers, rules, geometry, js, gains, ts, k, reverse[k], stats)
 
 

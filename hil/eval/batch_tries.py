@@ -218,7 +218,7 @@ def _drive_all(
             js,
             pol,
             policy[i],
-            np.int64(i),  # one type for the callee (hil/learning/trainer.py, _train_until)
+            np.uint64(i),  # one type for the callee (hil/learning/trainer.py, _train_until)
             reverse[i],
             streams[i],
             ts,

@@ -600,9 +600,10 @@ def _train_until(
     steps_out,
 ):
     for i in prange(target.size):
-        # np.int64: prange's index is int64 as the loop is typed and uint64 in
-        # the parallel loop numba makes of it; one type keeps the callee to one
-        # compile (it was compiled twice, the trainer's for about a minute each)
+        # np.uint64: prange's index is int64 as numba types the loop and uint64
+        # in the parallel loop it makes, so the callee was compiled twice (the
+        # trainer's about a minute each); uint64, the one that ran, indexes
+        # without the negative-index check: int64 here cost 12-14% of the rate
         steps_out[i] += _train_agent(
             sim_params,
             sim_state,
@@ -615,7 +616,7 @@ def _train_until(
             agents,
             encoder,
             cap,
-            np.int64(i),
+            np.uint64(i),
             target[i],
         )
 

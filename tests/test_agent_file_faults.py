@@ -201,3 +201,18 @@ def test_a_curve_column_of_text_is_refused(tmp_path):
         r" \(2,\) numbers for 2 episodes",
     ):
         load_agent(path)
+
+
+def test_a_damaged_member_name_is_one_short_line(tmp_path):
+    # zipfile's message for a local header that disagrees with the directory
+    # quotes the header's raw bytes (a Hypothesis case: 34 kB in one message)
+    path = _base(tmp_path)
+    data = path.read_bytes()
+    at = data.index(b"version.npy")  # the first: its local header, not the directory's
+    # the local header's name length (4 bytes before the name) said to be 3000
+    path.write_bytes(data[: at - 4] + struct.pack("<H", 3000) + data[at - 2 :])
+    with pytest.raises(AgentFileError) as caught:
+        load_agent(path)
+    message = str(caught.value)
+    assert message.startswith(f"{path}: not an agent file (.npz): ")
+    assert "\n" not in message and len(message) < len(str(path)) + 200

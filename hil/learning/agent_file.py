@@ -170,7 +170,8 @@ def load_agent(path: str | Path) -> Agent:
                 if key in members:
                     data[key] = _array(path, z, members[key], limit)
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:
-        raise AgentFileError(f"{path}: not an agent file (.npz): {exc}") from None
+        # zipfile quotes the damaged header's raw bytes: cut, on one line
+        raise AgentFileError(f"{path}: not an agent file (.npz): {printable(str(exc))}") from None
     return _validate(path, data)
 
 
